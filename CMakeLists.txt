@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.25)
+project(lsm VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(LSM_NATIVE "Build with -march=native (benchmark variant; not portable)" OFF)
+option(LSM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(LSM_BUILD_BENCH "Build the benchmarks" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(LSM_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(tomlplusplus REQUIRED)
+
+# Version and commit go into every summary.json (provenance).
+execute_process(COMMAND git rev-parse --short=12 HEAD
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR} OUTPUT_VARIABLE LSM_GIT_COMMIT
+  OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT LSM_GIT_COMMIT)
+  set(LSM_GIT_COMMIT "unknown")
+endif()
+configure_file(src/lsm/version.hpp.in ${CMAKE_BINARY_DIR}/generated/lsm/version.hpp @ONLY)
+
+file(GLOB_RECURSE LSM_CORE_SOURCES CONFIGURE_DEPENDS src/lsm/*.cpp)
+add_library(lsm_core STATIC ${LSM_CORE_SOURCES})
+target_include_directories(lsm_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus)
+target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1
+  LSM_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+
+add_executable(lsm src/cli/main.cpp)
+target_link_libraries(lsm PRIVATE lsm_core CLI11::CLI11)
+
+if(LSM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  file(GLOB LSM_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
+  add_executable(lsm_tests ${LSM_TEST_SOURCES})
+  target_link_libraries(lsm_tests PRIVATE lsm_core GTest::gtest GTest::gtest_main)
+  target_compile_definitions(lsm_tests PRIVATE
+    LSM_EXE="$<TARGET_FILE:lsm>" LSM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  add_dependencies(lsm_tests lsm)
+  gtest_discover_tests(lsm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
+if(LSM_BUILD_BENCH)
+  file(GLOB LSM_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
+  foreach(src ${LSM_BENCH_SOURCES})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE lsm_core)
+  endforeach()
+endif()

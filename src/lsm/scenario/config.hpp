@@ -1,0 +1,87 @@
+#pragma once
+// The resolved scenario: plain data, filled and validated by scenario/scenario.cpp from a TOML file,
+// consumed by model/build.cpp. Every field here has exactly one key in scenario/schema.cpp.
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace lsm {
+
+inline constexpr double unbreakable = std::numeric_limits<double>::infinity();
+
+struct LatticeConfig {
+  int nx = 16;                         // particles per row
+  int ny = 16;                         // rows
+  double spacing = 1.0;                // r0, model units
+  double angle_deg = 0.0;              // orientation of the first bond direction from +x
+  double mass = 1.0;
+  std::array<double, 2> origin{0.0, 0.0};
+};
+
+struct ParticleSpec {                  // one [[particle]] entry
+  double x = 0, y = 0, vx = 0, vy = 0;
+  double radius = 0.5;
+  double mass = 1.0;
+  std::uint32_t tags = 0;
+};
+
+struct BondSpec {                      // one [[bond]] entry, indices into the [[particle]] list
+  std::int64_t i = 0, j = 0;
+  std::optional<double> k;             // defaults to [bond].k
+  std::optional<double> eps_c;         // defaults to [bond].eps_c
+};
+
+struct PrescribedSpec {                // one [[prescribed]] entry: particles whose motion is imposed
+  std::string name;
+  std::array<double, 4> region{0, 0, 0, 0};   // xmin, ymin, xmax, ymax (particles whose centre is inside)
+  std::array<double, 2> velocity{0, 0};
+  double ramp_time = 0.0;              // velocity ramps linearly from 0 over this time
+};
+
+enum class Boundary { free, periodic };
+
+struct Config {
+  std::string name = "scenario";
+  std::uint64_t seed = 1;
+
+  std::optional<LatticeConfig> lattice;  // [lattice]; absent when particles are listed explicitly
+  std::vector<ParticleSpec> particles;   // [[particle]]
+  std::vector<BondSpec> bonds;           // [[bond]]
+
+  Boundary boundary_x = Boundary::free;  // [boundary] x
+  Boundary boundary_y = Boundary::free;  // [boundary] y
+  // [boundary] box = [xmin, ymin, xmax, ymax]; required for a periodic direction unless a lattice
+  // gives it (a periodic lattice's box is nx*r0 by ny*r0*sqrt(3)/2).
+  std::optional<std::array<double, 4>> box;
+
+  double bond_k = 1.0;                   // [bond] k
+  double bond_eps_c = unbreakable;       // [bond] eps_c (absent: bonds never break)
+  bool lattice_bonds = true;             // [bond] lattice: bond every nearest-neighbour pair
+  double contact_k = 1.0;                // [contact] k, unbonded repulsion
+
+  double viscosity = 0.0;                // [viscosity] nu
+  std::array<double, 2> gravity{0, 0};   // [gravity] g
+
+  double dt = 0.2;                       // [time] dt
+  std::int64_t steps = 1000;             // [time] steps
+
+  double initial_velocity_rms = 0.0;     // [initial] velocity_rms (random, zero net momentum)
+
+  std::array<double, 3> cell_strain{0, 0, 0};       // [cell] strain = [exx, eyy, exy], applied at start
+  std::array<double, 3> cell_strain_rate{0, 0, 0};  // [cell] strain_rate, per unit time
+
+  std::vector<PrescribedSpec> prescribed;           // [[prescribed]]
+
+  double skin = 0.3;                     // [neighbour] skin
+  std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows
+  double progress_seconds = 3.0;         // [output] progress: seconds between progress lines (0: none)
+  double overlap_tolerance = 0.05;       // [check] overlap: largest allowed (R_i+R_j-r)/(R_i+R_j)
+  double runaway_factor = 0.5;           // [check] runaway: balance error that stops the run
+
+  std::string resolved_toml;             // the scenario as resolved (defaults filled), for provenance
+};
+
+}  // namespace lsm

@@ -1,0 +1,55 @@
+// lsm: the command line. Every error reaches the user as one line and a non-zero exit.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include "lsm/core/error.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/scenario.hpp"
+#include "lsm/scenario/schema.hpp"
+#include "lsm/version.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"lsm: the lattice solid model of rock (bonds that break, friction, energy budget)"};
+  app.set_version_flag("--version", std::string(lsm::version));
+  app.require_subcommand(1);
+
+  std::string scenario_path, out_dir;
+  bool overwrite = false;
+  int threads = 1;
+  std::vector<std::string> overrides;
+  auto* run = app.add_subcommand("run", "Run a scenario file and write its outputs to a folder");
+  run->add_option("scenario", scenario_path, "Scenario file (TOML); `lsm keys` lists its keys")
+      ->required();
+  run->add_option("--out", out_dir, "Output folder (default: out/<scenario name>)");
+  run->add_flag("--overwrite", overwrite, "Replace the files of a non-empty output folder");
+  run->add_option("--set", overrides,
+                  "Override a scenario key, e.g. --set time.steps=5000 (repeatable)")
+      ->take_all();
+  run->add_option("--threads", threads, "Threads to use (results do not depend on it)")
+      ->check(CLI::PositiveNumber);
+
+  auto* keys = app.add_subcommand("keys", "Print every scenario key with its unit, default and range");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  try {
+    if (*keys) {
+      fmt::print("{}", lsm::schema_markdown());
+      return 0;
+    }
+    const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
+    lsm::RunOptions o;
+    o.out_dir = out_dir.empty() ? std::filesystem::path("out") / c.name : std::filesystem::path(out_dir);
+    o.overwrite = overwrite;
+    o.threads = threads;
+    return lsm::run_scenario(c, o);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "lsm: error: {}\n", e.what());
+    return lsm::exit_bad_input;
+  }
+}

@@ -1,0 +1,193 @@
+#include "lsm/model/build.hpp"
+
+#include <cmath>
+#include <fmt/format.h>
+#include <random>
+
+#include "lsm/core/error.hpp"
+#include "lsm/model/lattice.hpp"
+#include "lsm/neighbour/neighbour_list.hpp"
+
+namespace lsm {
+namespace {
+
+double cut_distance(double r0, double eps_c) {
+  return std::isfinite(eps_c) ? r0 * (1.0 + eps_c) : unbreakable;
+}
+
+void make_box(Model& m, const Config& c) {
+  const bool px = c.boundary_x == Boundary::periodic, py = c.boundary_y == Boundary::periodic;
+  if (c.box) {
+    const auto& b = *c.box;
+    m.box.lo = {b[0], b[1]};
+    m.box.length = {b[2] - b[0], b[3] - b[1]};
+    m.box.periodic = {px, py};
+  } else if (c.lattice) {
+    if ((px || py) && c.lattice->angle_deg != 0.0)
+      throw InputError("lattice.angle: a periodic lattice must have angle 0 (give boundary.box "
+                       "or make the boundaries free)");
+    if (py && c.lattice->ny % 2 != 0)
+      throw InputError(fmt::format("lattice.ny: must be even with periodic y, got {}", c.lattice->ny));
+    m.box = lattice_box(*c.lattice, px, py);
+  } else if (px || py) {
+    throw InputError("boundary.box: required for a periodic boundary without a lattice");
+  }
+  if (!px && !py && !c.box) {  // free box: the particles' extent, for reference only
+    double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+    const auto& p = m.particles;
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      x0 = std::min(x0, p.x[k] - p.radius[k]); x1 = std::max(x1, p.x[k] + p.radius[k]);
+      y0 = std::min(y0, p.y[k] - p.radius[k]); y1 = std::max(y1, p.y[k] + p.radius[k]);
+    }
+    m.box.lo = {x0, y0};
+    m.box.length = {x1 - x0, y1 - y0};
+  }
+}
+
+void make_bonds(Model& m, const Config& c) {
+  ParticleStore& p = m.particles;
+  if (c.lattice && c.lattice_bonds) {
+    const double s = c.lattice->spacing;
+    for (std::size_t k = 0; k < p.size(); ++k) {  // pair search needs positions inside the box
+      p.x[k] = m.box.wrap(0, p.x[k]);
+      p.y[k] = m.box.wrap(1, p.y[k]);
+    }
+    const PairList near = NeighbourList::all_pairs_within(p, m.box, s * (1.0 + 1e-6));
+    for (std::size_t q = 0; q < near.size(); ++q)
+      m.bonds.add(near.i[q], near.j[q], near.image_x[q], near.image_y[q], s, c.bond_k,
+                  cut_distance(s, c.bond_eps_c));
+  }
+  for (std::size_t q = 0; q < c.bonds.size(); ++q) {
+    const BondSpec& b = c.bonds[q];
+    const auto i = static_cast<Index>(b.i), j = static_cast<Index>(b.j);
+    double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+    const auto ix = m.box.nearest_image(0, dx), iy = m.box.nearest_image(1, dy);
+    dx += ix * m.box.length[0];
+    dy += iy * m.box.length[1];
+    const double r0 = std::sqrt(dx * dx + dy * dy);  // a listed bond rests at its initial length
+    const double k = b.k.value_or(c.bond_k), eps = b.eps_c.value_or(c.bond_eps_c);
+    if (!(k > 0)) throw InputError(fmt::format("bond[{}].k: must be > 0, got {}", q, k));
+    if (!(eps > 0)) throw InputError(fmt::format("bond[{}].eps_c: must be > 0, got {}", q, eps));
+    m.bonds.add(i, j, ix, iy, r0, k, cut_distance(r0, eps));
+  }
+  m.initial_bonds = static_cast<std::int64_t>(m.bonds.size());
+}
+
+void check_overlaps(const Model& m, double tolerance) {
+  const ParticleStore& p = m.particles;
+  double rmax = 0;
+  for (double r : p.radius) rmax = std::max(rmax, r);
+  const PairList near = NeighbourList::all_pairs_within(p, m.box, 2.0 * rmax);
+  for (std::size_t q = 0; q < near.size(); ++q) {
+    const Index i = near.i[q], j = near.j[q];
+    const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
+    const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
+    const double contact = p.radius[i] + p.radius[j], r = std::sqrt(dx * dx + dy * dy);
+    const double overlap = (contact - r) / contact;
+    if (overlap > tolerance)
+      throw InputError(fmt::format("particles {} and {} overlap by {:.3g}% of their contact "
+                                   "distance (check.overlap allows {:.3g}%)",
+                                   p.gid[i], p.gid[j], 100 * overlap, 100 * tolerance));
+  }
+}
+
+void make_prescribed(Model& m, const Config& c) {
+  ParticleStore& p = m.particles;
+  for (std::size_t g = 0; g < c.prescribed.size(); ++g) {
+    const PrescribedSpec& s = c.prescribed[g];
+    PrescribedGroup grp{s.name.empty() ? fmt::format("prescribed{}", g) : s.name, s.velocity,
+                        s.ramp_time, {}};
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      if (p.x[k] < s.region[0] || p.x[k] > s.region[2] || p.y[k] < s.region[1] ||
+          p.y[k] > s.region[3])
+        continue;
+      if (p.motion_group[k] != free_motion)
+        throw InputError(fmt::format("prescribed[{}].region: particle {} is already in group '{}'",
+                                     g, p.gid[k], m.prescribed[p.motion_group[k]].name));
+      p.motion_group[k] = static_cast<std::int16_t>(g);
+      p.tags[k] |= 1u << (g % 32);
+      grp.members.push_back(static_cast<Index>(k));
+    }
+    if (grp.members.empty())
+      throw InputError(fmt::format("prescribed[{}].region: selects no particles", g));
+    m.prescribed.push_back(std::move(grp));
+  }
+}
+
+// Random velocities of the free particles with zero net momentum and the requested rms speed.
+void set_random_velocities(Model& m, double rms, std::uint64_t seed) {
+  ParticleStore& p = m.particles;
+  std::mt19937_64 rng(seed);
+  // Box-Muller from raw 53-bit draws: the same numbers on every standard library.
+  auto uniform = [&] { return (static_cast<double>(rng() >> 11) + 0.5) * 0x1.0p-53; };
+  double px = 0, py = 0, mt = 0;
+  std::vector<Index> free_ones;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.motion_group[k] != free_motion) continue;
+    const double a = std::sqrt(-2.0 * std::log(uniform())), t = 2.0 * M_PI * uniform();
+    p.vx[k] = a * std::cos(t);
+    p.vy[k] = a * std::sin(t);
+    px += p.mass[k] * p.vx[k]; py += p.mass[k] * p.vy[k]; mt += p.mass[k];
+    free_ones.push_back(static_cast<Index>(k));
+  }
+  if (free_ones.size() < 2) return;
+  double s2 = 0;
+  for (Index k : free_ones) {
+    p.vx[k] -= px / mt;
+    p.vy[k] -= py / mt;
+    s2 += p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
+  }
+  const double scale = rms / std::sqrt(s2 / static_cast<double>(free_ones.size()));
+  for (Index k : free_ones) { p.vx[k] *= scale; p.vy[k] *= scale; }
+}
+
+void apply_cell_strain(Model& m, const Config& c) {
+  if (c.cell_strain[2] != 0 || c.cell_strain_rate[2] != 0)
+    throw InputError("cell: the shear component (exy) is not supported yet; give [exx, eyy, 0]");
+  for (int a = 0; a < 2; ++a) {
+    if (c.cell_strain_rate[a] != 0 && !m.box.periodic[a])
+      throw InputError(fmt::format("cell.strain_rate: the cell deforms only along periodic "
+                                   "directions, and {} is free", a == 0 ? "x" : "y"));
+    const double f = 1.0 + c.cell_strain[a];
+    if (!(f > 0)) throw InputError("cell.strain: must be > -1");
+    auto& pos = a == 0 ? m.particles.x : m.particles.y;
+    for (auto& q : pos) q = m.box.lo[a] + f * (q - m.box.lo[a]);
+    m.box.length[a] *= f;
+    m.cell_strain_rate[a] = c.cell_strain_rate[a];
+    m.cell_length0[a] = m.box.length[a];
+  }
+}
+
+}  // namespace
+
+Model build_model(const Config& c) {
+  Model m;
+  if (c.lattice) {
+    add_triangular_lattice(m.particles, *c.lattice, 0);
+  } else {
+    for (std::size_t q = 0; q < c.particles.size(); ++q) {
+      const ParticleSpec& s = c.particles[q];
+      if (!(s.mass > 0)) throw InputError(fmt::format("particle[{}].mass: must be > 0, got {}", q, s.mass));
+      if (!(s.radius > 0))
+        throw InputError(fmt::format("particle[{}].radius: must be > 0, got {}", q, s.radius));
+      m.particles.add_owned(static_cast<GlobalId>(q), s.x, s.y, s.vx, s.vy, s.mass, s.radius, s.tags);
+    }
+  }
+  if (m.particles.size() == 0) throw InputError("scenario: no particles (give [lattice] or [[particle]])");
+  make_box(m, c);
+  make_bonds(m, c);
+  check_overlaps(m, c.overlap_tolerance);
+  m.contact_k = c.contact_k;
+  m.gravity = c.gravity;
+  double d = 0;
+  for (double r : m.particles.radius) d += 2.0 * r;
+  m.typical_spacing = d / static_cast<double>(m.particles.size());
+  make_prescribed(m, c);
+  if (c.initial_velocity_rms > 0) set_random_velocities(m, c.initial_velocity_rms, c.seed);
+  for (std::size_t k = 0; k < m.particles.size(); ++k)
+    if (m.particles.motion_group[k] == free_motion) m.particles.damping[k] = c.viscosity;
+  apply_cell_strain(m, c);
+  return m;
+}
+
+}  // namespace lsm

@@ -1,0 +1,44 @@
+#pragma once
+// The model: particles, box, bonds and the loading that acts on them. Built once from a scenario
+// (model/build.cpp); changed only by the stepper.
+#include <array>
+#include <string>
+#include <vector>
+
+#include "lsm/core/box.hpp"
+#include "lsm/core/particles.hpp"
+#include "lsm/model/bonds.hpp"
+
+namespace lsm {
+
+// Particles whose velocity is imposed: v(t) = velocity * min(1, t / ramp_time).
+struct PrescribedGroup {
+  std::string name;
+  std::array<double, 2> velocity{0, 0};
+  double ramp_time = 0.0;
+  std::vector<Index> members;
+
+  double ramp(double t) const { return ramp_time > 0 && t < ramp_time ? t / ramp_time : 1.0; }
+  // Displacement from time 0 to t, exact for the linear ramp.
+  double travelled(double t) const {
+    if (ramp_time <= 0) return t;
+    return t < ramp_time ? 0.5 * t * t / ramp_time : t - 0.5 * ramp_time;
+  }
+};
+
+struct Model {
+  ParticleStore particles;
+  Box box;
+  BondList bonds;
+  BrokenPairs broken;
+  std::vector<PrescribedGroup> prescribed;
+
+  double contact_k = 1.0;                    // stiffness of unbonded repulsion
+  std::array<double, 2> gravity{0, 0};       // body force per unit mass
+  std::array<double, 2> cell_strain_rate{0, 0};  // engineering strain rate of a periodic cell
+  std::array<double, 2> cell_length0{0, 0};      // cell lengths at t = 0, for the strain rate
+  double typical_spacing = 1.0;              // mean contact distance, the length scale of checks
+  std::int64_t initial_bonds = 0;
+};
+
+}  // namespace lsm

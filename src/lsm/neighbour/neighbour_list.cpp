@@ -1,0 +1,181 @@
+#include "lsm/neighbour/neighbour_list.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace lsm {
+namespace {
+
+struct Grid {
+  std::array<double, 2> lo{}, cell{};
+  std::array<int, 2> n{};
+  std::array<bool, 2> periodic{};
+
+  int coord(int a, double p) const {
+    int c = static_cast<int>(std::floor((p - lo[a]) / cell[a]));
+    return std::clamp(c, 0, n[a] - 1);
+  }
+};
+
+// Cells at least `range` wide covering the particles (the box on periodic axes).
+Grid make_grid(const ParticleStore& p, const Box& box, double range) {
+  Grid g;
+  const std::size_t n = p.size();
+  for (int a = 0; a < 2; ++a) {
+    const auto& pos = a == 0 ? p.x : p.y;
+    double lo, hi;
+    if (box.periodic[a]) {
+      lo = box.lo[a];
+      hi = box.lo[a] + box.length[a];
+    } else {
+      lo = std::numeric_limits<double>::max();
+      hi = std::numeric_limits<double>::lowest();
+      for (std::size_t k = 0; k < n; ++k) { lo = std::min(lo, pos[k]); hi = std::max(hi, pos[k]); }
+      if (n == 0) { lo = 0; hi = 1; }
+    }
+    const double extent = std::max(hi - lo, range);
+    // Cap the cell count near the particle count so a particle flung far away cannot blow memory.
+    const double max_cells = std::max(1.0, std::sqrt(4.0 * static_cast<double>(n) + 16.0));
+    int cells = static_cast<int>(std::floor(extent / range));
+    cells = std::clamp(cells, 1, static_cast<int>(max_cells));
+    g.lo[a] = lo;
+    g.n[a] = cells;
+    g.cell[a] = extent / cells;
+    g.periodic[a] = box.periodic[a];
+  }
+  return g;
+}
+
+// Calls visit(i, j, ix, iy, r2) once for every pair i < j closer than range.
+template <class Visit>
+void for_each_close_pair(const ParticleStore& p, const Box& box, double range,
+                         std::vector<Index>& head, std::vector<Index>& next, Visit&& visit) {
+  const Grid g = make_grid(p, box, range);
+  const std::size_t n = p.size();
+  head.assign(static_cast<std::size_t>(g.n[0]) * g.n[1], -1);
+  next.assign(n, -1);
+  for (std::size_t k = n; k-- > 0;) {
+    const int c = g.coord(0, p.x[k]) + g.n[0] * g.coord(1, p.y[k]);
+    next[k] = head[c];
+    head[c] = static_cast<Index>(k);
+  }
+  const double range2 = range * range;
+  for (std::size_t ii = 0; ii < n; ++ii) {
+    const auto i = static_cast<Index>(ii);
+    const int cx = g.coord(0, p.x[i]), cy = g.coord(1, p.y[i]);
+    int cells[9];
+    int nc = 0;
+    for (int dy = -1; dy <= 1; ++dy) {
+      int y = cy + dy;
+      if (y < 0 || y >= g.n[1]) {
+        if (!g.periodic[1]) continue;
+        y = (y + g.n[1]) % g.n[1];
+      }
+      for (int dx = -1; dx <= 1; ++dx) {
+        int x = cx + dx;
+        if (x < 0 || x >= g.n[0]) {
+          if (!g.periodic[0]) continue;
+          x = (x + g.n[0]) % g.n[0];
+        }
+        const int c = x + g.n[0] * y;
+        // With fewer than three cells on a periodic axis a cell is its own neighbour twice.
+        if (std::find(cells, cells + nc, c) == cells + nc) cells[nc++] = c;
+      }
+    }
+    for (int q = 0; q < nc; ++q) {
+      for (Index j = head[cells[q]]; j >= 0; j = next[j]) {
+        if (j <= i) continue;
+        double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+        const std::int8_t ix = box.nearest_image(0, dx), iy = box.nearest_image(1, dy);
+        dx += ix * box.length[0];
+        dy += iy * box.length[1];
+        const double r2 = dx * dx + dy * dy;
+        if (r2 < range2) visit(i, j, ix, iy, r2);
+      }
+    }
+  }
+}
+
+double max_radius(const ParticleStore& p) {
+  double r = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) r = std::max(r, p.radius[k]);
+  return r;
+}
+
+}  // namespace
+
+PairList NeighbourList::all_pairs_within(const ParticleStore& p, const Box& box, double range) {
+  PairList out;
+  std::vector<Index> head, next;
+  for_each_close_pair(p, box, range, head, next,
+                      [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) {
+                        out.add(i, j, ix, iy, p.radius[i] + p.radius[j]);
+                      });
+  return out;
+}
+
+void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
+                          const BrokenPairs& broken) {
+  const std::size_t n = p.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    p.x[k] = box.wrap(0, p.x[k]);
+    p.y[k] = box.wrap(1, p.y[k]);
+  }
+  for (int a = 0; a < 2; ++a) {
+    if (box.periodic[a] && box.length[a] <= 2.0 * (2.0 * max_radius(p) + skin_))
+      throw std::runtime_error("boundary: periodic box is too small for the contact range + skin");
+  }
+  // Bonds are short, so wrapping moves their image to the nearest one.
+  for (std::size_t b = 0; b < bonds.size(); ++b) {
+    const Index i = bonds.i[b], j = bonds.j[b];
+    bonds.image_x[b] = box.nearest_image(0, p.x[j] - p.x[i]);
+    bonds.image_y[b] = box.nearest_image(1, p.y[j] - p.y[i]);
+  }
+  // Bonded partners of each particle (CSR), to leave bonded pairs out of the list.
+  bond_offset_.assign(n + 1, 0);
+  for (std::size_t b = 0; b < bonds.size(); ++b) { ++bond_offset_[bonds.i[b] + 1]; ++bond_offset_[bonds.j[b] + 1]; }
+  for (std::size_t k = 0; k < n; ++k) bond_offset_[k + 1] += bond_offset_[k];
+  bond_partner_.resize(bond_offset_[n]);
+  {
+    std::vector<Index> fill(bond_offset_.begin(), bond_offset_.end() - 1);
+    for (std::size_t b = 0; b < bonds.size(); ++b) {
+      bond_partner_[fill[bonds.i[b]]++] = bonds.j[b];
+      bond_partner_[fill[bonds.j[b]]++] = bonds.i[b];
+    }
+  }
+  cutoff_ = 2.0 * max_radius(p) + skin_;
+  pairs_.clear();
+  for_each_close_pair(p, box, cutoff_, cell_start_, cell_next_,
+                      [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) {
+                        for (Index q = bond_offset_[i]; q < bond_offset_[i + 1]; ++q)
+                          if (bond_partner_[q] == j) return;
+                        double r0 = p.radius[i] + p.radius[j];
+                        if (!broken.empty()) {
+                          const auto it = broken.find(pair_key(p.gid[i], p.gid[j]));
+                          if (it != broken.end()) r0 = std::min(r0, it->second);
+                        }
+                        pairs_.add(i, j, ix, iy, r0);
+                      });
+  x_ref_.assign(p.x.begin(), p.x.end());
+  y_ref_.assign(p.y.begin(), p.y.end());
+  bound_ = 0;
+  ++builds_;
+}
+
+bool NeighbourList::note_step_displacement(double d) {
+  bound_ += d;
+  return bound_ > 0.5 * skin_;
+}
+
+double NeighbourList::max_displacement_since_build(const ParticleStore& p) const {
+  double m2 = 0;
+  for (std::size_t k = 0; k < x_ref_.size(); ++k) {
+    const double dx = p.x[k] - x_ref_[k], dy = p.y[k] - y_ref_[k];
+    m2 = std::max(m2, dx * dx + dy * dy);
+  }
+  return std::sqrt(m2);
+}
+
+}  // namespace lsm

@@ -1,0 +1,62 @@
+#pragma once
+// Unbonded pairs that may touch, found on a cell grid with a Verlet skin. The list holds every
+// unbonded pair closer than (contact range + skin); it is rebuilt only once some particle may have
+// moved more than half the skin since the last build (LAMMPS' rule).
+#include <cstdint>
+#include <vector>
+
+#include "lsm/core/box.hpp"
+#include "lsm/core/particles.hpp"
+#include "lsm/model/bonds.hpp"
+
+namespace lsm {
+
+struct PairList {
+  std::vector<Index> i, j;
+  std::vector<std::int8_t> image_x, image_y;
+  std::vector<double> r0;  // contact distance: R_i + R_j, or less for a pair whose bond broke
+
+  std::size_t size() const { return i.size(); }
+  void clear() { i.clear(); j.clear(); image_x.clear(); image_y.clear(); r0.clear(); }
+  void add(Index a, Index b, std::int8_t ix, std::int8_t iy, double rest) {
+    i.push_back(a); j.push_back(b); image_x.push_back(ix); image_y.push_back(iy); r0.push_back(rest);
+  }
+};
+
+class NeighbourList {
+ public:
+  explicit NeighbourList(double skin = 0.3) : skin_(skin) {}
+
+  // Wraps periodic positions into the box, re-derives bond images, and lists unbonded pairs.
+  void build(ParticleStore& p, const Box& box, BondList& bonds, const BrokenPairs& broken);
+
+  // Every pair (bonded or not) with separation below `range`, images by nearest image; for
+  // lattice generation and input checks. Positions must be inside the box for periodic axes.
+  static PairList all_pairs_within(const ParticleStore& p, const Box& box, double range);
+
+  // Called once per step with the largest displacement any particle made in it (an upper bound);
+  // returns true when the list must be rebuilt before the next force evaluation.
+  bool note_step_displacement(double max_step_displacement);
+  // Exact check against the positions at the last build, used when the bound says "maybe".
+  double max_displacement_since_build(const ParticleStore& p) const;
+
+  const PairList& pairs() const { return pairs_; }
+  PairList& pairs() { return pairs_; }
+  double skin() const { return skin_; }
+  double cutoff() const { return cutoff_; }  // contact range + skin
+  std::int64_t builds() const { return builds_; }
+  double displacement_bound() const { return bound_; }
+  void set_displacement_bound(double b) { bound_ = b; }
+
+ private:
+  double skin_;
+  double cutoff_ = 0;
+  double bound_ = 0;
+  std::int64_t builds_ = 0;
+  PairList pairs_;
+  std::vector<double> x_ref_, y_ref_;
+  // Reused between builds so a rebuild allocates nothing once sizes settle.
+  std::vector<Index> cell_start_, cell_next_, bond_offset_, bond_partner_;
+};
+
+}  // namespace lsm

@@ -1,0 +1,66 @@
+#include "lsm/output/files.hpp"
+
+#include <cerrno>
+#include <cstring>
+#include <fmt/format.h>
+#include <fstream>
+
+#include "lsm/core/error.hpp"
+
+namespace lsm {
+namespace fs = std::filesystem;
+
+void prepare_output_dir(const fs::path& dir, bool overwrite) {
+  std::error_code ec;
+  if (fs::exists(dir, ec)) {
+    if (!fs::is_directory(dir, ec))
+      throw InputError(fmt::format("output folder '{}' is a file, not a folder", dir.string()));
+    if (!fs::is_empty(dir, ec) && !overwrite)
+      throw InputError(fmt::format("output folder '{}' is not empty (use --overwrite to replace "
+                                   "its files)", dir.string()));
+  } else if (!fs::create_directories(dir, ec) || ec) {
+    throw InputError(fmt::format("output folder '{}' cannot be created: {}", dir.string(),
+                                 ec ? ec.message() : "unknown error"));
+  }
+  fs::remove(dir / "summary.json", ec);
+  const fs::path probe = dir / ".lsm-write-test";
+  std::FILE* f = std::fopen(probe.c_str(), "w");
+  if (!f)
+    throw InputError(fmt::format("output folder '{}' cannot be written: {}", dir.string(),
+                                 std::strerror(errno)));
+  std::fclose(f);
+  fs::remove(probe, ec);
+}
+
+void write_file_atomic(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.flush();
+    if (!out) throw InputError(fmt::format("cannot write '{}'", tmp.string()));
+  }
+  fs::rename(tmp, path);
+}
+
+EnergyCsv::EnergyCsv(const fs::path& path) {
+  f_ = std::fopen(path.c_str(), "w");
+  if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
+  std::fputs("step,time,dt,kinetic,elastic,viscous,fracture,heat,work,balance_error,"
+             "balance_error_raw,correction\n", f_);
+}
+
+EnergyCsv::~EnergyCsv() {
+  if (f_) std::fclose(f_);
+}
+
+void EnergyCsv::write(const EnergySample& s, const EnergyBalance::Errors& e) {
+  const auto& a = s.accounts;
+  fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g}\n",
+             s.step, s.time, s.dt, s.kinetic, s.elastic, a.viscous, a.fracture, a.heat, a.work,
+             e.corrected, e.raw, s.correction);
+}
+
+void EnergyCsv::flush() { std::fflush(f_); }
+
+}  // namespace lsm

@@ -1,0 +1,32 @@
+#pragma once
+// Observers: they read the simulation and write files, never change the model.
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "lsm/energy/energy.hpp"
+
+namespace lsm {
+
+// Makes `dir` ready for a run's files: refuses a non-empty folder unless `overwrite`, checks it
+// can be written, and removes a previous run's summary.json so a failed run never looks complete.
+void prepare_output_dir(const std::filesystem::path& dir, bool overwrite);
+
+// Writes `text` to `path` atomically (temporary file, flush, rename).
+void write_file_atomic(const std::filesystem::path& path, const std::string& text);
+
+// energy.csv, one row per sample; the header is fixed by EXPERIMENTS.md / the issue.
+class EnergyCsv {
+ public:
+  explicit EnergyCsv(const std::filesystem::path& path);
+  ~EnergyCsv();
+  EnergyCsv(const EnergyCsv&) = delete;
+  EnergyCsv& operator=(const EnergyCsv&) = delete;
+  void write(const EnergySample& s, const EnergyBalance::Errors& e);
+  void flush();
+
+ private:
+  std::FILE* f_ = nullptr;
+};
+
+}  // namespace lsm

@@ -1,0 +1,21 @@
+#pragma once
+// The one place where the force laws are looped over bonds and pairs (stepper owns the loops).
+#include <vector>
+
+#include "lsm/model/model.hpp"
+#include "lsm/neighbour/neighbour_list.hpp"
+
+namespace lsm {
+
+struct ForcePass {
+  double potential = 0;          // bonds + repulsion at the current positions (if asked for)
+  double fracture = 0;           // stored energy of the bonds that broke in this pass
+  std::int64_t broken = 0;
+};
+
+// Sets particles' fx, fy to bond + repulsion + body forces at the current positions. Bonds longer
+// than r_cut break first (MODEL.md section 3, step 3): removed, their pair added to `pairs`.
+// `breaking` false evaluates without changing topology (for energy probes).
+ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool breaking = true);
+
+}  // namespace lsm

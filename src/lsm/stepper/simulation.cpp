@@ -1,0 +1,236 @@
+#include "lsm/stepper/simulation.hpp"
+
+#include <cmath>
+#include <fmt/format.h>
+
+#include "lsm/physics/interactions.hpp"
+#include "lsm/stepper/forces.hpp"
+
+namespace lsm {
+
+Simulation::Simulation(Model model, double dt, double skin)
+    : model_(std::move(model)), neighbours_(skin), dt_(dt) {
+  const auto& p = model_.particles;
+  for (std::size_t k = 0; k < p.size(); ++k) damped_ = damped_ || p.damping[k] > 0;
+  // Imposed velocities hold from the start, so the first kick's work is booked correctly.
+  for (const auto& g : model_.prescribed)
+    for (Index i : g.members) {
+      model_.particles.vx[i] = g.velocity[0] * g.ramp(0);
+      model_.particles.vy[i] = g.velocity[1] * g.ramp(0);
+    }
+  neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken);
+  const ForcePass f = compute_forces(model_, neighbours_.pairs(), true, false);
+  potential_ = f.potential;
+  potential_fresh_ = true;
+}
+
+void Simulation::kick(double h, bool first_half) {
+  ParticleStore& p = model_.particles;
+  const std::size_t n = p.size();
+  double loss = 0, vmax2 = 0;
+  double* vx = p.vx.data();
+  double* vy = p.vy.data();
+  const double* fx = p.fx.data();
+  const double* fy = p.fy.data();
+  const double* im = p.inv_mass.data();
+  if (damped_) {
+    for (std::size_t k = 0; k < n; ++k) {
+      const ViscousKick vk(h, p.damping[k], im[k]);
+      const double ux = vk.a * vx[k] + vk.b * fx[k], uy = vk.a * vy[k] + vk.b * fy[k];
+      const double mx = 0.5 * (vx[k] + ux), my = 0.5 * (vy[k] + uy);
+      const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
+      const double sgn = first_half ? -1.0 : 1.0;
+      loss += h * p.damping[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+      vx[k] = ux; vy[k] = uy;
+      vmax2 = std::max(vmax2, ux * ux + uy * uy);
+    }
+  } else {
+    for (std::size_t k = 0; k < n; ++k) {
+      vx[k] += h * im[k] * fx[k];
+      vy[k] += h * im[k] * fy[k];
+      vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
+    }
+  }
+  // Imposed motion overrides the kick; the driver's work is the kinetic energy it adds minus the
+  // work of the other forces on the same motion (trapezoid over the kick, as for free particles).
+  double work = 0;
+  const double t_end = first_half ? time_ + h : time_ + dt_;
+  for (const auto& g : model_.prescribed) {
+    double ex, ey;
+    if (first_half) {  // the half-step velocity is the exact mean velocity over the step
+      const double s = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
+      ex = g.velocity[0] * s; ey = g.velocity[1] * s;
+    } else {
+      ex = g.velocity[0] * g.ramp(t_end); ey = g.velocity[1] * g.ramp(t_end);
+    }
+    double sx, sy;
+    if (first_half) { sx = g.velocity[0] * g.ramp(time_); sy = g.velocity[1] * g.ramp(time_); }
+    else {
+      const double s = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
+      sx = g.velocity[0] * s; sy = g.velocity[1] * s;
+    }
+    for (Index i : g.members) {
+      const double m = p.mass[i];
+      work += 0.5 * m * (ex * ex + ey * ey - sx * sx - sy * sy) -
+              h * (p.fx[i] * 0.5 * (sx + ex) + p.fy[i] * 0.5 * (sy + ey));
+      vx[i] = ex; vy[i] = ey;
+    }
+  }
+  accounts_.viscous += loss;
+  accounts_.work += work;
+  if (!first_half) max_speed2_ = vmax2;
+}
+
+void Simulation::drift() {
+  ParticleStore& p = model_.particles;
+  const std::size_t n = p.size();
+  double* x = p.x.data();
+  double* y = p.y.data();
+  const double* vx = p.vx.data();
+  const double* vy = p.vy.data();
+  double vmax2 = 0, px = 0, py = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    x[k] += dt_ * vx[k];
+    y[k] += dt_ * vy[k];
+    vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
+  }
+  if (model_.gravity[0] != 0 || model_.gravity[1] != 0) {
+    // Work of the body force on this step's displacement, exact for a constant force.
+    for (std::size_t k = 0; k < n; ++k) {
+      if (p.motion_group[k] != free_motion) continue;
+      px += p.mass[k] * vx[k];
+      py += p.mass[k] * vy[k];
+    }
+    accounts_.work += dt_ * (model_.gravity[0] * px + model_.gravity[1] * py);
+  }
+  if (neighbours_.note_step_displacement(dt_ * std::sqrt(vmax2))) {
+    const double d = neighbours_.max_displacement_since_build(p);
+    neighbours_.set_displacement_bound(d);
+    if (d > 0.5 * neighbours_.skin()) refresh_neighbours();
+  }
+}
+
+void Simulation::refresh_neighbours() {
+  neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken);
+}
+
+// Homogeneous deformation of a periodic cell: box and particles stretched about the box corner.
+// Its work is the change of potential energy it causes (evaluated on both sides of the remap).
+void Simulation::deform_cell() {
+  const auto& rate = model_.cell_strain_rate;
+  if (rate[0] == 0 && rate[1] == 0) return;
+  const double t1 = time_ + dt_;
+  ForcePass before = compute_forces(model_, neighbours_.pairs(), true, false);
+  const double c_before = correction_term();
+  ParticleStore& p = model_.particles;
+  Box& box = model_.box;
+  double strain_step = 0;
+  for (int a = 0; a < 2; ++a) {
+    const double target = model_.cell_length0[a] * (1.0 + rate[a] * t1);
+    const double factor = target / box.length[a];
+    strain_step = std::max(strain_step, std::abs(factor - 1.0));
+    auto& pos = a == 0 ? p.x : p.y;
+    for (auto& q : pos) q = box.lo[a] + factor * (q - box.lo[a]);
+    box.length[a] = target;
+  }
+  ForcePass after = compute_forces(model_, neighbours_.pairs(), true, false);
+  accounts_.work += after.potential - before.potential;
+  accounts_.bookkeeping += c_before - correction_term();
+  // Relative motion of neighbours from the stretch counts against the skin.
+  if (neighbours_.note_step_displacement(strain_step * neighbours_.cutoff())) refresh_neighbours();
+}
+
+void Simulation::step(bool want_energy) {
+  const double h = 0.5 * dt_;
+  kick(h, true);
+  drift();
+  deform_cell();
+  const ForcePass f = compute_forces(model_, neighbours_.pairs(), want_energy);
+  accounts_.fracture += f.fracture;
+  broken_total_ += f.broken;
+  potential_ = f.potential;
+  potential_fresh_ = want_energy;
+  kick(h, false);
+  time_ += dt_;
+  ++step_;
+}
+
+double Simulation::correction_term() const {
+  const ParticleStore& p = model_.particles;
+  double s = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
+    s += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
+  }
+  return dt_ * dt_ / 8.0 * s;
+}
+
+EnergySample Simulation::energy() {
+  if (!potential_fresh_) {
+    potential_ = compute_forces(model_, neighbours_.pairs(), true, false).potential;
+    potential_fresh_ = true;
+  }
+  EnergySample s;
+  s.step = step_;
+  s.time = time_;
+  s.dt = dt_;
+  const ParticleStore& p = model_.particles;
+  double k = 0;
+  for (std::size_t q = 0; q < p.size(); ++q) k += p.mass[q] * (p.vx[q] * p.vx[q] + p.vy[q] * p.vy[q]);
+  s.kinetic = 0.5 * k;
+  s.elastic = potential_;
+  s.correction = correction_term();
+  s.accounts = accounts_;
+  return s;
+}
+
+std::optional<Instability> Simulation::check_stability() const {
+  const double limit = 0.25 * model_.typical_spacing / dt_;
+  if (std::isfinite(max_speed2_) && max_speed2_ <= limit * limit) return std::nullopt;
+  const ParticleStore& p = model_.particles;
+  std::size_t worst = 0;
+  double w = -1;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double v2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
+    if (!std::isfinite(v2) || !std::isfinite(p.x[k]) || !std::isfinite(p.y[k])) { worst = k; break; }
+    if (v2 > w) { w = v2; worst = k; }
+  }
+  const bool nan = !std::isfinite(p.vx[worst] + p.vy[worst] + p.x[worst] + p.y[worst]);
+  return Instability{step_, p.gid[worst],
+                     nan ? std::string("non-finite position or velocity")
+                         : fmt::format("speed {:.3g} r0/sqrt(m/k) moves it more than a quarter "
+                                       "spacing per step",
+                                       std::sqrt(w))};
+}
+
+std::array<double, 3> Simulation::virial_stress(bool include_kinetic) const {
+  const ParticleStore& p = model_.particles;
+  const BondList& b = model_.bonds;
+  const PairList& pl = neighbours_.pairs();
+  const double lx = model_.box.length[0], ly = model_.box.length[1];
+  double sxx = 0, syy = 0, sxy = 0;
+  // Pair term: -sum F_i (x_j - x_i) for a force F_i = s d on i (a tension gives positive stress).
+  auto add = [&](double s, double dx, double dy) {
+    sxx += s * dx * dx; syy += s * dy * dy; sxy += s * dx * dy;
+  };
+  for (std::size_t q = 0; q < b.size(); ++q) {
+    const double dx = p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx;
+    const double dy = p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly;
+    add(bond_force_factor(b.k[q], b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
+  }
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
+    const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
+    add(repulsion_force_factor(model_.contact_k, pl.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
+  }
+  if (include_kinetic)
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      sxx -= p.mass[k] * p.vx[k] * p.vx[k];
+      syy -= p.mass[k] * p.vy[k] * p.vy[k];
+      sxy -= p.mass[k] * p.vx[k] * p.vy[k];
+    }
+  const double area = lx * ly;
+  return {sxx / area, syy / area, sxy / area};
+}
+
+}  // namespace lsm

@@ -1,0 +1,42 @@
+#include "lsm/stepper/stability.hpp"
+
+#include <cmath>
+#include <vector>
+
+namespace lsm {
+
+StabilityLimit stability_limit(const Model& m, const PairList& pairs) {
+  const ParticleStore& p = m.particles;
+  const std::size_t n = p.size();
+  std::vector<double> axx(n, 0), ayy(n, 0), axy(n, 0);
+  auto add = [&](Index i, Index j, double k, double dx, double dy) {
+    const double r2 = dx * dx + dy * dy;
+    const double cxx = k * dx * dx / r2, cyy = k * dy * dy / r2, cxy = k * dx * dy / r2;
+    axx[i] += cxx; ayy[i] += cyy; axy[i] += cxy;
+    axx[j] += cxx; ayy[j] += cyy; axy[j] += cxy;
+  };
+  const double lx = m.box.length[0], ly = m.box.length[1];
+  const BondList& b = m.bonds;
+  for (std::size_t q = 0; q < b.size(); ++q)
+    add(b.i[q], b.j[q], b.k[q], p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx,
+        p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly);
+  for (std::size_t q = 0; q < pairs.size(); ++q) {
+    const double dx = p.x[pairs.j[q]] - p.x[pairs.i[q]] + pairs.image_x[q] * lx;
+    const double dy = p.y[pairs.j[q]] - p.y[pairs.i[q]] + pairs.image_y[q] * ly;
+    if (dx * dx + dy * dy < pairs.r0[q] * pairs.r0[q]) add(pairs.i[q], pairs.j[q], m.contact_k, dx, dy);
+  }
+  StabilityLimit out;
+  double w2 = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (p.motion_group[k] != free_motion) continue;
+    const double tr = axx[k] + ayy[k], det = axx[k] * ayy[k] - axy[k] * axy[k];
+    const double lmax = 0.5 * tr + std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
+    const double v = 2.0 * lmax * p.inv_mass[k];
+    if (v > w2) { w2 = v; out.stiffest = static_cast<Index>(k); }
+  }
+  out.omega_max = std::sqrt(w2);
+  out.dt_limit = w2 > 0 ? 2.0 / out.omega_max : INFINITY;
+  return out;
+}
+
+}  // namespace lsm

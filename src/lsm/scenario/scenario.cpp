@@ -1,0 +1,560 @@
+#include "lsm/scenario/scenario.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <toml++/toml.h>
+#include <utility>
+
+#include "lsm/scenario/schema.hpp"
+
+namespace lsm {
+namespace {
+
+template <typename... Args>
+[[noreturn]] void fail(fmt::format_string<Args...> format, Args&&... args) {
+  throw ScenarioError(fmt::format(format, std::forward<Args>(args)...));
+}
+
+std::string join_path(std::string_view prefix, std::string_view name) {
+  return prefix.empty() ? std::string(name) : fmt::format("{}.{}", prefix, name);
+}
+
+std::string_view type_name(const toml::node& node) {
+  switch (node.type()) {
+    case toml::node_type::table: return "table";
+    case toml::node_type::array: return "array";
+    case toml::node_type::string: return "string";
+    case toml::node_type::integer: return "integer";
+    case toml::node_type::floating_point: return "float";
+    case toml::node_type::boolean: return "bool";
+    case toml::node_type::date: return "date";
+    case toml::node_type::time: return "time";
+    case toml::node_type::date_time: return "date-time";
+    case toml::node_type::none: break;
+  }
+  return "nothing";
+}
+
+// ---- schema lookups ----------------------------------------------------------------------------
+
+bool schema_has_prefix(std::string_view prefix) {
+  return std::ranges::any_of(scenario_schema(), [&](const KeyDef& k) { return k.path.starts_with(prefix); });
+}
+// "time", "bond": a [table] of keys.
+bool is_table_section(std::string_view path) { return !path.empty() && schema_has_prefix(join_path(path, "")); }
+// "particle", "bond.pair": an [[array of tables]]; its keys are "particle[].x".
+bool is_array_section(std::string_view path) { return schema_has_prefix(fmt::format("{}[].", path)); }
+
+// Sections in schema order: "", "lattice", "particle[]", "bond", "bond.pair[]", ...
+std::vector<std::string_view> schema_sections() {
+  std::vector<std::string_view> sections;
+  for (const KeyDef& key : scenario_schema())
+    if (std::ranges::find(sections, key.section()) == sections.end()) sections.push_back(key.section());
+  return sections;
+}
+
+// Optimal-string-alignment distance: edits, with a swap of neighbours counting as one.
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));
+  for (std::size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (std::size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i)
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  return d[a.size()][b.size()];
+}
+
+// `schema_path` is the unknown key in schema form ("particle[].rdius"); `where` is how it is shown.
+std::string unknown_key_message(std::string_view schema_path, std::string_view where) {
+  std::vector<std::string> candidates;
+  for (const KeyDef& key : scenario_schema()) candidates.push_back(key.path);
+  for (std::string_view section : schema_sections()) {
+    if (section.ends_with("[]")) section.remove_suffix(2);
+    if (!section.empty()) candidates.emplace_back(section);
+  }
+  std::string best;
+  std::size_t best_distance = std::max<std::size_t>(1, std::min<std::size_t>(3, schema_path.size() / 4)) + 1;
+  for (const std::string& candidate : candidates) {
+    const std::size_t d = edit_distance(schema_path, candidate);
+    if (d < best_distance) best_distance = d, best = candidate;
+  }
+  if (best.empty()) return fmt::format("unknown key '{}'", where);
+  return fmt::format("unknown key '{}' (did you mean '{}'?)", where, best);
+}
+
+// ---- validation of one value -------------------------------------------------------------------
+
+std::string describe_value(double v) { return fmt::format("{}", v); }
+std::string describe_value(std::int64_t v) { return fmt::format("{}", v); }
+
+void check_range(const KeyDef& key, double value, std::string_view where, const std::string& shown) {
+  const bool above_min = !key.min || (key.min->inclusive ? value >= key.min->value : value > key.min->value);
+  const bool below_max = !key.max || (key.max->inclusive ? value <= key.max->value : value < key.max->value);
+  if (!above_min || !below_max) fail("{}: must be {}, got {}", where, describe_allowed(key), shown);
+}
+
+double as_double(const toml::node& node) {
+  return node.is_integer() ? static_cast<double>(node.as_integer()->get()) : node.as_floating_point()->get();
+}
+
+void check_number(const KeyDef& key, const toml::node& node, std::string_view where) {
+  if (!node.is_number()) fail("{}: expected float, got {}", where, type_name(node));
+  const double value = as_double(node);
+  if (!std::isfinite(value)) fail("{}: must be a finite number, got {}", where, value);
+  check_range(key, value, where, describe_value(value));
+}
+
+void check_value(const KeyDef& key, const toml::node& node, std::string_view where) {
+  switch (key.type) {
+    case KeyType::integer: {
+      if (!node.is_integer()) fail("{}: expected integer, got {}", where, type_name(node));
+      const std::int64_t value = node.as_integer()->get();
+      check_range(key, static_cast<double>(value), where, describe_value(value));
+      return;
+    }
+    case KeyType::floating: check_number(key, node, where); return;
+    case KeyType::string:
+      if (!node.is_string()) fail("{}: expected string, got {}", where, type_name(node));
+      return;
+    case KeyType::boolean:
+      if (!node.is_boolean()) fail("{}: expected bool, got {}", where, type_name(node));
+      return;
+    case KeyType::choice: {
+      if (!node.is_string()) fail("{}: expected string, got {}", where, type_name(node));
+      const std::string& value = node.as_string()->get();
+      if (std::ranges::find(key.choices, value) == key.choices.end())
+        fail("{}: must be {}, got \"{}\"", where, describe_allowed(key), value);
+      return;
+    }
+    case KeyType::float_array: {
+      const toml::array* values = node.as_array();
+      if (!values) fail("{}: expected array of {} floats, got {}", where, key.length, type_name(node));
+      if (values->size() != key.length)
+        fail("{}: expected array of {} floats, got {} values", where, key.length, values->size());
+      for (std::size_t i = 0; i < values->size(); ++i)
+        check_number(key, (*values)[i], fmt::format("{}[{}]", where, i));
+      return;
+    }
+  }
+}
+
+// ---- validation of the tree --------------------------------------------------------------------
+
+// `schema_prefix` names the table in schema form ("", "time", "particle[]"); `where` as shown to
+// the user ("", "time", "particle[3]").
+void validate_table(const toml::table& table, const std::string& schema_prefix, const std::string& where) {
+  for (auto&& [name, node] : table) {
+    const std::string schema_path = join_path(schema_prefix, name.str());
+    const std::string node_where = join_path(where, name.str());
+    // A quoted key such as "time.dt" = 1 must not pass for the dotted path.
+    if (name.str().find_first_of(".[]") != std::string::npos)
+      fail("unknown key '{}' (a quoted key; write a dotted path without quotes)",
+           join_path(where, fmt::format("\"{}\"", name.str())));
+    if (const KeyDef* key = find_key(schema_path)) {
+      check_value(*key, node, node_where);
+    } else if (is_table_section(schema_path)) {
+      const toml::table* sub = node.as_table();
+      if (!sub) fail("{}: expected table, got {}", node_where, type_name(node));
+      validate_table(*sub, schema_path, node_where);
+    } else if (is_array_section(schema_path)) {
+      const toml::array* entries = node.as_array();
+      if (!entries) fail("{}: expected array of tables ([[{}]]), got {}", node_where, node_where, type_name(node));
+      for (std::size_t i = 0; i < entries->size(); ++i) {
+        const std::string entry_where = fmt::format("{}[{}]", node_where, i);
+        const toml::table* entry = (*entries)[i].as_table();
+        if (!entry) fail("{}: expected table, got {}", entry_where, type_name((*entries)[i]));
+        validate_table(*entry, schema_path + "[]", entry_where);
+      }
+    } else {
+      fail("{}", unknown_key_message(schema_path, node_where));
+    }
+  }
+  for (const KeyDef& key : scenario_schema())
+    if (key.presence == Presence::required && key.section() == schema_prefix && !table.contains(key.name()))
+      fail("{}: required key missing", join_path(where, key.name()));
+}
+
+void validate_document(const toml::table& doc) {
+  validate_table(doc, "", "");
+  // Required keys of tables that are absent altogether (keys inside arrays are checked per entry).
+  for (const KeyDef& key : scenario_schema())
+    if (key.presence == Presence::required && key.path.find("[]") == std::string::npos &&
+        !doc.at_path(key.path))
+      fail("{}: required key missing", key.path);
+}
+
+// ---- overrides ---------------------------------------------------------------------------------
+
+std::string trim(std::string_view s) {
+  const auto first = s.find_first_not_of(" \t");
+  if (first == std::string_view::npos) return {};
+  const auto last = s.find_last_not_of(" \t");
+  return std::string(s.substr(first, last - first + 1));
+}
+
+// The table at dotted `section` inside `root`, created if absent.
+toml::table& table_at(toml::table& root, std::string_view section, std::string_view context) {
+  toml::table* table = &root;
+  while (!section.empty()) {
+    const auto dot = section.find('.');
+    const std::string part(section.substr(0, dot));
+    section = dot == std::string_view::npos ? std::string_view{} : section.substr(dot + 1);
+    if (!table->contains(part)) table->insert(part, toml::table{});
+    table = table->get(part)->as_table();
+    if (!table) fail("{}: '{}' is not a table", context, part);
+  }
+  return *table;
+}
+
+void apply_override(toml::table& doc, std::string_view text) {
+  const auto eq = text.find('=');
+  if (eq == std::string_view::npos) fail("override '{}': expected section.key=value", text);
+  const std::string path = trim(text.substr(0, eq));
+  const std::string value_text = trim(text.substr(eq + 1));
+  const KeyDef* key = find_key(path);
+  if (!key) fail("override '{}': {}", text, unknown_key_message(path, path));
+  if (key->path.find("[]") != std::string::npos)
+    fail("override '{}': '{}' is inside an array of tables and cannot be overridden", text, path);
+
+  std::optional<toml::table> parsed;
+  try {
+    parsed = toml::parse("value = " + value_text);
+  } catch (const toml::parse_error&) {
+    // Not TOML: fine for a string key (a bare word), an error otherwise.
+  }
+  const toml::node* value = parsed ? parsed->get("value") : nullptr;
+  const bool wants_string = key->type == KeyType::string || key->type == KeyType::choice;
+
+  toml::table& target = table_at(doc, key->section(), fmt::format("override '{}'", text));
+  const std::string name(key->name());
+  if (wants_string && !(value && value->is_string()))
+    target.insert_or_assign(name, value_text);
+  else if (!value)
+    fail("override '{}': {}: '{}' is not a TOML value", text, path, value_text);
+  else
+    value->visit([&](const auto& v) { target.insert_or_assign(name, v); });
+}
+
+// ---- resolution: every key present, in its canonical type --------------------------------------
+
+// Copies `node` into `target` as the key's canonical type (an integer given for a float becomes a float).
+void put(toml::table& target, const KeyDef& key, const toml::node& node) {
+  const std::string name(key.name());
+  switch (key.type) {
+    case KeyType::integer: target.insert_or_assign(name, node.as_integer()->get()); return;
+    case KeyType::floating: target.insert_or_assign(name, as_double(node)); return;
+    case KeyType::string:
+    case KeyType::choice: target.insert_or_assign(name, node.as_string()->get()); return;
+    case KeyType::boolean: target.insert_or_assign(name, node.as_boolean()->get()); return;
+    case KeyType::float_array: {
+      toml::array values;
+      for (const toml::node& element : *node.as_array()) values.push_back(as_double(element));
+      target.insert_or_assign(name, std::move(values));
+      return;
+    }
+  }
+}
+
+// The schema default as a TOML value; a malformed default is a bug in schema.cpp, caught by any test.
+toml::table parse_default(const KeyDef& key) {
+  toml::table parsed;
+  try {
+    parsed = toml::parse("value = " + key.default_text);
+  } catch (const toml::parse_error&) {
+    fail("schema: default '{}' of {} is not TOML", key.default_text, key.path);
+  }
+  check_value(key, *parsed.get("value"), fmt::format("schema default of {}", key.path));
+  return parsed;
+}
+
+// Fills `target` with every key of `section`: the value in `given` if there, else the default.
+void fill_section(toml::table& target, const toml::table* given, std::string_view section) {
+  for (const KeyDef& key : scenario_schema()) {
+    if (key.section() != section) continue;
+    if (const toml::node* node = given ? given->get(key.name()) : nullptr)
+      put(target, key, *node);
+    else if (key.presence == Presence::defaulted)
+      put(target, key, *parse_default(key).get("value"));
+  }
+}
+
+toml::table resolve(const toml::table& doc, std::string_view default_name) {
+  toml::table resolved;
+  for (std::string_view section : schema_sections()) {
+    if (section.ends_with("[]")) {
+      const std::string_view list_path = section.substr(0, section.size() - 2);
+      const toml::array* entries = doc.at_path(list_path).as_array();
+      if (!entries || entries->empty()) continue;
+      toml::array filled;
+      for (const toml::node& entry : *entries) {
+        toml::table t;
+        fill_section(t, entry.as_table(), section);
+        filled.push_back(std::move(t));
+      }
+      const auto dot = list_path.rfind('.');
+      toml::table& parent = dot == std::string_view::npos ? resolved : table_at(resolved, list_path.substr(0, dot), "");
+      parent.insert_or_assign(dot == std::string_view::npos ? list_path : list_path.substr(dot + 1), std::move(filled));
+    } else {
+      // A lattice exists only when asked for; every other table is always filled.
+      if (section == "lattice" && !doc.contains("lattice")) continue;
+      const toml::table* given = section.empty() ? &doc : doc.at_path(section).as_table();
+      fill_section(section.empty() ? resolved : table_at(resolved, section, ""), given, section);
+    }
+  }
+  if (!resolved.contains("name")) resolved.insert("name", std::string(default_name));
+  return resolved;
+}
+
+// ---- resolved tree -> Config -------------------------------------------------------------------
+
+double number_of(const toml::table& t, std::string_view key) { return *t[key].value<double>(); }
+std::int64_t integer_of(const toml::table& t, std::string_view key) { return *t[key].value<std::int64_t>(); }
+std::string text_of(const toml::table& t, std::string_view key) { return *t[key].value<std::string>(); }
+std::optional<double> maybe_number_of(const toml::table& t, std::string_view key) {
+  return t[key].value<double>();
+}
+template <std::size_t N>
+std::array<double, N> numbers_of(const toml::table& t, std::string_view key) {
+  std::array<double, N> out{};
+  const toml::array& values = *t[key].as_array();
+  for (std::size_t i = 0; i < N; ++i) out[i] = *values[i].value<double>();
+  return out;
+}
+Boundary boundary_of(const toml::table& t, std::string_view key) {
+  return text_of(t, key) == "periodic" ? Boundary::periodic : Boundary::free;
+}
+const toml::table& section_of(const toml::table& root, std::string_view section) {
+  return *root.at_path(section).as_table();
+}
+template <typename F>
+void for_each_entry(const toml::table& root, std::string_view list_path, F&& f) {
+  if (const toml::array* entries = root.at_path(list_path).as_array())
+    for (const toml::node& entry : *entries) f(*entry.as_table());
+}
+
+Config to_config(const toml::table& r) {
+  Config c;
+  c.name = text_of(r, "name");
+  c.seed = static_cast<std::uint64_t>(integer_of(r, "seed"));
+
+  if (const toml::table* lat = r["lattice"].as_table()) {
+    LatticeConfig& l = c.lattice.emplace();
+    l.nx = static_cast<int>(integer_of(*lat, "nx"));
+    l.ny = static_cast<int>(integer_of(*lat, "ny"));
+    l.spacing = number_of(*lat, "spacing");
+    l.angle_deg = number_of(*lat, "angle");
+    l.mass = number_of(*lat, "mass");
+    l.origin = numbers_of<2>(*lat, "origin");
+  }
+  for_each_entry(r, "particle", [&](const toml::table& t) {
+    c.particles.push_back({.x = number_of(t, "x"), .y = number_of(t, "y"), .vx = number_of(t, "vx"),
+                           .vy = number_of(t, "vy"), .radius = number_of(t, "radius"),
+                           .mass = number_of(t, "mass"),
+                           .tags = static_cast<std::uint32_t>(integer_of(t, "tags"))});
+  });
+  for_each_entry(r, "bond.pair", [&](const toml::table& t) {
+    c.bonds.push_back({.i = integer_of(t, "i"), .j = integer_of(t, "j"), .k = maybe_number_of(t, "k"),
+                       .eps_c = maybe_number_of(t, "eps_c")});
+  });
+
+  const toml::table& boundary = section_of(r, "boundary");
+  c.boundary_x = boundary_of(boundary, "x");
+  c.boundary_y = boundary_of(boundary, "y");
+  if (boundary.contains("box")) c.box = numbers_of<4>(boundary, "box");
+
+  const toml::table& bond = section_of(r, "bond");
+  c.bond_k = number_of(bond, "k");
+  c.bond_eps_c = maybe_number_of(bond, "eps_c").value_or(unbreakable);
+  c.lattice_bonds = *bond["lattice"].value<bool>();
+  c.contact_k = number_of(section_of(r, "contact"), "k");
+  c.viscosity = number_of(section_of(r, "viscosity"), "nu");
+  c.gravity = numbers_of<2>(section_of(r, "gravity"), "g");
+
+  const toml::table& time = section_of(r, "time");
+  c.dt = number_of(time, "dt");
+  c.steps = integer_of(time, "steps");
+  c.initial_velocity_rms = number_of(section_of(r, "initial"), "velocity_rms");
+  c.cell_strain = numbers_of<3>(section_of(r, "cell"), "strain");
+  c.cell_strain_rate = numbers_of<3>(section_of(r, "cell"), "strain_rate");
+
+  for_each_entry(r, "prescribed", [&](const toml::table& t) {
+    c.prescribed.push_back({.name = text_of(t, "name"), .region = numbers_of<4>(t, "region"),
+                            .velocity = numbers_of<2>(t, "velocity"),
+                            .ramp_time = number_of(t, "ramp_time")});
+  });
+
+  c.skin = number_of(section_of(r, "neighbour"), "skin");
+  c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
+  c.progress_seconds = number_of(section_of(r, "output"), "progress");
+  c.overlap_tolerance = number_of(section_of(r, "check"), "overlap");
+  c.runaway_factor = number_of(section_of(r, "check"), "runaway");
+  return c;
+}
+
+// ---- resolved tree -> TOML text ----------------------------------------------------------------
+// Written by hand rather than streamed by toml++, which prints 0.2 as 0.20000000000000001 and sorts
+// keys alphabetically; here floats are shortest round-trip and keys follow the schema.
+
+std::string toml_float(double v) {
+  std::string s = fmt::format("{}", v);
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // "1" would read back as an integer
+  return s;
+}
+
+std::string toml_string(std::string_view s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    switch (ch) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      case '\r': out += "\\r"; break;
+      default:
+        if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f)
+          out += fmt::format("\\u{:04X}", static_cast<unsigned char>(ch));
+        else
+          out += ch;
+    }
+  }
+  return out + "\"";
+}
+
+std::string toml_value(const toml::node& node) {
+  if (const auto* v = node.as_integer()) return fmt::format("{}", v->get());
+  if (const auto* v = node.as_floating_point()) return toml_float(v->get());
+  if (const auto* v = node.as_boolean()) return v->get() ? "true" : "false";
+  if (const auto* v = node.as_string()) return toml_string(v->get());
+  std::vector<std::string> elements;
+  for (const toml::node& element : *node.as_array()) elements.push_back(toml_value(element));
+  return fmt::format("[{}]", fmt::join(elements, ", "));
+}
+
+void write_keys(std::string& out, const toml::table& table, std::string_view section) {
+  for (const KeyDef& key : scenario_schema())
+    if (key.section() == section)
+      if (const toml::node* node = table.get(key.name()))
+        out += fmt::format("{} = {}\n", key.name(), toml_value(*node));
+}
+
+std::string to_toml_text(const toml::table& resolved) {
+  std::string out;
+  for (std::string_view section : schema_sections()) {
+    if (section.empty()) {
+      write_keys(out, resolved, section);
+    } else if (section.ends_with("[]")) {
+      const std::string_view list_path = section.substr(0, section.size() - 2);
+      if (const toml::array* entries = resolved.at_path(list_path).as_array())
+        for (const toml::node& entry : *entries) {
+          out += fmt::format("\n[[{}]]\n", list_path);
+          write_keys(out, *entry.as_table(), section);
+        }
+    } else if (const toml::table* table = resolved.at_path(section).as_table()) {
+      out += fmt::format("\n[{}]\n", section);
+      write_keys(out, *table, section);
+    }
+  }
+  return out;
+}
+
+// ---- checks across keys ------------------------------------------------------------------------
+
+void check_rectangle(const std::array<double, 4>& r, std::string_view where) {
+  if (!(r[2] > r[0])) fail("{}: xmax must be > xmin, got [{}]", where, fmt::join(r, ", "));
+  if (!(r[3] > r[1])) fail("{}: ymax must be > ymin, got [{}]", where, fmt::join(r, ", "));
+}
+
+void check_consistency(const Config& c, std::string_view source_name) {
+  if (c.name.empty()) fail("name: must not be empty");
+  if (c.lattice && !c.particles.empty())
+    fail("lattice, particle: give either a [lattice] table or [[particle]] entries, not both");
+  if (!c.lattice && c.particles.empty())
+    fail("scenario '{}' has no particles: give a [lattice] table or [[particle]] entries", source_name);
+
+  if (c.lattice && !c.bonds.empty())
+    fail("bond.pair: explicit bonds index [[particle]] entries and cannot be used with a [lattice]");
+  const auto n = static_cast<std::int64_t>(c.particles.size());
+  std::set<std::pair<std::int64_t, std::int64_t>> bonded;
+  for (std::size_t b = 0; b < c.bonds.size(); ++b) {
+    const BondSpec& bond = c.bonds[b];
+    if (bond.i >= n) fail("bond.pair[{}].i: must index the {} particles (0 to {}), got {}", b, n, n - 1, bond.i);
+    if (bond.j >= n) fail("bond.pair[{}].j: must index the {} particles (0 to {}), got {}", b, n, n - 1, bond.j);
+    if (bond.i == bond.j) fail("bond.pair[{}]: i and j must differ, got {} and {}", b, bond.i, bond.j);
+    // A repeated pair would silently double the stiffness.
+    if (!bonded.insert(std::minmax(bond.i, bond.j)).second)
+      fail("bond.pair[{}]: particles {} and {} are already bonded", b, bond.i, bond.j);
+  }
+
+  if (!c.lattice && !c.box) {
+    if (c.boundary_x == Boundary::periodic)
+      fail("boundary.box: required when boundary.x is \"periodic\" and there is no [lattice]");
+    if (c.boundary_y == Boundary::periodic)
+      fail("boundary.box: required when boundary.y is \"periodic\" and there is no [lattice]");
+  }
+  if (c.box) check_rectangle(*c.box, "boundary.box");
+
+  std::map<std::string, std::size_t> group_index;
+  for (std::size_t g = 0; g < c.prescribed.size(); ++g) {
+    const PrescribedSpec& group = c.prescribed[g];
+    if (group.name.empty()) fail("prescribed[{}].name: must not be empty", g);
+    if (const auto [it, fresh] = group_index.emplace(group.name, g); !fresh)
+      fail("prescribed[{}].name: '{}' is already used by prescribed[{}]", g, group.name, it->second);
+    check_rectangle(group.region, fmt::format("prescribed[{}].region", g));
+  }
+}
+
+std::string single_line(std::string_view s) {
+  std::string out(s);
+  std::ranges::replace(out, '\n', ' ');
+  return out;
+}
+
+}  // namespace
+
+Config parse_scenario_string(std::string_view toml_text, const std::vector<std::string>& overrides,
+                             std::string_view source_name) {
+  toml::table doc;
+  try {
+    doc = toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& e) {
+    fail("{}:{}:{}: TOML parse error: {}", source_name, e.source().begin.line, e.source().begin.column,
+         single_line(e.description()));
+  }
+  for (const std::string& override_text : overrides) apply_override(doc, override_text);
+  validate_document(doc);
+
+  std::string default_name = std::filesystem::path(std::string(source_name)).stem().string();
+  if (default_name.empty()) default_name = "scenario";
+  const toml::table resolved = resolve(doc, default_name);
+
+  Config config = to_config(resolved);
+  check_consistency(config, source_name);
+  config.resolved_toml = to_toml_text(resolved);
+  return config;
+}
+
+Config load_scenario(const std::string& path, const std::vector<std::string>& overrides) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) fail("scenario file '{}' not found", path);
+  if (std::filesystem::is_directory(path, ec)) fail("scenario file '{}' is a directory", path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail("scenario file '{}' cannot be opened", path);
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) fail("scenario file '{}' cannot be read", path);
+  return parse_scenario_string(text.str(), overrides, path);
+}
+
+}  // namespace lsm

@@ -1,0 +1,27 @@
+#pragma once
+// Reading a scenario: TOML text + command-line overrides -> validated lsm::Config.
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "lsm/scenario/config.hpp"
+
+namespace lsm {
+
+// A scenario that cannot be run. what() is one line naming the key or file and what is wrong,
+// e.g. "time.dt: must be > 0, got -0.1" or "scenario file 'x.toml' not found".
+class ScenarioError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Reads and validates the scenario file at `path`, after applying `overrides` ("section.key=value",
+// the value written as TOML; a bare word is accepted for string keys). Throws ScenarioError.
+Config load_scenario(const std::string& path, const std::vector<std::string>& overrides = {});
+
+// The same from text; `source_name` labels parse errors and gives the default name (its stem).
+Config parse_scenario_string(std::string_view toml_text, const std::vector<std::string>& overrides = {},
+                             std::string_view source_name = "scenario.toml");
+
+}  // namespace lsm

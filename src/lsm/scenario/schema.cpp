@@ -1,0 +1,266 @@
+#include "lsm/scenario/schema.hpp"
+
+#include <fmt/format.h>
+
+#include <utility>
+
+namespace lsm {
+
+std::string_view KeyDef::section() const {
+  const auto dot = path.rfind('.');
+  return dot == std::string::npos ? std::string_view{} : std::string_view(path).substr(0, dot);
+}
+
+std::string_view KeyDef::name() const {
+  const auto dot = path.rfind('.');
+  return dot == std::string::npos ? std::string_view(path) : std::string_view(path).substr(dot + 1);
+}
+
+namespace {
+
+// Builder so that each schema row reads as one line: number("time.dt", ...).above(0).
+struct Key {
+  KeyDef def;
+  Key& above(double v) { def.min = Limit{v, false}; return *this; }
+  Key& at_least(double v) { def.min = Limit{v, true}; return *this; }
+  Key& at_most(double v) { def.max = Limit{v, true}; return *this; }
+  Key& required() {
+    def.presence = Presence::required;
+    def.default_text.clear();
+    return *this;
+  }
+  Key& absent_means(std::string meaning) {
+    def.presence = Presence::optional;
+    def.default_text = std::move(meaning);
+    return *this;
+  }
+  operator KeyDef() const { return def; }  // NOLINT: implicit by design, for the table below
+};
+
+Key make(std::string path, KeyType type, std::string unit, std::string def, std::string doc) {
+  Key k;
+  k.def.path = std::move(path);
+  k.def.type = type;
+  k.def.unit = std::move(unit);
+  k.def.default_text = std::move(def);
+  k.def.doc = std::move(doc);
+  return k;
+}
+Key integer(std::string p, std::string unit, std::string def, std::string doc) {
+  return make(std::move(p), KeyType::integer, std::move(unit), std::move(def), std::move(doc));
+}
+Key number(std::string p, std::string unit, std::string def, std::string doc) {
+  return make(std::move(p), KeyType::floating, std::move(unit), std::move(def), std::move(doc));
+}
+Key numbers(std::string p, std::size_t n, std::string unit, std::string def, std::string doc) {
+  Key k = make(std::move(p), KeyType::float_array, std::move(unit), std::move(def), std::move(doc));
+  k.def.length = n;
+  return k;
+}
+Key text(std::string p, std::string def, std::string doc) {
+  return make(std::move(p), KeyType::string, "-", std::move(def), std::move(doc));
+}
+Key flag(std::string p, std::string def, std::string doc) {
+  return make(std::move(p), KeyType::boolean, "-", std::move(def), std::move(doc));
+}
+Key choice(std::string p, std::vector<std::string> choices, std::string def, std::string doc) {
+  Key k = make(std::move(p), KeyType::choice, "-", std::move(def), std::move(doc));
+  k.def.choices = std::move(choices);
+  return k;
+}
+
+// Units, spelled once. Model units: r0 = 1, m = 1, k = 1.
+constexpr const char* length = "r0";
+constexpr const char* mass = "m";
+constexpr const char* stiffness = "k";
+constexpr const char* time_unit = "sqrt(m/k)";
+constexpr const char* velocity = "r0/sqrt(m/k)";
+constexpr const char* rate = "1/sqrt(m/k)";
+constexpr const char* acceleration = "k r0/m";
+constexpr const char* damping = "sqrt(k m)";
+constexpr const char* none = "-";
+
+struct SectionDoc {
+  std::string_view section;
+  std::string_view doc;
+};
+
+// One line per section for the Markdown reference.
+constexpr SectionDoc section_docs[] = {
+    {"", "Keys outside any table."},
+    {"lattice",
+     "A triangular lattice of identical particles, rows along the first bond direction. "
+     "Give either this table or [[particle]] entries, not both; an empty [lattice] uses the defaults."},
+    {"particle[]", "One entry per particle, for scenarios that list their particles explicitly."},
+    {"bond", "Properties shared by all bonds."},
+    {"bond.pair[]", "One entry per bond between listed particles (indices into [[particle]], from 0)."},
+    {"boundary", "Boundary conditions of the simulation cell."},
+    {"contact", "Repulsion between touching particles that are not bonded."},
+    {"viscosity", "Viscous damping."},
+    {"gravity", "Uniform body acceleration."},
+    {"time", "Time integration."},
+    {"initial", "Initial conditions."},
+    {"cell", "Homogeneous deformation of the cell."},
+    {"prescribed[]", "Groups of particles whose velocity is imposed rather than integrated."},
+    {"neighbour", "Neighbour (Verlet) list."},
+    {"output", "What is written during the run."},
+    {"check", "Sanity checks that stop a run which has gone wrong."},
+};
+
+}  // namespace
+
+const std::vector<KeyDef>& scenario_schema() {
+  static const std::vector<KeyDef> schema = {
+      text("name", "", "run name, used to label output").absent_means("file name stem"),
+      integer("seed", none, "1", "random seed (initial velocities)").at_least(0),
+
+      integer("lattice.nx", none, "16", "particles per row").at_least(1).at_most(10'000'000),
+      integer("lattice.ny", none, "16", "number of rows").at_least(1).at_most(10'000'000),
+      number("lattice.spacing", length, "1.0", "nearest-neighbour distance").above(0),
+      number("lattice.angle", "degree", "0.0", "direction of the first bond, counter-clockwise from +x"),
+      number("lattice.mass", mass, "1.0", "mass of every particle").above(0),
+      numbers("lattice.origin", 2, length, "[0.0, 0.0]", "position [x, y] of the first particle"),
+
+      number("particle[].x", length, "", "x of the centre").required(),
+      number("particle[].y", length, "", "y of the centre").required(),
+      number("particle[].vx", velocity, "0.0", "initial x velocity"),
+      number("particle[].vy", velocity, "0.0", "initial y velocity"),
+      number("particle[].radius", length, "0.5", "radius").above(0),
+      number("particle[].mass", mass, "1.0", "mass").above(0),
+      integer("particle[].tags", none, "0", "32 user bit flags carried with the particle")
+          .at_least(0)
+          .at_most(4294967295.0),
+
+      number("bond.k", stiffness, "1.0", "stiffness of every bond").above(0),
+      number("bond.eps_c", none, "", "critical strain at which a bond breaks")
+          .above(0)
+          .absent_means("none (unbreakable)"),
+      flag("bond.lattice", "true", "bond every nearest-neighbour pair of the [lattice]"),
+
+      integer("bond.pair[].i", none, "", "index of the first particle").required().at_least(0),
+      integer("bond.pair[].j", none, "", "index of the second particle").required().at_least(0),
+      number("bond.pair[].k", stiffness, "", "stiffness of this bond").above(0).absent_means("bond.k"),
+      number("bond.pair[].eps_c", none, "", "critical strain of this bond")
+          .above(0)
+          .absent_means("bond.eps_c"),
+
+      choice("boundary.x", {"free", "periodic"}, "\"free\"", "boundary condition in x"),
+      choice("boundary.y", {"free", "periodic"}, "\"free\"", "boundary condition in y"),
+      numbers("boundary.box", 4, length, "",
+              "cell [xmin, ymin, xmax, ymax]; needed for a periodic direction without [lattice]")
+          .absent_means("none (from the lattice)"),
+
+      number("contact.k", stiffness, "1.0", "stiffness of the repulsion between unbonded particles")
+          .above(0),
+
+      number("viscosity.nu", damping, "0.0", "damping force per unit velocity").at_least(0),
+
+      numbers("gravity.g", 2, acceleration, "[0.0, 0.0]", "acceleration [gx, gy] of every particle"),
+
+      number("time.dt", time_unit, "0.2", "time step").above(0),
+      integer("time.steps", none, "1000", "number of time steps").at_least(0),
+
+      number("initial.velocity_rms", velocity, "0.0",
+             "rms of random initial velocities (zero net momentum)")
+          .at_least(0),
+
+      numbers("cell.strain", 3, none, "[0.0, 0.0, 0.0]", "strain [exx, eyy, exy] applied at the start"),
+      numbers("cell.strain_rate", 3, rate, "[0.0, 0.0, 0.0]", "strain rate [exx, eyy, exy] during the run"),
+
+      text("prescribed[].name", "", "label of the group in output").required(),
+      numbers("prescribed[].region", 4, length, "",
+              "[xmin, ymin, xmax, ymax]: the particles whose centre is inside")
+          .required(),
+      numbers("prescribed[].velocity", 2, velocity, "[0.0, 0.0]", "imposed velocity [vx, vy]"),
+      number("prescribed[].ramp_time", time_unit, "0.0", "velocity ramps linearly from 0 over this time")
+          .at_least(0),
+
+      number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
+
+      integer("output.energy_interval", "steps", "100", "steps between rows of energy.csv").at_least(1),
+      number("output.progress", "s", "3.0", "wall-clock seconds between progress lines (0: none)")
+          .at_least(0),
+
+      number("check.overlap", none, "0.05", "largest allowed overlap (R_i+R_j-r)/(R_i+R_j)").at_least(0),
+      number("check.runaway", none, "0.5", "relative energy-balance error that stops the run").above(0),
+  };
+  return schema;
+}
+
+const KeyDef* find_key(std::string_view path) {
+  for (const KeyDef& key : scenario_schema())
+    if (key.path == path) return &key;
+  return nullptr;
+}
+
+std::string describe_type(const KeyDef& key) {
+  switch (key.type) {
+    case KeyType::integer: return "integer";
+    case KeyType::floating: return "float";
+    case KeyType::string: return "string";
+    case KeyType::boolean: return "bool";
+    case KeyType::float_array: return fmt::format("float[{}]", key.length);
+    case KeyType::choice: return "enum";
+  }
+  return "?";
+}
+
+std::string describe_allowed(const KeyDef& key) {
+  if (key.type == KeyType::choice) {
+    std::string out;
+    for (std::size_t i = 0; i < key.choices.size(); ++i) {
+      if (i > 0) out += i + 1 == key.choices.size() ? " or " : ", ";
+      out += fmt::format("\"{}\"", key.choices[i]);
+    }
+    return out;
+  }
+  const auto lower = [](const Limit& l) { return fmt::format("{} {}", l.inclusive ? ">=" : ">", l.value); };
+  const auto upper = [](const Limit& l) { return fmt::format("{} {}", l.inclusive ? "<=" : "<", l.value); };
+  if (key.min && key.max) return lower(*key.min) + " and " + upper(*key.max);
+  if (key.min) return lower(*key.min);
+  if (key.max) return upper(*key.max);
+  return "any";
+}
+
+std::string describe_default(const KeyDef& key) {
+  return key.presence == Presence::required ? "required" : key.default_text;
+}
+
+std::string schema_markdown() {
+  std::string out =
+      "# Scenario keys\n"
+      "\n"
+      "A scenario is a TOML file; this is every key it may contain. Unknown keys, wrong types and\n"
+      "out-of-range values are errors. Any key outside an array of tables can be overridden on the\n"
+      "command line as `section.key=value` (for example `time.dt=0.1` or `boundary.x=periodic`).\n"
+      "\n"
+      "All quantities are in model units: r0 = 1 (lattice spacing), m = 1 (particle mass),\n"
+      "k = 1 (bond stiffness), so time is in sqrt(m/k). A unit of \"-\" means dimensionless.\n"
+      "\n"
+      "This file is generated from `src/lsm/scenario/schema.cpp` by `lsm keys`; do not edit it by hand.\n";
+
+  std::string_view current_section = "\x01";  // differs from every real section, so the first key opens one
+  for (const KeyDef& key : scenario_schema()) {
+    const std::string_view section = key.section();
+    if (section != current_section) {
+      current_section = section;
+      std::string heading = "Top level";
+      if (section.ends_with("[]"))
+        heading = fmt::format("[[{}]]", section.substr(0, section.size() - 2));
+      else if (!section.empty())
+        heading = fmt::format("[{}]", section);
+      out += fmt::format("\n## {}\n\n", heading);
+      for (const SectionDoc& s : section_docs)
+        if (s.section == section) out += fmt::format("{}\n\n", s.doc);
+      out += "| key | type | unit | default | allowed | meaning |\n";
+      out += "|---|---|---|---|---|---|\n";
+    }
+    const std::string def = describe_default(key);
+    const bool literal = key.presence == Presence::defaulted;  // a TOML value, shown as code
+    out += fmt::format("| `{}` | {} | {} | {} | {} | {} |\n", key.path, describe_type(key), key.unit,
+                       literal ? fmt::format("`{}`", def) : def, describe_allowed(key), key.doc);
+  }
+  return out;
+}
+
+}  // namespace lsm

@@ -1,0 +1,363 @@
+// Scenario schema and parser: defaults, every kind of error, overrides, round trip, docs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "lsm/scenario/scenario.hpp"
+#include "lsm/scenario/schema.hpp"
+
+namespace {
+
+using lsm::Boundary;
+using lsm::Config;
+using lsm::ScenarioError;
+
+Config parse(std::string_view text, const std::vector<std::string>& overrides = {}) {
+  return lsm::parse_scenario_string(text, overrides, "test.toml");
+}
+
+// The message of the ScenarioError that parsing `text` must throw.
+std::string error_of(std::string_view text, const std::vector<std::string>& overrides = {}) {
+  try {
+    parse(text, overrides);
+  } catch (const ScenarioError& e) {
+    const std::string message = e.what();
+    EXPECT_EQ(message.find('\n'), std::string::npos) << "error message must be one line: " << message;
+    return message;
+  }
+  ADD_FAILURE() << "expected a ScenarioError for:\n" << text;
+  return {};
+}
+
+// Every field except resolved_toml (Config has no operator==; it is a plain contract struct).
+void expect_same(const Config& a, const Config& b) {
+  EXPECT_EQ(a.name, b.name);
+  EXPECT_EQ(a.seed, b.seed);
+  ASSERT_EQ(a.lattice.has_value(), b.lattice.has_value());
+  if (a.lattice) {
+    EXPECT_EQ(a.lattice->nx, b.lattice->nx);
+    EXPECT_EQ(a.lattice->ny, b.lattice->ny);
+    EXPECT_EQ(a.lattice->spacing, b.lattice->spacing);
+    EXPECT_EQ(a.lattice->angle_deg, b.lattice->angle_deg);
+    EXPECT_EQ(a.lattice->mass, b.lattice->mass);
+    EXPECT_EQ(a.lattice->origin, b.lattice->origin);
+  }
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  for (std::size_t i = 0; i < a.particles.size(); ++i) {
+    const auto &p = a.particles[i], &q = b.particles[i];
+    EXPECT_EQ(p.x, q.x);
+    EXPECT_EQ(p.y, q.y);
+    EXPECT_EQ(p.vx, q.vx);
+    EXPECT_EQ(p.vy, q.vy);
+    EXPECT_EQ(p.radius, q.radius);
+    EXPECT_EQ(p.mass, q.mass);
+    EXPECT_EQ(p.tags, q.tags);
+  }
+  ASSERT_EQ(a.bonds.size(), b.bonds.size());
+  for (std::size_t i = 0; i < a.bonds.size(); ++i) {
+    EXPECT_EQ(a.bonds[i].i, b.bonds[i].i);
+    EXPECT_EQ(a.bonds[i].j, b.bonds[i].j);
+    EXPECT_EQ(a.bonds[i].k, b.bonds[i].k);
+    EXPECT_EQ(a.bonds[i].eps_c, b.bonds[i].eps_c);
+  }
+  EXPECT_EQ(a.boundary_x, b.boundary_x);
+  EXPECT_EQ(a.boundary_y, b.boundary_y);
+  EXPECT_EQ(a.box, b.box);
+  EXPECT_EQ(a.bond_k, b.bond_k);
+  EXPECT_EQ(a.bond_eps_c, b.bond_eps_c);
+  EXPECT_EQ(a.lattice_bonds, b.lattice_bonds);
+  EXPECT_EQ(a.contact_k, b.contact_k);
+  EXPECT_EQ(a.viscosity, b.viscosity);
+  EXPECT_EQ(a.gravity, b.gravity);
+  EXPECT_EQ(a.dt, b.dt);
+  EXPECT_EQ(a.steps, b.steps);
+  EXPECT_EQ(a.initial_velocity_rms, b.initial_velocity_rms);
+  EXPECT_EQ(a.cell_strain, b.cell_strain);
+  EXPECT_EQ(a.cell_strain_rate, b.cell_strain_rate);
+  ASSERT_EQ(a.prescribed.size(), b.prescribed.size());
+  for (std::size_t i = 0; i < a.prescribed.size(); ++i) {
+    EXPECT_EQ(a.prescribed[i].name, b.prescribed[i].name);
+    EXPECT_EQ(a.prescribed[i].region, b.prescribed[i].region);
+    EXPECT_EQ(a.prescribed[i].velocity, b.prescribed[i].velocity);
+    EXPECT_EQ(a.prescribed[i].ramp_time, b.prescribed[i].ramp_time);
+  }
+  EXPECT_EQ(a.skin, b.skin);
+  EXPECT_EQ(a.energy_interval, b.energy_interval);
+  EXPECT_EQ(a.progress_seconds, b.progress_seconds);
+  EXPECT_EQ(a.overlap_tolerance, b.overlap_tolerance);
+  EXPECT_EQ(a.runaway_factor, b.runaway_factor);
+}
+
+constexpr const char* two_particles = R"(
+[[particle]]
+x = 0.0
+y = 0.0
+[[particle]]
+x = 1.0
+y = 0
+)";
+
+// ---- valid scenarios ---------------------------------------------------------------------------
+
+TEST(Scenario, EmptyLatticeGivesTheDefaultsOfConfigHpp) {
+  // The schema's defaults and config.hpp's member initialisers must agree.
+  Config expected;
+  expected.name = "test";
+  expected.lattice = lsm::LatticeConfig{};
+  const Config parsed = parse("[lattice]\n");
+  expect_same(parsed, expected);
+  EXPECT_TRUE(std::isinf(parsed.bond_eps_c));
+  EXPECT_FALSE(parsed.resolved_toml.empty());
+}
+
+TEST(Scenario, ParticleListWithBonds) {
+  const Config c = parse(std::string(two_particles) + R"(
+[[particle]]
+x = 0.5
+y = 0.8
+radius = 0.4
+mass = 2
+tags = 5
+vx = 0.1
+[bond]
+k = 2.0
+eps_c = 0.05
+[[bond.pair]]
+i = 0
+j = 1
+[[bond.pair]]
+i = 1
+j = 2
+k = 3
+eps_c = 0.1
+)");
+  EXPECT_FALSE(c.lattice);
+  ASSERT_EQ(c.particles.size(), 3u);
+  EXPECT_EQ(c.particles[1].x, 1.0);
+  EXPECT_EQ(c.particles[1].radius, 0.5);
+  EXPECT_EQ(c.particles[2].mass, 2.0);
+  EXPECT_EQ(c.particles[2].tags, 5u);
+  EXPECT_EQ(c.particles[2].vx, 0.1);
+  EXPECT_EQ(c.bond_k, 2.0);
+  EXPECT_EQ(c.bond_eps_c, 0.05);
+  ASSERT_EQ(c.bonds.size(), 2u);
+  EXPECT_FALSE(c.bonds[0].k);  // inherits bond.k
+  EXPECT_FALSE(c.bonds[0].eps_c);
+  EXPECT_EQ(c.bonds[1].k, 3.0);
+  EXPECT_EQ(c.bonds[1].eps_c, 0.1);
+}
+
+TEST(Scenario, IntegerAcceptedForFloat) {
+  const Config c = parse("[lattice]\n[time]\ndt = 1\n");
+  EXPECT_EQ(c.dt, 1.0);
+}
+
+TEST(Scenario, PeriodicBoxAndPrescribedGroups) {
+  const Config c = parse(std::string(two_particles) + R"(
+[boundary]
+x = "periodic"
+box = [-1, -1, 3, 2]
+[[prescribed]]
+name = "top"
+region = [-1, 0.5, 3, 2]
+velocity = [0.01, 0]
+ramp_time = 10
+)");
+  EXPECT_EQ(c.boundary_x, Boundary::periodic);
+  EXPECT_EQ(c.boundary_y, Boundary::free);
+  ASSERT_TRUE(c.box);
+  EXPECT_EQ((*c.box)[2], 3.0);
+  ASSERT_EQ(c.prescribed.size(), 1u);
+  EXPECT_EQ(c.prescribed[0].name, "top");
+  EXPECT_EQ(c.prescribed[0].velocity[0], 0.01);
+  EXPECT_EQ(c.prescribed[0].ramp_time, 10.0);
+}
+
+TEST(Scenario, LoadsFileAndNamesRunAfterItsStem) {
+  const auto path = std::filesystem::temp_directory_path() / "lsm_test_scenario_stem.toml";
+  std::ofstream(path) << "[lattice]\nnx = 4\n";
+  const Config c = lsm::load_scenario(path.string(), {"lattice.ny=6"});
+  std::filesystem::remove(path);
+  EXPECT_EQ(c.name, "lsm_test_scenario_stem");
+  EXPECT_EQ(c.lattice->nx, 4);
+  EXPECT_EQ(c.lattice->ny, 6);
+}
+
+// ---- overrides ---------------------------------------------------------------------------------
+
+TEST(Scenario, OverridesSetValues) {
+  const Config c = parse("[lattice]\n[time]\ndt = 0.5\n",
+                         {"time.dt=0.1", "boundary.x=periodic", "boundary.y = \"periodic\"", "name=run7",
+                          "bond.eps_c=0.02", "gravity.g=[0, -0.001]", "bond.lattice=false"});
+  EXPECT_EQ(c.dt, 0.1);
+  EXPECT_EQ(c.boundary_x, Boundary::periodic);
+  EXPECT_EQ(c.boundary_y, Boundary::periodic);
+  EXPECT_EQ(c.name, "run7");
+  EXPECT_EQ(c.bond_eps_c, 0.02);
+  EXPECT_EQ(c.gravity[1], -0.001);
+  EXPECT_FALSE(c.lattice_bonds);
+}
+
+TEST(Scenario, OverrideErrors) {
+  const std::string unknown = error_of("[lattice]\n", {"time.dtt=0.1"});
+  EXPECT_NE(unknown.find("unknown key 'time.dtt' (did you mean 'time.dt'?)"), std::string::npos) << unknown;
+  EXPECT_NE(error_of("[lattice]\n", {"time.dt"}).find("time.dt"), std::string::npos);
+  EXPECT_NE(error_of("[lattice]\n", {"time.dt=fast"}).find("time.dt"), std::string::npos);
+  EXPECT_NE(error_of("[lattice]\n", {"particle[].x=1"}).find("particle[].x"), std::string::npos);
+  // An override is validated like the file.
+  EXPECT_EQ(error_of("[lattice]\n", {"bond.k=-1"}), "bond.k: must be > 0, got -1");
+  EXPECT_EQ(error_of("[lattice]\n", {"time.dt=0"}), "time.dt: must be > 0, got 0");
+}
+
+// ---- errors ------------------------------------------------------------------------------------
+
+TEST(Scenario, UnknownKeysSuggestTheNearest) {
+  EXPECT_EQ(error_of("[lattice]\n[time]\ndtt = 0.1\n"), "unknown key 'time.dtt' (did you mean 'time.dt'?)");
+  EXPECT_EQ(error_of("[lattice]\n[tme]\ndt = 0.1\n"), "unknown key 'tme' (did you mean 'time'?)");
+  EXPECT_EQ(error_of("[[particle]]\nx = 0\ny = 0\nrdius = 1\n"),
+            "unknown key 'particle[0].rdius' (did you mean 'particle[].radius'?)");
+  EXPECT_EQ(error_of("[lattice]\ncolour = 3\n"), "unknown key 'lattice.colour'");
+  // A quoted dotted key is a different key from the dotted path.
+  EXPECT_EQ(error_of("\"time.dt\" = 0.1\n[lattice]\n"),
+            "unknown key '\"time.dt\"' (a quoted key; write a dotted path without quotes)");
+}
+
+TEST(Scenario, WrongTypes) {
+  EXPECT_EQ(error_of("[lattice]\nnx = \"big\"\n"), "lattice.nx: expected integer, got string");
+  EXPECT_EQ(error_of("[lattice]\nnx = 16.0\n"), "lattice.nx: expected integer, got float");
+  EXPECT_EQ(error_of("[lattice]\nspacing = true\n"), "lattice.spacing: expected float, got bool");
+  EXPECT_EQ(error_of("[lattice]\n[bond]\nlattice = 1\n"), "bond.lattice: expected bool, got integer");
+  EXPECT_EQ(error_of("[lattice]\ntime = 3\n"), "unknown key 'lattice.time'");
+  EXPECT_EQ(error_of("time = 3\n[lattice]\n"), "time: expected table, got integer");
+  EXPECT_EQ(error_of("[particle]\nx = 0\ny = 0\n"), "particle: expected array of tables ([[particle]]), got table");
+  EXPECT_EQ(error_of("[lattice]\n[gravity]\ng = [0, \"down\"]\n"), "gravity.g[1]: expected float, got string");
+}
+
+TEST(Scenario, OutOfRangeValues) {
+  EXPECT_EQ(error_of("[lattice]\n[bond]\nk = -1\n"), "bond.k: must be > 0, got -1");
+  EXPECT_EQ(error_of(std::string(two_particles) + "mass = 0\n"), "particle[1].mass: must be > 0, got 0");
+  EXPECT_EQ(error_of("[lattice]\nmass = 0.0\n"), "lattice.mass: must be > 0, got 0");
+  EXPECT_EQ(error_of("[lattice]\nnx = 0\n"), "lattice.nx: must be >= 1 and <= 10000000, got 0");
+  EXPECT_EQ(error_of("[lattice]\n[time]\ndt = -0.1\n"), "time.dt: must be > 0, got -0.1");
+  EXPECT_EQ(error_of("[lattice]\n[time]\nsteps = -1\n"), "time.steps: must be >= 0, got -1");
+  EXPECT_EQ(error_of("[lattice]\n[output]\nenergy_interval = 0\n"), "output.energy_interval: must be >= 1, got 0");
+  EXPECT_EQ(error_of("[lattice]\n[viscosity]\nnu = -1e-3\n"), "viscosity.nu: must be >= 0, got -0.001");
+  EXPECT_EQ(error_of("[lattice]\n[bond]\neps_c = 0\n"), "bond.eps_c: must be > 0, got 0");
+  EXPECT_EQ(error_of("[lattice]\n[neighbour]\nskin = 0\n"), "neighbour.skin: must be > 0, got 0");
+  EXPECT_EQ(error_of("[lattice]\n[time]\ndt = nan\n"), "time.dt: must be a finite number, got nan");
+}
+
+TEST(Scenario, BadEnumAndArrayLength) {
+  EXPECT_EQ(error_of("[lattice]\n[boundary]\nx = \"wrap\"\n"),
+            "boundary.x: must be \"free\" or \"periodic\", got \"wrap\"");
+  EXPECT_EQ(error_of("[lattice]\n[gravity]\ng = [0, -1, 0]\n"), "gravity.g: expected array of 2 floats, got 3 values");
+  EXPECT_EQ(error_of("[lattice]\norigin = 1\n"), "lattice.origin: expected array of 2 floats, got integer");
+}
+
+TEST(Scenario, MissingRequiredKey) {
+  EXPECT_EQ(error_of("[[particle]]\nx = 0\n"), "particle[0].y: required key missing");
+  EXPECT_EQ(error_of(std::string(two_particles) + "[[prescribed]]\nname = \"a\"\n"),
+            "prescribed[0].region: required key missing");
+}
+
+TEST(Scenario, FileErrors) {
+  try {
+    lsm::load_scenario("/nonexistent/dir/x.toml");
+    FAIL() << "expected ScenarioError";
+  } catch (const ScenarioError& e) {
+    EXPECT_STREQ(e.what(), "scenario file '/nonexistent/dir/x.toml' not found");
+  }
+  const std::string parse_error = error_of("[lattice]\nnx = = 3\n");
+  EXPECT_EQ(parse_error.rfind("test.toml:2:", 0), 0u) << parse_error;
+  EXPECT_NE(parse_error.find("TOML parse error"), std::string::npos) << parse_error;
+}
+
+TEST(Scenario, CrossFieldChecks) {
+  EXPECT_NE(error_of("[lattice]\n" + std::string(two_particles)).find("not both"), std::string::npos);
+  EXPECT_NE(error_of("[time]\ndt = 0.1\n").find("no particles"), std::string::npos);
+  EXPECT_EQ(error_of(std::string(two_particles) + "[[bond.pair]]\ni = 0\nj = 2\n"),
+            "bond.pair[0].j: must index the 2 particles (0 to 1), got 2");
+  EXPECT_EQ(error_of(std::string(two_particles) + "[[bond.pair]]\ni = 1\nj = 1\n"),
+            "bond.pair[0]: i and j must differ, got 1 and 1");
+  EXPECT_EQ(error_of(std::string(two_particles) + "[[bond.pair]]\ni = 0\nj = 1\n[[bond.pair]]\ni = 1\nj = 0\n"),
+            "bond.pair[1]: particles 1 and 0 are already bonded");
+  EXPECT_NE(error_of("[lattice]\n[[bond.pair]]\ni = 0\nj = 1\n").find("bond.pair"), std::string::npos);
+  EXPECT_EQ(error_of(std::string(two_particles) + "[boundary]\ny = \"periodic\"\n"),
+            "boundary.box: required when boundary.y is \"periodic\" and there is no [lattice]");
+  EXPECT_EQ(error_of(std::string(two_particles) + "[boundary]\nbox = [0, 0, 0, 1]\n"),
+            "boundary.box: xmax must be > xmin, got [0, 0, 0, 1]");
+  EXPECT_EQ(error_of(std::string(two_particles) + "[boundary]\nbox = [0, 1, 2, 1]\n"),
+            "boundary.box: ymax must be > ymin, got [0, 1, 2, 1]");
+  EXPECT_EQ(error_of(std::string(two_particles) +
+                     "[[prescribed]]\nname = \"a\"\nregion = [0, 0, 1, 1]\n"
+                     "[[prescribed]]\nname = \"a\"\nregion = [0, 0, 1, 1]\n"),
+            "prescribed[1].name: 'a' is already used by prescribed[0]");
+  // A periodic lattice gives its own box.
+  EXPECT_NO_THROW(parse("[lattice]\n[boundary]\nx = \"periodic\"\ny = \"periodic\"\n"));
+}
+
+// ---- provenance --------------------------------------------------------------------------------
+
+TEST(Scenario, ResolvedTomlRoundTrips) {
+  const std::vector<std::string> scenarios = {
+      "[lattice]\nnx = 8\nangle = 30\norigin = [0.25, -1]\n[bond]\neps_c = 0.0123456789012345\n"
+      "[boundary]\nx = \"periodic\"\n[[prescribed]]\nname = \"base\"\nregion = [-1, -1, 9, 0.1]\n",
+      std::string(two_particles) +
+          "[[particle]]\nx = 0.1\ny = 0.3\nvy = -0.7\ntags = 4294967295\n"
+          "[[bond.pair]]\ni = 0\nj = 1\nk = 2.5\n[[bond.pair]]\ni = 2\nj = 1\n"
+          "[boundary]\nbox = [-2, -2, 3, 3]\ny = \"periodic\"\n"
+          "[cell]\nstrain = [0.001, 0, -1e-9]\nstrain_rate = [0, 1e-6, 0]\n"
+          "[gravity]\ng = [0, -0.1]\n[initial]\nvelocity_rms = 0.01\n"
+          "[output]\nprogress = 0\n[check]\noverlap = 0.1\n",
+  };
+  for (const std::string& text : scenarios) {
+    const Config first = parse(text, {"seed=42", "time.steps=17", R"(name=run "a\b")"});
+    EXPECT_EQ(first.name, R"(run "a\b")");
+    const Config second = lsm::parse_scenario_string(first.resolved_toml, {}, "elsewhere.toml");
+    expect_same(first, second);
+    EXPECT_EQ(first.resolved_toml, second.resolved_toml);
+  }
+}
+
+TEST(Scenario, ResolvedTomlHasEveryDefault) {
+  const Config c = parse("[lattice]\n");
+  for (const char* line : {"dt = 0.2", "steps = 1000", "skin = 0.3", "nx = 16", "name = \"test\"", "lattice = true",
+                           "x = \"free\"", "energy_interval = 100"})
+    EXPECT_NE(c.resolved_toml.find(line), std::string::npos) << line << " missing in:\n" << c.resolved_toml;
+  EXPECT_EQ(c.resolved_toml.find("eps_c"), std::string::npos) << "unbreakable bonds are written as no eps_c";
+}
+
+// ---- schema ------------------------------------------------------------------------------------
+
+TEST(Schema, EveryKeyIsDocumentedOnce) {
+  std::set<std::string> paths;
+  for (const lsm::KeyDef& key : lsm::scenario_schema()) {
+    EXPECT_TRUE(paths.insert(key.path).second) << key.path << " declared twice";
+    EXPECT_FALSE(key.doc.empty()) << key.path;
+    EXPECT_FALSE(key.unit.empty()) << key.path;
+    EXPECT_EQ(lsm::find_key(key.path), &key);
+  }
+  EXPECT_EQ(lsm::find_key("time.dtt"), nullptr);
+}
+
+TEST(Schema, MarkdownMatchesCommittedDocs) {
+  const std::filesystem::path doc_path = std::filesystem::path(LSM_SOURCE_DIR) / "docs" / "scenario.md";
+  const std::string generated = lsm::schema_markdown();
+  if (std::getenv("LSM_REGENERATE_DOCS")) std::ofstream(doc_path, std::ios::binary) << generated;
+  std::ifstream in(doc_path, std::ios::binary);
+  ASSERT_TRUE(in) << doc_path << " is missing";
+  std::stringstream committed;
+  committed << in.rdbuf();
+  EXPECT_EQ(committed.str(), generated)
+      << doc_path << " is stale: run `LSM_REGENERATE_DOCS=1 lsm_tests --gtest_filter=Schema.*` "
+      << "(or `lsm keys > docs/scenario.md`) and commit it";
+}
+
+}  // namespace

@@ -63,7 +63,8 @@ double pair_loop(Model& m, const PairList& pl) {
 
 }  // namespace
 
-ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool breaking) {
+ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool breaking,
+                         double half_step) {
   ParticleStore& p = m.particles;
   const std::size_t n = p.size();
   const double gx = m.gravity[0], gy = m.gravity[1];
@@ -84,7 +85,10 @@ ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool break
     const Index i = b.i[q], j = b.j[q];
     const double dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
     const double dy = p.y[j] - p.y[i] + b.image_y[q] * m.box.length[1];
-    out.fracture += bond_energy(b.k[q], b.r0[q], std::sqrt(dx * dx + dy * dy));
+    const double r = std::sqrt(dx * dx + dy * dy);
+    const double s = bond_force_factor(b.k[q], b.r0[q], r);
+    const double opening = dx * (p.vx[j] - p.vx[i]) + dy * (p.vy[j] - p.vy[i]);
+    out.fracture += bond_energy(b.k[q], b.r0[q], r) - half_step * s * opening;
     const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
     m.broken.emplace(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
     pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);

@@ -145,7 +145,7 @@ void Simulation::step(bool want_energy) {
   kick(h, true);
   drift();
   deform_cell();
-  const ForcePass f = compute_forces(model_, neighbours_.pairs(), want_energy);
+  const ForcePass f = compute_forces(model_, neighbours_.pairs(), want_energy, true, h);
   accounts_.fracture += f.fracture;
   broken_total_ += f.broken;
   potential_ = f.potential;

@@ -151,7 +151,10 @@ void Simulation::step(bool want_energy) {
   potential_ = f.potential;
   potential_fresh_ = want_energy;
   kick(h, false);
-  time_ += dt_;
+  // Compensated sum, so that time after n fixed steps is n dt to the last bit, not n rounding errors.
+  const double y = dt_ - time_carry_, t = time_ + y;
+  time_carry_ = (t - time_) - y;
+  time_ = t;
   ++step_;
 }
 

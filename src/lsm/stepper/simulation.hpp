@@ -52,6 +52,7 @@ class Simulation {
   EnergyAccounts accounts_;
   double dt_;
   double time_ = 0;
+  double time_carry_ = 0;
   std::int64_t step_ = 0;
   std::int64_t broken_total_ = 0;
   double potential_ = 0;

@@ -1,0 +1,243 @@
+// Throughput of the single-threaded stepper on a bonded periodic triangular lattice with viscosity.
+//
+//   bench_lattice [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N]
+//                 [--viscosity NU] [--rms V] [--eps-c E] [--digest N]
+//
+// Builds an nx x ny lattice (default 512 x 512), warms up 20 steps, then times repetitions of
+// sim.step(false): each lasts at least --seconds of wall time (default 3), or exactly --steps steps
+// when given. Reports the best and the median of --reps repetitions (default 3) in particle-steps
+// per second (per core: the stepper is single-threaded), and the memory per particle, both from the
+// sizes of the arrays and from VmRSS before/after building the simulation.
+//
+// --digest N: instead of timing, run N steps from the start and print a hash of the state (positions,
+// velocities, forces, energy accounts, potential every 10 steps), to check that an optimisation
+// leaves results bit-identical. --viscosity, --rms and --eps-c (default 0.01, 0.01, unbreakable)
+// vary the scenario, e.g. --eps-c 0.005 --rms 0.05 breaks bonds and exercises the pair list.
+#include <algorithm>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/config.hpp"
+#include "lsm/stepper/simulation.hpp"
+
+namespace {
+
+struct Options {
+  int nx = 512, ny = 512;
+  std::int64_t steps = 0;      // 0: as many as fit in `seconds`
+  int reps = 3;
+  double seconds = 3.0;
+  std::int64_t digest = 0;     // > 0: print a state hash after that many steps and exit
+  int warmup = 20;
+  double viscosity = 0.01, rms = 0.01, eps_c = lsm::unbreakable;
+};
+
+[[noreturn]] void usage(const char* argv0) {
+  std::fprintf(stderr,
+               "usage: %s [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N] "
+               "[--viscosity NU] [--rms V] [--eps-c E] "
+               "[--digest N]\n",
+               argv0);
+  std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int a = 1; a < argc; ++a) {
+    const std::string k = argv[a];
+    if (k == "-h" || k == "--help") usage(argv[0]);
+    if (a + 1 >= argc) usage(argv[0]);
+    const char* v = argv[++a];
+    char* end = nullptr;
+    if (k == "--seconds" || k == "--viscosity" || k == "--rms" || k == "--eps-c") {
+      const double d = std::strtod(v, &end);
+      (k == "--seconds" ? o.seconds : k == "--viscosity" ? o.viscosity : k == "--rms" ? o.rms
+                                                                                      : o.eps_c) = d;
+    } else {
+      const long long n = std::strtoll(v, &end, 10);
+      if (k == "--nx") o.nx = static_cast<int>(n);
+      else if (k == "--ny") o.ny = static_cast<int>(n);
+      else if (k == "--steps") o.steps = n;
+      else if (k == "--reps") o.reps = static_cast<int>(n);
+      else if (k == "--warmup") o.warmup = static_cast<int>(n);
+      else if (k == "--digest") o.digest = n;
+      else usage(argv[0]);
+    }
+    if (end == v || *end != '\0') usage(argv[0]);
+  }
+  if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.reps < 1 || o.steps < 0 || o.warmup < 0) {
+    std::fprintf(stderr, "bench_lattice: need nx, ny >= 4, ny even, reps >= 1\n");
+    std::exit(2);
+  }
+  return o;
+}
+
+lsm::Config lattice_config(const Options& o) {
+  lsm::Config c;
+  c.lattice = lsm::LatticeConfig{};
+  c.lattice->nx = o.nx;
+  c.lattice->ny = o.ny;
+  c.boundary_x = c.boundary_y = lsm::Boundary::periodic;
+  c.viscosity = o.viscosity;
+  c.dt = 0.2;
+  c.initial_velocity_rms = o.rms;
+  c.bond_eps_c = o.eps_c;
+  return c;
+}
+
+// Resident set size of this process in bytes (Linux), or -1.
+long long vm_rss_bytes() {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::atoll(line.c_str() + 6) * 1024;
+  return -1;
+}
+
+template <class T>
+std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
+
+template <class M>
+std::size_t map_bytes(const M& m) {  // libstdc++ node layout: next pointer + value, plus buckets
+  return m.size() * (sizeof(typename M::value_type) + sizeof(void*)) +
+         m.bucket_count() * sizeof(void*);
+}
+
+struct MemoryEstimate {
+  std::size_t particles = 0, index_map = 0, bonds = 0, pairs = 0, broken = 0;
+  std::size_t total() const { return particles + index_map + bonds + pairs + broken; }
+};
+
+MemoryEstimate array_bytes(const lsm::Simulation& sim) {
+  const lsm::Model& m = sim.model();
+  const lsm::ParticleStore& p = m.particles;
+  const lsm::BondList& b = m.bonds;
+  const lsm::PairList& pl = sim.neighbours().pairs();
+  MemoryEstimate e;
+  e.particles = bytes(p.x) + bytes(p.y) + bytes(p.vx) + bytes(p.vy) + bytes(p.fx) + bytes(p.fy) +
+                bytes(p.mass) + bytes(p.inv_mass) + bytes(p.radius) + bytes(p.damping) +
+                bytes(p.gid) + bytes(p.grain) + bytes(p.tags) + bytes(p.motion_group) +
+                bytes(p.broken_bonds);
+  e.index_map = map_bytes(p.index_of);
+  e.bonds = bytes(b.i) + bytes(b.j) + bytes(b.image_x) + bytes(b.image_y) + bytes(b.r0) +
+            bytes(b.k) + bytes(b.r_cut);
+  e.pairs = bytes(pl.i) + bytes(pl.j) + bytes(pl.image_x) + bytes(pl.image_y) + bytes(pl.r0);
+  e.broken = map_bytes(m.broken);
+  return e;
+}
+
+// FNV-1a over the raw bytes of the state: equal digests mean bit-identical results.
+struct Fnv {
+  std::uint64_t h = 1469598103934665603ull;
+  void add(const void* data, std::size_t n) {
+    const auto* c = static_cast<const unsigned char*>(data);
+    for (std::size_t k = 0; k < n; ++k) { h ^= c[k]; h *= 1099511628211ull; }
+  }
+  template <class T> void add(const std::vector<T>& v) { add(v.data(), v.size() * sizeof(T)); }
+  void add(double d) { add(&d, sizeof d); }
+};
+
+int run_digest(const Options& o) {
+  lsm::Simulation sim = lsm::make_simulation(lattice_config(o));
+  Fnv f;
+  for (std::int64_t n = 1; n <= o.digest; ++n) {
+    sim.step(n % 10 == 0);
+    if (n % 10 == 0) f.add(sim.energy().elastic);
+  }
+  const lsm::ParticleStore& p = sim.model().particles;
+  f.add(p.x); f.add(p.y); f.add(p.vx); f.add(p.vy); f.add(p.fx); f.add(p.fy);
+  const lsm::EnergyAccounts& a = sim.accounts();
+  f.add(a.viscous); f.add(a.work); f.add(a.fracture); f.add(a.bookkeeping);
+  const lsm::EnergySample s = sim.energy();
+  f.add(sim.model().bonds.i); f.add(sim.model().bonds.j);
+  const lsm::PairList& pl = sim.neighbours().pairs();
+  f.add(pl.i); f.add(pl.j); f.add(pl.r0);
+  std::printf("bench_lattice digest: %dx%d, %lld steps: %016llx  (K %.17g, U %.17g, viscous %.17g, "
+              "broken %lld, pairs %zu, rebuilds %lld)\n",
+              o.nx, o.ny, static_cast<long long>(o.digest), static_cast<unsigned long long>(f.h),
+              s.kinetic, s.elastic, a.viscous, static_cast<long long>(sim.broken_bonds()),
+              pl.size(), static_cast<long long>(sim.neighbours().builds()));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using clock = std::chrono::steady_clock;
+  const Options o = parse(argc, argv);
+  if (o.digest > 0) return run_digest(o);
+
+  const lsm::Config c = lattice_config(o);
+  const long long rss0 = vm_rss_bytes();
+  const auto t_build0 = clock::now();
+  lsm::Simulation sim = lsm::make_simulation(c);
+  const double build_s = std::chrono::duration<double>(clock::now() - t_build0).count();
+  const long long rss1 = vm_rss_bytes();
+
+  const std::size_t n = sim.model().particles.size();
+  const std::size_t nb = sim.model().bonds.size();
+  const MemoryEstimate mem = array_bytes(sim);
+
+  for (int w = 0; w < o.warmup; ++w) sim.step(false);
+
+  std::vector<double> rates;
+  std::int64_t total_steps = 0;
+  for (int r = 0; r < o.reps; ++r) {
+    std::int64_t steps = 0;
+    const auto t0 = clock::now();
+    double elapsed = 0;
+    if (o.steps > 0) {
+      for (; steps < o.steps; ++steps) sim.step(false);
+      elapsed = std::chrono::duration<double>(clock::now() - t0).count();
+    } else {
+      do {
+        sim.step(false);
+        ++steps;
+        elapsed = std::chrono::duration<double>(clock::now() - t0).count();
+      } while (elapsed < o.seconds);
+    }
+    const double rate = static_cast<double>(n) * static_cast<double>(steps) / elapsed;
+    rates.push_back(rate);
+    total_steps += steps;
+    std::printf("  rep %d: %lld steps in %.3f s: %.4g particle-steps/s (%.3f ms/step)\n", r + 1,
+                static_cast<long long>(steps), elapsed, rate, 1e3 * elapsed / steps);
+    std::fflush(stdout);
+  }
+  if (auto inst = sim.check_stability())
+    std::printf("  WARNING: unstable at step %lld: %s\n", static_cast<long long>(inst->step),
+                inst->what.c_str());
+
+  std::vector<double> sorted = rates;
+  std::sort(sorted.begin(), sorted.end());
+  const double best = sorted.back(), median = sorted[sorted.size() / 2];
+
+  const double per = static_cast<double>(n);
+  std::printf("particles            %zu\n", n);
+  std::printf("bonds                %zu (%.3f per particle)\n", nb, nb / per);
+  std::printf("unbonded pairs       %zu\n", sim.neighbours().pairs().size());
+  std::printf("broken bonds         %lld\n", static_cast<long long>(sim.broken_bonds()));
+  std::printf("neighbour rebuilds   %lld\n", static_cast<long long>(sim.neighbours().builds()));
+  std::printf("build time           %.3f s\n", build_s);
+  std::printf("steps                %lld timed (%d reps) after %d warm-up\n",
+              static_cast<long long>(total_steps), o.reps, o.warmup);
+  std::printf("particle-steps/s     best %.4g, median %.4g (per core, single-threaded)\n", best,
+              median);
+  std::printf("memory (arrays)      %.1f B/particle: particles %.1f, index map %.1f, bonds %.1f, "
+              "pairs %.1f, broken %.1f\n",
+              mem.total() / per, mem.particles / per, mem.index_map / per, mem.bonds / per,
+              mem.pairs / per, mem.broken / per);
+  if (rss0 >= 0 && rss1 >= 0)
+    std::printf("memory (VmRSS delta) %.1f B/particle (%.1f MiB over building the simulation)\n",
+                (rss1 - rss0) / per, (rss1 - rss0) / (1024.0 * 1024.0));
+  std::printf("bench_lattice: %dx%d bonded lattice with viscosity: %.2g particle-steps/s per core "
+              "(floor 2e7, aim 4e7)\n",
+              o.nx, o.ny, median);
+  return 0;
+}

@@ -1,0 +1,142 @@
+// The cell-grid Verlet list against a brute-force search over every pair, periodic or not.
+#include <gtest/gtest.h>
+
+#include <random>
+#include <set>
+
+#include "lsm/neighbour/neighbour_list.hpp"
+#include "support.hpp"
+
+namespace lsm {
+namespace {
+
+using PairSet = std::set<std::pair<GlobalId, GlobalId>>;
+
+PairSet brute_force(const ParticleStore& p, const Box& box, const BondList& bonds, double range) {
+  std::set<std::pair<Index, Index>> bonded;
+  for (std::size_t b = 0; b < bonds.size(); ++b)
+    bonded.insert({std::min(bonds.i[b], bonds.j[b]), std::max(bonds.i[b], bonds.j[b])});
+  PairSet out;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t j = i + 1; j < p.size(); ++j) {
+      double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+      if (box.periodic[0]) dx -= box.length[0] * std::nearbyint(dx / box.length[0]);
+      if (box.periodic[1]) dy -= box.length[1] * std::nearbyint(dy / box.length[1]);
+      if (dx * dx + dy * dy < range * range &&
+          !bonded.count({static_cast<Index>(i), static_cast<Index>(j)}))
+        out.insert({p.gid[i], p.gid[j]});
+    }
+  return out;
+}
+
+PairSet listed(const ParticleStore& p, const PairList& l) {
+  PairSet out;
+  for (std::size_t q = 0; q < l.size(); ++q) {
+    const auto a = p.gid[l.i[q]], b = p.gid[l.j[q]];
+    const bool fresh = out.insert({std::min(a, b), std::max(a, b)}).second;
+    EXPECT_TRUE(fresh) << "pair listed twice";
+  }
+  return out;
+}
+
+// Separations through the stored images must be the true nearest-image separations.
+void expect_images_exact(const ParticleStore& p, const Box& box, const PairList& l) {
+  for (std::size_t q = 0; q < l.size(); ++q) {
+    const double dx = p.x[l.j[q]] - p.x[l.i[q]] + l.image_x[q] * box.length[0];
+    const double dy = p.y[l.j[q]] - p.y[l.i[q]] + l.image_y[q] * box.length[1];
+    ASSERT_LE(std::abs(dx), 0.5 * box.length[0] + 1e-9);
+    ASSERT_LE(std::abs(dy), 0.5 * box.length[1] + 1e-9);
+  }
+}
+
+void check_case(bool px, bool py) {
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> ux(0, 20), uy(0, 12), step(-1, 1);
+  ParticleStore p;
+  for (int k = 0; k < 500; ++k) p.add_owned(k, ux(rng), uy(rng), 0, 0, 1, 0.5);
+  Box box;
+  box.lo = {0, 0};
+  box.length = {20, 12};
+  box.periodic = {px, py};
+  BondList bonds;
+  for (Index k = 0; k + 1 < 500; k += 7) bonds.add(k, k + 1, 0, 0, 1, 1, 2);
+  NeighbourList nl(0.3);
+  nl.build(p, box, bonds, {});
+  EXPECT_EQ(listed(p, nl.pairs()), brute_force(p, box, bonds, nl.cutoff()));
+  expect_images_exact(p, box, nl.pairs());
+
+  // Moves of less than half the skin: every pair now in contact is already listed.
+  for (std::size_t k = 0; k < p.size(); ++k) { p.x[k] += 0.1 * step(rng); p.y[k] += 0.1 * step(rng); }
+  const PairSet in_list = listed(p, nl.pairs());
+  for (const auto& pr : brute_force(p, box, bonds, 1.0)) EXPECT_TRUE(in_list.count(pr));
+  EXPECT_LT(nl.max_displacement_since_build(p), 0.5 * nl.skin());
+
+  // Large moves (particles cross the periodic edges), then a rebuild: exact again.
+  for (std::size_t k = 0; k < p.size(); ++k) { p.x[k] += 3 * step(rng); p.y[k] += 3 * step(rng); }
+  nl.build(p, box, bonds, {});
+  EXPECT_EQ(listed(p, nl.pairs()), brute_force(p, box, bonds, nl.cutoff()));
+  expect_images_exact(p, box, nl.pairs());
+}
+
+TEST(NeighbourSearch, MatchesBruteForceFreeBoundaries) { check_case(false, false); }
+TEST(NeighbourSearch, MatchesBruteForcePeriodicX) { check_case(true, false); }
+TEST(NeighbourSearch, MatchesBruteForcePeriodicXY) { check_case(true, true); }
+
+TEST(NeighbourSearch, SmallPeriodicBoxWithTwoCellsFindsEachPairOnce) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0, 2.7);
+  ParticleStore p;
+  for (int k = 0; k < 12; ++k) p.add_owned(k, u(rng), u(rng), 0, 0, 1, 0.5);
+  Box box;
+  box.lo = {0, 0};
+  box.length = {2.7, 2.7};
+  box.periodic = {true, true};
+  NeighbourList nl(0.3);
+  BondList none;
+  nl.build(p, box, none, {});
+  EXPECT_EQ(listed(p, nl.pairs()), brute_force(p, box, none, nl.cutoff()));
+}
+
+}  // namespace
+}  // namespace lsm
+
+namespace lsm {
+namespace {
+
+TEST(NeighbourSearch, ListStaysCompleteDuringARunAndRebuildsOnlyWhenNeeded) {
+  // An unbonded lattice "gas" with fast random motion: contacts form and open all the time.
+  Config c;
+  c.lattice = LatticeConfig{};
+  c.lattice->nx = 20;
+  c.lattice->ny = 20;
+  c.lattice->spacing = 1.05;  // not touching at the start
+  c.boundary_x = c.boundary_y = Boundary::periodic;
+  c.lattice_bonds = false;
+  c.initial_velocity_rms = 0.1;
+  c.dt = 0.1;
+  Simulation sim = make_simulation(c);
+  BondList none;
+  double fastest_path = 0;  // distance the fastest particle of each step could have covered
+  for (int n = 1; n <= 3000; ++n) {
+    double v2 = 0;
+    const auto& q = sim.model().particles;
+    for (std::size_t k = 0; k < q.size(); ++k) v2 = std::max(v2, q.vx[k] * q.vx[k] + q.vy[k] * q.vy[k]);
+    fastest_path += c.dt * std::sqrt(v2);
+    sim.step();
+    if (n % 10) continue;
+    const auto& p = sim.model().particles;
+    const PairSet in_list = listed(p, sim.neighbours().pairs());
+    for (const auto& pr : brute_force(p, sim.model().box, none, 1.0))
+      ASSERT_TRUE(in_list.count(pr)) << "contact missing from the list at step " << n;
+  }
+  // A rebuild needs some particle to have moved half the skin since the last one, so their number
+  // is bounded by the fastest particles' path over half the skin (10% margin: v at half steps).
+  const double bound = 1.1 * fastest_path / (0.5 * sim.neighbours().skin()) + 1;
+  std::printf("[ figures ] %ld neighbour rebuilds in 3000 steps (bound from the fastest path %.0f)\n",
+              static_cast<long>(sim.neighbours().builds()), bound);
+  EXPECT_GT(sim.neighbours().builds(), 5);
+  EXPECT_LE(sim.neighbours().builds(), bound);
+}
+
+}  // namespace
+}  // namespace lsm

@@ -164,8 +164,8 @@ const std::vector<KeyDef>& scenario_schema() {
              "rms of random initial velocities (zero net momentum)")
           .at_least(0),
 
-      numbers("cell.strain", 3, none, "[0.0, 0.0, 0.0]", "strain [exx, eyy, exy] applied at the start"),
-      numbers("cell.strain_rate", 3, rate, "[0.0, 0.0, 0.0]", "strain rate [exx, eyy, exy] during the run"),
+      numbers("cell.strain", 3, none, "[0.0, 0.0, 0.0]", "strain [exx, eyy, exy] applied at the start (exy must be 0 for now)"),
+      numbers("cell.strain_rate", 3, rate, "[0.0, 0.0, 0.0]", "engineering strain rate [exx, eyy, exy] of a periodic direction (exy must be 0 for now)"),
 
       text("prescribed[].name", "", "label of the group in output").required(),
       numbers("prescribed[].region", 4, length, "",

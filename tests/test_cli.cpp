@@ -1,0 +1,334 @@
+// The command line, run for real: exit codes, one-line errors, no summary.json after a failure,
+// the output files of a good run, help and `lsm keys`.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int exit_ok = 0, exit_bad_input = 2, exit_unstable = 3;
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+void write_text(const fs::path& p, const std::string& text) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out << text;
+}
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char ch : s) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
+  return q + "'";
+}
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+// A fresh folder per test, named after it; removed afterwards.
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("lsm-cli-test-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  const fs::path& dir() const { return dir_; }
+
+  fs::path scenario(const std::string& name, const std::string& text) const {
+    const fs::path p = dir_ / (name + ".toml");
+    write_text(p, text);
+    return p;
+  }
+
+  // Runs `lsm <args>` with the test folder as working directory.
+  Result lsm(const std::string& args) const {
+    const fs::path out = dir_ / ".stdout", err = dir_ / ".stderr";
+    const std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(LSM_EXE) + " " + args +
+                            " >" + quote(out.string()) + " 2>" + quote(err.string()) + " </dev/null";
+    const int status = std::system(cmd.c_str());
+    Result r;
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = read_text(out);
+    r.err = read_text(err);
+    fs::remove(out);
+    fs::remove(err);
+    return r;
+  }
+
+  // `lsm run <scenario text> --out <dir>/out <extra>`; the output folder is dir()/"out".
+  Result run(const std::string& text, const std::string& extra = "") const {
+    const fs::path s = scenario("s", text);
+    return lsm("run " + quote(s.string()) + " --out " + quote(out_dir().string()) + " " + extra);
+  }
+  fs::path out_dir() const { return dir_ / "out"; }
+
+ private:
+  fs::path dir_;
+};
+
+// A bad input: the exit code, exactly one stderr line "lsm: error: ..." containing every needle,
+// nothing on the way to a summary.
+void expect_error(const Result& r, int code, const std::vector<std::string>& needles) {
+  EXPECT_EQ(r.code, code) << "stderr: " << r.err;
+  ASSERT_FALSE(r.err.empty());
+  EXPECT_EQ(r.err.back(), '\n') << r.err;
+  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "stderr must be one line:\n" << r.err;
+  if (code == exit_bad_input) {
+    EXPECT_EQ(r.err.rfind("lsm: error: ", 0), 0u) << r.err;
+  }
+  for (const auto& n : needles) EXPECT_NE(r.err.find(n), std::string::npos) << "no '" << n << "' in: " << r.err;
+}
+
+void expect_no_summary(const fs::path& out) {
+  EXPECT_FALSE(fs::exists(out / "summary.json")) << out;
+}
+
+// A JSON object key, found by a scan (the summary is written by one formatter; no parser needed).
+bool has_key(const std::string& json, const std::string& key, std::size_t from = 0) {
+  const std::regex re("\"" + key + "\"\\s*:");
+  std::smatch m;
+  const std::string tail = json.substr(from);
+  return std::regex_search(tail, m, re);
+}
+
+const std::string tiny_lattice =
+    "[lattice]\nnx = 4\nny = 4\n[initial]\nvelocity_rms = 0.01\n[time]\nsteps = 20\n"
+    "[output]\nenergy_interval = 5\nprogress = 0.0\n";
+
+const std::string resting_lattice = "[lattice]\nnx = 4\nny = 4\n[time]\nsteps = 20\n[output]\nprogress = 0.0\n";
+
+std::string last_line(const std::string& s) {
+  std::string t = s;
+  while (!t.empty() && t.back() == '\n') t.pop_back();
+  const auto nl = t.rfind('\n');
+  return nl == std::string::npos ? t : t.substr(nl + 1);
+}
+
+// ---- bad scenario keys and values -------------------------------------------------------------
+
+TEST_F(Cli, UnknownKeyIsNamed) {
+  const Result r = run("[time]\ndtt = 0.1\n");
+  expect_error(r, exit_bad_input, {"time.dtt"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, WrongTypeIsNamed) {
+  const Result r = run("[lattice]\nnx = \"ten\"\n");
+  expect_error(r, exit_bad_input, {"lattice.nx"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, NegativeBondStiffnessIsRefused) {
+  const Result r = run("[lattice]\n[bond]\nk = -1.0\n");
+  expect_error(r, exit_bad_input, {"bond.k"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, ZeroContactStiffnessIsRefused) {
+  const Result r = run("[lattice]\n[contact]\nk = 0.0\n");
+  expect_error(r, exit_bad_input, {"contact.k"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, ZeroMassIsRefused) {
+  const Result r = run("[lattice]\nmass = 0.0\n");
+  expect_error(r, exit_bad_input, {"lattice.mass"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, ZeroSpacingIsRefused) {
+  const Result r = run("[lattice]\nspacing = 0.0\n");
+  expect_error(r, exit_bad_input, {"lattice.spacing"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, NegativeParticleRadiusIsRefused) {
+  const Result r = run("[[particle]]\nx = 0.0\ny = 0.0\nradius = -1.0\n"
+                       "[[particle]]\nx = 3.0\ny = 0.0\n");
+  expect_error(r, exit_bad_input, {"particle[0].radius"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, DtAboveStabilityLimitIsRefused) {
+  const Result r = run("[lattice]\nnx = 4\nny = 4\n[time]\ndt = 0.9\n");
+  expect_error(r, exit_bad_input, {"time.dt", "stability limit", "0.816"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, OverlappingParticlesAreNamed) {
+  const Result r = run("[[particle]]\nx = 0.0\ny = 0.0\nradius = 0.5\n"
+                       "[[particle]]\nx = 0.5\ny = 0.0\nradius = 0.5\n");
+  expect_error(r, exit_bad_input, {"overlap"});
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("\\b0\\b"))) << r.err;
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("\\b1\\b"))) << r.err;
+  expect_no_summary(out_dir());
+}
+
+// ---- files and folders --------------------------------------------------------------------------
+
+TEST_F(Cli, MissingScenarioFileIsNamed) {
+  const fs::path missing = dir() / "no-such-scenario.toml";
+  const Result r = lsm("run " + quote(missing.string()) + " --out " + quote(out_dir().string()));
+  expect_error(r, exit_bad_input, {"no-such-scenario.toml"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, OutputFolderUnderAFileIsRefused) {
+  const fs::path file = dir() / "plain-file";
+  write_text(file, "not a folder\n");
+  const fs::path out = file / "sub";
+  const fs::path s = scenario("s", tiny_lattice);
+  const Result r = lsm("run " + quote(s.string()) + " --out " + quote(out.string()));
+  expect_error(r, exit_bad_input, {out.string()});
+  EXPECT_TRUE(fs::is_regular_file(file));
+  EXPECT_EQ(read_text(file), "not a folder\n");
+}
+
+TEST_F(Cli, OutputFolderThatIsAFileIsRefused) {
+  const fs::path file = dir() / "plain-file";
+  write_text(file, "not a folder\n");
+  const fs::path s = scenario("s", tiny_lattice);
+  const Result r = lsm("run " + quote(s.string()) + " --out " + quote(file.string()));
+  expect_error(r, exit_bad_input, {file.string()});
+  EXPECT_EQ(read_text(file), "not a folder\n");
+}
+
+TEST_F(Cli, NonEmptyOutputFolderNeedsOverwrite) {
+  fs::create_directories(out_dir());
+  write_text(out_dir() / "keep.txt", "old\n");
+  const Result refused = run(tiny_lattice);
+  expect_error(refused, exit_bad_input, {out_dir().string(), "--overwrite"});
+  expect_no_summary(out_dir());
+  EXPECT_FALSE(fs::exists(out_dir() / "energy.csv"));
+  EXPECT_EQ(read_text(out_dir() / "keep.txt"), "old\n");
+
+  const Result ok = run(tiny_lattice, "--overwrite");
+  EXPECT_EQ(ok.code, exit_ok) << ok.err;
+  EXPECT_TRUE(fs::exists(out_dir() / "summary.json"));
+  EXPECT_TRUE(fs::exists(out_dir() / "energy.csv"));
+}
+
+// ---- an unstable run ----------------------------------------------------------------------------
+
+TEST_F(Cli, CollisionThatBlowsUpExitsUnstable) {
+  // Far apart at the start, so the static dt check passes; the stiff collision then blows up.
+  const Result r = run("[[particle]]\nx = 0.0\ny = 0.0\nradius = 0.5\nvx = 1.0\n"
+                       "[[particle]]\nx = 3.0\ny = 0.0\nradius = 0.5\nvx = -1.0\n"
+                       "[contact]\nk = 1e6\n[time]\ndt = 0.2\nsteps = 1000\n"
+                       "[output]\nprogress = 0.0\n");
+  expect_error(r, exit_unstable, {});
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("^lsm: unstable at step [0-9]+, particle [01]: ")))
+      << r.err;
+  expect_no_summary(out_dir());
+}
+
+// ---- --set --------------------------------------------------------------------------------------
+
+TEST_F(Cli, SetOfUnknownKeyIsNamed) {
+  const Result r = run(tiny_lattice, "--set time.stepz=10");
+  expect_error(r, exit_bad_input, {"time.stepz"});
+  expect_no_summary(out_dir());
+}
+
+TEST_F(Cli, SetOverridesTheScenario) {
+  const Result r = run(tiny_lattice, "--set time.steps=10");
+  ASSERT_EQ(r.code, exit_ok) << r.err;
+  const std::string json = read_text(out_dir() / "summary.json");
+  EXPECT_TRUE(std::regex_search(json, std::regex("\"steps\"\\s*:\\s*10\\s*[,}\n]"))) << json;
+}
+
+// ---- a good run ---------------------------------------------------------------------------------
+
+TEST_F(Cli, GoodRunWritesEnergyCsvAndSummary) {
+  const Result r = run(tiny_lattice);
+  ASSERT_EQ(r.code, exit_ok) << r.err;
+  EXPECT_EQ(r.err, "");
+
+  const std::string csv = read_text(out_dir() / "energy.csv");
+  const std::string header = "step,time,dt,kinetic,elastic,viscous,fracture,heat,work,"
+                             "balance_error,balance_error_raw";
+  EXPECT_EQ(csv.rfind(header, 0), 0u) << csv.substr(0, csv.find('\n'));
+
+  const std::string json = read_text(out_dir() / "summary.json");
+  for (const char* key : {"particles", "steps", "simulated_time", "wall_seconds",
+                          "particle_steps_per_second", "energy_balance_error_max",
+                          "energy_balance_error_final", "energy_balance_error_raw_max",
+                          "broken_bonds", "provenance"})
+    EXPECT_TRUE(has_key(json, key)) << key;
+  const auto prov = json.find("\"provenance\"");
+  ASSERT_NE(prov, std::string::npos);
+  for (const char* key : {"version", "git_commit", "build_type", "threads", "seed", "scenario"})
+    EXPECT_TRUE(has_key(json, key, prov)) << "provenance." << key;
+  EXPECT_TRUE(std::regex_search(json, std::regex("\"particles\"\\s*:\\s*16\\s*[,}\n]"))) << json;
+  EXPECT_TRUE(std::regex_search(json, std::regex("\"steps\"\\s*:\\s*20\\s*[,}\n]"))) << json;
+
+  const std::string where = last_line(r.out);
+  EXPECT_NE(where.find(out_dir().string()), std::string::npos) << r.out;
+}
+
+TEST_F(Cli, DefaultOutputFolderIsOutSlashScenarioName) {
+  const fs::path s = scenario("tiny", tiny_lattice);
+  const Result r = lsm("run " + quote(s.string()));
+  ASSERT_EQ(r.code, exit_ok) << r.err;
+  EXPECT_TRUE(fs::exists(dir() / "out" / "tiny" / "summary.json"));
+  EXPECT_TRUE(fs::exists(dir() / "out" / "tiny" / "energy.csv"));
+  const std::string where = last_line(r.out);
+  EXPECT_NE(where.find("out/tiny"), std::string::npos) << r.out;
+}
+
+TEST_F(Cli, LatticeAtRestIsNotARunaway) {
+  // Every energy is at round-off level; a relative balance error of it must not stop the run.
+  const Result r = run(resting_lattice);
+  EXPECT_EQ(r.code, exit_ok) << r.err;
+  EXPECT_TRUE(fs::exists(out_dir() / "summary.json"));
+}
+
+// ---- help and keys ------------------------------------------------------------------------------
+
+TEST_F(Cli, HelpNamesTheSubcommands) {
+  const Result r = lsm("--help");
+  EXPECT_EQ(r.code, exit_ok) << r.err;
+  for (const char* word : {"run", "keys"}) EXPECT_NE(r.out.find(word), std::string::npos) << word;
+}
+
+TEST_F(Cli, RunHelpNamesEveryOption) {
+  const Result r = lsm("run --help");
+  EXPECT_EQ(r.code, exit_ok) << r.err;
+  for (const char* word : {"scenario", "--out", "--overwrite", "--set", "--threads"})
+    EXPECT_NE(r.out.find(word), std::string::npos) << word;
+}
+
+TEST_F(Cli, KeysPrintsDocsScenarioMdExactly) {
+  const Result r = lsm("keys");
+  EXPECT_EQ(r.code, exit_ok) << r.err;
+  const std::string doc = read_text(fs::path(LSM_SOURCE_DIR) / "docs" / "scenario.md");
+  ASSERT_FALSE(doc.empty());
+  EXPECT_TRUE(r.out == doc) << "lsm keys differs from docs/scenario.md (regenerate it with `lsm keys`)";
+}
+
+}  // namespace

@@ -27,14 +27,17 @@ int main(int argc, char** argv) {
                   "Override a scenario key, e.g. --set time.steps=5000 (repeatable)")
       ->take_all();
   run->add_option("--threads", threads, "Threads to use (results do not depend on it)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 4096));
 
   auto* keys = app.add_subcommand("keys", "Print every scenario key with its unit, default and range");
 
   try {
     app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
+  } catch (const CLI::Success& e) {  // --help, --version
     return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    fmt::print(stderr, "lsm: error: {} (see lsm --help)\n", e.what());
+    return lsm::exit_bad_input;
   }
 
   try {

@@ -36,10 +36,12 @@ struct EnergySample {
   }
 };
 
-// Relative balance errors |E - E0| / S, S the largest scale reached so far.
+// Relative balance errors |E - E0| / S, S the largest scale reached so far. S never goes below
+// `scale_floor`, so a system whose energies are all round-off (a lattice at rest) reports ~0.
 class EnergyBalance {
  public:
   struct Errors { double corrected = 0, raw = 0; };
+  explicit EnergyBalance(double scale_floor = 0) : scale_(scale_floor) {}
 
   Errors update(const EnergySample& s) {
     if (!started_) { e0_ = s.total(); e0_raw_ = s.total_raw(); started_ = true; }

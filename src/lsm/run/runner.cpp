@@ -71,18 +71,15 @@ int run_scenario(const Config& c, const RunOptions& o) {
   Simulation sim = make_simulation(c);  // all input checks happen before any file is touched
   prepare_output_dir(o.out_dir, o.overwrite);
   EnergyCsv energy_csv(o.out_dir / "energy.csv");
-  EnergyBalance balance;
   // A relative balance error means nothing while every energy is at round-off level (a lattice
-  // at rest): the runaway check waits until the energy scale is far above round-off.
+  // at rest): the denominator never drops below a floor far above round-off, far below motion.
   const double spacing = sim.model().typical_spacing;
-  const double energy_floor = 1e-20 * static_cast<double>(sim.model().particles.n_owned) *
-                              std::max(c.bond_k, c.contact_k) * spacing * spacing;
-  double energy_scale = 0;
+  EnergyBalance balance(1e-20 * static_cast<double>(sim.model().particles.n_owned) *
+                        std::max(c.bond_k, c.contact_k) * spacing * spacing);
   const auto start = clock::now();
   auto last_progress = start;
   auto sample = [&] {
     const EnergySample s = sim.energy();
-    energy_scale = std::max(energy_scale, s.scale());
     const auto e = balance.update(s);
     energy_csv.write(s, e);
     return e;
@@ -99,7 +96,7 @@ int run_scenario(const Config& c, const RunOptions& o) {
     }
     if (sample_now) {
       const auto e = sample();
-      if (e.corrected > c.runaway_factor && energy_scale > energy_floor) {
+      if (e.corrected > c.runaway_factor) {
         energy_csv.flush();
         fmt::print(stderr, "lsm: unstable at step {}: runaway energy, balance error {:.3g} above "
                    "check.runaway {:.3g}\n", n, e.corrected, c.runaway_factor);

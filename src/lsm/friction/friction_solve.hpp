@@ -1,0 +1,60 @@
+#pragma once
+// The friction solve of one kick (MODEL.md section 3): kick-average Coulomb forces of all touching
+// unbonded contacts, coupled through the particles they share, with the stick / slip / start /
+// stop / bounce rules and the heat each makes. It knows nothing of how contacts are found.
+#include <cstdint>
+#include <vector>
+
+#include "lsm/core/particles.hpp"
+
+namespace lsm {
+
+enum class ContactState : std::uint8_t { stick = 0, slip, start, stop, bounce };
+inline constexpr int contact_state_count = 5;
+inline constexpr const char* contact_state_names[contact_state_count] = {"stick", "slip", "start",
+                                                                         "stop", "bounce"};
+inline constexpr Index no_particle = -1;  // the "i" side of a contact with an imposed body (wall)
+
+// Contacts of one kick as structure of arrays. Friction f acts on j along the tangent t and -f t on
+// i. The tangential relative velocity is u = (v_j - v_i) . t - other_u, where other_u is the
+// tangential velocity of a wall on the i side (i = no_particle), and 0 for particle pairs.
+struct FrictionContacts {
+  std::vector<Index> i, j;
+  std::vector<double> tx, ty;
+  std::vector<double> normal;          // N >= 0, fixed during the kick
+  std::vector<double> mu_s, mu_d;
+  std::vector<double> other_u;
+  std::vector<std::int8_t> prior;      // before the kick: 0 stuck, +1 / -1 slipping along +t / -t
+  std::vector<double> u_start;         // u at the start of the kick (for the stop instant tau)
+  std::vector<double> force;           // in: warm start; out: kick-average friction
+  std::vector<ContactState> state;     // out
+  std::vector<std::int8_t> next_prior; // out: the prior of the next kick
+  std::vector<double> heat;            // out: frictional heat made in this kick, >= 0
+  std::vector<double> u_end;           // out
+
+  std::size_t size() const { return i.size(); }
+  void clear();
+  void add(Index pi, Index pj, double t_x, double t_y, double n, double ms, double md, double ou,
+           std::int8_t pr, double us, double warm);
+};
+
+struct FrictionParams {
+  double tolerance = 1e-11;       // on end velocities, r0/sqrt(m/k)
+  int max_sweeps = 2000;          // Gauss-Seidel sweeps per pass
+  std::size_t polish_max = 4096;  // exact solve of the stuck set when it is at most this large
+};
+
+struct FrictionStats {
+  int sweeps = 0;                 // Gauss-Seidel sweeps, all passes
+  int passes = 0;                 // re-solves after contacts started or bounced
+  bool converged = true;
+  double residual = 0;            // largest velocity change of the last sweep
+  std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
+};
+
+// vx, vy: end-of-kick velocities without friction on entry, with it on return. mobility[p] is
+// the velocity change per unit kick-average force (h/m, less with viscosity; 0 for imposed motion).
+FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
+                             double h, const FrictionParams& params);
+
+}  // namespace lsm

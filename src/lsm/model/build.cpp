@@ -178,7 +178,24 @@ Model build_model(const Config& c) {
   make_bonds(m, c);
   check_overlaps(m, c.overlap_tolerance);
   m.contact_k = c.contact_k;
+  m.mu_s = c.mu_s;
+  m.mu_d = c.mu_d;
+  for (const WallSpec& w : c.walls) {
+    const double len = std::hypot(w.normal[0], w.normal[1]);
+    m.walls.push_back(Wall{w.name, w.point, {w.normal[0] / len, w.normal[1] / len}, w.velocity,
+                           w.k.value_or(c.contact_k), w.mu_s.value_or(c.mu_s), w.mu_d.value_or(c.mu_d)});
+  }
   m.gravity = c.gravity;
+  for (const Wall& w : m.walls)
+    for (std::size_t k = 0; k < m.particles.size(); ++k) {
+      const double r = m.particles.radius[k];
+      const double overlap = (r - w.distance(m.particles.x[k], m.particles.y[k], 0.0)) / r;
+      if (overlap > c.overlap_tolerance)
+        throw InputError(fmt::format("particle {} overlaps wall '{}' by {:.3g}% of its radius "
+                                     "(check.overlap allows {:.3g}%)",
+                                     m.particles.gid[k], w.name, 100 * overlap,
+                                     100 * c.overlap_tolerance));
+    }
   double d = 0;
   for (double r : m.particles.radius) d += 2.0 * r;
   m.typical_spacing = d / static_cast<double>(m.particles.size());

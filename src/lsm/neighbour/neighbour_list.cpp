@@ -146,6 +146,12 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
     }
   }
   cutoff_ = 2.0 * max_radius(p) + skin_;
+  // Pairs that carry friction memory keep it through the rebuild (looked up by global ids).
+  memory_.clear();
+  for (std::size_t q = 0; q < pairs_.size(); ++q)
+    if (pairs_.prior[q] != 0 || pairs_.friction[q] != 0)
+      memory_.emplace(pair_key(p.gid[pairs_.i[q]], p.gid[pairs_.j[q]]),
+                      Memory{p.gid[pairs_.i[q]], pairs_.prior[q], pairs_.friction[q]});
   pairs_.clear();
   for_each_close_pair(p, box, cutoff_, cell_start_, cell_next_,
                       [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) {
@@ -157,6 +163,14 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                           if (it != broken.end()) r0 = std::min(r0, it->second);
                         }
                         pairs_.add(i, j, ix, iy, r0);
+                        if (!memory_.empty()) {
+                          const auto m = memory_.find(pair_key(p.gid[i], p.gid[j]));
+                          if (m != memory_.end()) {  // the tangent flips if i and j swapped
+                            const int sign = m->second.first == p.gid[i] ? 1 : -1;
+                            pairs_.prior.back() = static_cast<std::int8_t>(sign * m->second.prior);
+                            pairs_.friction.back() = sign * m->second.friction;
+                          }
+                        }
                       });
   x_ref_.assign(p.x.begin(), p.x.end());
   y_ref_.assign(p.y.begin(), p.y.end());

@@ -3,6 +3,7 @@
 // unbonded pair closer than (contact range + skin); it is rebuilt only once some particle may have
 // moved more than half the skin since the last build (LAMMPS' rule).
 #include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 #include "lsm/core/box.hpp"
@@ -15,11 +16,18 @@ struct PairList {
   std::vector<Index> i, j;
   std::vector<std::int8_t> image_x, image_y;
   std::vector<double> r0;  // contact distance: R_i + R_j, or less for a pair whose bond broke
+  // Friction memory of the pair, carried across kicks and rebuilds: slip direction before the next
+  // kick (0 stuck, +1/-1) and the last kick's friction force (the warm start).
+  std::vector<std::int8_t> prior;
+  std::vector<double> friction;
 
   std::size_t size() const { return i.size(); }
-  void clear() { i.clear(); j.clear(); image_x.clear(); image_y.clear(); r0.clear(); }
+  void clear() {
+    i.clear(); j.clear(); image_x.clear(); image_y.clear(); r0.clear(); prior.clear(); friction.clear();
+  }
   void add(Index a, Index b, std::int8_t ix, std::int8_t iy, double rest) {
     i.push_back(a); j.push_back(b); image_x.push_back(ix); image_y.push_back(iy); r0.push_back(rest);
+    prior.push_back(0); friction.push_back(0.0);
   }
 };
 
@@ -57,6 +65,8 @@ class NeighbourList {
   std::vector<double> x_ref_, y_ref_;
   // Reused between builds so a rebuild allocates nothing once sizes settle.
   std::vector<Index> cell_start_, cell_next_, bond_offset_, bond_partner_;
+  struct Memory { GlobalId first; std::int8_t prior; double friction; };  // oriented i -> j
+  std::unordered_map<std::uint64_t, Memory> memory_;  // friction memory by pair, during a rebuild
 };
 
 }  // namespace lsm

@@ -41,6 +41,15 @@ struct PrescribedSpec {                // one [[prescribed]] entry: particles wh
   double ramp_time = 0.0;              // velocity ramps linearly from 0 over this time
 };
 
+struct WallSpec {                      // one [[wall]] entry: a flat rigid wall of infinite mass
+  std::string name;
+  std::array<double, 2> point{0, 0};   // a point of the wall's line at t = 0
+  std::array<double, 2> normal{0, 1};  // towards the particles it holds (normalised on input)
+  std::array<double, 2> velocity{0, 0};
+  std::optional<double> k;             // defaults to [contact].k
+  std::optional<double> mu_s, mu_d;    // default to [friction]
+};
+
 enum class Boundary { free, periodic };
 
 struct Config {
@@ -62,11 +71,22 @@ struct Config {
   bool lattice_bonds = true;             // [bond] lattice: bond every nearest-neighbour pair
   double contact_k = 1.0;                // [contact] k, unbonded repulsion
 
+  double mu_s = 0.0;                     // [friction] mu_s (mu sets both)
+  double mu_d = 0.0;                     // [friction] mu_d
+  double friction_tolerance = 1e-10;     // [friction] tolerance, end-velocity tolerance of the solve
+  std::int64_t friction_max_sweeps = 1000;  // [friction] max_sweeps
+  std::int64_t friction_polish_max = 4096;  // [friction] polish_max (0: never polish)
+  std::vector<WallSpec> walls;           // [[wall]]
+
   double viscosity = 0.0;                // [viscosity] nu
   std::array<double, 2> gravity{0, 0};   // [gravity] g
 
   double dt = 0.2;                       // [time] dt
   std::int64_t steps = 1000;             // [time] steps
+  bool adaptive = false;                 // [time] adaptive: dt = min(dt, alpha r0 / max |v|)
+  double dt_alpha = 0.01;                // [time] alpha
+  double dt_min = 1e-4;                  // [time] dt_min, floor of the adaptive step
+  double refine_fraction = 0.0;          // [time] refine_fraction: halve dt when more contacts change state
 
   double initial_velocity_rms = 0.0;     // [initial] velocity_rms (random, zero net momentum)
 

@@ -379,12 +379,28 @@ Config to_config(const toml::table& r) {
   c.bond_eps_c = maybe_number_of(bond, "eps_c").value_or(unbreakable);
   c.lattice_bonds = *bond["lattice"].value<bool>();
   c.contact_k = number_of(section_of(r, "contact"), "k");
+  const toml::table& friction = section_of(r, "friction");
+  c.mu_s = maybe_number_of(friction, "mu_s").value_or(number_of(friction, "mu"));
+  c.mu_d = maybe_number_of(friction, "mu_d").value_or(number_of(friction, "mu"));
+  c.friction_tolerance = number_of(friction, "tolerance");
+  c.friction_max_sweeps = integer_of(friction, "max_sweeps");
+  c.friction_polish_max = integer_of(friction, "polish_max");
+  for_each_entry(r, "wall", [&](const toml::table& t) {
+    c.walls.push_back({.name = text_of(t, "name"), .point = numbers_of<2>(t, "point"),
+                       .normal = numbers_of<2>(t, "normal"), .velocity = numbers_of<2>(t, "velocity"),
+                       .k = maybe_number_of(t, "k"), .mu_s = maybe_number_of(t, "mu_s"),
+                       .mu_d = maybe_number_of(t, "mu_d")});
+  });
   c.viscosity = number_of(section_of(r, "viscosity"), "nu");
   c.gravity = numbers_of<2>(section_of(r, "gravity"), "g");
 
   const toml::table& time = section_of(r, "time");
   c.dt = number_of(time, "dt");
   c.steps = integer_of(time, "steps");
+  c.adaptive = *time["adaptive"].value<bool>();
+  c.dt_alpha = number_of(time, "alpha");
+  c.dt_min = number_of(time, "dt_min");
+  c.refine_fraction = number_of(time, "refine_fraction");
   c.initial_velocity_rms = number_of(section_of(r, "initial"), "velocity_rms");
   c.cell_strain = numbers_of<3>(section_of(r, "cell"), "strain");
   c.cell_strain_rate = numbers_of<3>(section_of(r, "cell"), "strain_rate");
@@ -513,6 +529,19 @@ void check_consistency(const Config& c, std::string_view source_name) {
       fail("prescribed[{}].name: '{}' is already used by prescribed[{}]", g, group.name, it->second);
     check_rectangle(group.region, fmt::format("prescribed[{}].region", g));
   }
+
+  if (c.mu_s < c.mu_d) fail("friction.mu_s: must be >= friction.mu_d ({}), got {}", c.mu_d, c.mu_s);
+  std::map<std::string, std::size_t> wall_index;
+  for (std::size_t w = 0; w < c.walls.size(); ++w) {
+    const WallSpec& wall = c.walls[w];
+    if (wall.name.empty()) fail("wall[{}].name: must not be empty", w);
+    if (const auto [it, fresh] = wall_index.emplace(wall.name, w); !fresh)
+      fail("wall[{}].name: '{}' is already used by wall[{}]", w, wall.name, it->second);
+    if (std::hypot(wall.normal[0], wall.normal[1]) == 0) fail("wall[{}].normal: must not be zero", w);
+    const double ms = wall.mu_s.value_or(c.mu_s), md = wall.mu_d.value_or(c.mu_d);
+    if (ms < md) fail("wall[{}].mu_s: must be >= its mu_d ({}), got {}", w, md, ms);
+  }
+  if (c.adaptive && c.dt_min > c.dt) fail("time.dt_min: must be <= time.dt ({}), got {}", c.dt, c.dt_min);
 }
 
 std::string single_line(std::string_view s) {

@@ -96,6 +96,8 @@ constexpr SectionDoc section_docs[] = {
     {"bond.pair[]", "One entry per bond between listed particles (indices into [[particle]], from 0)."},
     {"boundary", "Boundary conditions of the simulation cell."},
     {"contact", "Repulsion between touching particles that are not bonded."},
+    {"friction", "Intrinsic (Coulomb) friction between touching unbonded particles, solved exactly at each half step."},
+    {"wall[]", "Flat rigid walls of infinite mass: they push with the repulsion law and hold with the friction law."},
     {"viscosity", "Viscous damping."},
     {"gravity", "Uniform body acceleration."},
     {"time", "Time integration."},
@@ -153,12 +155,31 @@ const std::vector<KeyDef>& scenario_schema() {
       number("contact.k", stiffness, "1.0", "stiffness of the repulsion between unbonded particles")
           .above(0),
 
+      number("friction.mu", none, "0.0", "friction coefficient: sets mu_s and mu_d").at_least(0),
+      number("friction.mu_s", none, "", "static friction coefficient").at_least(0).absent_means("friction.mu"),
+      number("friction.mu_d", none, "", "dynamic friction coefficient (<= mu_s)").at_least(0).absent_means("friction.mu"),
+      number("friction.tolerance", velocity, "1e-10", "tolerance of the solve on end velocities").above(0),
+      integer("friction.max_sweeps", none, "1000", "Gauss-Seidel sweeps per solve before it counts as not converged").at_least(1),
+      integer("friction.polish_max", none, "4096", "exact solve of the held contacts when there are at most this many (0: never)").at_least(0),
+
+      text("wall[].name", "", "label of the wall in output").required(),
+      numbers("wall[].point", 2, length, "", "a point [x, y] of the wall's line at t = 0").required(),
+      numbers("wall[].normal", 2, none, "", "normal [nx, ny] pointing towards the particles").required(),
+      numbers("wall[].velocity", 2, velocity, "[0.0, 0.0]", "velocity [vx, vy] of the wall"),
+      number("wall[].k", stiffness, "", "stiffness of the wall's repulsion").above(0).absent_means("contact.k"),
+      number("wall[].mu_s", none, "", "static friction with the wall").at_least(0).absent_means("friction.mu_s"),
+      number("wall[].mu_d", none, "", "dynamic friction with the wall").at_least(0).absent_means("friction.mu_d"),
+
       number("viscosity.nu", damping, "0.0", "damping force per unit velocity").at_least(0),
 
       numbers("gravity.g", 2, acceleration, "[0.0, 0.0]", "acceleration [gx, gy] of every particle"),
 
       number("time.dt", time_unit, "0.2", "time step").above(0),
       integer("time.steps", none, "1000", "number of time steps").at_least(0),
+      flag("time.adaptive", "false", "adapt the step: dt_n = min(dt, alpha r0 / max |v|); dt is then dt_max"),
+      number("time.alpha", none, "0.01", "largest move per step, in r0, of the adaptive step").above(0),
+      number("time.dt_min", time_unit, "1e-4", "smallest adaptive step").above(0),
+      number("time.refine_fraction", none, "0.0", "halve the adaptive step while more than this fraction of contacts change state in a step (0: off)").at_least(0).at_most(1),
 
       number("initial.velocity_rms", velocity, "0.0",
              "rms of random initial velocities (zero net momentum)")

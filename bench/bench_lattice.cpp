@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -92,6 +93,14 @@ lsm::Config lattice_config(const Options& o) {
   return c;
 }
 
+// CPU time of this thread in seconds: on a shared machine the wall time also counts the time the
+// scheduler gave the core to someone else.
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 // Resident set size of this process in bytes (Linux), or -1.
 long long vm_rss_bytes() {
   std::ifstream f("/proc/self/status");
@@ -101,8 +110,10 @@ long long vm_rss_bytes() {
   return -1;
 }
 
+// Bytes a vector holds (its capacity), or uses (its size) when `used_only` is set.
+bool used_only = false;
 template <class T>
-std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
+std::size_t bytes(const std::vector<T>& v) { return (used_only ? v.size() : v.capacity()) * sizeof(T); }
 
 template <class M>
 std::size_t map_bytes(const M& m) {  // libstdc++ node layout: next pointer + value, plus buckets
@@ -184,30 +195,37 @@ int main(int argc, char** argv) {
   const std::size_t n = sim.model().particles.size();
   const std::size_t nb = sim.model().bonds.size();
   const MemoryEstimate mem = array_bytes(sim);
+  used_only = true;
+  const MemoryEstimate mem_used = array_bytes(sim);
 
   for (int w = 0; w < o.warmup; ++w) sim.step(false);
 
-  std::vector<double> rates;
+  std::vector<double> rates, cpu_rates, step_seconds;
   std::int64_t total_steps = 0;
   for (int r = 0; r < o.reps; ++r) {
     std::int64_t steps = 0;
+    const double c0 = thread_cpu_seconds();
     const auto t0 = clock::now();
     double elapsed = 0;
-    if (o.steps > 0) {
-      for (; steps < o.steps; ++steps) sim.step(false);
-      elapsed = std::chrono::duration<double>(clock::now() - t0).count();
-    } else {
-      do {
-        sim.step(false);
-        ++steps;
-        elapsed = std::chrono::duration<double>(clock::now() - t0).count();
-      } while (elapsed < o.seconds);
-    }
+    auto last = t0;
+    do {
+      sim.step(false);
+      ++steps;
+      const auto now = clock::now();
+      step_seconds.push_back(std::chrono::duration<double>(now - last).count());
+      last = now;
+      elapsed = std::chrono::duration<double>(now - t0).count();
+    } while (o.steps > 0 ? steps < o.steps : elapsed < o.seconds);
+    const double cpu = thread_cpu_seconds() - c0;
     const double rate = static_cast<double>(n) * static_cast<double>(steps) / elapsed;
+    const double cpu_rate = static_cast<double>(n) * static_cast<double>(steps) / cpu;
     rates.push_back(rate);
+    cpu_rates.push_back(cpu_rate);
     total_steps += steps;
-    std::printf("  rep %d: %lld steps in %.3f s: %.4g particle-steps/s (%.3f ms/step)\n", r + 1,
-                static_cast<long long>(steps), elapsed, rate, 1e3 * elapsed / steps);
+    std::printf("  rep %d: %lld steps in %.3f s: %.4g particle-steps/s (%.3f ms/step; cpu %.3f s, "
+                "%.4g per cpu-second)\n",
+                r + 1, static_cast<long long>(steps), elapsed, rate, 1e3 * elapsed / steps, cpu,
+                cpu_rate);
     std::fflush(stdout);
   }
   if (auto inst = sim.check_stability())
@@ -217,8 +235,9 @@ int main(int argc, char** argv) {
   std::vector<double> sorted = rates;
   std::sort(sorted.begin(), sorted.end());
   const double best = sorted.back(), median = sorted[sorted.size() / 2];
-
+  std::sort(cpu_rates.begin(), cpu_rates.end());
   const double per = static_cast<double>(n);
+
   std::printf("particles            %zu\n", n);
   std::printf("bonds                %zu (%.3f per particle)\n", nb, nb / per);
   std::printf("unbonded pairs       %zu\n", sim.neighbours().pairs().size());
@@ -229,10 +248,21 @@ int main(int argc, char** argv) {
               static_cast<long long>(total_steps), o.reps, o.warmup);
   std::printf("particle-steps/s     best %.4g, median %.4g (per core, single-threaded)\n", best,
               median);
+  std::printf("  by thread cpu time best %.4g, median %.4g (differs from wall when the core is "
+              "shared)\n",
+              cpu_rates.back(), cpu_rates[cpu_rates.size() / 2]);
+  // Single steps: the fastest ones show the code's speed when a shared machine is noisy.
+  std::sort(step_seconds.begin(), step_seconds.end());
+  const double p10 = step_seconds[step_seconds.size() / 10], p50 = step_seconds[step_seconds.size() / 2];
+  std::printf("single steps         fastest %.3f ms, 10th percentile %.3f ms (%.4g particle-steps/s), "
+              "median %.3f ms\n",
+              1e3 * step_seconds.front(), 1e3 * p10, per / p10, 1e3 * p50);
   std::printf("memory (arrays)      %.1f B/particle: particles %.1f, index map %.1f, bonds %.1f, "
               "pairs %.1f, broken %.1f\n",
               mem.total() / per, mem.particles / per, mem.index_map / per, mem.bonds / per,
               mem.pairs / per, mem.broken / per);
+  std::printf("  of which in use     %.1f B/particle (vectors' sizes; the rest is capacity slack)\n",
+              mem_used.total() / per);
   if (rss0 >= 0 && rss1 >= 0)
     std::printf("memory (VmRSS delta) %.1f B/particle (%.1f MiB over building the simulation)\n",
                 (rss1 - rss0) / per, (rss1 - rss0) / (1024.0 * 1024.0));

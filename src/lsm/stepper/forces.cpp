@@ -1,37 +1,103 @@
 #include "lsm/stepper/forces.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "lsm/physics/interactions.hpp"
 
 namespace lsm {
 namespace {
 
+// Two passes over blocks of bonds, with the same arithmetic as one loop: first the geometry and
+// force of each bond (independent per bond, so the sqrt and division of many bonds overlap),
+// then the accumulation into the particles in bond order (so the sums round exactly as before).
 template <bool Energy>
 double bond_loop(Model& m, std::vector<std::size_t>& to_break, bool breaking) {
   ParticleStore& p = m.particles;
   const BondList& b = m.bonds;
   const double lx = m.box.length[0], ly = m.box.length[1];
-  double* fx = p.fx.data();
-  double* fy = p.fy.data();
-  const double* x = p.x.data();
-  const double* y = p.y.data();
+  double* __restrict fx = p.fx.data();
+  double* __restrict fy = p.fy.data();
+  const double* __restrict x = p.x.data();
+  const double* __restrict y = p.y.data();
+  const Index* __restrict bi = b.i.data();
+  const Index* __restrict bj = b.j.data();
+  const std::int8_t* __restrict imx = b.image_x.data();
+  const std::int8_t* __restrict imy = b.image_y.data();
+  const double* __restrict bk = b.k.data();
+  const double* __restrict br0 = b.r0.data();
+  const double* __restrict rcut = b.r_cut.data();
+  constexpr std::size_t block = 256;
+  double fbx[block], fby[block], rb[block], ub[block];
   double u = 0;
+  Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
+  double ax = 0, ay = 0;
   const std::size_t nb = b.size();
-  for (std::size_t q = 0; q < nb; ++q) {
-    const Index i = b.i[q], j = b.j[q];
-    const double dx = x[j] - x[i] + b.image_x[q] * lx;
-    const double dy = y[j] - y[i] + b.image_y[q] * ly;
-    const double r = std::sqrt(dx * dx + dy * dy);
-    if (r > b.r_cut[q] && breaking) [[unlikely]] {
-      to_break.push_back(q);
-      continue;
+  for (std::size_t q0 = 0; q0 < nb; q0 += block) {
+    const std::size_t len = std::min(block, nb - q0);
+    std::size_t t = 0;
+#if defined(__SSE2__)
+    // Two bonds at a time (SSE2 is in every x86-64): sqrt and division are the cost here, and the
+    // packed forms round each lane exactly as the scalar ones do.
+    const __m128d vlx = _mm_set1_pd(lx), vly = _mm_set1_pd(ly);
+    for (; t + 2 <= len; t += 2) {
+      const std::size_t q = q0 + t;
+      const Index i0 = bi[q], j0 = bj[q], i1 = bi[q + 1], j1 = bj[q + 1];
+      const __m128d ix = _mm_set_pd(imx[q + 1], imx[q]), iy = _mm_set_pd(imy[q + 1], imy[q]);
+      const __m128d dx = _mm_add_pd(_mm_sub_pd(_mm_set_pd(x[j1], x[j0]), _mm_set_pd(x[i1], x[i0])),
+                                    _mm_mul_pd(ix, vlx));
+      const __m128d dy = _mm_add_pd(_mm_sub_pd(_mm_set_pd(y[j1], y[j0]), _mm_set_pd(y[i1], y[i0])),
+                                    _mm_mul_pd(iy, vly));
+      const __m128d r = _mm_sqrt_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)));
+      const __m128d k = _mm_loadu_pd(bk + q), r0 = _mm_loadu_pd(br0 + q);
+      const __m128d e = _mm_sub_pd(r, r0);
+      const __m128d s = _mm_div_pd(_mm_mul_pd(k, e), r);  // bond_force_factor
+      _mm_storeu_pd(rb + t, r);
+      _mm_storeu_pd(fbx + t, _mm_mul_pd(s, dx));
+      _mm_storeu_pd(fby + t, _mm_mul_pd(s, dy));
+      if constexpr (Energy)  // bond_energy: 0.5 k (r - r0) (r - r0)
+        _mm_storeu_pd(ub + t, _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(_mm_set1_pd(0.5), k), e), e));
     }
-    const double s = bond_force_factor(b.k[q], b.r0[q], r);
-    fx[i] += s * dx; fy[i] += s * dy;
-    fx[j] -= s * dx; fy[j] -= s * dy;
-    if constexpr (Energy) u += bond_energy(b.k[q], b.r0[q], r);
+#endif
+    for (; t < len; ++t) {
+      const std::size_t q = q0 + t;
+      const Index i = bi[q], j = bj[q];
+      const double dx = x[j] - x[i] + imx[q] * lx;
+      const double dy = y[j] - y[i] + imy[q] * ly;
+      const double r = std::sqrt(dx * dx + dy * dy);
+      const double s = bond_force_factor(bk[q], br0[q], r);
+      rb[t] = r;
+      fbx[t] = s * dx;
+      fby[t] = s * dy;
+      if constexpr (Energy) ub[t] = bond_energy(bk[q], br0[q], r);
+    }
+    for (std::size_t t = 0; t < len; ++t) {
+      const std::size_t q = q0 + t;
+      if (rb[t] > rcut[q] && breaking) [[unlikely]] {
+        to_break.push_back(q);
+        continue;
+      }
+      const Index i = bi[q], j = bj[q];
+      // Consecutive bonds mostly share i (the lattice lists them by i): its force stays in a
+      // register across them, updated in the same order as through memory.
+      if (i != cur) {
+        if (cur >= 0) { fx[cur] = ax; fy[cur] = ay; }
+        cur = i; ax = fx[i]; ay = fy[i];
+      }
+      ax += fbx[t]; ay += fby[t];
+      if (j == cur) [[unlikely]] {
+        ax -= fbx[t]; ay -= fby[t];
+      } else {
+        fx[j] -= fbx[t]; fy[j] -= fby[t];
+      }
+      if constexpr (Energy) u += ub[t];
+    }
   }
+  if (cur >= 0) { fx[cur] = ax; fy[cur] = ay; }
   return u;
 }
 

@@ -1,7 +1,12 @@
 #include "lsm/stepper/simulation.hpp"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <fmt/format.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "lsm/physics/interactions.hpp"
 #include "lsm/stepper/forces.hpp"
@@ -24,6 +29,143 @@ Simulation::Simulation(Model model, double dt, double skin)
   potential_fresh_ = true;
 }
 
+namespace {
+
+// The hot loops of kick and drift. Each does exactly the arithmetic of the plain per-particle
+// formula, in the same order; with SSE2 (every x86-64) two particles at a time, whose lanes round
+// exactly as scalar code does. The loss sum is added lane by lane in particle order, and the
+// largest speed is a max, which does not depend on order (a NaN is skipped either way, as
+// std::max(m, NaN) keeps m). So the results are bit-identical to the plain loops.
+
+#if defined(__SSE2__)
+inline double lane0(__m128d v) { return _mm_cvtsd_f64(v); }
+inline double lane1(__m128d v) { return _mm_cvtsd_f64(_mm_unpackhi_pd(v, v)); }
+// std::max(m, v) per lane: MAXPD returns its second operand when either is NaN.
+inline __m128d max_keep(__m128d m, __m128d v) { return _mm_max_pd(v, m); }
+#endif
+
+// The velocity update of a damped kick (ViscousKick, Eq. (2)) and its viscous loss, returned; the
+// largest speed after it (into vmax2_out) only when Second. The coefficients a, b depend on
+// (h, nu, 1/m) alone, so their two divisions are redone only when nu or 1/m differs (bitwise) from
+// the previous particle's: in a uniform material, never.
+template <bool Second>
+double damped_kick(double h, std::size_t n, double* __restrict vx, double* __restrict vy,
+                   const double* __restrict fx, const double* __restrict fy,
+                   const double* __restrict im, const double* __restrict nu, double& vmax2_out) {
+  const double sgn = Second ? 1.0 : -1.0;
+  double loss = 0, vmax2 = 0;
+  ViscousKick vk(h, 0.0, 1.0);
+  std::uint64_t key_nu = 0, key_im = 0;
+  bool have = false;
+  auto same = [&](std::size_t k) {
+    return have && std::bit_cast<std::uint64_t>(nu[k]) == key_nu &&
+           std::bit_cast<std::uint64_t>(im[k]) == key_im;
+  };
+  auto one = [&](std::size_t k) {
+    if (!same(k)) [[unlikely]] {
+      vk = ViscousKick(h, nu[k], im[k]);
+      key_nu = std::bit_cast<std::uint64_t>(nu[k]);
+      key_im = std::bit_cast<std::uint64_t>(im[k]);
+      have = true;
+    }
+    const double ux = vk.a * vx[k] + vk.b * fx[k], uy = vk.a * vy[k] + vk.b * fy[k];
+    const double mx = 0.5 * (vx[k] + ux), my = 0.5 * (vy[k] + uy);
+    const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
+    loss += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+    vx[k] = ux; vy[k] = uy;
+    if constexpr (Second) vmax2 = std::max(vmax2, ux * ux + uy * uy);
+  };
+  std::size_t k = 0;
+#if defined(__SSE2__)
+  const __m128d half = _mm_set1_pd(0.5), half_h = _mm_set1_pd(0.5 * h), vh = _mm_set1_pd(h),
+                vs = _mm_set1_pd(sgn);
+  __m128d va = _mm_set1_pd(vk.a), vb = _mm_set1_pd(vk.b), vm = _mm_setzero_pd();
+  for (; k + 2 <= n; k += 2) {
+    if (!same(k) || !same(k + 1)) [[unlikely]] {
+      one(k);
+      one(k + 1);
+      va = _mm_set1_pd(vk.a);
+      vb = _mm_set1_pd(vk.b);
+      continue;
+    }
+    const __m128d v0x = _mm_loadu_pd(vx + k), v0y = _mm_loadu_pd(vy + k);
+    const __m128d f0x = _mm_loadu_pd(fx + k), f0y = _mm_loadu_pd(fy + k);
+    const __m128d ux = _mm_add_pd(_mm_mul_pd(va, v0x), _mm_mul_pd(vb, f0x));
+    const __m128d uy = _mm_add_pd(_mm_mul_pd(va, v0y), _mm_mul_pd(vb, f0y));
+    const __m128d mx = _mm_mul_pd(half, _mm_add_pd(v0x, ux)), my = _mm_mul_pd(half, _mm_add_pd(v0y, uy));
+    const __m128d him = _mm_mul_pd(half_h, _mm_loadu_pd(im + k));
+    const __m128d hx = _mm_mul_pd(him, f0x), hy = _mm_mul_pd(him, f0y);
+    const __m128d t = _mm_add_pd(_mm_mul_pd(mx, _mm_add_pd(mx, _mm_mul_pd(vs, hx))),
+                                 _mm_mul_pd(my, _mm_add_pd(my, _mm_mul_pd(vs, hy))));
+    const __m128d term = _mm_mul_pd(_mm_mul_pd(vh, _mm_loadu_pd(nu + k)), t);
+    loss += lane0(term);
+    loss += lane1(term);
+    _mm_storeu_pd(vx + k, ux);
+    _mm_storeu_pd(vy + k, uy);
+    if constexpr (Second)
+      vm = max_keep(vm, _mm_add_pd(_mm_mul_pd(ux, ux), _mm_mul_pd(uy, uy)));
+  }
+  if constexpr (Second) vmax2 = std::max(vmax2, std::max(lane0(vm), lane1(vm)));
+#endif
+  for (; k < n; ++k) one(k);
+  vmax2_out = vmax2;
+  return loss;
+}
+
+// The undamped kick v += h F / m; the largest speed after it only when Second.
+template <bool Second>
+double free_kick(double h, std::size_t n, double* __restrict vx, double* __restrict vy,
+                 const double* __restrict fx, const double* __restrict fy,
+                 const double* __restrict im) {
+  double vmax2 = 0;
+  std::size_t k = 0;
+#if defined(__SSE2__)
+  const __m128d vh = _mm_set1_pd(h);
+  __m128d vm = _mm_setzero_pd();
+  for (; k + 2 <= n; k += 2) {
+    const __m128d him = _mm_mul_pd(vh, _mm_loadu_pd(im + k));
+    const __m128d ux = _mm_add_pd(_mm_loadu_pd(vx + k), _mm_mul_pd(him, _mm_loadu_pd(fx + k)));
+    const __m128d uy = _mm_add_pd(_mm_loadu_pd(vy + k), _mm_mul_pd(him, _mm_loadu_pd(fy + k)));
+    _mm_storeu_pd(vx + k, ux);
+    _mm_storeu_pd(vy + k, uy);
+    if constexpr (Second) vm = max_keep(vm, _mm_add_pd(_mm_mul_pd(ux, ux), _mm_mul_pd(uy, uy)));
+  }
+  if constexpr (Second) vmax2 = std::max(lane0(vm), lane1(vm));
+#endif
+  for (; k < n; ++k) {
+    vx[k] += h * im[k] * fx[k];
+    vy[k] += h * im[k] * fy[k];
+    if constexpr (Second) vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
+  }
+  return vmax2;
+}
+
+// x += dt v; returns the largest speed.
+double drift_positions(double dt, std::size_t n, double* __restrict x, double* __restrict y,
+                       const double* __restrict vx, const double* __restrict vy) {
+  double vmax2 = 0;
+  std::size_t k = 0;
+#if defined(__SSE2__)
+  const __m128d vdt = _mm_set1_pd(dt);
+  __m128d vm = _mm_setzero_pd();
+  for (; k + 2 <= n; k += 2) {
+    const __m128d ux = _mm_loadu_pd(vx + k), uy = _mm_loadu_pd(vy + k);
+    _mm_storeu_pd(x + k, _mm_add_pd(_mm_loadu_pd(x + k), _mm_mul_pd(vdt, ux)));
+    _mm_storeu_pd(y + k, _mm_add_pd(_mm_loadu_pd(y + k), _mm_mul_pd(vdt, uy)));
+    vm = max_keep(vm, _mm_add_pd(_mm_mul_pd(ux, ux), _mm_mul_pd(uy, uy)));
+  }
+  vmax2 = std::max(lane0(vm), lane1(vm));
+#endif
+  for (; k < n; ++k) {
+    x[k] += dt * vx[k];
+    y[k] += dt * vy[k];
+    vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
+  }
+  return vmax2;
+}
+
+}  // namespace
+
 void Simulation::kick(double h, bool first_half) {
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
@@ -33,23 +175,13 @@ void Simulation::kick(double h, bool first_half) {
   const double* fx = p.fx.data();
   const double* fy = p.fy.data();
   const double* im = p.inv_mass.data();
+  // The largest speed is wanted after the second kick only.
   if (damped_) {
-    for (std::size_t k = 0; k < n; ++k) {
-      const ViscousKick vk(h, p.damping[k], im[k]);
-      const double ux = vk.a * vx[k] + vk.b * fx[k], uy = vk.a * vy[k] + vk.b * fy[k];
-      const double mx = 0.5 * (vx[k] + ux), my = 0.5 * (vy[k] + uy);
-      const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
-      const double sgn = first_half ? -1.0 : 1.0;
-      loss += h * p.damping[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
-      vx[k] = ux; vy[k] = uy;
-      vmax2 = std::max(vmax2, ux * ux + uy * uy);
-    }
+    if (first_half) loss = damped_kick<false>(h, n, vx, vy, fx, fy, im, p.damping.data(), vmax2);
+    else loss = damped_kick<true>(h, n, vx, vy, fx, fy, im, p.damping.data(), vmax2);
   } else {
-    for (std::size_t k = 0; k < n; ++k) {
-      vx[k] += h * im[k] * fx[k];
-      vy[k] += h * im[k] * fy[k];
-      vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
-    }
+    vmax2 = first_half ? free_kick<false>(h, n, vx, vy, fx, fy, im)
+                       : free_kick<true>(h, n, vx, vy, fx, fy, im);
   }
   // Imposed motion overrides the kick; the driver's work is the kinetic energy it adds minus the
   // work of the other forces on the same motion (trapezoid over the kick, as for free particles).
@@ -88,12 +220,8 @@ void Simulation::drift() {
   double* y = p.y.data();
   const double* vx = p.vx.data();
   const double* vy = p.vy.data();
-  double vmax2 = 0, px = 0, py = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    x[k] += dt_ * vx[k];
-    y[k] += dt_ * vy[k];
-    vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
-  }
+  double px = 0, py = 0;
+  const double vmax2 = drift_positions(dt_, n, x, y, vx, vy);
   if (model_.gravity[0] != 0 || model_.gravity[1] != 0) {
     // Work of the body force on this step's displacement, exact for a constant force.
     for (std::size_t k = 0; k < n; ++k) {

@@ -40,13 +40,13 @@ TEST(Fracture, PulledPairBreaksJustPastTheCutAndNeverHeals) {
   // Never heals: brought back inside r_cut, the pair feels no pull at all.
   Model& m = sim.model();
   m.particles.x[1] = m.particles.x[0] + 1.0 + 0.5 * eps_c;
-  compute_forces(m, const_cast<PairList&>(sim.neighbours().pairs()), true);
+  compute_forces(m, sim.neighbours(), sim.time(), true);
   EXPECT_EQ(m.particles.fx[0], 0.0);
   EXPECT_EQ(m.particles.fx[1], 0.0);
   EXPECT_EQ(sim.broken_bonds(), 1);
   // Pushed closer than r0 it is repelled like any unbonded pair.
   m.particles.x[1] = m.particles.x[0] + 0.9;
-  compute_forces(m, const_cast<PairList&>(sim.neighbours().pairs()), true);
+  compute_forces(m, sim.neighbours(), sim.time(), true);
   EXPECT_NEAR(m.particles.fx[0], -0.1, 1e-12);
 }
 

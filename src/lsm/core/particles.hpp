@@ -23,6 +23,7 @@ struct ParticleStore {
   std::vector<std::uint32_t> tags;          // bit set of group tags
   std::vector<std::int16_t> motion_group;   // free_motion, or index of the prescribed group
   std::vector<std::int32_t> broken_bonds;   // bonds of this particle that broke
+  std::vector<double> heat;                 // frictional heat made at its contacts (half each)
 
   std::size_t n_owned = 0;
   std::size_t n_ghost = 0;
@@ -37,7 +38,7 @@ struct ParticleStore {
     fx.push_back(0); fy.push_back(0);
     mass.push_back(m); inv_mass.push_back(1.0 / m); radius.push_back(r); damping.push_back(0);
     gid.push_back(id); grain.push_back(0); tags.push_back(tag_bits);
-    motion_group.push_back(free_motion); broken_bonds.push_back(0);
+    motion_group.push_back(free_motion); broken_bonds.push_back(0); heat.push_back(0);
     index_of.emplace(id, i);
     ++n_owned;
     return i;

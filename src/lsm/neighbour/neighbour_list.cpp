@@ -117,7 +117,7 @@ PairList NeighbourList::all_pairs_within(const ParticleStore& p, const Box& box,
 }
 
 void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
-                          const BrokenPairs& broken) {
+                          const BrokenPairs& broken, const std::vector<Wall>& walls, double time) {
   const std::size_t n = p.size();
   for (std::size_t k = 0; k < n; ++k) {
     p.x[k] = box.wrap(0, p.x[k]);
@@ -172,6 +172,23 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                           }
                         }
                       });
+  // Wall candidates: particles within their radius + skin of the wall, memory kept by global id.
+  walls_.resize(walls.size());
+  for (std::size_t w = 0; w < walls.size(); ++w) {
+    WallCandidates& c = walls_[w];
+    std::unordered_map<GlobalId, std::pair<std::int8_t, double>> kept;
+    for (std::size_t q = 0; q < c.particle.size(); ++q)
+      if (c.prior[q] != 0 || c.friction[q] != 0)
+        kept.emplace(p.gid[c.particle[q]], std::make_pair(c.prior[q], c.friction[q]));
+    c.particle.clear(); c.prior.clear(); c.friction.clear();
+    for (std::size_t k = 0; k < n; ++k) {
+      if (walls[w].distance(p.x[k], p.y[k], time) >= p.radius[k] + skin_) continue;
+      c.particle.push_back(static_cast<Index>(k));
+      const auto it = kept.find(p.gid[k]);
+      c.prior.push_back(it == kept.end() ? 0 : it->second.first);
+      c.friction.push_back(it == kept.end() ? 0.0 : it->second.second);
+    }
+  }
   x_ref_.assign(p.x.begin(), p.x.end());
   y_ref_.assign(p.y.begin(), p.y.end());
   bound_ = 0;

@@ -9,6 +9,7 @@
 #include "lsm/core/box.hpp"
 #include "lsm/core/particles.hpp"
 #include "lsm/model/bonds.hpp"
+#include "lsm/model/model.hpp"
 
 namespace lsm {
 
@@ -31,12 +32,21 @@ struct PairList {
   }
 };
 
+// Particles that may touch one wall before the next rebuild, with their friction memory.
+struct WallCandidates {
+  std::vector<Index> particle;
+  std::vector<std::int8_t> prior;
+  std::vector<double> friction;
+  std::array<double, 2> force{0, 0};  // normal force of the wall on all particles, current positions
+};
+
 class NeighbourList {
  public:
   explicit NeighbourList(double skin = 0.3) : skin_(skin) {}
 
   // Wraps periodic positions into the box, re-derives bond images, and lists unbonded pairs.
-  void build(ParticleStore& p, const Box& box, BondList& bonds, const BrokenPairs& broken);
+  void build(ParticleStore& p, const Box& box, BondList& bonds, const BrokenPairs& broken,
+             const std::vector<Wall>& walls = {}, double time = 0.0);
 
   // Every pair (bonded or not) with separation below `range`, images by nearest image; for
   // lattice generation and input checks. Positions must be inside the box for periodic axes.
@@ -50,6 +60,8 @@ class NeighbourList {
 
   const PairList& pairs() const { return pairs_; }
   PairList& pairs() { return pairs_; }
+  const std::vector<WallCandidates>& walls() const { return walls_; }
+  std::vector<WallCandidates>& walls() { return walls_; }
   double skin() const { return skin_; }
   double cutoff() const { return cutoff_; }  // contact range + skin
   std::int64_t builds() const { return builds_; }
@@ -62,6 +74,7 @@ class NeighbourList {
   double bound_ = 0;
   std::int64_t builds_ = 0;
   PairList pairs_;
+  std::vector<WallCandidates> walls_;
   std::vector<double> x_ref_, y_ref_;
   // Reused between builds so a rebuild allocates nothing once sizes settle.
   std::vector<Index> cell_start_, cell_next_, bond_offset_, bond_partner_;

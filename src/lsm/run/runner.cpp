@@ -14,8 +14,22 @@
 
 namespace lsm {
 
+StepParams step_params(const Config& c) {
+  StepParams p;
+  p.dt = c.dt;
+  p.skin = c.skin;
+  p.adaptive = c.adaptive;
+  p.alpha = c.dt_alpha;
+  p.dt_min = c.dt_min;
+  p.refine_fraction = c.refine_fraction;
+  p.friction.tolerance = c.friction_tolerance;
+  p.friction.max_sweeps = static_cast<int>(c.friction_max_sweeps);
+  p.friction.polish_max = static_cast<std::size_t>(c.friction_polish_max);
+  return p;
+}
+
 Simulation make_simulation(const Config& c) {
-  Simulation sim(build_model(c), c.dt, c.skin);
+  Simulation sim(build_model(c), step_params(c));
   const StabilityLimit lim = stability_limit(sim.model(), sim.neighbours().pairs());
   if (c.dt >= lim.dt_limit)
     throw InputError(fmt::format("time.dt: {} is above the stability limit {:.4g} sqrt(m/k) "

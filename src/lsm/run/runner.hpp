@@ -8,6 +8,9 @@
 
 namespace lsm {
 
+// The stepper's settings that a scenario gives.
+StepParams step_params(const Config& c);
+
 // Builds the model and checks dt against the stability limit; throws InputError on bad input.
 Simulation make_simulation(const Config& c);
 

@@ -127,10 +127,34 @@ double pair_loop(Model& m, const PairList& pl) {
   return u;
 }
 
+// Walls push with the repulsion law, the particle's radius as contact distance.
+double wall_loop(Model& m, std::vector<WallCandidates>& lists, double time) {
+  ParticleStore& p = m.particles;
+  double u = 0;
+  for (std::size_t w = 0; w < m.walls.size(); ++w) {
+    const Wall& wall = m.walls[w];
+    WallCandidates& c = lists[w];
+    double sx = 0, sy = 0;
+    for (const Index i : c.particle) {
+      const double d = wall.distance(p.x[i], p.y[i], time), r = p.radius[i];
+      if (d >= r) continue;
+      const double push = wall.k * (r - d);
+      p.fx[i] += push * wall.normal[0];
+      p.fy[i] += push * wall.normal[1];
+      sx += push * wall.normal[0];
+      sy += push * wall.normal[1];
+      u += 0.5 * wall.k * (r - d) * (r - d);
+    }
+    c.force = {sx, sy};
+  }
+  return u;
+}
+
 }  // namespace
 
-ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool breaking,
+ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
                          double half_step) {
+  PairList& pairs = nl.pairs();
   ParticleStore& p = m.particles;
   const std::size_t n = p.size();
   const double gx = m.gravity[0], gy = m.gravity[1];
@@ -164,6 +188,7 @@ ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool break
     ++out.broken;
   }
   out.potential += want_energy ? pair_loop<true>(m, pairs) : pair_loop<false>(m, pairs);
+  if (!m.walls.empty()) out.potential += wall_loop(m, nl.walls(), time);
   return out;
 }
 

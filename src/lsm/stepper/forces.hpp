@@ -13,12 +13,13 @@ struct ForcePass {
   std::int64_t broken = 0;
 };
 
-// Sets particles' fx, fy to bond + repulsion + body forces at the current positions. Bonds longer
-// than r_cut break first (MODEL.md section 3, step 3): removed, their pair added to `pairs`.
+// Sets particles' fx, fy to bond + repulsion + wall + body forces at the current positions. Bonds longer
+// than r_cut break first (MODEL.md section 3, step 3): removed, their pair added to the list.
 // `breaking` false evaluates without changing topology (for energy probes). `half_step` is the
 // kick that follows: a bond breaking now would have pulled through it, and the work it would have
 // done there is taken off its stored energy, so that the budget stays closed across the break.
-ForcePass compute_forces(Model& m, PairList& pairs, bool want_energy, bool breaking = true,
-                         double half_step = 0.0);
+// Walls are placed where they are at `time`.
+ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy,
+                         bool breaking = true, double half_step = 0.0);
 
 }  // namespace lsm

@@ -13,20 +13,30 @@
 
 namespace lsm {
 
-Simulation::Simulation(Model model, double dt, double skin)
-    : model_(std::move(model)), neighbours_(skin), dt_(dt) {
+Simulation::Simulation(Model model, const StepParams& params)
+    : model_(std::move(model)), neighbours_(params.skin), params_(params), dt_(params.dt) {
   const auto& p = model_.particles;
   for (std::size_t k = 0; k < p.size(); ++k) damped_ = damped_ || p.damping[k] > 0;
+  friction_on_ = model_.mu_s > 0 || model_.mu_d > 0;
+  for (const Wall& w : model_.walls) {
+    friction_on_ = friction_on_ || w.mu_s > 0 || w.mu_d > 0;
+    wall_speed_ = std::max(wall_speed_, std::hypot(w.velocity[0], w.velocity[1]));
+  }
   // Imposed velocities hold from the start, so the first kick's work is booked correctly.
   for (const auto& g : model_.prescribed)
     for (Index i : g.members) {
       model_.particles.vx[i] = g.velocity[0] * g.ramp(0);
       model_.particles.vy[i] = g.velocity[1] * g.ramp(0);
     }
-  neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken);
-  const ForcePass f = compute_forces(model_, neighbours_.pairs(), true, false);
+  refresh_neighbours(0.0);
+  const ForcePass f = compute_forces(model_, neighbours_, 0.0, true, false);
   potential_ = f.potential;
   potential_fresh_ = true;
+  build_contacts();
+  for (std::size_t k = 0; k < p.size(); ++k)
+    max_speed2_ = std::max(max_speed2_, p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k]);
+  if (params_.adaptive) choose_dt();
+  dt_min_used_ = dt_max_used_ = dt_;
 }
 
 namespace {
@@ -167,6 +177,10 @@ double drift_positions(double dt, std::size_t n, double* __restrict x, double* _
 }  // namespace
 
 void Simulation::kick(double h, bool first_half) {
+  if (friction_on_ && contacts_.size() > 0) {
+    kick_with_friction(h, first_half);
+    return;
+  }
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
   double loss = 0, vmax2 = 0;
@@ -183,33 +197,168 @@ void Simulation::kick(double h, bool first_half) {
     vmax2 = first_half ? free_kick<false>(h, n, vx, vy, fx, fy, im)
                        : free_kick<true>(h, n, vx, vy, fx, fy, im);
   }
-  // Imposed motion overrides the kick; the driver's work is the kinetic energy it adds minus the
-  // work of the other forces on the same motion (trapezoid over the kick, as for free particles).
+  accounts_.viscous += loss;
+  impose_motion(h, first_half);
+  book_wall_work(h);
+  if (!first_half) max_speed2_ = vmax2;
+}
+
+// Imposed motion overrides the kick; the driver's work is the kinetic energy it adds minus the
+// work of the other forces on the same motion (trapezoid over the kick, as for free particles).
+// Friction on the driven particles is booked by the friction kick.
+void Simulation::impose_motion(double h, bool first_half) {
+  ParticleStore& p = model_.particles;
   double work = 0;
-  const double t_end = first_half ? time_ + h : time_ + dt_;
   for (const auto& g : model_.prescribed) {
-    double ex, ey;
-    if (first_half) {  // the half-step velocity is the exact mean velocity over the step
-      const double s = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
-      ex = g.velocity[0] * s; ey = g.velocity[1] * s;
-    } else {
-      ex = g.velocity[0] * g.ramp(t_end); ey = g.velocity[1] * g.ramp(t_end);
-    }
-    double sx, sy;
-    if (first_half) { sx = g.velocity[0] * g.ramp(time_); sy = g.velocity[1] * g.ramp(time_); }
-    else {
-      const double s = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
-      sx = g.velocity[0] * s; sy = g.velocity[1] * s;
-    }
+    // The half-step velocity is the exact mean velocity over the step.
+    const double mean = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
+    const double start = first_half ? g.ramp(time_) : mean;
+    const double end = first_half ? mean : g.ramp(time_ + dt_);
+    const double sx = g.velocity[0] * start, sy = g.velocity[1] * start;
+    const double ex = g.velocity[0] * end, ey = g.velocity[1] * end;
     for (Index i : g.members) {
       const double m = p.mass[i];
       work += 0.5 * m * (ex * ex + ey * ey - sx * sx - sy * sy) -
               h * (p.fx[i] * 0.5 * (sx + ex) + p.fy[i] * 0.5 * (sy + ey));
-      vx[i] = ex; vy[i] = ey;
+      p.vx[i] = ex;
+      p.vy[i] = ey;
     }
   }
-  accounts_.viscous += loss;
   accounts_.work += work;
+}
+
+// A moving wall works on the particles through its normal force (trapezoid over the kicks).
+void Simulation::book_wall_work(double h) {
+  for (std::size_t w = 0; w < model_.walls.size(); ++w) {
+    const auto& v = model_.walls[w].velocity;
+    const auto& f = neighbours_.walls()[w].force;
+    accounts_.work += h * (f[0] * v[0] + f[1] * v[1]);
+  }
+}
+
+// Touching unbonded pairs and particle-wall contacts at the current positions: normal force and
+// tangent, fixed for the kick that follows and the one after it (same positions).
+void Simulation::build_contacts() {
+  contacts_.clear();
+  contact_wall_.clear();
+  contact_slot_.clear();
+  if (!friction_on_) return;
+  const ParticleStore& p = model_.particles;
+  const PairList& pl = neighbours_.pairs();
+  const double lx = model_.box.length[0], ly = model_.box.length[1];
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    const Index i = pl.i[q], j = pl.j[q];
+    const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
+    const double dy = p.y[j] - p.y[i] + pl.image_y[q] * ly;
+    const double r2 = dx * dx + dy * dy, r0 = pl.r0[q];
+    if (r2 >= r0 * r0) continue;
+    const double r = std::sqrt(r2);
+    // t = e rotated by +90 degrees; the friction memory is carried by the pair.
+    contacts_.add(i, j, -dy / r, dx / r, model_.contact_k * (r0 - r), model_.mu_s, model_.mu_d,
+                  0.0, 0, 0.0, 0.0);
+    contact_wall_.push_back(-1);
+    contact_slot_.push_back(static_cast<std::int32_t>(q));
+  }
+  const double t = time_;
+  for (std::size_t w = 0; w < model_.walls.size(); ++w) {
+    const Wall& wall = model_.walls[w];
+    const auto tan = wall.tangent();
+    const double other_u = wall.velocity[0] * tan[0] + wall.velocity[1] * tan[1];
+    const WallCandidates& c = neighbours_.walls()[w];
+    for (std::size_t q = 0; q < c.particle.size(); ++q) {
+      const Index i = c.particle[q];
+      const double d = wall.distance(p.x[i], p.y[i], t);
+      if (d >= p.radius[i]) continue;
+      contacts_.add(no_particle, i, tan[0], tan[1], wall.k * (p.radius[i] - d), wall.mu_s,
+                    wall.mu_d, other_u, 0, 0.0, 0.0);
+      contact_wall_.push_back(static_cast<std::int32_t>(w));
+      contact_slot_.push_back(static_cast<std::int32_t>(q));
+    }
+  }
+}
+
+void Simulation::kick_with_friction(double h, bool first_half) {
+  ParticleStore& p = model_.particles;
+  const std::size_t n = p.size();
+  vx0_.assign(p.vx.begin(), p.vx.end());
+  vy0_.assign(p.vy.begin(), p.vy.end());
+  mobility_.resize(n);
+  double* vx = p.vx.data();
+  double* vy = p.vy.data();
+  // Velocities at the end of the kick without friction: forces and viscosity (trapezoid).
+  for (std::size_t k = 0; k < n; ++k) {
+    if (p.motion_group[k] != free_motion) { mobility_[k] = 0; continue; }
+    const ViscousKick vk(h, p.damping[k], p.inv_mass[k]);
+    vx[k] = vk.a * vx[k] + vk.b * p.fx[k];
+    vy[k] = vk.a * vy[k] + vk.b * p.fy[k];
+    mobility_[k] = vk.b;
+  }
+  impose_motion(h, first_half);
+  // The kick's start velocities and each contact's memory.
+  PairList& pl = neighbours_.pairs();
+  auto& walls = neighbours_.walls();
+  for (std::size_t c = 0; c < contacts_.size(); ++c) {
+    const Index i = contacts_.i[c], j = contacts_.j[c];
+    double u = vx0_[j] * contacts_.tx[c] + vy0_[j] * contacts_.ty[c] - contacts_.other_u[c];
+    if (i != no_particle) u -= vx0_[i] * contacts_.tx[c] + vy0_[i] * contacts_.ty[c];
+    contacts_.u_start[c] = u;
+    const auto slot = static_cast<std::size_t>(contact_slot_[c]);
+    const int w = contact_wall_[c];
+    std::int8_t prior = w < 0 ? pl.prior[slot] : walls[w].prior[slot];
+    // A contact that has just closed slips in the direction it arrives with.
+    if (prior == 0 && (w < 0 ? pl.friction[slot] : walls[w].friction[slot]) == 0 && u != 0)
+      prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
+    contacts_.prior[c] = prior;
+    contacts_.force[c] = w < 0 ? pl.friction[slot] : walls[w].friction[slot];
+  }
+  const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction);
+  ++friction_totals_.solves;
+  friction_totals_.sweeps += st.sweeps;
+  friction_totals_.sweeps_max = std::max(friction_totals_.sweeps_max, st.sweeps);
+  if (!st.converged) ++friction_totals_.unconverged;
+  for (int s = 0; s < contact_state_count; ++s) friction_totals_.counts[s] += st.counts[s];
+  changed_ += st.counts[static_cast<int>(ContactState::start)] +
+              st.counts[static_cast<int>(ContactState::stop)] +
+              st.counts[static_cast<int>(ContactState::bounce)];
+  contact_kicks_ += static_cast<std::int64_t>(contacts_.size());
+
+  double heat = 0, work = 0;
+  for (std::size_t c = 0; c < contacts_.size(); ++c) {
+    const auto slot = static_cast<std::size_t>(contact_slot_[c]);
+    const int w = contact_wall_[c];
+    (w < 0 ? pl.prior[slot] : walls[w].prior[slot]) = contacts_.next_prior[c];
+    (w < 0 ? pl.friction[slot] : walls[w].friction[slot]) = contacts_.force[c];
+    const Index i = contacts_.i[c], j = contacts_.j[c];
+    const double q = contacts_.heat[c], f = contacts_.force[c];
+    heat += q;
+    const double fx = f * contacts_.tx[c], fy = f * contacts_.ty[c];  // on j; -f t on i
+    if (i == no_particle) {
+      p.heat[j] += q;
+      const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
+      work -= h * (-fx * v[0] - fy * v[1]);
+    } else {
+      p.heat[i] += 0.5 * q;
+      p.heat[j] += 0.5 * q;
+      if (mobility_[i] == 0 && p.motion_group[i] != free_motion)
+        work -= h * (-fx * 0.5 * (vx0_[i] + vx[i]) - fy * 0.5 * (vy0_[i] + vy[i]));
+    }
+    if (mobility_[j] == 0 && p.motion_group[j] != free_motion)
+      work -= h * (fx * 0.5 * (vx0_[j] + vx[j]) + fy * 0.5 * (vy0_[j] + vy[j]));
+  }
+  // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.
+  double loss = 0, vmax2 = 0;
+  const double sgn = first_half ? -1.0 : 1.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
+    if (p.damping[k] == 0) continue;
+    const double mx = 0.5 * (vx0_[k] + vx[k]), my = 0.5 * (vy0_[k] + vy[k]);
+    const double hx = 0.5 * h * p.inv_mass[k] * p.fx[k], hy = 0.5 * h * p.inv_mass[k] * p.fy[k];
+    loss += h * p.damping[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+  }
+  accounts_.viscous += loss;
+  accounts_.heat += heat;
+  accounts_.work += work;
+  book_wall_work(h);
   if (!first_half) max_speed2_ = vmax2;
 }
 
@@ -231,15 +380,34 @@ void Simulation::drift() {
     }
     accounts_.work += dt_ * (model_.gravity[0] * px + model_.gravity[1] * py);
   }
-  if (neighbours_.note_step_displacement(dt_ * std::sqrt(vmax2))) {
-    const double d = neighbours_.max_displacement_since_build(p);
+  // A moving wall closes on its candidates as a moving particle would.
+  wall_travel_ += dt_ * wall_speed_;
+  if (neighbours_.note_step_displacement(dt_ * (std::sqrt(vmax2) + wall_speed_))) {
+    const double d = neighbours_.max_displacement_since_build(p) + wall_travel_;
     neighbours_.set_displacement_bound(d);
-    if (d > 0.5 * neighbours_.skin()) refresh_neighbours();
+    if (d > 0.5 * neighbours_.skin()) refresh_neighbours(time_ + dt_);
   }
 }
 
-void Simulation::refresh_neighbours() {
-  neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken);
+void Simulation::refresh_neighbours(double t) {
+  neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken, model_.walls, t);
+  wall_travel_ = 0;
+}
+
+// The adaptive step of MODEL.md section 3, chosen between steps: no particle moves more than
+// alpha r0 in a step, halved while many contacts change state; the change of the step
+// correction it causes is booked, not counted as error.
+void Simulation::choose_dt() {
+  const double vmax = std::sqrt(max_speed2_);
+  double target = params_.dt;
+  if (vmax > 0) target = std::min(target, params_.alpha * model_.typical_spacing / vmax);
+  if (params_.refine_fraction > 0 && changed_fraction_ > params_.refine_fraction)
+    target = std::min(target, 0.5 * dt_);
+  target = std::max(target, params_.dt_min);
+  if (target == dt_) return;
+  const double before = correction_term();
+  dt_ = target;
+  accounts_.bookkeeping += before - correction_term();
 }
 
 // Homogeneous deformation of a periodic cell: box and particles stretched about the box corner.
@@ -248,7 +416,7 @@ void Simulation::deform_cell() {
   const auto& rate = model_.cell_strain_rate;
   if (rate[0] == 0 && rate[1] == 0) return;
   const double t1 = time_ + dt_;
-  ForcePass before = compute_forces(model_, neighbours_.pairs(), true, false);
+  ForcePass before = compute_forces(model_, neighbours_, t1, true, false);
   const double c_before = correction_term();
   ParticleStore& p = model_.particles;
   Box& box = model_.box;
@@ -261,24 +429,31 @@ void Simulation::deform_cell() {
     for (auto& q : pos) q = box.lo[a] + factor * (q - box.lo[a]);
     box.length[a] = target;
   }
-  ForcePass after = compute_forces(model_, neighbours_.pairs(), true, false);
+  ForcePass after = compute_forces(model_, neighbours_, t1, true, false);
   accounts_.work += after.potential - before.potential;
   accounts_.bookkeeping += c_before - correction_term();
   // Relative motion of neighbours from the stretch counts against the skin.
-  if (neighbours_.note_step_displacement(strain_step * neighbours_.cutoff())) refresh_neighbours();
+  if (neighbours_.note_step_displacement(strain_step * neighbours_.cutoff()))
+    refresh_neighbours(t1);
 }
 
 void Simulation::step(bool want_energy) {
+  if (params_.adaptive && step_ > 0) choose_dt();
+  dt_min_used_ = std::min(dt_min_used_, dt_);
+  dt_max_used_ = std::max(dt_max_used_, dt_);
+  changed_ = contact_kicks_ = 0;
   const double h = 0.5 * dt_;
   kick(h, true);
   drift();
   deform_cell();
-  const ForcePass f = compute_forces(model_, neighbours_.pairs(), want_energy, true, h);
+  const ForcePass f = compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
   accounts_.fracture += f.fracture;
   broken_total_ += f.broken;
   potential_ = f.potential;
   potential_fresh_ = want_energy;
+  build_contacts();
   kick(h, false);
+  changed_fraction_ = contact_kicks_ > 0 ? static_cast<double>(changed_) / contact_kicks_ : 0.0;
   // Compensated sum, so that time after n fixed steps is n dt to the last bit, not n rounding errors.
   const double y = dt_ - time_carry_, t = time_ + y;
   time_carry_ = (t - time_) - y;
@@ -298,7 +473,7 @@ double Simulation::correction_term() const {
 
 EnergySample Simulation::energy() {
   if (!potential_fresh_) {
-    potential_ = compute_forces(model_, neighbours_.pairs(), true, false).potential;
+    potential_ = compute_forces(model_, neighbours_, time_, true, false).potential;
     potential_fresh_ = true;
   }
   EnergySample s;
@@ -315,9 +490,9 @@ EnergySample Simulation::energy() {
   return s;
 }
 
-std::optional<Instability> Simulation::check_stability() const {
+std::optional<Instability> Simulation::check_stability(bool full_scan) const {
   const double limit = 0.25 * model_.typical_spacing / dt_;
-  if (std::isfinite(max_speed2_) && max_speed2_ <= limit * limit) return std::nullopt;
+  if (!full_scan && std::isfinite(max_speed2_) && max_speed2_ <= limit * limit) return std::nullopt;
   const ParticleStore& p = model_.particles;
   std::size_t worst = 0;
   double w = -1;
@@ -327,6 +502,7 @@ std::optional<Instability> Simulation::check_stability() const {
     if (v2 > w) { w = v2; worst = k; }
   }
   const bool nan = !std::isfinite(p.vx[worst] + p.vy[worst] + p.x[worst] + p.y[worst]);
+  if (!nan && w <= limit * limit) return std::nullopt;
   return Instability{step_, p.gid[worst],
                      nan ? std::string("non-finite position or velocity")
                          : fmt::format("speed {:.3g} r0/sqrt(m/k) moves it more than a quarter "

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "lsm/energy/energy.hpp"
+#include "lsm/friction/friction_solve.hpp"
 #include "lsm/model/model.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
 
@@ -17,20 +18,45 @@ struct Instability {
   std::string what;
 };
 
+// How the stepper steps: the step (or its adaptive rule), the skin and the friction solver.
+struct StepParams {
+  double dt = 0.2;               // fixed step, or dt_max when adaptive
+  double skin = 0.3;
+  bool adaptive = false;         // dt_n = min(dt_max, alpha r0 / max |v|), at least dt_min
+  double alpha = 0.01;
+  double dt_min = 1e-4;
+  double refine_fraction = 0.0;  // halve dt while more than this fraction of contacts change state
+  FrictionParams friction;
+};
+
+// Friction solves counted over the run.
+struct FrictionTotals {
+  std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};  // contact-kicks in each state
+  std::int64_t solves = 0, unconverged = 0, sweeps = 0;
+  int sweeps_max = 0;
+};
+
 class Simulation {
  public:
-  Simulation(Model model, double dt, double skin);
+  Simulation(Model model, const StepParams& params);
+  Simulation(Model model, double dt, double skin) : Simulation(std::move(model), StepParams{dt, skin}) {}
 
   // One step n -> n+1. want_energy: also evaluate the potential energy at the new positions.
   void step(bool want_energy = false);
   // Energy at the current full step (evaluates U if the last step did not).
   EnergySample energy();
-  // NaN or a particle moving more than a quarter spacing per step; checked after every step.
-  std::optional<Instability> check_stability() const;
+  // A particle moving more than a quarter spacing per step, checked after every step from the
+  // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
+  std::optional<Instability> check_stability(bool full_scan = false) const;
 
   Model& model() { return model_; }
   const Model& model() const { return model_; }
   const NeighbourList& neighbours() const { return neighbours_; }
+  NeighbourList& neighbours() { return neighbours_; }
+  const FrictionContacts& contacts() const { return contacts_; }  // of the last kick
+  const FrictionTotals& friction_totals() const { return friction_totals_; }
+  double dt_min_used() const { return dt_min_used_; }
+  double dt_max_used() const { return dt_max_used_; }
   const EnergyAccounts& accounts() const { return accounts_; }
   std::int64_t step_count() const { return step_; }
   double time() const { return time_; }
@@ -42,16 +68,32 @@ class Simulation {
 
  private:
   void kick(double h, bool first_half);
+  void kick_with_friction(double h, bool first_half);
+  void impose_motion(double h, bool first_half);
+  void book_wall_work(double h);
   void drift();
   void deform_cell();
-  void refresh_neighbours();
+  void refresh_neighbours(double t);
+  void build_contacts();
+  void choose_dt();
   double correction_term() const;
 
   Model model_;
   NeighbourList neighbours_;
   EnergyAccounts accounts_;
+  StepParams params_;
   double dt_;
   double time_ = 0;
+  bool friction_on_ = false;
+  FrictionContacts contacts_;
+  std::vector<std::int32_t> contact_wall_;   // wall of a contact, -1 for a particle pair
+  std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
+  std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick
+  FrictionTotals friction_totals_;
+  double changed_fraction_ = 0;              // contacts that started, stopped or bounced, last step
+  std::int64_t changed_ = 0, contact_kicks_ = 0;
+  double wall_speed_ = 0, wall_travel_ = 0;  // fastest wall, and its travel since the last rebuild
+  double dt_min_used_ = 0, dt_max_used_ = 0;
   double time_carry_ = 0;
   std::int64_t step_ = 0;
   std::int64_t broken_total_ = 0;

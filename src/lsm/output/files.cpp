@@ -64,3 +64,25 @@ void EnergyCsv::write(const EnergySample& s, const EnergyBalance::Errors& e) {
 void EnergyCsv::flush() { std::fflush(f_); }
 
 }  // namespace lsm
+
+namespace lsm {
+
+ContactsCsv::ContactsCsv(const fs::path& path) {
+  f_ = std::fopen(path.c_str(), "w");
+  if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
+  std::fputs("step,time,contacts,stick,slip,start,stop,bounce,sweeps_mean,unconverged\n", f_);
+}
+
+ContactsCsv::~ContactsCsv() {
+  if (f_) std::fclose(f_);
+}
+
+void ContactsCsv::write(std::int64_t step, double time, std::size_t contacts,
+                        const std::int64_t* counts, double sweeps_mean, std::int64_t unconverged) {
+  fmt::print(f_, "{},{:.17g},{},{},{},{},{},{},{:.4g},{}\n", step, time, contacts, counts[0],
+             counts[1], counts[2], counts[3], counts[4], sweeps_mean, unconverged);
+}
+
+void ContactsCsv::flush() { std::fflush(f_); }
+
+}  // namespace lsm

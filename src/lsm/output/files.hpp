@@ -1,5 +1,6 @@
 #pragma once
 // Observers: they read the simulation and write files, never change the model.
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -23,6 +24,22 @@ class EnergyCsv {
   EnergyCsv(const EnergyCsv&) = delete;
   EnergyCsv& operator=(const EnergyCsv&) = delete;
   void write(const EnergySample& s, const EnergyBalance::Errors& e);
+  void flush();
+
+ private:
+  std::FILE* f_ = nullptr;
+};
+
+// contacts.csv: per output interval, how many contact-kicks ended in each friction state.
+class ContactsCsv {
+ public:
+  explicit ContactsCsv(const std::filesystem::path& path);
+  ~ContactsCsv();
+  ContactsCsv(const ContactsCsv&) = delete;
+  ContactsCsv& operator=(const ContactsCsv&) = delete;
+  // counts: contact-kicks per state since the last row; sweeps per solve since the last row.
+  void write(std::int64_t step, double time, std::size_t contacts, const std::int64_t* counts,
+             double sweeps_mean, std::int64_t unconverged);
   void flush();
 
  private:

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fmt/format.h>
 #include <sstream>
 #include <toml++/toml.h>
@@ -57,6 +58,18 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("broken_bonds", sim.broken_bonds());
   t.insert("initial_bonds", sim.model().initial_bonds);
   t.insert("neighbour_rebuilds", sim.neighbours().builds());
+  t.insert("heat", sim.accounts().heat);
+  t.insert("step_size_min", sim.dt_min_used());
+  t.insert("step_size_max", sim.dt_max_used());
+  t.insert("step_size_mean", sim.step_count() > 0 ? sim.time() / sim.step_count() : sim.dt());
+  const FrictionTotals& ft = sim.friction_totals();
+  t.insert("friction_solves", ft.solves);
+  t.insert("friction_sweeps_mean", ft.solves > 0 ? static_cast<double>(ft.sweeps) / ft.solves : 0.0);
+  t.insert("friction_sweeps_max", ft.sweeps_max);
+  t.insert("friction_unconverged", ft.unconverged);
+  toml::table states;
+  for (int k = 0; k < contact_state_count; ++k) states.insert(contact_state_names[k], ft.counts[k]);
+  t.insert("contact_kicks", std::move(states));
   t.insert("units", "model (r0 = 1, m = 1, k = 1, time in sqrt(m/k))");
   toml::table prov;
   prov.insert("version", std::string(version));
@@ -92,11 +105,26 @@ int run_scenario(const Config& c, const RunOptions& o) {
                         std::max(c.bond_k, c.contact_k) * spacing * spacing);
   const auto start = clock::now();
   auto last_progress = start;
+  ContactsCsv contacts_csv(o.out_dir / "contacts.csv");
+  FrictionTotals reported;  // totals at the last contacts.csv row
   auto sample = [&] {
     const EnergySample s = sim.energy();
     const auto e = balance.update(s);
     energy_csv.write(s, e);
-    return e;
+    const FrictionTotals& ft = sim.friction_totals();
+    std::int64_t counts[contact_state_count];
+    for (int k = 0; k < contact_state_count; ++k) counts[k] = ft.counts[k] - reported.counts[k];
+    const std::int64_t solves = ft.solves - reported.solves;
+    contacts_csv.write(sim.step_count(), sim.time(), sim.contacts().size(), counts,
+                       solves > 0 ? static_cast<double>(ft.sweeps - reported.sweeps) / solves : 0.0,
+                       ft.unconverged - reported.unconverged);
+    if (ft.unconverged > reported.unconverged)
+      fmt::print(stderr, "lsm: warning: {} friction solves did not converge by step {} "
+                 "(friction.max_sweeps = {}, tolerance {:.2g})\n",
+                 ft.unconverged - reported.unconverged, sim.step_count(), c.friction_max_sweeps,
+                 c.friction_tolerance);
+    reported = ft;
+    return std::make_pair(s, e);
   };
   sample();
   for (std::int64_t n = 1; n <= c.steps; ++n) {
@@ -109,11 +137,19 @@ int run_scenario(const Config& c, const RunOptions& o) {
       return exit_unstable;
     }
     if (sample_now) {
-      const auto e = sample();
+      const auto [s, e] = sample();
+      if (!std::isfinite(s.total())) {
+        const auto bad = sim.check_stability(true);
+        energy_csv.flush();
+        fmt::print(stderr, "lsm: unstable at step {}, particle {}: non-finite energy\n", n,
+                   bad ? bad->particle : -1);
+        return exit_unstable;
+      }
       if (e.corrected > c.runaway_factor) {
         energy_csv.flush();
-        fmt::print(stderr, "lsm: unstable at step {}: runaway energy, balance error {:.3g} above "
-                   "check.runaway {:.3g}\n", n, e.corrected, c.runaway_factor);
+        fmt::print(stderr, "lsm: unstable at step {}, particle {} (the fastest): runaway energy, "
+                   "balance error {:.3g} above check.runaway {:.3g}\n",
+                   n, sim.fastest_particle(), e.corrected, c.runaway_factor);
         return exit_unstable;
       }
       const auto now = clock::now();
@@ -128,6 +164,7 @@ int run_scenario(const Config& c, const RunOptions& o) {
     }
   }
   energy_csv.flush();
+  contacts_csv.flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
   write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads));
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),

@@ -510,6 +510,17 @@ std::optional<Instability> Simulation::check_stability(bool full_scan) const {
                                        std::sqrt(w))};
 }
 
+GlobalId Simulation::fastest_particle() const {
+  const ParticleStore& p = model_.particles;
+  std::size_t best = 0;
+  double w = -1;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double v2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
+    if (v2 > w) { w = v2; best = k; }
+  }
+  return p.size() > 0 ? p.gid[best] : -1;
+}
+
 std::array<double, 3> Simulation::virial_stress(bool include_kinetic) const {
   const ParticleStore& p = model_.particles;
   const BondList& b = model_.bonds;

@@ -48,6 +48,7 @@ class Simulation {
   // A particle moving more than a quarter spacing per step, checked after every step from the
   // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
   std::optional<Instability> check_stability(bool full_scan = false) const;
+  GlobalId fastest_particle() const;
 
   Model& model() { return model_; }
   const Model& model() const { return model_; }

@@ -510,6 +510,13 @@ std::optional<Instability> Simulation::check_stability(bool full_scan) const {
                                        std::sqrt(w))};
 }
 
+void Simulation::set_viscosity(double nu) {
+  ParticleStore& p = model_.particles;
+  for (std::size_t k = 0; k < p.size(); ++k)
+    if (p.motion_group[k] == free_motion) p.damping[k] = nu;
+  damped_ = nu > 0;
+}
+
 GlobalId Simulation::fastest_particle() const {
   const ParticleStore& p = model_.particles;
   std::size_t best = 0;

@@ -49,6 +49,8 @@ class Simulation {
   // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
   std::optional<Instability> check_stability(bool full_scan = false) const;
   GlobalId fastest_particle() const;
+  // Changes the viscosity of every particle that moves by forces (scripts, staged tests).
+  void set_viscosity(double nu);
 
   Model& model() { return model_; }
   const Model& model() const { return model_; }

@@ -2,6 +2,7 @@
 
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <unordered_map>
 
@@ -135,6 +136,10 @@ struct Solver {
     const Eigen::VectorXd df = ldlt.solve(rhs);
     if (ldlt.info() != Eigen::Success || !df.allFinite()) return;
     const std::vector<double> saved(c.force);
+    // Velocities are restored, not un-applied: a singular W gives a huge df, and v + df - df
+    // would keep only the leading bits of v.
+    std::vector<std::pair<Index, std::array<double, 2>>> saved_v;
+    for (const auto& m : members) saved_v.push_back({m.first, {vx[m.first], vy[m.first]}});
     for (int r = 0; r < n; ++r) { apply(held[r], df[r]); c.force[held[r]] += df[r]; }
     double worst = 0;
     for (std::size_t k = 0; k < c.size(); ++k) {
@@ -143,7 +148,7 @@ struct Solver {
       worst = std::max(worst, std::abs(local_force(k, u_excl) - c.force[k]) * w[k]);
     }
     if (worst > p.tolerance) {  // a singular or box-violating correction: undo it
-      for (int r = 0; r < n; ++r) { apply(held[r], -df[r]); }
+      for (const auto& [q, v] : saved_v) { vx[q] = v[0]; vy[q] = v[1]; }
       c.force = saved;
     }
   }
@@ -155,9 +160,12 @@ struct Solver {
       if (w[k] <= 0 || c.mu_s[k] <= c.mu_d[k]) continue;
       const double stat = c.mu_s[k] * c.normal[k];
       if (hold[k] != stat || stat <= 0) continue;
+      // Judged on the holding force it would need, not on its clamped force: near theta = 1 the
+      // box is narrow and its edge moves by round-off between sweeps.
       double f0, span, theta;
-      box(k, rel_u(k) - w[k] * c.force[k], f0, span, theta);
-      if (span > 0 && std::abs(c.force[k] - f0) >= at_bound * span) {
+      const double u_excl = rel_u(k) - w[k] * c.force[k];
+      box(k, u_excl, f0, span, theta);
+      if (span > 0 && std::abs(-u_excl / w[k] - f0) >= at_bound * span) {
         hold[k] = c.mu_d[k] * c.normal[k];
         changed = true;
       }
@@ -192,14 +200,14 @@ struct Solver {
         const double u_excl = u - w[k] * f;
         const double theta = stop_fraction(k, u_excl);
         const double us = std::max(0.0, s * c.u_start[k]);
-        if (theta >= 1.0) {
+        if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
           state = ContactState::slip;
           heat = 0.5 * h * dyn * (us + std::max(0.0, s * u));
           next = static_cast<std::int8_t>(s);
         } else {
           const double f0 = -theta * dyn * s, span = (1.0 - theta) * hold[k];
           heat = 0.5 * theta * h * dyn * us;  // dynamic part of the split kick
-          if (std::abs(f - f0) < at_bound * span) {
+          if (std::abs(-u_excl / w[k] - f0) < at_bound * span) {
             state = ContactState::stop;  // held after the stop instant: no heat there
             next = 0;
           } else {

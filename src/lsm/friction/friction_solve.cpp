@@ -76,8 +76,8 @@ struct Solver {
   }
 
   // Gauss-Seidel sweeps in contact order until no velocity changes by more than the tolerance.
-  bool sweeps(const FrictionParams& p, FrictionStats& st) {
-    for (int it = 0; it < p.max_sweeps; ++it) {
+  bool sweeps(int count, const FrictionParams& p, FrictionStats& st) {
+    for (int it = 0; it < count; ++it) {
       double change = 0;
       for (std::size_t k = 0; k < c.size(); ++k) {
         if (w[k] <= 0) continue;
@@ -99,7 +99,7 @@ struct Solver {
 
   // Exact solve of the contacts held inside their box (u_end = 0), the others' forces fixed;
   // kept only if every contact is still a fixed point of its local rule afterwards.
-  void polish(const FrictionParams& p) {
+  bool polish(const FrictionParams& p) {
     std::vector<std::size_t> held;
     for (std::size_t k = 0; k < c.size(); ++k) {
       if (w[k] <= 0) continue;
@@ -109,7 +109,7 @@ struct Solver {
         held.push_back(k);
       }
     }
-    if (held.empty() || held.size() > p.polish_max) return;
+    if (held.empty() || held.size() > p.polish_max) return false;
     // W_cd = sum over shared particles of sign_c sign_d mobility (t_c . t_d).
     std::unordered_map<Index, std::vector<std::pair<int, double>>> members;  // rows and signs
     for (std::size_t r = 0; r < held.size(); ++r) {
@@ -127,17 +127,40 @@ struct Solver {
         }
     }
     const int n = static_cast<int>(held.size());
+    // A tiny Tikhonov shift keeps round-off in W's null space (redundant contacts) from growing.
+    double diag = 0;
+    for (std::size_t k : held) diag = std::max(diag, w[k]);
+    for (int r = 0; r < n; ++r) trip.emplace_back(r, r, 1e-10 * diag);
     Eigen::SparseMatrix<double> W(n, n);
     W.setFromTriplets(trip.begin(), trip.end());
     Eigen::VectorXd rhs(n);
     for (int r = 0; r < n; ++r) rhs[r] = -rel_u(held[r]);
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(W);
-    if (ldlt.info() != Eigen::Success) return;
-    const Eigen::VectorXd df = ldlt.solve(rhs);
-    if (ldlt.info() != Eigen::Success || !df.allFinite()) return;
+    // Conjugate gradients: W is only semi-definite where contacts outnumber the degrees of
+    // freedom (every dense packing), where a factorisation breaks down; the system of a right
+    // held set is consistent and CG converges on it. A wrong held set is caught below.
+    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg(W);
+    cg.setTolerance(1e-14);
+    cg.setMaxIterations(2 * n + 20);
+    const Eigen::VectorXd df = cg.solve(rhs);
+    if (!df.allFinite()) return false;
+    // Go only as far as the first held force that reaches its box edge (a primal active-set
+    // step: the QP's objective falls along the way); the sweeps take it from there.
+    double alpha = 1.0;
+    for (int r = 0; r < n; ++r) {
+      const std::size_t k = held[r];
+      double f0, span, theta;
+      box(k, rel_u(k) - w[k] * c.force[k], f0, span, theta);
+      const double f = c.force[k], target = f + df[r];
+      if (target > f0 + span) alpha = std::min(alpha, (f0 + span - f) / df[r]);
+      if (target < f0 - span) alpha = std::min(alpha, (f0 - span - f) / df[r]);
+    }
+    alpha = std::max(alpha, 0.0);
+    if (alpha < 1.0) {
+      for (int r = 0; r < n; ++r) { apply(held[r], alpha * df[r]); c.force[held[r]] += alpha * df[r]; }
+      return false;
+    }
     const std::vector<double> saved(c.force);
-    // Velocities are restored, not un-applied: a singular W gives a huge df, and v + df - df
-    // would keep only the leading bits of v.
+    // Velocities are restored, not un-applied: v + df - df would keep only the leading bits of v.
     std::vector<std::pair<Index, std::array<double, 2>>> saved_v;
     for (const auto& m : members) saved_v.push_back({m.first, {vx[m.first], vy[m.first]}});
     for (int r = 0; r < n; ++r) { apply(held[r], df[r]); c.force[held[r]] += df[r]; }
@@ -147,10 +170,12 @@ struct Solver {
       const double u_excl = rel_u(k) - w[k] * c.force[k];
       worst = std::max(worst, std::abs(local_force(k, u_excl) - c.force[k]) * w[k]);
     }
-    if (worst > p.tolerance) {  // a singular or box-violating correction: undo it
+    if (worst > p.tolerance) {  // a box that moved with the others (a stop instant): undo
       for (const auto& [q, v] : saved_v) { vx[q] = v[0]; vy[q] = v[1]; }
       c.force = saved;
+      return false;
     }
+    return true;
   }
 
   // Holding contacts pushed to mu_s N give way: from now on they slip with mu_d N (start, bounce).
@@ -247,9 +272,17 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   }
   for (;;) {
     ++st.passes;
-    const bool ok = s.sweeps(params, st);
+    // Sweeps find which contacts hold quickly but converge slowly on a large held cluster;
+    // between batches an exact solve of the held set is tried, and kept once it is right.
+    constexpr int batch = 50;
+    bool ok = false;
+    for (int done = 0; done < params.max_sweeps && !ok;) {
+      const int count = std::min(batch, params.max_sweeps - done);
+      ok = s.sweeps(count, params, st);
+      done += count;
+      if (!ok && params.polish_max > 0) ok = s.polish(params);
+    }
     if (!ok) st.converged = false;
-    if (params.polish_max > 0) s.polish(params);
     if (!s.release_at_static_limit()) break;
     if (st.passes > 64) { st.converged = false; break; }
   }

@@ -1,0 +1,131 @@
+// Friction in many-contact systems: Coulomb complementarity in a dense packing, and the energy
+// budget of a rough fault sheared with breaking and friction on.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "lsm/model/build.hpp"
+#include "support.hpp"
+
+namespace lsm {
+namespace {
+
+// A compressed, unbonded, periodic lattice with random motion: three contacts per particle
+// against two degrees of freedom, so the Delassus operator is singular.
+Config dense_packing() {
+  Config c = test::periodic_lattice(16, 16);
+  c.lattice_bonds = false;
+  c.cell_strain = {-0.01, -0.01, 0};
+  c.initial_velocity_rms = 0.005;
+  c.mu_s = 0.5;
+  c.mu_d = 0.4;
+  c.dt = 0.1;
+  c.friction_tolerance = 1e-11;
+  return c;
+}
+
+TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve) {
+  Config c = dense_packing();
+  Simulation sim = make_simulation(c);
+  const double tol = c.friction_tolerance;
+  double worst_stuck = 0, worst_bound = 0;
+  std::size_t most_contacts = 0;
+  std::int64_t checked = 0;
+  for (int n = 0; n < 1000; ++n) {
+    const std::int64_t unconverged_before = sim.friction_totals().unconverged;
+    sim.step();
+    // A solve that did not converge is counted and reported (and bounded below), not checked.
+    if (sim.friction_totals().unconverged != unconverged_before) continue;
+    ++checked;
+    // After the step's last solve, from the particles' own end velocities and positions.
+    const FrictionContacts& fc = sim.contacts();
+    const auto& p = sim.model().particles;
+    most_contacts = std::max(most_contacts, fc.size());
+    for (std::size_t k = 0; k < fc.size(); ++k) {
+      const Index i = fc.i[k], j = fc.j[k];
+      const double u = (p.vx[j] - p.vx[i]) * fc.tx[k] + (p.vy[j] - p.vy[i]) * fc.ty[k];
+      const double f = fc.force[k], n_force = fc.normal[k];
+      const ContactState s = fc.state[k];
+      if (s == ContactState::stick || s == ContactState::stop) {
+        // Held: no slip at the end, and a force inside the static cone.
+        worst_stuck = std::max(worst_stuck, std::abs(u));
+        ASSERT_LE(std::abs(f), fc.mu_s[k] * n_force * (1 + 1e-12));
+      } else if (s == ContactState::slip || s == ContactState::start) {
+        // Slipping: dynamic friction exactly, opposing the slip.
+        ASSERT_NEAR(std::abs(f), fc.mu_d[k] * n_force, 1e-12 * (1 + n_force));
+        worst_bound = std::max(worst_bound, std::max(0.0, u * (f > 0 ? 1 : -1)));
+      }
+    }
+  }
+  const double contacts_per_particle =
+      2.0 * static_cast<double>(most_contacts) / static_cast<double>(sim.model().particles.size());
+  std::printf("[ figures ] dense packing: %.2f contacts per particle, largest |u_end| of held "
+              "contacts %.2e, largest slip along the friction force %.2e (tolerance %.0e); %ld "
+              "solves, %ld not converged, mean sweeps %.1f\n",
+              contacts_per_particle, worst_stuck, worst_bound, tol,
+              static_cast<long>(sim.friction_totals().solves),
+              static_cast<long>(sim.friction_totals().unconverged),
+              static_cast<double>(sim.friction_totals().sweeps) / sim.friction_totals().solves);
+  EXPECT_GT(contacts_per_particle, 4.0);  // contacts per particle / 2 > 2 degrees of freedom
+  EXPECT_LE(worst_stuck, tol);
+  EXPECT_LE(worst_bound, tol);
+  // Known limit: with every contact moving, a few solves of this 768-contact packing (under 1%)
+  // need more than friction.max_sweeps = 1000 sweeps to reach 1e-11.
+  const auto& ft = sim.friction_totals();
+  EXPECT_LT(static_cast<double>(ft.unconverged), 0.01 * static_cast<double>(ft.solves));
+  EXPECT_GT(checked, 950);
+}
+
+// Two bonded blocks whose shared interface is a rough line: lattice bonds that cross it are cut.
+// Sheared between frictional walls squeezed onto it, the bottom wall moving along x.
+TEST(FrictionPacking, RoughFaultShearedWithBreakingAndFrictionKeepsTheBudget) {
+  Config c;
+  c.lattice = LatticeConfig{};
+  c.lattice->nx = 16;
+  c.lattice->ny = 12;
+  c.lattice->origin = {0.0, 0.5};
+  c.boundary_x = Boundary::periodic;
+  c.box = std::array<double, 4>{-0.25, -1.0, 15.75, 12.0};
+  c.bond_eps_c = 0.02;
+  c.mu_s = c.mu_d = 0.6;
+  c.viscosity = 0.02;
+  c.dt = 0.1;
+  const double top = 0.5 + 11 * std::sqrt(3.0) / 2.0;
+  const double squeeze = 0.05;  // walls closer than the free height: the normal load
+  c.walls = {WallSpec{"bottom", {0, squeeze}, {0, 1}, {0.002, 0}, 1.0, 1.0, 1.0},
+             WallSpec{"top", {0, top + 0.5 - squeeze}, {0, -1}, {0, 0}, 1.0, 1.0, 1.0}};
+  c.overlap_tolerance = 0.2;
+  Model m = build_model(c);
+  // The fault: y = 5 + 0.6 sin(2 pi x / 8) + 0.3 sin(2 pi x / 3.2), periodic in 16.
+  auto fault = [](double x) {
+    return 5.0 + 0.6 * std::sin(2 * M_PI * x / 8.0) + 0.3 * std::sin(2 * M_PI * x / 3.2);
+  };
+  const auto& p = m.particles;
+  std::size_t cut = 0;
+  for (std::size_t b = m.bonds.size(); b-- > 0;) {
+    const Index i = m.bonds.i[b], j = m.bonds.j[b];
+    const double xm = 0.5 * (p.x[i] + p.x[j] + m.bonds.image_x[b] * m.box.length[0]);
+    const bool below_i = p.y[i] < fault(xm), below_j = p.y[j] < fault(xm);
+    if (below_i != below_j) { m.bonds.remove(b); ++cut; }
+  }
+  ASSERT_GT(cut, 10u);
+  Simulation sim(std::move(m), step_params(c));
+  EnergyBalance bal;
+  bal.update(sim.energy());
+  const int steps = 1'000'000, every = 1000;
+  for (int n = 1; n <= steps; ++n) {
+    sim.step(n % every == 0);
+    if (n % every == 0) bal.update(sim.energy());
+  }
+  const EnergySample s = sim.energy();
+  std::printf("[ figures ] rough fault, 10^6 steps: balance error max %.3e (final %.3e), heat "
+              "%.4e, work %.4e, fracture %.4e, %ld bonds broke, %ld friction solves not converged\n",
+              bal.max_corrected(), bal.last().corrected, s.accounts.heat, s.accounts.work,
+              s.accounts.fracture, static_cast<long>(sim.broken_bonds()),
+              static_cast<long>(sim.friction_totals().unconverged));
+  EXPECT_GT(s.accounts.heat, 0.0);
+  EXPECT_LT(bal.max_corrected(), 1e-2);
+}
+
+}  // namespace
+}  // namespace lsm

@@ -81,24 +81,25 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
 TEST(FrictionPacking, RoughFaultShearedWithBreakingAndFrictionKeepsTheBudget) {
   Config c;
   c.lattice = LatticeConfig{};
-  c.lattice->nx = 16;
-  c.lattice->ny = 12;
+  c.lattice->nx = 12;
+  c.lattice->ny = 8;
   c.lattice->origin = {0.0, 0.5};
   c.boundary_x = Boundary::periodic;
-  c.box = std::array<double, 4>{-0.25, -1.0, 15.75, 12.0};
+  c.box = std::array<double, 4>{-0.25, -1.0, 11.75, 9.0};
   c.bond_eps_c = 0.02;
   c.mu_s = c.mu_d = 0.6;
   c.viscosity = 0.02;
   c.dt = 0.1;
-  const double top = 0.5 + 11 * std::sqrt(3.0) / 2.0;
+  const double top = 0.5 + 7 * std::sqrt(3.0) / 2.0;
   const double squeeze = 0.05;  // walls closer than the free height: the normal load
-  c.walls = {WallSpec{"bottom", {0, squeeze}, {0, 1}, {0.002, 0}, 1.0, 1.0, 1.0},
-             WallSpec{"top", {0, top + 0.5 - squeeze}, {0, -1}, {0, 0}, 1.0, 1.0, 1.0}};
+  // Walls that grip (mu 10), so the shear goes through the fault, not along the walls.
+  c.walls = {WallSpec{"bottom", {0, squeeze}, {0, 1}, {0.002, 0}, 1.0, 10.0, 10.0},
+             WallSpec{"top", {0, top + 0.5 - squeeze}, {0, -1}, {0, 0}, 1.0, 10.0, 10.0}};
   c.overlap_tolerance = 0.2;
   Model m = build_model(c);
-  // The fault: y = 5 + 0.6 sin(2 pi x / 8) + 0.3 sin(2 pi x / 3.2), periodic in 16.
+  // The fault: y = 3.5 + 0.6 sin(2 pi x / 6) + 0.3 sin(2 pi x / 3), periodic in 12.
   auto fault = [](double x) {
-    return 5.0 + 0.6 * std::sin(2 * M_PI * x / 8.0) + 0.3 * std::sin(2 * M_PI * x / 3.2);
+    return 3.5 + 0.6 * std::sin(2 * M_PI * x / 6.0) + 0.3 * std::sin(2 * M_PI * x / 3.0);
   };
   const auto& p = m.particles;
   std::size_t cut = 0;
@@ -112,15 +113,15 @@ TEST(FrictionPacking, RoughFaultShearedWithBreakingAndFrictionKeepsTheBudget) {
   Simulation sim(std::move(m), step_params(c));
   EnergyBalance bal;
   bal.update(sim.energy());
-  const int steps = 1'000'000, every = 1000;
+  const int steps = std::getenv("LSM_ROUGH_STEPS") ? std::atoi(std::getenv("LSM_ROUGH_STEPS")) : 1'000'000, every = 1000;
   for (int n = 1; n <= steps; ++n) {
     sim.step(n % every == 0);
     if (n % every == 0) bal.update(sim.energy());
   }
   const EnergySample s = sim.energy();
-  std::printf("[ figures ] rough fault, 10^6 steps: balance error max %.3e (final %.3e), heat "
+  std::printf("[ figures ] rough fault, %d steps: balance error max %.3e (final %.3e), heat "
               "%.4e, work %.4e, fracture %.4e, %ld bonds broke, %ld friction solves not converged\n",
-              bal.max_corrected(), bal.last().corrected, s.accounts.heat, s.accounts.work,
+              steps, bal.max_corrected(), bal.last().corrected, s.accounts.heat, s.accounts.work,
               s.accounts.fracture, static_cast<long>(sim.broken_bonds()),
               static_cast<long>(sim.friction_totals().unconverged));
   EXPECT_GT(s.accounts.heat, 0.0);

@@ -183,7 +183,6 @@ struct OscillatingRun {
   long long unconverged = 0;
   double heat = 0, worst_dq = 0, worst_contact_q = 0;
   double balance = 0, balance_raw = 0;  // as the engine books it
-  double balance_jumps = 0;             // with the driver's velocity jumps booked by the test
 };
 
 OscillatingRun run_oscillating(double driver_mass) {
@@ -194,29 +193,20 @@ OscillatingRun run_oscillating(double driver_mass) {
   s.driver_mass = driver_mass;
   Simulation sim = make_simulation(slider_config(s));
   auto& drive = sim.model().prescribed[0];
-  const auto& p = sim.model().particles;
   const double X0 = 3.0, w = 0.6 * s.omega(), T = 600.0;
   auto X = [&](double t) {
     const double e = std::sin(std::numbers::pi * t / T);
     return X0 * std::sin(w * t) * e * e;
   };
   OscillatingRun r;
-  EnergyBalance bal, bal_jumps;
-  double jumps = 0;  // kinetic energy given to the driver by changing its velocity between steps
-  auto sample = [&] {
-    EnergySample e = sim.energy();
-    bal.update(e);
-    e.accounts.work += jumps;
-    bal_jumps.update(e);
-  };
+  EnergyBalance bal;
+  auto sample = [&] { bal.update(sim.energy()); };
   sample();
   double heat_prev = sim.accounts().heat;
   const int steps = 12000;  // t = 1200, two swells
   for (int n = 0; n < steps; ++n) {
     const double t0 = sim.time(), t1 = t0 + sim.dt();
-    const double v_old = p.vx[1], v_new = (X(t1) - X(t0)) / (t1 - t0);
-    drive.velocity = {v_new, 0};
-    jumps += 0.5 * p.mass[1] * (v_new * v_new - v_old * v_old);
+    drive.velocity = {(X(t1) - X(t0)) / (t1 - t0), 0};
     sim.step(true);
     const double q = sim.accounts().heat;
     r.worst_dq = std::min(r.worst_dq, q - heat_prev);
@@ -230,7 +220,6 @@ OscillatingRun run_oscillating(double driver_mass) {
   r.heat = sim.accounts().heat;
   r.balance = bal.max_corrected();
   r.balance_raw = bal.max_raw();
-  r.balance_jumps = bal_jumps.max_corrected();
   return r;
 }
 
@@ -251,15 +240,11 @@ TEST(FrictionSlider, OscillatingDriveReversesSlipWithNonNegativeHeatAndBalancedE
   EXPECT_GT(count(ContactState::start), 0);
   EXPECT_LT(r.balance, 1e-3);
   EXPECT_EQ(r.unconverged, 0);
-  // The same drive with a driver as heavy as the slider. Imposed motion books the kinetic energy
-  // it gives only along its own velocity law v(t) = velocity * ramp(t): a velocity changed between
-  // steps jumps the driver's kinetic energy at the next kick unbooked. Reported, not asserted
-  // (whether the engine should book such jumps is the engine's call); the figure booked by the
-  // test shows everything else balances.
+  // The same drive with a driver as heavy as the slider: changing its velocity between steps
+  // jumps its kinetic energy, which the engine books as the driver's work.
   const OscillatingRun heavy = run_oscillating(1.0);
-  std::printf("[ figures ] oscillating drive, driver mass 1: balance error max %.3e as booked by "
-              "the engine, %.3e with the driver's velocity jumps booked as work\n",
-              heavy.balance, heavy.balance_jumps);
+  std::printf("[ figures ] oscillating drive, driver mass 1: balance error max %.3e\n", heavy.balance);
+  EXPECT_LT(heavy.balance, 1e-3);
 }
 
 TEST(FrictionSlider, AdaptiveStepShrinksDuringSlipAndHalvingDtMaxKeepsSlipPerEvent) {

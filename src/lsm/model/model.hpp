@@ -17,6 +17,9 @@ struct PrescribedGroup {
   std::array<double, 2> velocity{0, 0};
   double ramp_time = 0.0;
   std::vector<Index> members;
+  // The velocity imposed at the last full step: a script that changes `velocity` between steps
+  // makes the driver jump, and the jump's kinetic energy is work done by the driver.
+  std::array<double, 2> imposed{0, 0};
 
   double ramp(double t) const { return ramp_time > 0 && t < ramp_time ? t / ramp_time : 1.0; }
   // Displacement from time 0 to t, exact for the linear ramp.

@@ -23,11 +23,13 @@ Simulation::Simulation(Model model, const StepParams& params)
     wall_speed_ = std::max(wall_speed_, std::hypot(w.velocity[0], w.velocity[1]));
   }
   // Imposed velocities hold from the start, so the first kick's work is booked correctly.
-  for (const auto& g : model_.prescribed)
+  for (auto& g : model_.prescribed) {
+    g.imposed = {g.velocity[0] * g.ramp(0), g.velocity[1] * g.ramp(0)};
     for (Index i : g.members) {
-      model_.particles.vx[i] = g.velocity[0] * g.ramp(0);
-      model_.particles.vy[i] = g.velocity[1] * g.ramp(0);
+      model_.particles.vx[i] = g.imposed[0];
+      model_.particles.vy[i] = g.imposed[1];
     }
+  }
   refresh_neighbours(0.0);
   const ForcePass f = compute_forces(model_, neighbours_, 0.0, true, false);
   potential_ = f.potential;
@@ -209,13 +211,20 @@ void Simulation::kick(double h, bool first_half) {
 void Simulation::impose_motion(double h, bool first_half) {
   ParticleStore& p = model_.particles;
   double work = 0;
-  for (const auto& g : model_.prescribed) {
+  for (auto& g : model_.prescribed) {
     // The half-step velocity is the exact mean velocity over the step.
     const double mean = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
     const double start = first_half ? g.ramp(time_) : mean;
     const double end = first_half ? mean : g.ramp(time_ + dt_);
     const double sx = g.velocity[0] * start, sy = g.velocity[1] * start;
     const double ex = g.velocity[0] * end, ey = g.velocity[1] * end;
+    if (first_half) {
+      const double jump = sx * sx + sy * sy - g.imposed[0] * g.imposed[0] - g.imposed[1] * g.imposed[1];
+      if (jump != 0)
+        for (Index i : g.members) work += 0.5 * p.mass[i] * jump;
+    } else {
+      g.imposed = {ex, ey};
+    }
     for (Index i : g.members) {
       const double m = p.mass[i];
       work += 0.5 * m * (ex * ex + ey * ey - sx * sx - sy * sy) -

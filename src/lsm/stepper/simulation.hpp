@@ -39,7 +39,8 @@ struct FrictionTotals {
 class Simulation {
  public:
   Simulation(Model model, const StepParams& params);
-  Simulation(Model model, double dt, double skin) : Simulation(std::move(model), StepParams{dt, skin}) {}
+  Simulation(Model model, double dt, double skin)
+      : Simulation(std::move(model), StepParams{.dt = dt, .skin = skin, .friction = {}}) {}
 
   // One step n -> n+1. want_energy: also evaluate the potential energy at the new positions.
   void step(bool want_energy = false);

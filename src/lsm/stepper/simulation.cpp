@@ -1,6 +1,7 @@
 #include "lsm/stepper/simulation.hpp"
 
 #include <bit>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <fmt/format.h>
@@ -12,6 +13,11 @@
 #include "lsm/stepper/forces.hpp"
 
 namespace lsm {
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
 
 Simulation::Simulation(Model model, const StepParams& params)
     : model_(std::move(model)), neighbours_(params.skin), params_(params), dt_(params.dt) {
@@ -320,7 +326,9 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     contacts_.prior[c] = prior;
     contacts_.force[c] = w < 0 ? pl.friction[slot] : walls[w].friction[slot];
   }
+  const auto t_solve = std::chrono::steady_clock::now();
   const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction);
+  times_.friction += seconds_since(t_solve);
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;
   friction_totals_.sweeps_max = std::max(friction_totals_.sweeps_max, st.sweeps);
@@ -399,7 +407,9 @@ void Simulation::drift() {
 }
 
 void Simulation::refresh_neighbours(double t) {
+  const auto t0 = std::chrono::steady_clock::now();
   neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken, model_.walls, t);
+  times_.neighbour += seconds_since(t0);
   wall_travel_ = 0;
 }
 
@@ -452,16 +462,24 @@ void Simulation::step(bool want_energy) {
   dt_max_used_ = std::max(dt_max_used_, dt_);
   changed_ = contact_kicks_ = 0;
   const double h = 0.5 * dt_;
+  const auto t_step = std::chrono::steady_clock::now();
+  const double before = times_.friction + times_.neighbour;
   kick(h, true);
   drift();
   deform_cell();
+  const auto t_forces = std::chrono::steady_clock::now();
   const ForcePass f = compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
+  const double forces = seconds_since(t_forces);
+  times_.forces += forces;
   accounts_.fracture += f.fracture;
   broken_total_ += f.broken;
   potential_ = f.potential;
   potential_fresh_ = want_energy;
+  const auto t_contacts = std::chrono::steady_clock::now();
   build_contacts();
+  times_.friction += seconds_since(t_contacts);
   kick(h, false);
+  times_.integration += seconds_since(t_step) - forces - (times_.friction + times_.neighbour - before);
   changed_fraction_ = contact_kicks_ > 0 ? static_cast<double>(changed_) / contact_kicks_ : 0.0;
   // Compensated sum, so that time after n fixed steps is n dt to the last bit, not n rounding errors.
   const double y = dt_ - time_carry_, t = time_ + y;

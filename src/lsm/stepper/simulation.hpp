@@ -29,6 +29,12 @@ struct StepParams {
   FrictionParams friction;
 };
 
+// Wall-clock seconds spent in each part of the step, over the run (for the benchmarks).
+struct PhaseTimes {
+  double forces = 0, friction = 0, neighbour = 0, integration = 0;
+  double total() const { return forces + friction + neighbour + integration; }
+};
+
 // Friction solves counted over the run.
 struct FrictionTotals {
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};  // contact-kicks in each state
@@ -59,6 +65,7 @@ class Simulation {
   NeighbourList& neighbours() { return neighbours_; }
   const FrictionContacts& contacts() const { return contacts_; }  // of the last kick
   const FrictionTotals& friction_totals() const { return friction_totals_; }
+  const PhaseTimes& phase_times() const { return times_; }
   double dt_min_used() const { return dt_min_used_; }
   double dt_max_used() const { return dt_max_used_; }
   const EnergyAccounts& accounts() const { return accounts_; }
@@ -94,6 +101,7 @@ class Simulation {
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick
   FrictionTotals friction_totals_;
+  PhaseTimes times_;
   double changed_fraction_ = 0;              // contacts that started, stopped or bounced, last step
   std::int64_t changed_ = 0, contact_kicks_ = 0;
   double wall_speed_ = 0, wall_travel_ = 0;  // fastest wall, and its travel since the last rebuild

@@ -125,7 +125,9 @@ TEST(FrictionPacking, RoughFaultShearedWithBreakingAndFrictionKeepsTheBudget) {
               s.accounts.fracture, static_cast<long>(sim.broken_bonds()),
               static_cast<long>(sim.friction_totals().unconverged));
   EXPECT_GT(s.accounts.heat, 0.0);
-  EXPECT_LT(bal.max_corrected(), 1e-2);
+  EXPECT_GT(sim.broken_bonds(), 0);      // asperities broke
+  EXPECT_GT(s.accounts.fracture, 0.0);
+  EXPECT_LT(bal.max_corrected(), 1e-3);  // the seed's 1%, and our aim of 0.1%
 }
 
 }  // namespace

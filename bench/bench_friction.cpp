@@ -1,0 +1,339 @@
+// Cost of the exact Coulomb friction solve on a compressed, quasi-statically sheared packing.
+//
+//   bench_friction [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU]
+//                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
+//                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
+//                  [--trace 1]
+//
+// An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
+// (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
+// between two walls: the bottom one at rest, the top one sliding along +x at --shear-speed (default
+// 1e-3 r0/sqrt(m/k)). Each wall overlaps its row by the amount that balances the packing's
+// vertical stress, so the packing starts in equilibrium, compressed, and the moving wall shears it
+// through friction. mu (default 0.5) is the particles' and the walls' static and dynamic friction;
+// viscosity nu = 0.05 keeps the shear quasi-static; dt = 0.2.
+//
+// Runs --warmup steps (default 50), then times steps until --seconds of wall time (default 5) or
+// exactly --steps; then builds the identical packing with mu = 0 and times the same number of
+// steps (more if they take under a second, for a steady timing; the cost is compared per step). Reports particle-steps/s of each (wall and thread cpu time), their cost ratio, the share
+// of the friction run's time in the friction path (contact build + solve, phase_times().friction),
+// the sweeps per solve and the unconverged solves, and the contacts per particle (a particle pair
+// counts for both particles, a wall contact for its particle). The rest of the friction kick
+// (start velocities, contact memory, heat and work) is counted by the stepper as integration.
+//
+// --only friction|frictionless runs one of the two (for profiling: perf record -e cpu-clock -g).
+// --trace 1 prints each timed step of the friction run: its time, sweeps and contact states.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "lsm/core/error.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/config.hpp"
+#include "lsm/stepper/simulation.hpp"
+
+namespace {
+
+struct Options {
+  int nx = 256, ny = 256;
+  std::int64_t steps = 0;      // 0: as many as fit in `seconds` (friction run; frictionless the same)
+  double seconds = 5.0;
+  int warmup = 50;
+  double mu = 0.5, viscosity = 0.05, dt = 0.2, compression = 0.01, shear_speed = 1e-3, rms = 0.0;
+  double tolerance = -1;       // < 0: Config's default
+  long long max_sweeps = -1, polish_max = -1;
+  bool trace = false;          // print every timed step of the friction run
+  std::string only;            // "", "friction" or "frictionless"
+};
+
+[[noreturn]] void usage(const char* argv0) {
+  std::fprintf(stderr,
+               "usage: %s [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU] "
+               "[--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V] "
+               "[--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless] "
+               "[--trace 1]\n",
+               argv0);
+  std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int a = 1; a < argc; ++a) {
+    const std::string k = argv[a];
+    if (k == "-h" || k == "--help") usage(argv[0]);
+    if (a + 1 >= argc) usage(argv[0]);
+    const char* v = argv[++a];
+    if (k == "--only") {
+      o.only = v;
+      if (o.only != "friction" && o.only != "frictionless") usage(argv[0]);
+      continue;
+    }
+    char* end = nullptr;
+    double* d = k == "--seconds"       ? &o.seconds
+                : k == "--mu"          ? &o.mu
+                : k == "--viscosity"   ? &o.viscosity
+                : k == "--dt"          ? &o.dt
+                : k == "--compression" ? &o.compression
+                : k == "--shear-speed" ? &o.shear_speed
+                : k == "--rms"         ? &o.rms
+                : k == "--tolerance"   ? &o.tolerance
+                                       : nullptr;
+    if (d) {
+      *d = std::strtod(v, &end);
+    } else {
+      const long long n = std::strtoll(v, &end, 10);
+      if (k == "--nx") o.nx = static_cast<int>(n);
+      else if (k == "--ny") o.ny = static_cast<int>(n);
+      else if (k == "--steps") o.steps = n;
+      else if (k == "--warmup") o.warmup = static_cast<int>(n);
+      else if (k == "--max-sweeps") o.max_sweeps = n;
+      else if (k == "--polish-max") o.polish_max = n;
+      else if (k == "--trace") o.trace = n != 0;
+      else usage(argv[0]);
+    }
+    if (end == v || *end != '\0') usage(argv[0]);
+  }
+  if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.steps < 0 || o.warmup < 0 ||
+      !(o.compression >= 0 && o.compression < 0.04) || !(o.mu >= 0)) {
+    std::fprintf(stderr, "bench_friction: need nx, ny >= 4, ny even, 0 <= compression < 0.04, mu >= 0\n");
+    std::exit(2);
+  }
+  return o;
+}
+
+// The packing: rows of nx particles at spacing s = (1 - C) r0, odd rows shifted by s/2, every
+// neighbour pair overlapping by C r0; walls below and above.
+lsm::Config packing_config(const Options& o, double mu) {
+  lsm::Config c;
+  c.name = "bench_friction";
+  const double r0 = 1.0, rad = 0.5 * r0, s = (1.0 - o.compression) * r0;
+  const double row = s * std::numbers::sqrt3 / 2.0;
+  c.particles.reserve(static_cast<std::size_t>(o.nx) * o.ny);
+  for (int b = 0; b < o.ny; ++b)
+    for (int i = 0; i < o.nx; ++i)
+      c.particles.push_back(lsm::ParticleSpec{.x = i * s + ((b % 2) ? 0.5 * s : 0.0),
+                                              .y = b * row, .radius = rad, .mass = 1.0});
+  c.lattice_bonds = false;
+  c.boundary_x = lsm::Boundary::periodic;
+  c.boundary_y = lsm::Boundary::free;
+  const double y_top = (o.ny - 1) * row;
+  c.box = std::array<double, 4>{-0.25 * s, -r0, -0.25 * s + o.nx * s, y_top + r0};
+  // A boundary row's particle has two neighbours inward, each pushing it out with k C r0 sin 60;
+  // the wall's k (r - d) balances that.
+  const double wall_overlap = 2.0 * c.contact_k * o.compression * r0 * std::numbers::sqrt3 / 2.0;
+  lsm::WallSpec bottom;
+  bottom.name = "bottom";
+  bottom.point = {0.0, -(rad - wall_overlap)};
+  bottom.normal = {0.0, 1.0};
+  lsm::WallSpec top;
+  top.name = "top";
+  top.point = {0.0, y_top + (rad - wall_overlap)};
+  top.normal = {0.0, -1.0};
+  top.velocity = {o.shear_speed, 0.0};
+  c.walls = {bottom, top};
+  c.mu_s = c.mu_d = mu;  // the walls default to the same
+  c.viscosity = o.viscosity;
+  c.dt = o.dt;
+  c.initial_velocity_rms = o.rms;
+  if (o.tolerance >= 0) c.friction_tolerance = o.tolerance;
+  if (o.max_sweeps >= 0) c.friction_max_sweeps = o.max_sweeps;
+  if (o.polish_max >= 0) c.friction_polish_max = o.polish_max;
+  return c;
+}
+
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// Touching contacts at the current positions, from the neighbour list (the friction run's
+// contacts() holds the same, but the frictionless run builds none).
+struct ContactCount {
+  std::int64_t pairs = 0, wall = 0;
+  double per_particle(std::size_t n) const {
+    return (2.0 * static_cast<double>(pairs) + static_cast<double>(wall)) / static_cast<double>(n);
+  }
+};
+
+ContactCount count_contacts(const lsm::Simulation& sim) {
+  const lsm::Model& m = sim.model();
+  const lsm::ParticleStore& p = m.particles;
+  const lsm::PairList& pl = sim.neighbours().pairs();
+  const double lx = m.box.length[0], ly = m.box.length[1];
+  ContactCount c;
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
+    const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
+    if (dx * dx + dy * dy < pl.r0[q] * pl.r0[q]) ++c.pairs;
+  }
+  for (std::size_t w = 0; w < m.walls.size(); ++w)
+    for (lsm::Index i : sim.neighbours().walls()[w].particle)
+      if (m.walls[w].distance(p.x[i], p.y[i], sim.time()) < p.radius[i]) ++c.wall;
+  return c;
+}
+
+struct RunResult {
+  bool ran = false;
+  std::int64_t steps = 0;
+  double wall = 0, cpu = 0;          // seconds over the timed steps
+  lsm::PhaseTimes phases;            // over the timed steps
+  std::int64_t solves = 0, sweeps = 0, unconverged = 0;
+  int sweeps_max = 0;                // over the whole run, warm-up included
+  std::int64_t counts[lsm::contact_state_count] = {0, 0, 0, 0, 0};
+  ContactCount contacts;             // at the end
+  std::size_t solver_contacts = 0;   // contacts().size() at the end (friction run)
+  std::size_t particles = 0;
+  double p10_step = 0;               // 10th percentile of single-step wall times
+  double wall_travel = 0;
+  std::string unstable;
+
+  double rate() const { return static_cast<double>(particles) * steps / wall; }
+  double cpu_rate() const { return static_cast<double>(particles) * steps / cpu; }
+};
+
+// Times `steps` steps after the warm-up, or (steps = 0) as many as fit in `seconds`; with both,
+// at least `steps` and at least `seconds`.
+RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
+  using clock = std::chrono::steady_clock;
+  RunResult r;
+  r.ran = true;
+  lsm::Simulation sim = lsm::make_simulation(packing_config(o, mu));
+  r.particles = sim.model().particles.size();
+  for (int w = 0; w < o.warmup; ++w) sim.step(false);
+  const lsm::PhaseTimes ph0 = sim.phase_times();
+  const lsm::FrictionTotals ft0 = sim.friction_totals();
+  std::vector<double> step_seconds;
+  const double c0 = thread_cpu_seconds();
+  const auto t0 = clock::now();
+  auto last = t0;
+  double elapsed = 0;
+  do {
+    const lsm::FrictionTotals before = sim.friction_totals();
+    const double fric_before = sim.phase_times().friction;
+    sim.step(false);
+    ++r.steps;
+    const auto now = clock::now();
+    step_seconds.push_back(std::chrono::duration<double>(now - last).count());
+    if (o.trace && mu > 0) {
+      const lsm::FrictionTotals& a = sim.friction_totals();
+      std::printf("  step %lld: %.3f ms (friction %.3f ms), %lld sweeps in %lld solves, "
+                  "%zu contacts, stick %lld slip %lld start %lld stop %lld bounce %lld\n",
+                  static_cast<long long>(sim.step_count()), 1e3 * step_seconds.back(),
+                  1e3 * (sim.phase_times().friction - fric_before),
+                  static_cast<long long>(a.sweeps - before.sweeps),
+                  static_cast<long long>(a.solves - before.solves), sim.contacts().size(),
+                  static_cast<long long>(a.counts[0] - before.counts[0]),
+                  static_cast<long long>(a.counts[1] - before.counts[1]),
+                  static_cast<long long>(a.counts[2] - before.counts[2]),
+                  static_cast<long long>(a.counts[3] - before.counts[3]),
+                  static_cast<long long>(a.counts[4] - before.counts[4]));
+    }
+    last = now;
+    elapsed = std::chrono::duration<double>(now - t0).count();
+  } while (r.steps < steps || (seconds > 0 && elapsed < seconds));
+  r.cpu = thread_cpu_seconds() - c0;
+  r.wall = elapsed;
+  const lsm::PhaseTimes& ph = sim.phase_times();
+  r.phases = {ph.forces - ph0.forces, ph.friction - ph0.friction, ph.neighbour - ph0.neighbour,
+              ph.integration - ph0.integration};
+  const lsm::FrictionTotals& ft = sim.friction_totals();
+  r.solves = ft.solves - ft0.solves;
+  r.sweeps = ft.sweeps - ft0.sweeps;
+  r.unconverged = ft.unconverged - ft0.unconverged;
+  r.sweeps_max = ft.sweeps_max;
+  for (int s = 0; s < lsm::contact_state_count; ++s) r.counts[s] = ft.counts[s] - ft0.counts[s];
+  r.contacts = count_contacts(sim);
+  r.solver_contacts = sim.contacts().size();
+  std::sort(step_seconds.begin(), step_seconds.end());
+  r.p10_step = step_seconds[step_seconds.size() / 10];
+  r.wall_travel = o.shear_speed * sim.time();
+  if (auto inst = sim.check_stability(true))
+    r.unstable = "step " + std::to_string(inst->step) + ": " + inst->what;
+  return r;
+}
+
+void report(const char* label, const RunResult& r) {
+  const double n = static_cast<double>(r.particles), tot = r.phases.total();
+  std::printf("%s run: %lld steps in %.3f s (%.3f ms/step): %.4g particle-steps/s (cpu %.3f s, "
+              "%.4g per cpu-second; 10th-percentile step %.3f ms, %.4g)\n",
+              label, static_cast<long long>(r.steps), r.wall, 1e3 * r.wall / r.steps, r.rate(),
+              r.cpu, r.cpu_rate(), 1e3 * r.p10_step, n / r.p10_step);
+  std::printf("  phases               forces %.1f%%, friction %.1f%%, neighbour %.1f%%, "
+              "integration %.1f%% (of %.3f s)\n",
+              100 * r.phases.forces / tot, 100 * r.phases.friction / tot,
+              100 * r.phases.neighbour / tot, 100 * r.phases.integration / tot, tot);
+  std::printf("  contacts             %lld pairs + %lld wall = %.3f per particle (end of run)\n",
+              static_cast<long long>(r.contacts.pairs), static_cast<long long>(r.contacts.wall),
+              r.contacts.per_particle(r.particles));
+  if (r.solves > 0) {
+    const double kicks = static_cast<double>(r.counts[0] + r.counts[1] + r.counts[2] + r.counts[3] +
+                                             r.counts[4]);
+    std::printf("  friction solves      %lld: %.2f sweeps per solve (max %d over the run), "
+                "%lld unconverged; %zu contacts in the last solve\n",
+                static_cast<long long>(r.solves), static_cast<double>(r.sweeps) / r.solves,
+                r.sweeps_max, static_cast<long long>(r.unconverged), r.solver_contacts);
+    std::printf("  contact-kicks        ");
+    for (int s = 0; s < lsm::contact_state_count; ++s)
+      std::printf("%s %.3g%%%s", lsm::contact_state_names[s], 100.0 * r.counts[s] / kicks,
+                  s + 1 < lsm::contact_state_count ? ", " : "\n");
+  }
+  if (!r.unstable.empty()) std::printf("  WARNING: unstable at %s\n", r.unstable.c_str());
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options o = parse(argc, argv);
+  std::printf("bench_friction: %dx%d unbonded packing, spacing %.4g r0 (compression %.3g) between "
+              "walls, top wall sliding at %.3g; mu %.3g, nu %.3g, dt %.3g, %d warm-up steps\n",
+              o.nx, o.ny, 1.0 - o.compression, o.compression, o.shear_speed, o.mu, o.viscosity,
+              o.dt, o.warmup);
+  std::fflush(stdout);
+  RunResult fr, fl;
+  try {
+    if (o.only != "frictionless") {
+      fr = run(o, o.mu, o.steps, o.steps > 0 ? 0.0 : o.seconds);
+      report("friction", fr);
+    }
+    if (o.only != "friction") {
+      // The same steps as the friction run, and at least a second of them for a steady timing.
+      fl = fr.ran ? run(o, 0.0, fr.steps, std::min(1.0, o.seconds))
+                  : run(o, 0.0, o.steps, o.steps > 0 ? 0.0 : o.seconds);
+      report("frictionless", fl);
+    }
+  } catch (const lsm::InputError& e) {
+    std::fprintf(stderr, "bench_friction: %s\n", e.what());
+    return 2;
+  }
+  if (!fr.ran || !fl.ran) return 0;
+
+  const double cpp = fr.contacts.per_particle(fr.particles);
+  const double cost = (fr.wall / fr.steps) / (fl.wall / fl.steps);
+  const double cpu_cost = (fr.cpu / fr.steps) / (fl.cpu / fl.steps);
+  const double p10_cost = fr.p10_step / fl.p10_step;
+  const double share = fr.phases.friction / fr.phases.total();
+  const double sweeps = fr.solves > 0 ? static_cast<double>(fr.sweeps) / fr.solves : 0.0;
+  std::printf("cost                 %.2fx per step by wall time, %.2fx by cpu time, %.2fx by "
+              "10th-percentile step\n",
+              cost, cpu_cost, p10_cost);
+  std::printf("top wall travel      %.4g r0 by the end (shear strain %.3g)\n", fr.wall_travel,
+              fr.wall_travel / ((o.ny - 1) * (1.0 - o.compression) * std::numbers::sqrt3 / 2.0));
+  if (cpp < 5.0) std::printf("  WARNING: %.2f contacts per particle, below the 5 asked for\n", cpp);
+  if (fr.unconverged > 0)
+    std::printf("  WARNING: %lld friction solves did not converge\n",
+                static_cast<long long>(fr.unconverged));
+  std::printf("bench_friction: %dx%d sheared packing, %.1f contacts/particle: friction %.2g "
+              "particle-steps/s, frictionless %.2g, cost %.3gx (target <= 3x), friction solve %.0f%% "
+              "of the time, %.3g sweeps per solve\n",
+              o.nx, o.ny, cpp, fr.rate(), fl.rate(), cost, 100 * share, sweeps);
+  return 0;
+}

@@ -12,6 +12,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(LSM_NATIVE "Build with -march=native (benchmark variant; not portable)" OFF)
 option(LSM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(LSM_BUILD_BENCH "Build the benchmarks" ON)
+option(LSM_BUILD_PYTHON "Build the Python module (pybind11, Debian's /usr/bin/python3)" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(LSM_NATIVE)
@@ -39,8 +40,21 @@ target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus Eigen3
 target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1
   LSM_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 
+# The Python module links the core into a shared object.
+set_target_properties(lsm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 add_executable(lsm src/cli/main.cpp)
 target_link_libraries(lsm PRIVATE lsm_core CLI11::CLI11)
+
+if(LSM_BUILD_PYTHON)
+  # Debian's interpreter, not whatever python3 is first on PATH.
+  set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for the lsm module")
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(lsm_python src/python/module.cpp)
+  target_link_libraries(lsm_python PRIVATE lsm_core)
+  set_target_properties(lsm_python PROPERTIES OUTPUT_NAME lsm
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+endif()
 
 if(LSM_BUILD_TESTS)
   enable_testing()
@@ -53,6 +67,12 @@ if(LSM_BUILD_TESTS)
     LSM_EXE="$<TARGET_FILE:lsm>" LSM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(lsm_tests lsm)
   gtest_discover_tests(lsm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(LSM_BUILD_PYTHON)
+    add_test(NAME python_module
+             COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
+    set_tests_properties(python_module PROPERTIES TIMEOUT 600
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;LSM_EXE=$<TARGET_FILE:lsm>;LSM_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  endif()
 endif()
 
 if(LSM_BUILD_BENCH)

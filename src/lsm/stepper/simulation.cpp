@@ -544,6 +544,63 @@ void Simulation::set_viscosity(double nu) {
   damped_ = nu > 0;
 }
 
+// Potential and step correction before and after a scripted change, booked as described in the
+// header; `fracture` is the stored energy of bonds the change removed.
+template <class Change>
+void Simulation::scripted_change(Change&& change, double fracture) {
+  const double u0 = energy().elastic, c0 = correction_term();
+  change();
+  refresh_neighbours(time_);
+  potential_ = compute_forces(model_, neighbours_, time_, true, false).potential;
+  potential_fresh_ = true;
+  build_contacts();
+  accounts_.fracture += fracture;
+  accounts_.work += potential_ - u0 + fracture;
+  accounts_.bookkeeping += c0 - correction_term();
+}
+
+bool Simulation::break_bond(GlobalId a, GlobalId b) {
+  ParticleStore& p = model_.particles;
+  const auto ia = p.index_of.find(a), ib = p.index_of.find(b);
+  if (ia == p.index_of.end() || ib == p.index_of.end()) return false;
+  BondList& bl = model_.bonds;
+  for (std::size_t q = 0; q < bl.size(); ++q) {
+    const bool match = (bl.i[q] == ia->second && bl.j[q] == ib->second) ||
+                       (bl.i[q] == ib->second && bl.j[q] == ia->second);
+    if (!match) continue;
+    const Index i = bl.i[q], j = bl.j[q];
+    const double dx = p.x[j] - p.x[i] + bl.image_x[q] * model_.box.length[0];
+    const double dy = p.y[j] - p.y[i] + bl.image_y[q] * model_.box.length[1];
+    const double stored = bond_energy(bl.k[q], bl.r0[q], std::sqrt(dx * dx + dy * dy));
+    scripted_change([&] {
+      model_.broken.emplace(pair_key(a, b), bl.r0[q]);
+      ++p.broken_bonds[i];
+      ++p.broken_bonds[j];
+      bl.remove(q);
+      ++broken_total_;
+    }, stored);
+    return true;
+  }
+  return false;
+}
+
+void Simulation::displace(const std::vector<GlobalId>& ids, double dx, double dy) {
+  scripted_change([&] {
+    ParticleStore& p = model_.particles;
+    for (GlobalId g : ids) {
+      const auto it = p.index_of.find(g);
+      if (it == p.index_of.end()) continue;
+      p.x[it->second] += dx;
+      p.y[it->second] += dy;
+    }
+  }, 0.0);
+}
+
+void Simulation::refresh() {
+  // Velocities edited by hand change K directly; positions change U, booked as work.
+  scripted_change([] {}, 0.0);
+}
+
 GlobalId Simulation::fastest_particle() const {
   const ParticleStore& p = model_.particles;
   std::size_t best = 0;

@@ -59,6 +59,15 @@ class Simulation {
   // Changes the viscosity of every particle that moves by forces (scripts, staged tests).
   void set_viscosity(double nu);
 
+  // Scripted changes (the Python module). Each books its energy so that the budget stays closed:
+  // a bond broken by hand gives its stored energy to the fracture account; any other change of
+  // the potential energy (a particle moved, or edited through the arrays) is work done on the
+  // system; the change of the step correction is bookkeeping.
+  bool break_bond(GlobalId a, GlobalId b);
+  void displace(const std::vector<GlobalId>& ids, double dx, double dy);
+  // After positions were edited directly (numpy views): re-evaluates neighbours, forces, contacts.
+  void refresh();
+
   Model& model() { return model_; }
   const Model& model() const { return model_; }
   const NeighbourList& neighbours() const { return neighbours_; }
@@ -87,6 +96,7 @@ class Simulation {
   void refresh_neighbours(double t);
   void build_contacts();
   void choose_dt();
+  template <class Change> void scripted_change(Change&& change, double fracture);
   double correction_term() const;
 
   Model model_;

@@ -1,0 +1,174 @@
+// The Python module `lsm`: build or load a scenario, step it, read its particle arrays as numpy
+// views (no copy), read the energy accounts, break / tag / move particles, and call back into
+// Python every N steps. It drives the same Simulation and the same energy sampling as `lsm run`.
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "lsm/core/error.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/scenario.hpp"
+#include "lsm/version.hpp"
+
+namespace py = pybind11;
+
+namespace {
+
+// A simulation with the scenario it came from and the energy balance sampled as `lsm run` does.
+class Run {
+ public:
+  explicit Run(lsm::Config c)
+      : config_(std::move(c)), sim_(lsm::make_simulation(config_)),
+        balance_(1e-20 * static_cast<double>(sim_.model().particles.n_owned) *
+                 std::max(config_.bond_k, config_.contact_k) * sim_.model().typical_spacing *
+                 sim_.model().typical_spacing) {
+    balance_.update(sim_.energy());
+  }
+
+  // Steps n times; samples the energy every output.energy_interval steps (as lsm run does) and
+  // calls `callback(self)` every `every` steps.
+  void step(std::int64_t n, const std::function<void(Run&)>& callback, std::int64_t every) {
+    for (std::int64_t k = 0; k < n; ++k) {
+      const std::int64_t next = sim_.step_count() + 1;
+      const bool sample = next % config_.energy_interval == 0 || next == config_.steps;
+      sim_.step(sample);
+      if (auto bad = sim_.check_stability())
+        throw std::runtime_error("unstable at step " + std::to_string(bad->step) + ", particle " +
+                                 std::to_string(bad->particle) + ": " + bad->what);
+      if (sample) balance_.update(sim_.energy());
+      if (callback && every > 0 && next % every == 0) callback(*this);
+    }
+  }
+  void run(const std::function<void(Run&)>& callback, std::int64_t every) {
+    step(config_.steps - sim_.step_count(), callback, every);
+  }
+
+  py::dict energy() {
+    const lsm::EnergySample s = sim_.energy();
+    py::dict d;
+    d["step"] = s.step;
+    d["time"] = s.time;
+    d["dt"] = s.dt;
+    d["kinetic"] = s.kinetic;
+    d["elastic"] = s.elastic;
+    d["viscous"] = s.accounts.viscous;
+    d["fracture"] = s.accounts.fracture;
+    d["heat"] = s.accounts.heat;
+    d["work"] = s.accounts.work;
+    d["correction"] = s.correction;
+    d["balance_error"] = balance_.last().corrected;
+    d["balance_error_raw"] = balance_.last().raw;
+    return d;
+  }
+
+  // The figures summary.json gives, for the run so far.
+  py::dict summary() const {
+    py::dict d;
+    d["particles"] = static_cast<std::int64_t>(sim_.model().particles.n_owned);
+    d["steps"] = sim_.step_count();
+    d["simulated_time"] = sim_.time();
+    d["energy_balance_error_max"] = balance_.max_corrected();
+    d["energy_balance_error_final"] = balance_.last().corrected;
+    d["energy_balance_error_raw_max"] = balance_.max_raw();
+    d["broken_bonds"] = sim_.broken_bonds();
+    d["heat"] = sim_.accounts().heat;
+    d["step_size_min"] = sim_.dt_min_used();
+    d["step_size_max"] = sim_.dt_max_used();
+    return d;
+  }
+
+  lsm::Simulation& sim() { return sim_; }
+  const lsm::Config& config() const { return config_; }
+
+ private:
+  lsm::Config config_;
+  lsm::Simulation sim_;
+  lsm::EnergyBalance balance_;
+};
+
+// A numpy array that views one of the particle store's vectors; it keeps the Run alive. The
+// particle count never changes after a model is built, so the view stays valid.
+template <class T>
+py::array_t<T> view(std::vector<T>& v, py::object owner) {
+  return py::array_t<T>({static_cast<py::ssize_t>(v.size())}, {static_cast<py::ssize_t>(sizeof(T))},
+                        v.data(), owner);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(lsm, m) {
+  m.doc() = "The lattice solid model of rock: scenarios, stepping, particle arrays, energy budget.";
+  m.attr("__version__") = lsm::version;
+  py::register_exception<lsm::InputError>(m, "InputError", PyExc_ValueError);
+  py::register_exception<lsm::ScenarioError>(m, "ScenarioError", PyExc_ValueError);
+
+  py::class_<Run>(m, "Simulation")
+      .def_static(
+          "from_file",
+          [](const std::string& path, const std::vector<std::string>& overrides) {
+            return std::make_unique<Run>(lsm::load_scenario(path, overrides));
+          },
+          py::arg("path"), py::arg("overrides") = std::vector<std::string>{},
+          "Load a scenario file, with optional 'section.key=value' overrides.")
+      .def_static(
+          "from_toml",
+          [](const std::string& text, const std::vector<std::string>& overrides) {
+            return std::make_unique<Run>(lsm::parse_scenario_string(text, overrides, "python.toml"));
+          },
+          py::arg("text"), py::arg("overrides") = std::vector<std::string>{},
+          "Build a scenario from TOML text.")
+      .def("step", &Run::step, py::arg("n") = 1, py::arg("callback") = nullptr,
+           py::arg("every") = 0, "Advance n steps; call callback(sim) every `every` steps.")
+      .def("run", &Run::run, py::arg("callback") = nullptr, py::arg("every") = 0,
+           "Advance to the scenario's time.steps.")
+      .def("energy", &Run::energy, "The energy accounts at the current step.")
+      .def("summary", &Run::summary, "The figures that summary.json gives, for the run so far.")
+      .def_property_readonly("time", [](Run& r) { return r.sim().time(); })
+      .def_property_readonly("step_count", [](Run& r) { return r.sim().step_count(); })
+      .def_property_readonly("dt", [](Run& r) { return r.sim().dt(); })
+      .def_property_readonly("steps", [](Run& r) { return r.config().steps; })
+      .def_property_readonly("particles", [](Run& r) { return r.sim().model().particles.n_owned; })
+      .def_property_readonly("broken_bonds", [](Run& r) { return r.sim().broken_bonds(); })
+      .def_property_readonly("bonds", [](Run& r) { return r.sim().model().bonds.size(); })
+      .def_property_readonly("box", [](Run& r) {
+        const auto& b = r.sim().model().box;
+        return std::array<double, 4>{b.lo[0], b.lo[1], b.lo[0] + b.length[0], b.lo[1] + b.length[1]};
+      })
+      .def_property_readonly("x", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.x, self); })
+      .def_property_readonly("y", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.y, self); })
+      .def_property_readonly("vx", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.vx, self); })
+      .def_property_readonly("vy", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.vy, self); })
+      .def_property_readonly("fx", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.fx, self); })
+      .def_property_readonly("fy", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.fy, self); })
+      .def_property_readonly("mass", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.mass, self); })
+      .def_property_readonly("radius", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.radius, self); })
+      .def_property_readonly("heat_per_particle", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.heat, self); })
+      .def_property_readonly("id", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.gid, self); })
+      .def_property_readonly("grain", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.grain, self); })
+      .def_property_readonly("tags", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.tags, self); })
+      .def_property_readonly("broken_bonds_per_particle", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.broken_bonds, self); })
+      .def("break_bond", [](Run& r, std::int64_t a, std::int64_t b) { return r.sim().break_bond(a, b); },
+           py::arg("a"), py::arg("b"),
+           "Break the bond between particles a and b (ids); its stored energy goes to fracture.")
+      .def("tag", [](Run& r, const std::vector<std::int64_t>& ids, std::uint32_t bits) {
+             auto& p = r.sim().model().particles;
+             for (auto g : ids) if (auto it = p.index_of.find(g); it != p.index_of.end()) p.tags[it->second] |= bits;
+           }, py::arg("ids"), py::arg("bits"), "Set tag bits on particles (ids).")
+      .def("move", [](Run& r, const std::vector<std::int64_t>& ids, double dx, double dy) {
+             r.sim().displace(ids, dx, dy);
+           }, py::arg("ids"), py::arg("dx"), py::arg("dy"),
+           "Displace particles (ids); the change of potential energy is booked as work.")
+      .def("refresh", [](Run& r) { r.sim().refresh(); },
+           "Re-evaluate forces and contacts after editing positions through the arrays.")
+      .def("set_viscosity", [](Run& r, double nu) { r.sim().set_viscosity(nu); }, py::arg("nu"))
+      .def_property("gravity",
+           [](Run& r) { return r.sim().model().gravity; },
+           [](Run& r, std::array<double, 2> g) { r.sim().model().gravity = g; })
+      .def("set_prescribed_velocity", [](Run& r, const std::string& name, double vx, double vy) {
+             for (auto& g : r.sim().model().prescribed)
+               if (g.name == name) { g.velocity = {vx, vy}; return; }
+             throw lsm::InputError("no prescribed group named '" + name + "'");
+           }, py::arg("name"), py::arg("vx"), py::arg("vy"),
+           "Change a prescribed group's velocity; the driver's kinetic-energy jump is booked as work.");
+}

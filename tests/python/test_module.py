@@ -1,0 +1,106 @@
+"""The Python module against the engine and the command line (run by ctest with PYTHONPATH set)."""
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import lsm
+
+SOURCE = os.environ.get("LSM_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "..", ".."))
+LSM_EXE = os.environ.get("LSM_EXE", os.path.join(SOURCE, "build", "lsm"))
+
+SMALL = """
+name = "small"
+[lattice]
+nx = 8
+ny = 8
+[boundary]
+x = "periodic"
+y = "periodic"
+[initial]
+velocity_rms = 0.01
+[time]
+steps = 400
+[output]
+energy_interval = 10
+"""
+
+
+def test_arrays_are_views_of_the_engine_state():
+    sim = lsm.Simulation.from_toml(SMALL)
+    assert sim.particles == 64
+    x = sim.x
+    assert x.shape == (64,) and x.dtype == np.float64
+    sim.step(5)
+    # The same memory: the view sees the engine's new positions without being fetched again.
+    assert np.array_equal(x, sim.x)
+    assert np.shares_memory(x, sim.x)
+    speeds = np.hypot(sim.vx, sim.vy)
+    assert speeds.max() > 0
+    assert sim.id.dtype == np.int64 and list(sim.id[:3]) == [0, 1, 2]
+
+
+def test_energy_accounts_balance():
+    sim = lsm.Simulation.from_toml(SMALL)
+    sim.run()
+    e = sim.energy()
+    for key in ("kinetic", "elastic", "viscous", "fracture", "heat", "work", "balance_error"):
+        assert key in e
+    assert e["step"] == 400
+    assert sim.summary()["energy_balance_error_max"] < 1e-3
+
+
+def test_callback_every_n_steps():
+    sim = lsm.Simulation.from_toml(SMALL)
+    seen = []
+    sim.step(100, callback=lambda s: seen.append(s.step_count), every=25)
+    assert seen == [25, 50, 75, 100]
+
+
+def test_break_bond_books_its_energy_as_fracture():
+    sim = lsm.Simulation.from_toml(SMALL)
+    sim.step(50)
+    bonds = sim.bonds
+    before = sim.energy()
+    assert sim.break_bond(0, 1)
+    assert not sim.break_bond(0, 1)  # broken for ever
+    after = sim.energy()
+    assert sim.bonds == bonds - 1 and sim.broken_bonds == 1
+    assert after["fracture"] > before["fracture"]
+    sim.step(200)
+    assert sim.summary()["energy_balance_error_max"] < 1e-3
+
+
+def test_move_books_work_and_tag_sets_bits():
+    sim = lsm.Simulation.from_toml(SMALL)
+    w0 = sim.energy()["work"]
+    sim.move([5], 0.01, 0.0)
+    assert sim.energy()["work"] != w0
+    sim.step(100)
+    assert sim.summary()["energy_balance_error_max"] < 1e-3
+    sim.tag([3, 4], 0b100)
+    assert sim.tags[3] & 0b100 and sim.tags[4] & 0b100 and not sim.tags[5] & 0b100
+
+
+def test_bad_scenario_raises_one_line():
+    with pytest.raises(ValueError, match="time.dtt"):
+        lsm.Simulation.from_toml("[lattice]\n[time]\ndtt = 1\n")
+
+
+def test_same_summary_figures_as_lsm_run(tmp_path):
+    # The Python example's driver against the command line on examples/default.toml.
+    overrides = ["time.steps=3000"]
+    out = tmp_path / "run"
+    subprocess.run([LSM_EXE, "run", os.path.join(SOURCE, "examples", "default.toml"), "--out",
+                    str(out)] + [a for o in overrides for a in ("--set", o)], check=True,
+                   capture_output=True)
+    cli = json.loads((out / "summary.json").read_text())
+    sim = lsm.Simulation.from_file(os.path.join(SOURCE, "examples", "default.toml"), overrides)
+    sim.run()
+    py = sim.summary()
+    for key in ("particles", "steps", "simulated_time", "broken_bonds",
+                "energy_balance_error_max", "energy_balance_error_final",
+                "energy_balance_error_raw_max"):
+        assert py[key] == cli[key], key

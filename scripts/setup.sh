@@ -32,10 +32,12 @@ case "$mode" in
   run)   ./build/lsm run examples/default.toml --overwrite ;;
   test)  ctest --test-dir build --output-on-failure -j "$jobs" ;;
   bench)
-    [ -f build-native/build.ninja ] || cmake -S . -B build-native -G Ninja \
-        -DCMAKE_BUILD_TYPE=Release -DLSM_NATIVE=ON -DLSM_BUILD_TESTS=OFF >/dev/null
-    cmake --build build-native -j "$jobs" --target bench_lattice
-    echo "== portable build =="; ./build/bench_lattice
-    echo "== -march=native build =="; ./build-native/bench_lattice ;;
+    [ -f build-native/build.ninja ] || cmake -S . -B build-native -G Ninja -DCMAKE_BUILD_TYPE=Release \
+        -DLSM_NATIVE=ON -DLSM_BUILD_TESTS=OFF -DLSM_BUILD_PYTHON=OFF >/dev/null
+    cmake --build build-native -j "$jobs" --target bench_lattice bench_friction
+    for b in bench_lattice bench_friction; do
+      echo "== $b, portable build =="; ./build/$b
+      echo "== $b, -march=native build =="; ./build-native/$b
+    done ;;
   *) echo "setup: unknown mode '$mode' (use run, test, build or bench)" >&2; exit 2 ;;
 esac

@@ -11,6 +11,7 @@
 #include "lsm/version.hpp"
 #include "lsm/model/build.hpp"
 #include "lsm/output/files.hpp"
+#include "lsm/output/vtk.hpp"
 #include "lsm/stepper/stability.hpp"
 
 namespace lsm {
@@ -127,6 +128,13 @@ int run_scenario(const Config& c, const RunOptions& o) {
     return std::make_pair(s, e);
   };
   sample();
+  // Particle snapshots (snapshots/*.vtu and particles.pvd) at step 0 and every snapshot_interval;
+  // a resumed run continues the series from its step.
+  std::optional<SnapshotSeries> snapshots;
+  if (c.snapshot_interval > 0) {
+    snapshots.emplace(o.out_dir, sim.step_count());
+    if (sim.step_count() % c.snapshot_interval == 0) snapshots->write(sim);
+  }
   for (std::int64_t n = 1; n <= c.steps; ++n) {
     const bool sample_now = n % c.energy_interval == 0 || n == c.steps;
     sim.step(sample_now);
@@ -162,6 +170,7 @@ int run_scenario(const Config& c, const RunOptions& o) {
         last_progress = now;
       }
     }
+    if (snapshots && n % c.snapshot_interval == 0) snapshots->write(sim);
   }
   energy_csv.flush();
   contacts_csv.flush();

@@ -97,6 +97,7 @@ struct Config {
 
   double skin = 0.3;                     // [neighbour] skin
   std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows
+  std::int64_t snapshot_interval = 0;    // [output] snapshot_interval, steps between VTK snapshots (0: none)
   double progress_seconds = 3.0;         // [output] progress: seconds between progress lines (0: none)
   double overlap_tolerance = 0.05;       // [check] overlap: largest allowed (R_i+R_j-r)/(R_i+R_j)
   double runaway_factor = 0.5;           // [check] runaway: balance error that stops the run

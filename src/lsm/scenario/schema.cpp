@@ -199,6 +199,9 @@ const std::vector<KeyDef>& scenario_schema() {
       number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
 
       integer("output.energy_interval", "steps", "100", "steps between rows of energy.csv").at_least(1),
+      integer("output.snapshot_interval", "steps", "0",
+              "steps between particle snapshots (snapshots/*.vtu, particles.pvd; 0: none)")
+          .at_least(0),
       number("output.progress", "s", "3.0", "wall-clock seconds between progress lines (0: none)")
           .at_least(0),
 

@@ -1,5 +1,8 @@
 // lsm: the command line. Every error reaches the user as one line and a non-zero exit.
 #include <CLI/CLI.hpp>
+#include <cstdint>
+#include <limits>
+#include <optional>
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
@@ -29,6 +32,17 @@ int main(int argc, char** argv) {
   run->add_option("--threads", threads, "Threads to use (results do not depend on it)")
       ->check(CLI::Range(1, 4096));
 
+  std::string resume_dir;
+  std::int64_t more_steps = -1;
+  auto* resume = app.add_subcommand(
+      "resume", "Continue the run in a folder from its last checkpoint (checkpoint.lsmc)");
+  resume->add_option("dir", resume_dir, "Output folder of the run")->required();
+  resume->add_option("--steps", more_steps,
+                     "Run this many steps past the checkpoint (default: to the run's end)")
+      ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
+  resume->add_option("--threads", threads, "Threads to use (results do not depend on it)")
+      ->check(CLI::Range(1, 4096));
+
   auto* keys = app.add_subcommand("keys", "Print every scenario key with its unit, default and range");
 
   try {
@@ -44,6 +58,13 @@ int main(int argc, char** argv) {
     if (*keys) {
       fmt::print("{}", lsm::schema_markdown());
       return 0;
+    }
+    if (*resume) {
+      lsm::RunOptions o;
+      o.out_dir = resume_dir;
+      o.threads = threads;
+      return lsm::resume_run(o, more_steps >= 0 ? std::optional<std::int64_t>(more_steps)
+                                                : std::nullopt);
     }
     const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
     lsm::RunOptions o;

@@ -38,6 +38,8 @@ struct EnergySample {
 
 // Relative balance errors |E - E0| / S, S the largest scale reached so far. S never goes below
 // `scale_floor`, so a system whose energies are all round-off (a lattice at rest) reports ~0.
+struct CheckpointAccess;
+
 class EnergyBalance {
  public:
   struct Errors { double corrected = 0, raw = 0; };
@@ -61,6 +63,7 @@ class EnergyBalance {
   Errors last() const { return last_; }
 
  private:
+  friend struct CheckpointAccess;
   bool started_ = false;
   double e0_ = 0, e0_raw_ = 0, scale_ = 0, max_corrected_ = 0, max_raw_ = 0;
   Errors last_;

@@ -40,6 +40,8 @@ struct WallCandidates {
   std::array<double, 2> force{0, 0};  // normal force of the wall on all particles, current positions
 };
 
+struct CheckpointAccess;
+
 class NeighbourList {
  public:
   explicit NeighbourList(double skin = 0.3) : skin_(skin) {}
@@ -69,6 +71,7 @@ class NeighbourList {
   void set_displacement_bound(double b) { bound_ = b; }
 
  private:
+  friend struct CheckpointAccess;
   double skin_;
   double cutoff_ = 0;
   double bound_ = 0;

@@ -43,11 +43,12 @@ void write_file_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
-EnergyCsv::EnergyCsv(const fs::path& path) {
-  f_ = std::fopen(path.c_str(), "w");
+EnergyCsv::EnergyCsv(const fs::path& path, bool append) {
+  f_ = std::fopen(path.c_str(), append ? "a" : "w");
   if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
-  std::fputs("step,time,dt,kinetic,elastic,viscous,fracture,heat,work,balance_error,"
-             "balance_error_raw,correction\n", f_);
+  if (!append)
+    std::fputs("step,time,dt,kinetic,elastic,viscous,fracture,heat,work,balance_error,"
+               "balance_error_raw,correction\n", f_);
 }
 
 EnergyCsv::~EnergyCsv() {
@@ -67,10 +68,11 @@ void EnergyCsv::flush() { std::fflush(f_); }
 
 namespace lsm {
 
-ContactsCsv::ContactsCsv(const fs::path& path) {
-  f_ = std::fopen(path.c_str(), "w");
+ContactsCsv::ContactsCsv(const fs::path& path, bool append) {
+  f_ = std::fopen(path.c_str(), append ? "a" : "w");
   if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
-  std::fputs("step,time,contacts,stick,slip,start,stop,bounce,sweeps_mean,unconverged\n", f_);
+  if (!append)
+    std::fputs("step,time,contacts,stick,slip,start,stop,bounce,sweeps_mean,unconverged\n", f_);
 }
 
 ContactsCsv::~ContactsCsv() {

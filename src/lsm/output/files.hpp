@@ -19,7 +19,8 @@ void write_file_atomic(const std::filesystem::path& path, const std::string& tex
 // energy.csv, one row per sample; the header is fixed by EXPERIMENTS.md / the issue.
 class EnergyCsv {
  public:
-  explicit EnergyCsv(const std::filesystem::path& path);
+  // append: go on with an existing file (a resumed run), without a new header.
+  explicit EnergyCsv(const std::filesystem::path& path, bool append = false);
   ~EnergyCsv();
   EnergyCsv(const EnergyCsv&) = delete;
   EnergyCsv& operator=(const EnergyCsv&) = delete;
@@ -33,7 +34,7 @@ class EnergyCsv {
 // contacts.csv: per output interval, how many contact-kicks ended in each friction state.
 class ContactsCsv {
  public:
-  explicit ContactsCsv(const std::filesystem::path& path);
+  explicit ContactsCsv(const std::filesystem::path& path, bool append = false);
   ~ContactsCsv();
   ContactsCsv(const ContactsCsv&) = delete;
   ContactsCsv& operator=(const ContactsCsv&) = delete;

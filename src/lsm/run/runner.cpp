@@ -3,15 +3,19 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <fmt/format.h>
+#include <signal.h>
 #include <sstream>
 #include <toml++/toml.h>
 
 #include "lsm/core/error.hpp"
 #include "lsm/version.hpp"
 #include "lsm/model/build.hpp"
+#include "lsm/output/checkpoint.hpp"
 #include "lsm/output/files.hpp"
 #include "lsm/output/vtk.hpp"
+#include "lsm/scenario/scenario.hpp"
 #include "lsm/stepper/stability.hpp"
 
 namespace lsm {
@@ -92,22 +96,61 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   return os.str();
 }
 
-}  // namespace
+volatile std::sig_atomic_t stop_signal = 0;
+extern "C" void on_stop_signal(int s) { stop_signal = s; }
 
-int run_scenario(const Config& c, const RunOptions& o) {
+// While a run goes on, SIGINT and SIGTERM only set a flag that the run loop reads after each
+// step; the previous handlers come back after the run.
+class StopSignals {
+ public:
+  StopSignals() {
+    stop_signal = 0;
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sa.sa_flags = SA_RESTART;  // file writes in progress go on
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+ private:
+  struct sigaction old_int_ {}, old_term_ {};
+};
+
+// The run loop of a new run (resumed == nullptr) or of one resumed from its checkpoint.
+int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   using clock = std::chrono::steady_clock;
-  Simulation sim = make_simulation(c);  // all input checks happen before any file is touched
-  prepare_output_dir(o.out_dir, o.overwrite);
-  EnergyCsv energy_csv(o.out_dir / "energy.csv");
+  // All input checks happen before any file is touched.
+  Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c);
+  if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
+  const StopSignals signals;
+  EnergyCsv energy_csv(o.out_dir / "energy.csv", resumed != nullptr);
   // A relative balance error means nothing while every energy is at round-off level (a lattice
   // at rest): the denominator never drops below a floor far above round-off, far below motion.
   const double spacing = sim.model().typical_spacing;
   EnergyBalance balance(1e-20 * static_cast<double>(sim.model().particles.n_owned) *
                         std::max(c.bond_k, c.contact_k) * spacing * spacing);
+  if (resumed) balance = resumed->progress.balance;
   const auto start = clock::now();
   auto last_progress = start;
-  ContactsCsv contacts_csv(o.out_dir / "contacts.csv");
-  FrictionTotals reported;  // totals at the last contacts.csv row
+  ContactsCsv contacts_csv(o.out_dir / "contacts.csv", resumed != nullptr);
+  // Totals at the last contacts.csv row.
+  FrictionTotals reported = resumed ? resumed->progress.reported : FrictionTotals{};
+  const std::int64_t first = sim.step_count() + 1;
+  const std::int64_t end = resumed ? resumed->progress.target_step : c.steps;
+  auto checkpoint = [&] {
+    energy_csv.flush();
+    contacts_csv.flush();
+    RunProgress pr{balance, reported, std::filesystem::file_size(o.out_dir / "energy.csv"),
+                   std::filesystem::file_size(o.out_dir / "contacts.csv"), end};
+    write_checkpoint(o.out_dir / checkpoint_file_name, c.resolved_toml, sim, pr);
+  };
   auto sample = [&] {
     const EnergySample s = sim.energy();
     const auto e = balance.update(s);
@@ -127,7 +170,7 @@ int run_scenario(const Config& c, const RunOptions& o) {
     reported = ft;
     return std::make_pair(s, e);
   };
-  sample();
+  if (!resumed) sample();
   // Particle snapshots (snapshots/*.vtu and particles.pvd) at step 0 and every snapshot_interval;
   // a resumed run continues the series from its step.
   std::optional<SnapshotSeries> snapshots;
@@ -135,8 +178,8 @@ int run_scenario(const Config& c, const RunOptions& o) {
     snapshots.emplace(o.out_dir, sim.step_count());
     if (sim.step_count() % c.snapshot_interval == 0) snapshots->write(sim);
   }
-  for (std::int64_t n = 1; n <= c.steps; ++n) {
-    const bool sample_now = n % c.energy_interval == 0 || n == c.steps;
+  for (std::int64_t n = first; n <= end; ++n) {
+    const bool sample_now = n % c.energy_interval == 0 || n == end;
     sim.step(sample_now);
     if (auto bad = sim.check_stability()) {
       energy_csv.flush();
@@ -164,13 +207,20 @@ int run_scenario(const Config& c, const RunOptions& o) {
       if (c.progress_seconds > 0 &&
           std::chrono::duration<double>(now - last_progress).count() >= c.progress_seconds) {
         const double el = std::chrono::duration<double>(now - start).count();
-        const double rate = n / el;
+        const double rate = static_cast<double>(n - first + 1) / el;
         fmt::print(stderr, "step {}/{}  {:.3g} steps/s  {:.0f} s left  balance error {:.2e}\n", n,
-                   c.steps, rate, (c.steps - n) / rate, e.corrected);
+                   end, rate, static_cast<double>(end - n) / rate, e.corrected);
         last_progress = now;
       }
     }
     if (snapshots && n % c.snapshot_interval == 0) snapshots->write(sim);
+    const int stop = stop_signal;
+    if (stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0)) checkpoint();
+    if (stop != 0) {
+      fmt::print(stderr, "lsm: stopped at step {} ({}); resume with: lsm resume {}\n", n,
+                 stop == SIGINT ? "SIGINT" : "SIGTERM", o.out_dir.string());
+      return exit_interrupted;
+    }
   }
   energy_csv.flush();
   contacts_csv.flush();
@@ -179,6 +229,36 @@ int run_scenario(const Config& c, const RunOptions& o) {
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
              sim.model().particles.n_owned, wall, o.out_dir.string());
   return exit_ok;
+}
+
+}  // namespace
+
+int run_scenario(const Config& c, const RunOptions& o) { return drive(c, o, nullptr); }
+
+int resume_run(const RunOptions& o, std::optional<std::int64_t> more_steps) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(o.out_dir, ec))
+    throw InputError(fmt::format("run folder '{}' not found", o.out_dir.string()));
+  Checkpoint ck = read_checkpoint(o.out_dir / checkpoint_file_name);
+  Config c = parse_scenario_string(ck.scenario_toml, {}, "checkpoint scenario");
+  c.resolved_toml = ck.scenario_toml;
+  const std::int64_t at = ck.sim->step_count();
+  if (more_steps) ck.progress.target_step = at + *more_steps;
+  // Rows written after the checkpoint (by a run killed later) are dropped.
+  for (const auto& [name, bytes] : {std::pair<const char*, std::uint64_t>{"energy.csv", ck.progress.energy_csv_bytes},
+                                    {"contacts.csv", ck.progress.contacts_csv_bytes}}) {
+    const fs::path f = o.out_dir / name;
+    const auto size = fs::file_size(f, ec);
+    if (ec || size < bytes)
+      throw InputError(fmt::format("'{}' is {} than at the checkpoint (step {}); cannot resume",
+                                   f.string(), ec ? "missing, or shorter" : "shorter", at));
+    fs::resize_file(f, bytes);
+  }
+  fs::remove(o.out_dir / "summary.json", ec);
+  fmt::print(stderr, "lsm: resuming {} at step {} of {}\n", o.out_dir.string(), at,
+             ck.progress.target_step);
+  return drive(c, o, &ck);
 }
 
 }  // namespace lsm

@@ -1,6 +1,8 @@
 #pragma once
 // Drives a scenario: builds the model, checks it, steps it, and hands samples to the observers.
+#include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "lsm/scenario/config.hpp"
@@ -23,8 +25,16 @@ struct RunOptions {
 inline constexpr int exit_ok = 0;
 inline constexpr int exit_bad_input = 2;
 inline constexpr int exit_unstable = 3;
+inline constexpr int exit_interrupted = 4;  // SIGINT / SIGTERM: checkpoint written, run stopped
 
-// Runs the scenario into out_dir (energy.csv, summary.json); returns exit_ok or exit_unstable.
+// Runs the scenario into out_dir (energy.csv, summary.json, checkpoint.lsmc every
+// output.checkpoint_interval steps); returns exit_ok, exit_unstable or exit_interrupted (after a
+// SIGINT or SIGTERM, at the end of the step it came in, with a checkpoint written).
 int run_scenario(const Config& c, const RunOptions& o);
+
+// Continues the run in o.out_dir from its checkpoint.lsmc to the step it was going to, or
+// `more_steps` past the checkpoint; appends to energy.csv and contacts.csv (first dropping their
+// rows after the checkpoint). Throws InputError for a missing, corrupt or truncated checkpoint.
+int resume_run(const RunOptions& o, std::optional<std::int64_t> more_steps = std::nullopt);
 
 }  // namespace lsm

@@ -101,6 +101,7 @@ struct Config {
   double progress_seconds = 3.0;         // [output] progress: seconds between progress lines (0: none)
   double overlap_tolerance = 0.05;       // [check] overlap: largest allowed (R_i+R_j-r)/(R_i+R_j)
   double runaway_factor = 0.5;           // [check] runaway: balance error that stops the run
+  std::int64_t checkpoint_interval = 0;  // [output] checkpoint_interval, steps between checkpoints (0: none)
 
   std::string resolved_toml;             // the scenario as resolved (defaults filled), for provenance
 };

@@ -415,6 +415,7 @@ Config to_config(const toml::table& r) {
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
   c.snapshot_interval = integer_of(section_of(r, "output"), "snapshot_interval");
   c.progress_seconds = number_of(section_of(r, "output"), "progress");
+  c.checkpoint_interval = integer_of(section_of(r, "output"), "checkpoint_interval");
   c.overlap_tolerance = number_of(section_of(r, "check"), "overlap");
   c.runaway_factor = number_of(section_of(r, "check"), "runaway");
   return c;

@@ -204,6 +204,9 @@ const std::vector<KeyDef>& scenario_schema() {
           .at_least(0),
       number("output.progress", "s", "3.0", "wall-clock seconds between progress lines (0: none)")
           .at_least(0),
+      integer("output.checkpoint_interval", "steps", "0",
+              "steps between checkpoints (checkpoint.lsmc, for lsm resume; 0: none)")
+          .at_least(0),
 
       number("check.overlap", none, "0.05", "largest allowed overlap (R_i+R_j-r)/(R_i+R_j)").at_least(0),
       number("check.runaway", none, "0.5", "relative energy-balance error that stops the run").above(0),

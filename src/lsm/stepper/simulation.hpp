@@ -42,6 +42,8 @@ struct FrictionTotals {
   int sweeps_max = 0;
 };
 
+struct CheckpointAccess;  // output/checkpoint.cpp: saves and restores the whole state
+
 class Simulation {
  public:
   Simulation(Model model, const StepParams& params);
@@ -87,6 +89,10 @@ class Simulation {
   std::array<double, 3> virial_stress(bool include_kinetic = true) const;
 
  private:
+  friend struct CheckpointAccess;
+  struct Blank {};  // an empty simulation that a checkpoint fills in
+  Simulation(Blank, const StepParams& params)
+      : neighbours_(params.skin), params_(params), dt_(params.dt) {}
   void kick(double h, bool first_half);
   void kick_with_friction(double h, bool first_half);
   void impose_motion(double h, bool first_half);

@@ -1,0 +1,49 @@
+#pragma once
+// Checkpoints: the complete state of a run in one binary file, so that a resumed run continues
+// bit for bit as if it had never stopped. Layout:
+//   "LSMCKPT\0" | u32 format version | u64 payload bytes | payload | u64 FNV-1a checksum of payload
+// The payload holds the resolved scenario text, the run's progress (energy balance, output file
+// lengths, target step) and every member of the Simulation, its Model and its NeighbourList, in
+// their exact order (pair and bond order fix the order of force sums). Little-endian, this
+// machine's doubles; a checkpoint is for resuming on the same kind of machine.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "lsm/energy/energy.hpp"
+#include "lsm/stepper/simulation.hpp"
+
+namespace lsm {
+
+inline constexpr std::uint32_t checkpoint_format_version = 1;
+inline constexpr const char* checkpoint_file_name = "checkpoint.lsmc";
+
+// What the run loop needs besides the simulation to go on where it stopped.
+struct RunProgress {
+  EnergyBalance balance;
+  FrictionTotals reported;               // friction totals at the last contacts.csv row
+  std::uint64_t energy_csv_bytes = 0;    // lengths of the output files at the checkpoint
+  std::uint64_t contacts_csv_bytes = 0;
+  std::int64_t target_step = 0;          // the step the run was going to
+};
+
+struct Checkpoint {
+  std::string scenario_toml;             // Config::resolved_toml
+  RunProgress progress;
+  std::optional<Simulation> sim;
+};
+
+std::string encode_checkpoint(std::string_view scenario_toml, const Simulation& sim,
+                              const RunProgress& progress);
+// Throws InputError naming `source` when the bytes are not a complete, intact checkpoint of this
+// format version.
+Checkpoint decode_checkpoint(std::string_view bytes, const std::string& source);
+
+// Written atomically: a temporary file beside it, flushed and fsynced, then renamed over it.
+void write_checkpoint(const std::filesystem::path& file, std::string_view scenario_toml,
+                      const Simulation& sim, const RunProgress& progress);
+Checkpoint read_checkpoint(const std::filesystem::path& file);
+
+}  // namespace lsm

@@ -1,0 +1,349 @@
+// Checkpoint and resume: a restored simulation continues bit for bit; `lsm resume` finishes a run
+// with the same outputs as an uninterrupted one; damaged checkpoints are refused; SIGTERM stops a
+// run with a checkpoint and SIGKILL loses only the steps after the last periodic one.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "lsm/output/checkpoint.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/scenario.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace lsm;
+
+// A bonded block between a floor and a moving, pressing wall, with gravity, friction, viscosity,
+// breaking bonds, random initial velocities and the adaptive step: every part of the state.
+const char* const scenario_text = R"(
+name = "ckpt"
+[lattice]
+nx = 12
+ny = 6
+origin = [0.0, 0.5]
+[bond]
+eps_c = 0.03
+[friction]
+mu_s = 0.5
+mu_d = 0.4
+[gravity]
+g = [0.0005, -0.001]
+[viscosity]
+nu = 0.002
+[initial]
+velocity_rms = 0.05
+[time]
+dt = 0.1
+steps = 4000
+adaptive = true
+[[wall]]
+name = "floor"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+[[wall]]
+name = "press"
+point = [0.0, 5.5]
+normal = [0.0, -1.0]
+velocity = [0.01, -0.002]
+[output]
+energy_interval = 100
+progress = 0
+)";
+
+template <class T>
+void expect_same(const std::vector<T>& a, const std::vector<T>& b, const char* what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  for (std::size_t k = 0; k < a.size(); ++k) ASSERT_EQ(a[k], b[k]) << what << "[" << k << "]";
+}
+
+void run_steps(Simulation& sim, std::int64_t to) {
+  while (sim.step_count() < to) {
+    const bool sample = (sim.step_count() + 1) % 100 == 0;
+    sim.step(sample);
+    if (sample) (void)sim.energy();
+  }
+}
+
+TEST(Checkpoint, RestoredSimulationContinuesBitForBit) {
+  const Config c = parse_scenario_string(scenario_text);
+  Simulation whole = make_simulation(c);
+  run_steps(whole, 3000);
+
+  Simulation first = make_simulation(c);
+  run_steps(first, 1500);
+  RunProgress progress;
+  progress.target_step = 3000;
+  const std::string bytes = encode_checkpoint(c.resolved_toml, first, progress);
+  Checkpoint ck = decode_checkpoint(bytes, "memory");
+  EXPECT_EQ(ck.scenario_toml, c.resolved_toml);
+  EXPECT_EQ(ck.progress.target_step, 3000);
+  // The restored state is the saved one, byte for byte.
+  EXPECT_EQ(encode_checkpoint(c.resolved_toml, *ck.sim, progress), bytes);
+  Simulation resumed = std::move(*ck.sim);
+  run_steps(resumed, 3000);
+
+  const auto& a = whole.model().particles;
+  const auto& b = resumed.model().particles;
+  expect_same(a.x, b.x, "x");
+  expect_same(a.y, b.y, "y");
+  expect_same(a.vx, b.vx, "vx");
+  expect_same(a.vy, b.vy, "vy");
+  expect_same(a.fx, b.fx, "fx");
+  expect_same(a.fy, b.fy, "fy");
+  expect_same(a.heat, b.heat, "heat");
+  expect_same(a.broken_bonds, b.broken_bonds, "broken_bonds");
+  expect_same(a.gid, b.gid, "gid");
+  expect_same(whole.model().bonds.i, resumed.model().bonds.i, "bonds.i");
+  expect_same(whole.neighbours().pairs().friction, resumed.neighbours().pairs().friction,
+              "pair friction");
+  EXPECT_GT(whole.broken_bonds(), 0);
+  EXPECT_GT(whole.accounts().heat, 0);
+  EXPECT_EQ(whole.broken_bonds(), resumed.broken_bonds());
+  EXPECT_EQ(whole.accounts().viscous, resumed.accounts().viscous);
+  EXPECT_EQ(whole.accounts().fracture, resumed.accounts().fracture);
+  EXPECT_EQ(whole.accounts().heat, resumed.accounts().heat);
+  EXPECT_EQ(whole.accounts().work, resumed.accounts().work);
+  EXPECT_EQ(whole.accounts().bookkeeping, resumed.accounts().bookkeeping);
+  EXPECT_EQ(whole.time(), resumed.time());
+  EXPECT_EQ(whole.dt(), resumed.dt());
+  EXPECT_EQ(whole.neighbours().builds(), resumed.neighbours().builds());
+  EXPECT_EQ(whole.friction_totals().solves, resumed.friction_totals().solves);
+  EXPECT_EQ(whole.friction_totals().sweeps, resumed.friction_totals().sweeps);
+  const EnergySample ea = whole.energy(), eb = resumed.energy();
+  EXPECT_EQ(ea.kinetic, eb.kinetic);
+  EXPECT_EQ(ea.elastic, eb.elastic);
+}
+
+// ---- through the command line ----
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char ch : s) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
+  return q + "'";
+}
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+// summary.json without the wall-clock figures and the provenance (which holds time.steps).
+std::string figures(const fs::path& summary) {
+  std::istringstream in(read_text(summary));
+  std::string line, out;
+  int skip_depth = 0;
+  while (std::getline(in, line)) {
+    if (skip_depth > 0) {
+      for (char ch : line) skip_depth += ch == '{' ? 1 : ch == '}' ? -1 : 0;
+      continue;
+    }
+    if (line.find("\"provenance\"") != std::string::npos) {
+      skip_depth = 1;
+      continue;
+    }
+    if (line.find("wall_seconds") != std::string::npos ||
+        line.find("per_second") != std::string::npos)
+      continue;
+    out += line + "\n";
+  }
+  return out;
+}
+
+class CheckpointCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("lsm-ckpt-test-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    std::ofstream(dir_ / "s.toml") << scenario_text;
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  Result lsm(const std::string& args) const {
+    const fs::path out = dir_ / ".stdout", err = dir_ / ".stderr";
+    const std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(LSM_EXE) + " " + args +
+                            " >" + quote(out.string()) + " 2>" + quote(err.string()) + " </dev/null";
+    const int status = std::system(cmd.c_str());
+    Result r;
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = read_text(out);
+    r.err = read_text(err);
+    return r;
+  }
+
+  // Starts `lsm run s.toml --out DIR ARGS...` in the background, stderr to DIR.err.
+  pid_t start(const std::string& out, const std::vector<std::string>& extra) const {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      if (::chdir(dir_.c_str()) != 0) ::_exit(127);
+      const std::string err = out + ".err";
+      std::FILE* e = std::freopen(err.c_str(), "w", stderr);
+      std::FILE* o = std::freopen("/dev/null", "w", stdout);
+      (void)e; (void)o;
+      std::vector<std::string> args = {LSM_EXE, "run", "s.toml", "--out", out};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(LSM_EXE, argv.data());
+      ::_exit(127);
+    }
+    return pid;
+  }
+
+  static int wait_for(pid_t pid, bool* signalled = nullptr) {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    if (signalled) *signalled = WIFSIGNALED(status);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+  const fs::path& dir() const { return dir_; }
+
+ private:
+  fs::path dir_;
+};
+
+TEST_F(CheckpointCli, ResumeGivesTheOutputsOfAnUninterruptedRun) {
+  ASSERT_EQ(lsm("run s.toml --out full").code, 0);
+  const Result half =
+      lsm("run s.toml --out part --set time.steps=2000 --set output.checkpoint_interval=1000");
+  ASSERT_EQ(half.code, 0) << half.err;
+  ASSERT_TRUE(fs::exists(dir() / "part" / checkpoint_file_name));
+  const Result r = lsm("resume part --steps 2000");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(figures(dir() / "part" / "summary.json"), figures(dir() / "full" / "summary.json"));
+  EXPECT_NE(figures(dir() / "full" / "summary.json").find("\"steps\" : 4000"), std::string::npos);
+  EXPECT_EQ(read_text(dir() / "part" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
+  EXPECT_EQ(read_text(dir() / "part" / "contacts.csv"), read_text(dir() / "full" / "contacts.csv"));
+}
+
+TEST_F(CheckpointCli, DamagedCheckpointsAreRefusedWithOneLine) {
+  ASSERT_EQ(lsm("run s.toml --out r --set time.steps=500 --set output.checkpoint_interval=500").code,
+            0);
+  const fs::path ck = dir() / "r" / checkpoint_file_name;
+  const std::string good = read_text(ck);
+  ASSERT_GT(good.size(), 1000u);
+  auto put = [&](const std::string& bytes) { std::ofstream(ck, std::ios::binary) << bytes; };
+  auto refused = [&](const std::string& why) {
+    const Result r = lsm("resume r");
+    EXPECT_EQ(r.code, exit_bad_input) << why;
+    EXPECT_EQ(r.err.rfind("lsm: error: ", 0), 0u) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find("r/checkpoint.lsmc"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(why), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir() / "r" / "summary.json"));
+  };
+  std::string flipped = good;
+  flipped[good.size() / 2] = static_cast<char>(flipped[good.size() / 2] ^ 0x10);
+  fs::remove(dir() / "r" / "summary.json");
+  put(flipped);
+  refused("corrupt");
+  put(good.substr(0, good.size() / 2));
+  refused("truncated");
+  put(good.substr(0, 5));
+  refused("truncated");
+  std::string version = good;
+  version[8] = 99;
+  put(version);
+  refused("format version 99");
+  fs::remove(ck);
+  refused("not found");
+  put(good);
+  EXPECT_EQ(lsm("resume r --steps 100").code, 0);
+  EXPECT_TRUE(fs::exists(dir() / "r" / "summary.json"));
+}
+
+// A long run of the same scenario (it gets far, but not too far, in about a second).
+const std::vector<std::string> long_run = {"--set", "time.steps=100000000", "--set",
+                                           "output.energy_interval=1000"};
+
+std::int64_t step_in(const std::string& text, const std::regex& re) {
+  std::smatch m;
+  if (!std::regex_search(text, m, re)) return -1;
+  return std::stoll(m[1]);
+}
+
+TEST_F(CheckpointCli, SigtermWritesACheckpointAndResumeFinishesTheRun) {
+  const pid_t pid = start("long", long_run);
+  // energy.csv appears once the run has its signal handlers; then let it step for a while.
+  for (int k = 0; k < 3000 && !fs::exists(dir() / "long" / "energy.csv"); ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  ::kill(pid, SIGTERM);
+  ASSERT_EQ(wait_for(pid), exit_interrupted);
+  const std::string err = read_text(dir() / "long.err");
+  const std::int64_t n = step_in(err, std::regex(R"(lsm: stopped at step (\d+) \(SIGTERM\); resume with: lsm resume long)"));
+  ASSERT_GT(n, 0) << err;
+  EXPECT_FALSE(fs::exists(dir() / "long" / "summary.json"));
+  ASSERT_TRUE(fs::exists(dir() / "long" / checkpoint_file_name));
+  const Checkpoint ck = read_checkpoint(dir() / "long" / checkpoint_file_name);
+  EXPECT_EQ(ck.sim->step_count(), n);
+
+  const Result r = lsm("resume long --steps 1500");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Result full = lsm("run s.toml --out full --set time.steps=" + std::to_string(n + 1500) +
+                          " --set output.energy_interval=1000");
+  ASSERT_EQ(full.code, 0) << full.err;
+  EXPECT_EQ(figures(dir() / "long" / "summary.json"), figures(dir() / "full" / "summary.json"));
+  EXPECT_EQ(read_text(dir() / "long" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
+}
+
+TEST_F(CheckpointCli, SigkillLosesOnlyTheStepsAfterTheLastCheckpoint) {
+  std::vector<std::string> args = long_run;
+  args.insert(args.end(), {"--set", "output.checkpoint_interval=5000"});
+  const pid_t pid = start("killed", args);
+  const fs::path ck = dir() / "killed" / checkpoint_file_name;
+  for (int k = 0; k < 3000 && !fs::exists(ck); ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(pid, SIGKILL);
+  bool signalled = false;
+  wait_for(pid, &signalled);
+  EXPECT_TRUE(signalled);
+  ASSERT_TRUE(fs::exists(ck));
+  EXPECT_FALSE(fs::exists(dir() / "killed" / "summary.json"));
+
+  const Result r = lsm("resume killed --steps 2500");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::int64_t n = step_in(r.err, std::regex(R"(resuming killed at step (\d+))"));
+  ASSERT_GT(n, 0) << r.err;
+  EXPECT_EQ(n % 5000, 0);
+  std::vector<std::string> full_args = {"run s.toml --out full --set time.steps=" +
+                                        std::to_string(n + 2500)};
+  const Result full = lsm(full_args[0] + " --set output.energy_interval=1000 "
+                                         "--set output.checkpoint_interval=5000");
+  ASSERT_EQ(full.code, 0) << full.err;
+  EXPECT_EQ(figures(dir() / "killed" / "summary.json"), figures(dir() / "full" / "summary.json"));
+  // The rows the killed run wrote after its checkpoint are gone.
+  EXPECT_EQ(read_text(dir() / "killed" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
+  EXPECT_EQ(read_text(dir() / "killed" / "contacts.csv"), read_text(dir() / "full" / "contacts.csv"));
+}
+
+}  // namespace

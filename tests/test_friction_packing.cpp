@@ -34,7 +34,7 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   for (int n = 0; n < 1000; ++n) {
     const std::int64_t unconverged_before = sim.friction_totals().unconverged;
     sim.step();
-    // A solve that did not converge is counted and reported (and bounded below), not checked.
+    // A solve that did not converge would be counted and reported, not checked (none may: below).
     if (sim.friction_totals().unconverged != unconverged_before) continue;
     ++checked;
     // After the step's last solve, from the particles' own end velocities and positions.
@@ -69,11 +69,10 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   EXPECT_GT(contacts_per_particle, 4.0);  // contacts per particle / 2 > 2 degrees of freedom
   EXPECT_LE(worst_stuck, tol);
   EXPECT_LE(worst_bound, tol);
-  // Known limit: with every contact moving, a few solves of this 768-contact packing (under 1%)
-  // need more than friction.max_sweeps = 1000 sweeps to reach 1e-11.
-  const auto& ft = sim.friction_totals();
-  EXPECT_LT(static_cast<double>(ft.unconverged), 0.01 * static_cast<double>(ft.solves));
-  EXPECT_GT(checked, 950);
+  // Every solve converges within friction.max_sweeps = 1000 (sweeps, and the active-set Newton
+  // solve where the held clusters are nearly singular), so every step is checked.
+  EXPECT_EQ(sim.friction_totals().unconverged, 0);
+  EXPECT_EQ(checked, 1000);
 }
 
 // Two bonded blocks whose shared interface is a rough line: lattice bonds that cross it are cut.

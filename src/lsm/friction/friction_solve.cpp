@@ -1,10 +1,9 @@
 #include "lsm/friction/friction_solve.hpp"
 
+#include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <unordered_map>
 
 namespace lsm {
 
@@ -31,6 +30,9 @@ struct Solver {
   const double* mob;
   std::vector<double> w;      // W_cc, the contact's own mobility
   std::vector<double> hold;   // bound of the holding force: mu_s N, or mu_d N once it gave way
+
+  Solver(FrictionContacts& contacts, double* v_x, double* v_y, const double* mobility)
+      : c(contacts), vx(v_x), vy(v_y), mob(mobility), w(contacts.size()), hold(contacts.size()) {}
 
   double rel_u(std::size_t k) const {
     const Index a = c.i[k], b = c.j[k];
@@ -97,85 +99,346 @@ struct Solver {
     return false;
   }
 
-  // Exact solve of the contacts held inside their box (u_end = 0), the others' forces fixed;
-  // kept only if every contact is still a fixed point of its local rule afterwards.
-  bool polish(const FrictionParams& p) {
-    std::vector<std::size_t> held;
-    for (std::size_t k = 0; k < c.size(); ++k) {
-      if (w[k] <= 0) continue;
-      double f0, span, theta;
-      box(k, rel_u(k) - w[k] * c.force[k], f0, span, theta);
-      if (span > 0 && std::abs(c.force[k] - f0) < at_bound * span) {
-        held.push_back(k);
-      }
-    }
-    if (held.empty() || held.size() > p.polish_max) return false;
+  // The exact solve. With the holding bounds fixed (one pass), the local rule of every contact is
+  // the exact minimiser along f_k of the convex function
+  //     Phi(f) = 1/2 f.W f + f.u_free + sum_k phi_k(f_k),
+  // so the sweeps are coordinate descent on Phi. In x = s f (s the prior slip direction, 1 for a
+  // contact stuck before), with H = hold and d = mu_d N:
+  //   stuck before:  phi = 0 on [-H, H] (infinite outside);
+  //   slipping before, U = s u_start > 0: the stop condition |g| <= H, g = f_hold + s U / W_kk,
+  //     is linear in the holding force, so phi = 0 on [-d, c] with c = H - U / W_kk (held after
+  //     the stop instant); on (c, H) the contact bounces, with
+  //       phi'(x) = (x + d) (U / (H - x) - W_kk) = -s u_end,  phi''(x) = U (H + d) / (H - x)^2 - W_kk,
+  //     C1 at c and unbounded at H (the line of tau moves with the others, so the box of the
+  //     sweeps moves, but these bounds do not); x = -d is the slip;
+  //   slipping before, U <= 0 (at rest at the start): phi = 0 on [-d, H].
+  // Why the sweeps stall in dense packings: the tangents of a near-regular lattice make the held
+  // set W_SS nearly singular (eigenvalues down to 1e-11 of the largest, besides its null space), so
+  // modes that the held contacts only barely block need force changes of the size of the bounds
+  // against a velocity residual of 1e-8, and coordinate descent moves along them by about the
+  // residual per sweep. The fix is a primal active-set Newton method on Phi: contacts on a bound
+  // stay there, the others take a Newton step (regularised by a tiny shift, W being singular), cut
+  // at the first bound it meets, whose contact then joins the bound set; once the free contacts
+  // are converged, bound contacts whose velocity pulls them off their bound are freed, and it
+  // repeats. Along a nearly blocked mode the step is huge and is cut where the first contact
+  // gives way, which is what the solution does.
+  struct Limits {
+    double lo, hi;  // bounds of x
+    double c;       // start of the curved (bounce) part, when open
+    bool open;      // hi is an asymptote of the curved part, not a bound
+  };
+  Limits limits(std::size_t k) const {
+    const double H = hold[k];
+    if (c.prior[k] == 0) return {-H, H, H, false};
+    const double d = c.mu_d[k] * c.normal[k], U = c.prior[k] * c.u_start[k];
+    // A curved part narrower than the round-off of the forces is a bound.
+    if (U > 0 && U / w[k] > 1e-15 * (H + d)) return {-d, H, H - U / w[k], true};
+    return {-d, H, H, false};
+  }
+  static int dir(std::int8_t prior) { return prior == 0 ? 1 : prior; }
+  // phi'(x) and phi''(x): zero but on the curved part.
+  void curve(std::size_t k, const Limits& l, double x, double& d1, double& d2) const {
+    d1 = d2 = 0;
+    if (!l.open || x <= l.c) return;
+    const double d = c.mu_d[k] * c.normal[k], U = c.prior[k] * c.u_start[k], H = hold[k];
+    const double r = U / (H - x);
+    d1 = (x + d) * (r - w[k]);
+    d2 = r * (H + d) / (H - x) - w[k];
+  }
+
+  // W over all contacts of the kick, built on the first exact solve. Rows of contacts that are not
+  // free become identity rows when it is factorised (one symbolic analysis per kick).
+  Eigen::SparseMatrix<double> wmat;
+  std::vector<double> wbase;  // the values of W in wmat's storage order
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  bool analysed = false;
+
+  void build_matrix() {
+    const std::size_t n = c.size();
+    Index np = 0;
+    for (std::size_t k = 0; k < n; ++k) np = std::max({np, c.i[k] + 1, c.j[k] + 1});
     // W_cd = sum over shared particles of sign_c sign_d mobility (t_c . t_d).
-    std::unordered_map<Index, std::vector<std::pair<int, double>>> members;  // rows and signs
-    for (std::size_t r = 0; r < held.size(); ++r) {
-      const std::size_t k = held[r];
-      members[c.j[k]].push_back({static_cast<int>(r), 1.0});
-      if (c.i[k] != no_particle) members[c.i[k]].push_back({static_cast<int>(r), -1.0});
+    std::vector<std::vector<std::pair<int, double>>> members(static_cast<std::size_t>(np));
+    for (std::size_t k = 0; k < n; ++k) {
+      if (w[k] <= 0) continue;
+      if (mob[c.j[k]] > 0) members[c.j[k]].push_back({static_cast<int>(k), 1.0});
+      if (c.i[k] != no_particle && mob[c.i[k]] > 0) members[c.i[k]].push_back({static_cast<int>(k), -1.0});
     }
     std::vector<Eigen::Triplet<double>> trip;
-    for (const auto& [q, list] : members) {
-      if (mob[q] <= 0) continue;
-      for (const auto& [ra, sa] : list)
-        for (const auto& [rb, sb] : list) {
-          const std::size_t ka = held[ra], kb = held[rb];
-          trip.emplace_back(ra, rb, sa * sb * mob[q] * (c.tx[ka] * c.tx[kb] + c.ty[ka] * c.ty[kb]));
+    for (std::size_t k = 0; k < n; ++k) trip.emplace_back(static_cast<int>(k), static_cast<int>(k), 0.0);
+    for (std::size_t q = 0; q < members.size(); ++q)
+      for (const auto& [a, sa] : members[q])
+        for (const auto& [b, sb] : members[q])
+          trip.emplace_back(a, b, sa * sb * mob[q] * (c.tx[a] * c.tx[b] + c.ty[a] * c.ty[b]));
+    const auto size = static_cast<Eigen::Index>(n);
+    wmat.resize(size, size);
+    wmat.setFromTriplets(trip.begin(), trip.end());
+    wmat.makeCompressed();
+    wbase.assign(wmat.valuePtr(), wmat.valuePtr() + wmat.nonZeros());
+  }
+
+  // The Newton step: (W_FF + phi''_F + eps) df_F = rhs_F on the free set F, df = 0 off it.
+  // A factorisation K0 of that matrix for an earlier free set V is kept (through the passes of the
+  // kick too), and the step for the present set comes from it by a Schur complement, as in
+  // active-set QP solvers: contacts of V no longer free or whose curvature changed are held at
+  // df = 0 by multipliers (set R), free contacts that K0 does not represent are extra unknowns
+  // (set A):  K0 x + E_R m + B y = b0,  E_R^T x = 0,  B^T x + C y = b_A,  with B = W_{V,A},
+  // C = W_AA + phi''_A + eps. Each step then costs a solve or two with K0 instead of a
+  // factorisation; K0 is refactorised when R and A grow large. Curved contacts, whose curvature
+  // changes every step, are kept out of K0 when they are few.
+  static constexpr std::size_t max_schur = 64;
+  std::vector<std::int8_t> in_k0;         // row of V
+  std::vector<double> d2_k0;              // its curvature in K0
+  std::vector<Eigen::VectorXd> z_r, z_a;  // K0^-1 e_k, K0^-1 B_k, made when first needed
+  bool have_k0 = false, refactor = false, used_schur = false;
+  double eps_k0 = 0;
+
+  // (B^T v)_a = sum over V of W_ka v_k
+  double bt_dot(int a, const Eigen::VectorXd& v) const {
+    double sum = 0;
+    for (int e = wmat.outerIndexPtr()[a]; e < wmat.outerIndexPtr()[a + 1]; ++e) {
+      const int k = wmat.innerIndexPtr()[e];
+      if (in_k0[k]) sum += wbase[e] * v[k];
+    }
+    return sum;
+  }
+
+  bool newton_step(const std::vector<std::int8_t>& role, const std::vector<double>& d2,
+                   const Eigen::VectorXd& rhs, double eps, Eigen::VectorXd& df) {
+    const std::size_t n = c.size();
+    const auto size = static_cast<Eigen::Index>(n);
+    std::vector<int> R, A;
+    auto same = [&](std::size_t k) { return in_k0[k] && role[k] == 0 && d2[k] == d2_k0[k]; };
+    auto sets = [&] {
+      R.clear();
+      A.clear();
+      for (std::size_t k = 0; k < n; ++k) {
+        const bool kept = have_k0 && same(k);
+        if (have_k0 && in_k0[k] && !kept) R.push_back(static_cast<int>(k));
+        if (role[k] == 0 && !kept) A.push_back(static_cast<int>(k));
+      }
+    };
+    sets();
+    if (!have_k0 || refactor || eps != eps_k0 || R.size() + A.size() > max_schur) {
+      std::size_t curved = 0;
+      for (std::size_t k = 0; k < n; ++k) curved += role[k] == 0 && d2[k] != 0;
+      in_k0.assign(n, 0);
+      d2_k0.assign(n, 0.0);
+      for (std::size_t k = 0; k < n; ++k)
+        if (role[k] == 0 && (d2[k] == 0 || 2 * curved > max_schur)) {
+          in_k0[k] = 1;
+          d2_k0[k] = d2[k];
         }
+      double* val = wmat.valuePtr();
+      const int* inner = wmat.innerIndexPtr();
+      const int* outer = wmat.outerIndexPtr();
+      for (Eigen::Index col = 0; col < wmat.outerSize(); ++col)
+        for (int e = outer[col]; e < outer[col + 1]; ++e) {
+          const int row = inner[e];
+          if (in_k0[row] && in_k0[col]) val[e] = wbase[e] + (row == col ? d2_k0[row] + eps : 0.0);
+          else val[e] = row == col ? 1.0 : 0.0;
+        }
+      have_k0 = false;
+      ldlt.factorize(wmat);
+      if (ldlt.info() != Eigen::Success) return false;
+      have_k0 = true;
+      refactor = false;
+      eps_k0 = eps;
+      z_r.assign(n, Eigen::VectorXd());
+      z_a.assign(n, Eigen::VectorXd());
+      sets();
     }
-    const int n = static_cast<int>(held.size());
-    // A tiny Tikhonov shift keeps round-off in W's null space (redundant contacts) from growing.
+    Eigen::VectorXd b0 = Eigen::VectorXd::Zero(size);
+    for (std::size_t k = 0; k < n; ++k)
+      if (same(k)) b0[k] = rhs[k];
+    df = ldlt.solve(b0);
+    const std::size_t nr = R.size(), na = A.size(), m = nr + na;
+    used_schur = m > 0;
+    if (m > 0) {
+      for (int k : R)
+        if (z_r[k].size() == 0) z_r[k] = ldlt.solve(Eigen::VectorXd::Unit(size, k));
+      for (int a : A)
+        if (z_a[a].size() == 0) {
+          Eigen::VectorXd col = Eigen::VectorXd::Zero(size);
+          for (int e = wmat.outerIndexPtr()[a]; e < wmat.outerIndexPtr()[a + 1]; ++e) {
+            const int k = wmat.innerIndexPtr()[e];
+            if (in_k0[k]) col[k] = wbase[e];
+          }
+          z_a[a] = ldlt.solve(col);
+        }
+      std::vector<int> pos(n, -1);
+      for (std::size_t q = 0; q < na; ++q) pos[A[q]] = static_cast<int>(q);
+      const auto ms = static_cast<Eigen::Index>(m);
+      Eigen::MatrixXd S(ms, ms);
+      Eigen::VectorXd sr(ms);
+      for (std::size_t i = 0; i < nr; ++i) {
+        for (std::size_t j = 0; j < nr; ++j) S(i, j) = z_r[R[j]][R[i]];
+        for (std::size_t j = 0; j < na; ++j) S(i, nr + j) = S(nr + j, i) = z_a[A[j]][R[i]];
+        sr[i] = df[R[i]];
+      }
+      for (std::size_t i = 0; i < na; ++i) {
+        const int a = A[i];
+        for (std::size_t j = 0; j < na; ++j) S(nr + i, nr + j) = bt_dot(a, z_a[A[j]]);
+        for (int e = wmat.outerIndexPtr()[a]; e < wmat.outerIndexPtr()[a + 1]; ++e) {
+          const int q = pos[wmat.innerIndexPtr()[e]];
+          if (q >= 0) S(nr + i, nr + q) -= wbase[e];
+        }
+        S(nr + i, nr + i) -= d2[a] + eps;
+        sr[nr + i] = bt_dot(a, df) - rhs[a];
+      }
+      const Eigen::VectorXd my = S.fullPivLu().solve(sr);
+      if (!my.allFinite()) { refactor = true; return false; }
+      for (std::size_t i = 0; i < nr; ++i) df -= my[i] * z_r[R[i]];
+      for (std::size_t i = 0; i < na; ++i) df -= my[nr + i] * z_a[A[i]];
+      for (std::size_t i = 0; i < na; ++i) df[A[i]] = my[nr + i];
+    }
+    for (std::size_t k = 0; k < n; ++k)
+      if (role[k] != 0) df[k] = 0;
+    return df.allFinite();
+  }
+
+  // The active-set method from the present forces; true when every contact is then a fixed point
+  // of its local rule within the tolerance (worst: the largest residual). Every step lowers Phi,
+  // so what it did is kept even when it does not finish.
+  bool polish(const FrictionParams& p, double& worst) {
+    const std::size_t n = c.size();
+    // role: 0 free, -1 / +1 on the lower / upper bound of x, 2 out of the problem
+    std::vector<std::int8_t> role(n, 2);
+    std::size_t nfree = 0;
     double diag = 0;
-    for (std::size_t k : held) diag = std::max(diag, w[k]);
-    for (int r = 0; r < n; ++r) trip.emplace_back(r, r, 1e-10 * diag);
-    Eigen::SparseMatrix<double> W(n, n);
-    W.setFromTriplets(trip.begin(), trip.end());
-    Eigen::VectorXd rhs(n);
-    for (int r = 0; r < n; ++r) rhs[r] = -rel_u(held[r]);
-    // Conjugate gradients: W is only semi-definite where contacts outnumber the degrees of
-    // freedom (every dense packing), where a factorisation breaks down; the system of a right
-    // held set is consistent and CG converges on it. A wrong held set is caught below.
-    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg(W);
-    cg.setTolerance(1e-14);
-    cg.setMaxIterations(2 * n + 20);
-    const Eigen::VectorXd df = cg.solve(rhs);
-    if (!df.allFinite()) return false;
-    // Go only as far as the first held force that reaches its box edge (a primal active-set
-    // step: the QP's objective falls along the way); the sweeps take it from there.
-    double alpha = 1.0;
-    for (int r = 0; r < n; ++r) {
-      const std::size_t k = held[r];
-      double f0, span, theta;
-      box(k, rel_u(k) - w[k] * c.force[k], f0, span, theta);
-      const double f = c.force[k], target = f + df[r];
-      if (target > f0 + span) alpha = std::min(alpha, (f0 + span - f) / df[r]);
-      if (target < f0 - span) alpha = std::min(alpha, (f0 - span - f) / df[r]);
+    for (std::size_t k = 0; k < n; ++k) {
+      if (w[k] <= 0) continue;
+      const Limits l = limits(k);
+      if (!(l.hi > l.lo)) continue;
+      diag = std::max(diag, w[k]);
+      const int s = dir(c.prior[k]);
+      const double x = s * c.force[k], near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
+      double x_new = x;
+      if (x <= l.lo + near) {
+        role[k] = -1;
+        x_new = l.lo;
+      } else if (!l.open && x >= l.hi - near) {
+        role[k] = 1;
+        x_new = l.hi;
+      } else {
+        role[k] = 0;
+        ++nfree;
+        if (l.open && x >= l.hi) x_new = 0.5 * (l.c + l.hi);  // on the asymptote by round-off
+      }
+      if (x_new != x) {
+        apply(k, s * x_new - c.force[k]);
+        c.force[k] = s * x_new;
+      }
     }
-    alpha = std::max(alpha, 0.0);
-    if (alpha < 1.0) {
-      for (int r = 0; r < n; ++r) { apply(held[r], alpha * df[r]); c.force[held[r]] += alpha * df[r]; }
-      return false;
+    if (nfree > p.polish_max) return false;
+    if (!analysed) {
+      build_matrix();
+      ldlt.analyzePattern(wmat);
+      analysed = true;
     }
-    const std::vector<double> saved(c.force);
-    // Velocities are restored, not un-applied: v + df - df would keep only the leading bits of v.
-    std::vector<std::pair<Index, std::array<double, 2>>> saved_v;
-    for (const auto& m : members) saved_v.push_back({m.first, {vx[m.first], vy[m.first]}});
-    for (int r = 0; r < n; ++r) { apply(held[r], df[r]); c.force[held[r]] += df[r]; }
-    double worst = 0;
-    for (std::size_t k = 0; k < c.size(); ++k) {
+    // The shift keeps round-off in W's null space (redundant contacts) from growing.
+    const double eps = 1e-10 * diag;
+    const double target = 0.25 * p.tolerance;
+    Eigen::VectorXd rhs(static_cast<Eigen::Index>(n));
+    std::vector<double> d2(n, 0.0);
+    bool done = false, full_step = false;
+    double last_gmax = 0;
+    int stalls = 0;
+    for (int it = 0; it < 200 && !done; ++it) {
+      // The gradient of Phi on the free contacts.
+      double gmax = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        rhs[k] = 0;
+        d2[k] = 0;
+        if (role[k] != 0) continue;
+        const int s = dir(c.prior[k]);
+        double d1;
+        curve(k, limits(k), s * c.force[k], d1, d2[k]);
+        const double g = rel_u(k) + s * d1;
+        rhs[k] = -g;
+        gmax = std::max(gmax, std::abs(g));
+      }
+      // A full step that did not halve the gradient: the Schur complement lost accuracy (then
+      // factorise afresh), or round-off is reached.
+      if (full_step && gmax > 0.5 * last_gmax) {
+        if (used_schur) refactor = true;
+        else if (++stalls >= 3) break;
+      }
+      full_step = false;
+      last_gmax = gmax;
+      if (gmax <= target) {
+        // Bound contacts whose velocity pulls them off their bound are freed.
+        bool freed = false;
+        for (std::size_t k = 0; k < n; ++k) {
+          if (role[k] != -1 && role[k] != 1) continue;
+          const double pull = role[k] * dir(c.prior[k]) * rel_u(k);  // -dPhi/dx, inwards
+          if (pull > target) {
+            role[k] = 0;
+            freed = true;
+          }
+        }
+        if (!freed) done = true;
+        continue;
+      }
+      Eigen::VectorXd df;
+      if (!newton_step(role, d2, rhs, eps, df)) return false;
+      // Contacts freed on their bound that the step pushes out again go back on it, together,
+      // and the step is solved again without them (freeing several at once may overshoot).
+      bool rebound = false;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (role[k] != 0) continue;
+        const Limits l = limits(k);
+        const int s = dir(c.prior[k]);
+        const double x = s * c.force[k], dx = s * df[k];
+        if (dx < 0 && x <= l.lo) { role[k] = -1; rebound = true; }
+        if (dx > 0 && !l.open && x >= l.hi) { role[k] = 1; rebound = true; }
+      }
+      if (rebound) continue;
+      // The step is cut at the first bound (its contact is held there from now on), where a
+      // contact enters its curved part (the Hessian changes) and halfway to an asymptote.
+      double alpha = 1.0;
+      std::size_t block = n, bend = n;
+      int side = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (role[k] != 0 || df[k] == 0) continue;
+        const Limits l = limits(k);
+        const int s = dir(c.prior[k]);
+        const double x = s * c.force[k], dx = s * df[k];
+        if (dx < 0 && x + alpha * dx < l.lo) { alpha = (l.lo - x) / dx; block = k; side = -1; bend = n; }
+        if (dx > 0 && !l.open && x + alpha * dx > l.hi) { alpha = (l.hi - x) / dx; block = k; side = 1; bend = n; }
+        if (dx > 0 && l.open) {
+          if (x <= l.c && x + alpha * dx > l.c) { alpha = (l.c - x) / dx; block = n; bend = k; }
+          if (x + alpha * dx > 0.5 * (x + l.hi)) { alpha = 0.5 * (l.hi - x) / dx; block = bend = n; }
+        }
+      }
+      alpha = std::max(alpha, 0.0);
+      full_step = alpha == 1.0;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (role[k] != 0) continue;
+        double step = alpha * df[k];
+        if (k == block) {  // exactly onto the bound
+          const Limits l = limits(k);
+          step = dir(c.prior[k]) * (side < 0 ? l.lo : l.hi) - c.force[k];
+          role[k] = static_cast<std::int8_t>(side);
+        }
+        if (k == bend) {  // just into the curved part, which the next step then sees
+          const Limits l = limits(k);
+          step = dir(c.prior[k]) * std::nextafter(l.c, l.hi) - c.force[k];
+        }
+        if (step != 0) {
+          apply(k, step);
+          c.force[k] += step;
+        }
+      }
+    }
+    if (!done) return false;
+    worst = 0;
+    for (std::size_t k = 0; k < n; ++k) {
       if (w[k] <= 0) continue;
       const double u_excl = rel_u(k) - w[k] * c.force[k];
       worst = std::max(worst, std::abs(local_force(k, u_excl) - c.force[k]) * w[k]);
     }
-    if (worst > p.tolerance) {  // a box that moved with the others (a stop instant): undo
-      for (const auto& [q, v] : saved_v) { vx[q] = v[0]; vy[q] = v[1]; }
-      c.force = saved;
-      return false;
-    }
-    return true;
+    return worst <= p.tolerance;
   }
 
   // Holding contacts pushed to mu_s N give way: from now on they slip with mu_d N (start, bounce).
@@ -261,7 +524,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.heat.resize(n);
   c.u_end.resize(n);
   if (n == 0) return st;
-  Solver s{c, vx, vy, mobility, std::vector<double>(n), std::vector<double>(n)};
+  Solver s(c, vx, vy, mobility);
   for (std::size_t k = 0; k < n; ++k) {
     s.w[k] = mobility[c.j[k]] + (c.i[k] != no_particle ? mobility[c.i[k]] : 0.0);
     s.hold[k] = c.mu_s[k] * c.normal[k];
@@ -272,15 +535,19 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   }
   for (;;) {
     ++st.passes;
-    // Sweeps find which contacts hold quickly but converge slowly on a large held cluster;
-    // between batches an exact solve of the held set is tried, and kept once it is right.
+    // Sweeps settle most contacts quickly (a warm-started quasi-static kick takes a few) but crawl
+    // on large held clusters; between batches the exact solve (active-set Newton) takes over.
     constexpr int batch = 50;
     bool ok = false;
     for (int done = 0; done < params.max_sweeps && !ok;) {
       const int count = std::min(batch, params.max_sweeps - done);
       ok = s.sweeps(count, params, st);
       done += count;
-      if (!ok && params.polish_max > 0) ok = s.polish(params);
+      if (!ok && params.polish_max > 0) {
+        double worst = 0;
+        ok = s.polish(params, worst);
+        if (ok) st.residual = worst;
+      }
     }
     if (!ok) st.converged = false;
     if (!s.release_at_static_limit()) break;

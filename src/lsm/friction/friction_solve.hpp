@@ -41,14 +41,16 @@ struct FrictionContacts {
 struct FrictionParams {
   double tolerance = 1e-11;       // on end velocities, r0/sqrt(m/k)
   int max_sweeps = 2000;          // Gauss-Seidel sweeps per pass
-  std::size_t polish_max = 4096;  // exact solve of the stuck set when it is at most this large
+  std::size_t polish_max = 4096;  // exact solve (active-set Newton) between sweep batches when at
+                                  // most this many contacts are off their bounds (0: never)
 };
 
 struct FrictionStats {
   int sweeps = 0;                 // Gauss-Seidel sweeps, all passes
   int passes = 0;                 // re-solves after contacts started or bounced
   bool converged = true;
-  double residual = 0;            // largest velocity change of the last sweep
+  double residual = 0;            // largest velocity change of the last sweep, or the largest
+                                  // local-rule residual after an exact solve that finished it
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
 };
 

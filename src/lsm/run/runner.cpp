@@ -215,7 +215,17 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     }
     if (snapshots && n % c.snapshot_interval == 0) snapshots->write(sim);
     const int stop = stop_signal;
-    if (stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0)) checkpoint();
+    if (stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0)) {
+      // Never replace the last good checkpoint with a state holding a NaN that the largest-speed
+      // check (which skips NaN) let through.
+      if (auto bad = sim.check_stability(true)) {
+        energy_csv.flush();
+        fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad->step, bad->particle,
+                   bad->what);
+        return exit_unstable;
+      }
+      checkpoint();
+    }
     if (stop != 0) {
       fmt::print(stderr, "lsm: stopped at step {} ({}); resume with: lsm resume {}\n", n,
                  stop == SIGINT ? "SIGINT" : "SIGTERM", o.out_dir.string());

@@ -43,7 +43,8 @@ void write_file_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
-EnergyCsv::EnergyCsv(const fs::path& path, bool append) {
+EnergyCsv::EnergyCsv(const fs::path& path, bool append, double time_scale, double energy_scale)
+    : time_scale_(time_scale), energy_scale_(energy_scale) {
   f_ = std::fopen(path.c_str(), append ? "a" : "w");
   if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
   if (!append)
@@ -57,9 +58,10 @@ EnergyCsv::~EnergyCsv() {
 
 void EnergyCsv::write(const EnergySample& s, const EnergyBalance::Errors& e) {
   const auto& a = s.accounts;
+  const double t = time_scale_, u = energy_scale_;
   fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g}\n",
-             s.step, s.time, s.dt, s.kinetic, s.elastic, a.viscous, a.fracture, a.heat, a.work,
-             e.corrected, e.raw, s.correction);
+             s.step, t * s.time, t * s.dt, u * s.kinetic, u * s.elastic, u * a.viscous,
+             u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction);
 }
 
 void EnergyCsv::flush() { std::fflush(f_); }

@@ -20,7 +20,9 @@ void write_file_atomic(const std::filesystem::path& path, const std::string& tex
 class EnergyCsv {
  public:
   // append: go on with an existing file (a resumed run), without a new header.
-  explicit EnergyCsv(const std::filesystem::path& path, bool append = false);
+  // time_scale and energy_scale convert model units to the output's (1 for model units).
+  explicit EnergyCsv(const std::filesystem::path& path, bool append = false,
+                     double time_scale = 1.0, double energy_scale = 1.0);
   ~EnergyCsv();
   EnergyCsv(const EnergyCsv&) = delete;
   EnergyCsv& operator=(const EnergyCsv&) = delete;
@@ -29,6 +31,7 @@ class EnergyCsv {
 
  private:
   std::FILE* f_ = nullptr;
+  double time_scale_ = 1.0, energy_scale_ = 1.0;
 };
 
 // contacts.csv: per output interval, how many contact-kicks ended in each friction state.

@@ -52,7 +52,10 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   toml::table t;
   t.insert("particles", static_cast<std::int64_t>(sim.model().particles.n_owned));
   t.insert("steps", sim.step_count());
-  t.insert("simulated_time", sim.time());
+  // With units.output = "SI" times are in s and energies in J (of a slice of thickness b).
+  const bool si = c.units.output_si;
+  const double ts = si ? c.units.time : 1.0, es = si ? c.units.energy() : 1.0;
+  t.insert("simulated_time", ts * sim.time());
   t.insert("wall_seconds", wall);
   t.insert("particle_steps_per_second",
            wall > 0 ? static_cast<double>(sim.model().particles.n_owned) * sim.step_count() / wall : 0.0);
@@ -63,10 +66,10 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("broken_bonds", sim.broken_bonds());
   t.insert("initial_bonds", sim.model().initial_bonds);
   t.insert("neighbour_rebuilds", sim.neighbours().builds());
-  t.insert("heat", sim.accounts().heat);
-  t.insert("step_size_min", sim.dt_min_used());
-  t.insert("step_size_max", sim.dt_max_used());
-  t.insert("step_size_mean", sim.step_count() > 0 ? sim.time() / sim.step_count() : sim.dt());
+  t.insert("heat", es * sim.accounts().heat);
+  t.insert("step_size_min", ts * sim.dt_min_used());
+  t.insert("step_size_max", ts * sim.dt_max_used());
+  t.insert("step_size_mean", ts * (sim.step_count() > 0 ? sim.time() / sim.step_count() : sim.dt()));
   const FrictionTotals& ft = sim.friction_totals();
   t.insert("friction_solves", ft.solves);
   t.insert("friction_sweeps_mean", ft.solves > 0 ? static_cast<double>(ft.sweeps) / ft.solves : 0.0);
@@ -75,7 +78,11 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   toml::table states;
   for (int k = 0; k < contact_state_count; ++k) states.insert(contact_state_names[k], ft.counts[k]);
   t.insert("contact_kicks", std::move(states));
-  t.insert("units", "model (r0 = 1, m = 1, k = 1, time in sqrt(m/k))");
+  t.insert("units", si ? fmt::format("SI (times in s, energies in J for a slice {} m thick; r0 = {} m, "
+                                      "k = {} N/m, m = {} kg, sqrt(m/k) = {} s)",
+                                      c.units.thickness, c.units.length, c.units.stiffness,
+                                      c.units.mass, c.units.time)
+                      : std::string("model (r0 = 1, m = 1, k = 1, time in sqrt(m/k))"));
   toml::table prov;
   prov.insert("version", std::string(version));
   prov.insert("git_commit", std::string(git_commit));
@@ -130,7 +137,9 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c);
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
   const StopSignals signals;
-  EnergyCsv energy_csv(o.out_dir / "energy.csv", resumed != nullptr);
+  const bool si = c.units.output_si;
+  EnergyCsv energy_csv(o.out_dir / "energy.csv", resumed != nullptr, si ? c.units.time : 1.0,
+                       si ? c.units.energy() : 1.0);
   // A relative balance error means nothing while every energy is at round-off level (a lattice
   // at rest): the denominator never drops below a floor far above round-off, far below motion.
   const double spacing = sim.model().typical_spacing;

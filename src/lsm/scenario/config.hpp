@@ -50,6 +50,19 @@ struct WallSpec {                      // one [[wall]] entry: a flat rigid wall 
   std::optional<double> mu_s, mu_d;    // default to [friction]
 };
 
+// Physical scales of a scenario with a [units] table (MODEL.md section 1, plane strain): r0 is the
+// grain size, k = (8 sqrt(3)/15) E b, m = (sqrt(3)/2) rho r0^2 b, time sqrt(m/k).
+struct UnitScales {
+  bool physical = false;       // a [units] table was given
+  double length = 1.0;         // m per r0
+  double mass = 1.0;           // kg per m
+  double stiffness = 1.0;      // N/m per k
+  double time = 1.0;           // s per sqrt(m/k)
+  double thickness = 1.0;      // m, the plane-strain slice
+  bool output_si = false;      // [units] output = "SI": outputs converted back
+  double energy() const { return stiffness * length * length; }  // J per k r0^2
+};
+
 enum class Boundary { free, periodic };
 
 struct Config {
@@ -103,6 +116,7 @@ struct Config {
   double runaway_factor = 0.5;           // [check] runaway: balance error that stops the run
   std::int64_t checkpoint_interval = 0;  // [output] checkpoint_interval, steps between checkpoints (0: none)
 
+  UnitScales units;                      // [units]
   std::string resolved_toml;             // the scenario as resolved (defaults filled), for provenance
 };
 

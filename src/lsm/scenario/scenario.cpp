@@ -546,6 +546,118 @@ void check_consistency(const Config& c, std::string_view source_name) {
   if (c.adaptive && c.dt_min > c.dt) fail("time.dt_min: must be <= time.dt ({}), got {}", c.dt, c.dt_min);
 }
 
+// ---- physical units ----------------------------------------------------------------------------
+
+// Scales from a [units] table (zero when absent or incomplete: then no value may carry a unit).
+UnitScales unit_scales(const toml::table& doc) {
+  UnitScales u;
+  const toml::table* t = doc["units"].as_table();
+  if (!t) return u;
+  const auto E = (*t)["youngs_modulus"].value<double>(), rho = (*t)["density"].value<double>(),
+             r0 = (*t)["grain_size"].value<double>();
+  if (const auto* out = (*t)["output"].as_string()) u.output_si = out->get() == "SI";
+  if (!E || !rho || !r0 || !(*E > 0) || !(*rho > 0) || !(*r0 > 0)) return u;
+  const double b = (*t)["thickness"].value<double>().value_or(*r0);
+  u.physical = true;
+  u.thickness = b;
+  u.length = *r0;
+  u.stiffness = 8.0 * std::sqrt(3.0) / 15.0 * *E * b;
+  u.mass = std::sqrt(3.0) / 2.0 * *rho * *r0 * *r0 * b;
+  u.time = std::sqrt(u.mass / u.stiffness);
+  return u;
+}
+
+// The SI value of one model unit of a key's dimension, and the units it may be written in.
+struct Dimension {
+  double scale;
+  std::vector<std::pair<std::string_view, double>> units;  // name, factor to SI
+};
+
+std::optional<Dimension> dimension_of(std::string_view model_unit, const UnitScales& u) {
+  const double L = u.length, T = u.time;
+  if (model_unit == "r0") return Dimension{L, {{"m", 1}, {"mm", 1e-3}, {"um", 1e-6}, {"km", 1e3}}};
+  if (model_unit == "sqrt(m/k)") return Dimension{T, {{"s", 1}, {"ms", 1e-3}, {"us", 1e-6}}};
+  if (model_unit == "r0/sqrt(m/k)")
+    return Dimension{L / T, {{"m/s", 1}, {"mm/s", 1e-3}, {"um/s", 1e-6}}};
+  if (model_unit == "k")
+    return Dimension{u.stiffness, {{"N/m", 1}, {"kN/m", 1e3}, {"MN/m", 1e6}, {"GN/m", 1e9}}};
+  if (model_unit == "m") return Dimension{u.mass, {{"kg", 1}, {"g", 1e-3}}};
+  if (model_unit == "1/sqrt(m/k)") return Dimension{1.0 / T, {{"1/s", 1}}};
+  if (model_unit == "k r0/m") return Dimension{L / (T * T), {{"m/s^2", 1}}};
+  if (model_unit == "sqrt(k m)") return Dimension{u.mass / T, {{"kg/s", 1}}};
+  return std::nullopt;
+}
+
+// "0.5 mm/s" -> its value in model units; fails naming the key on a bad number or unit.
+double to_model(const KeyDef& key, std::string_view text, const UnitScales& u, const std::string& where) {
+  if (!u.physical)
+    fail("{}: '{}' has a unit, which needs [units] youngs_modulus, density and grain_size", where, text);
+  const auto dim = dimension_of(key.unit, u);
+  if (!dim) fail("{}: '{}': this key is dimensionless ({}) and takes no unit", where, text, key.unit);
+  const std::string s = trim(text);
+  const auto space = s.find_first_of(" \t");
+  if (space == std::string::npos) fail("{}: '{}': expected a number and a unit, e.g. \"1 {}\"", where, text, dim->units[0].first);
+  double number = 0;
+  try {
+    std::size_t used = 0;
+    number = std::stod(s.substr(0, space), &used);
+    if (used != space) throw std::invalid_argument("trailing");
+  } catch (const std::exception&) {
+    fail("{}: '{}': not a number", where, text);
+  }
+  const std::string unit = trim(std::string_view(s).substr(space));
+  for (const auto& [name, factor] : dim->units)
+    if (unit == name) return number * factor / dim->scale;
+  std::vector<std::string> names;
+  for (const auto& [name, factor] : dim->units) names.emplace_back(name);
+  fail("{}: '{}': unit '{}' does not fit this key (use {})", where, text, unit, fmt::join(names, ", "));
+}
+
+// "<number> <unit>": a string that is not one is left to the type check ("expected float").
+bool looks_like_quantity(std::string_view text) {
+  const std::string s = trim(text);
+  const auto space = s.find_first_of(" \t");
+  if (space == std::string::npos) return false;
+  try {
+    std::size_t used = 0;
+    std::stod(s.substr(0, space), &used);
+    return used == space;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+// Replaces every float value written with a unit by its value in model units.
+void convert_units(toml::table& table, const std::string& schema_prefix, const std::string& where,
+                   const UnitScales& u) {
+  std::vector<std::string> names;
+  for (auto&& [name, node] : table) names.emplace_back(name.str());
+  for (const std::string& name : names) {
+    toml::node& node = *table.get(name);
+    const std::string schema_path = join_path(schema_prefix, name);
+    const std::string node_where = join_path(where, name);
+    if (const KeyDef* key = find_key(schema_path)) {
+      if (key->type == KeyType::floating) {
+        if (const auto* text = node.as_string(); text && looks_like_quantity(text->get()))
+          table.insert_or_assign(name, to_model(*key, text->get(), u, node_where));
+      } else if (key->type == KeyType::float_array) {
+        if (auto* values = node.as_array())
+          for (std::size_t i = 0; i < values->size(); ++i)
+            if (const auto* text = (*values)[i].as_string(); text && looks_like_quantity(text->get())) {
+              const double v = to_model(*key, text->get(), u, node_where);
+              values->replace(values->cbegin() + static_cast<std::ptrdiff_t>(i), v);
+            }
+      }
+    } else if (auto* sub = node.as_table()) {
+      convert_units(*sub, schema_path, node_where, u);
+    } else if (auto* entries = node.as_array()) {
+      for (std::size_t i = 0; i < entries->size(); ++i)
+        if (auto* entry = (*entries)[i].as_table())
+          convert_units(*entry, schema_path + "[]", fmt::format("{}[{}]", node_where, i), u);
+    }
+  }
+}
+
 std::string single_line(std::string_view s) {
   std::string out(s);
   std::ranges::replace(out, '\n', ' ');
@@ -564,6 +676,8 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
          single_line(e.description()));
   }
   for (const std::string& override_text : overrides) apply_override(doc, override_text);
+  const UnitScales units = unit_scales(doc);
+  convert_units(doc, "", "", units);
   validate_document(doc);
 
   std::string default_name = std::filesystem::path(std::string(source_name)).stem().string();
@@ -571,6 +685,9 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
   const toml::table resolved = resolve(doc, default_name);
 
   Config config = to_config(resolved);
+  config.units = units;
+  if (units.output_si && !units.physical)
+    fail("units.output: \"SI\" needs units.youngs_modulus, units.density and units.grain_size");
   check_consistency(config, source_name);
   config.resolved_toml = to_toml_text(resolved);
   return config;

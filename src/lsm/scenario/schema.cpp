@@ -107,6 +107,7 @@ constexpr SectionDoc section_docs[] = {
     {"neighbour", "Neighbour (Verlet) list."},
     {"output", "What is written during the run."},
     {"check", "Sanity checks that stop a run which has gone wrong."},
+    {"units", "Physical scales. With this table, any float key may be written with its unit, as a string such as \"0.5 mm/s\" or \"2 ms\", and is converted once to model units (MODEL.md section 1, plane strain: r0 = grain_size, k = (8 sqrt(3)/15) E b, m = (sqrt(3)/2) rho r0^2 b). Units: m, mm, um, km; s, ms, us; m/s, mm/s, um/s; N/m, kN/m, MN/m, GN/m; kg, g; 1/s; m/s^2; kg/s."},
 };
 
 }  // namespace
@@ -207,6 +208,12 @@ const std::vector<KeyDef>& scenario_schema() {
       integer("output.checkpoint_interval", "steps", "0",
               "steps between checkpoints (checkpoint.lsmc, for lsm resume; 0: none)")
           .at_least(0),
+
+      number("units.youngs_modulus", "Pa", "", "Young's modulus E of the rock (3D)").above(0).absent_means("none (model units)"),
+      number("units.density", "kg/m^3", "", "density rho of the rock").above(0).absent_means("none (model units)"),
+      number("units.grain_size", "m", "", "size of a particle: the physical r0").above(0).absent_means("none (model units)"),
+      number("units.thickness", "m", "", "thickness b of the plane-strain slice").above(0).absent_means("units.grain_size"),
+      choice("units.output", {"model", "SI"}, "\"model\"", "units of energy.csv and summary.json"),
 
       number("check.overlap", none, "0.05", "largest allowed overlap (R_i+R_j-r)/(R_i+R_j)").at_least(0),
       number("check.runaway", none, "0.5", "relative energy-balance error that stops the run").above(0),

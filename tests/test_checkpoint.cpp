@@ -21,6 +21,7 @@
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
+#include "process_support.hpp"
 
 namespace {
 
@@ -130,23 +131,9 @@ TEST(Checkpoint, RestoredSimulationContinuesBitForBit) {
 
 // ---- through the command line ----
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char ch : s) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
-  return q + "'";
-}
-
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
+using lsm::test::quote;
+using lsm::test::read_text;
+using lsm::test::Result;
 
 // summary.json without the wall-clock figures and the provenance (which holds time.steps).
 std::string figures(const fs::path& summary) {
@@ -170,38 +157,20 @@ std::string figures(const fs::path& summary) {
   return out;
 }
 
-class CheckpointCli : public ::testing::Test {
+class CheckpointCli : public test::TempDirTest {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("lsm-ckpt-test-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-    std::ofstream(dir_ / "s.toml") << scenario_text;
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
+    TempDirTest::SetUp();
+    std::ofstream(dir() / "s.toml") << scenario_text;
   }
 
-  Result lsm(const std::string& args) const {
-    const fs::path out = dir_ / ".stdout", err = dir_ / ".stderr";
-    const std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(LSM_EXE) + " " + args +
-                            " >" + quote(out.string()) + " 2>" + quote(err.string()) + " </dev/null";
-    const int status = std::system(cmd.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = read_text(out);
-    r.err = read_text(err);
-    return r;
-  }
+  Result lsm(const std::string& args) const { return ::lsm::test::run_lsm(dir(), args); }
 
   // Starts `lsm run s.toml --out DIR ARGS...` in the background, stderr to DIR.err.
   pid_t start(const std::string& out, const std::vector<std::string>& extra) const {
     const pid_t pid = ::fork();
     if (pid == 0) {
-      if (::chdir(dir_.c_str()) != 0) ::_exit(127);
+      if (::chdir(dir().c_str()) != 0) ::_exit(127);
       const std::string err = out + ".err";
       std::FILE* e = std::freopen(err.c_str(), "w", stderr);
       std::FILE* o = std::freopen("/dev/null", "w", stdout);
@@ -223,11 +192,6 @@ class CheckpointCli : public ::testing::Test {
     if (signalled) *signalled = WIFSIGNALED(status);
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
-
-  const fs::path& dir() const { return dir_; }
-
- private:
-  fs::path dir_;
 };
 
 TEST_F(CheckpointCli, ResumeGivesTheOutputsOfAnUninterruptedRun) {

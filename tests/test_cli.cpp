@@ -13,82 +13,36 @@
 #include <string>
 #include <vector>
 
+#include "process_support.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
 constexpr int exit_ok = 0, exit_bad_input = 2, exit_unstable = 3;
 
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using lsm::test::quote;
+using lsm::test::read_text;
+using lsm::test::Result;
+using lsm::test::write_text;
 
-void write_text(const fs::path& p, const std::string& text) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << text;
-}
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char ch : s) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
-  return q + "'";
-}
-
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-// A fresh folder per test, named after it; removed afterwards.
-class Cli : public ::testing::Test {
+class Cli : public lsm::test::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("lsm-cli-test-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
-  const fs::path& dir() const { return dir_; }
-
   fs::path scenario(const std::string& name, const std::string& text) const {
-    const fs::path p = dir_ / (name + ".toml");
+    const fs::path p = dir() / (name + ".toml");
     write_text(p, text);
     return p;
   }
 
   // Runs `lsm <args>` with the test folder as working directory.
-  Result lsm(const std::string& args) const {
-    const fs::path out = dir_ / ".stdout", err = dir_ / ".stderr";
-    const std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(LSM_EXE) + " " + args +
-                            " >" + quote(out.string()) + " 2>" + quote(err.string()) + " </dev/null";
-    const int status = std::system(cmd.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = read_text(out);
-    r.err = read_text(err);
-    fs::remove(out);
-    fs::remove(err);
-    return r;
-  }
+  Result lsm(const std::string& args) const { return ::lsm::test::run_lsm(dir(), args); }
 
   // `lsm run <scenario text> --out <dir>/out <extra>`; the output folder is dir()/"out".
   Result run(const std::string& text, const std::string& extra = "") const {
     const fs::path s = scenario("s", text);
     return lsm("run " + quote(s.string()) + " --out " + quote(out_dir().string()) + " " + extra);
   }
-  fs::path out_dir() const { return dir_ / "out"; }
-
- private:
-  fs::path dir_;
+  fs::path out_dir() const { return dir() / "out"; }
 };
 
 // A bad input: the exit code, exactly one stderr line "lsm: error: ..." containing every needle,

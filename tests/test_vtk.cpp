@@ -23,6 +23,7 @@
 
 #include "lsm/output/vtk.hpp"
 #include "lsm/scenario/scenario.hpp"
+#include "process_support.hpp"
 #include "support.hpp"
 
 namespace lsm {
@@ -30,18 +31,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char ch : s) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
-  return q + "'";
-}
-
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using test::quote;
+using test::read_text;
 
 // Runs `command`, its stdout into `out`; returns the exit code.
 int run(const std::string& command, std::string& out, const fs::path& scratch) {
@@ -138,24 +129,7 @@ void expect_integers(const Array& got, const std::vector<T>& want, std::size_t n
     ASSERT_EQ(v[k], static_cast<long long>(want[k])) << what << "[" << k << "]";
 }
 
-class Vtk : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("lsm-vtk-test-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  const fs::path& dir() const { return dir_; }
-
- private:
-  fs::path dir_;
-};
+using Vtk = test::TempDirTest;
 
 // A 10 x 6 lattice, periodic along x, sheared by its top and bottom rows until bonds break and the
 // broken faces slide with friction (so broken_bonds, heat and contacts are all non-zero).

@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
   auto* run = app.add_subcommand("run", "Run a scenario file and write its outputs to a folder");
   run->add_option("scenario", scenario_path, "Scenario file (TOML); `lsm keys` lists its keys")
       ->required();
-  run->add_option("--out", out_dir, "Output folder (default: out/<scenario name>)");
+  run->add_option("-o,--out", out_dir, "Output folder (default: out/<scenario name>)");
   run->add_flag("--overwrite", overwrite, "Replace the files of a non-empty output folder");
   run->add_option("--set", overrides,
                   "Override a scenario key, e.g. --set time.steps=5000 (repeatable)")

@@ -34,8 +34,10 @@ StepParams step_params(const Config& c) {
   return p;
 }
 
-Simulation make_simulation(const Config& c) {
-  Simulation sim(build_model(c), step_params(c));
+Simulation make_simulation(const Config& c, Experiment* experiment) {
+  Model model = build_model(c);
+  if (experiment) experiment->prepare(model);
+  Simulation sim(std::move(model), step_params(c));
   const StabilityLimit lim = stability_limit(sim.model(), sim.neighbours().pairs());
   if (c.dt >= lim.dt_limit)
     throw InputError(fmt::format("time.dt: {} is above the stability limit {:.4g} sqrt(m/k) "
@@ -48,8 +50,9 @@ Simulation make_simulation(const Config& c) {
 namespace {
 
 std::string summary_json(const Config& c, const Simulation& sim, const EnergyBalance& bal,
-                         double wall, int threads) {
+                         double wall, int threads, Experiment& experiment) {
   toml::table t;
+  t.insert("experiment", c.experiment);
   t.insert("particles", static_cast<std::int64_t>(sim.model().particles.n_owned));
   t.insert("steps", sim.step_count());
   // With units.output = "SI" times are in s and energies in J (of a slice of thickness b).
@@ -98,6 +101,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
     }
   }
   t.insert("provenance", std::move(prov));
+  experiment.finish(sim, t);
   std::ostringstream os;
   os << toml::json_formatter{t} << "\n";
   return os.str();
@@ -134,8 +138,10 @@ class StopSignals {
 int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   using clock = std::chrono::steady_clock;
   // All input checks happen before any file is touched.
-  Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c);
+  std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
+  Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
+  experiment->start(sim);
   const StopSignals signals;
   const bool si = c.units.output_si;
   EnergyCsv energy_csv(o.out_dir / "energy.csv", resumed != nullptr, si ? c.units.time : 1.0,
@@ -190,6 +196,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   for (std::int64_t n = first; n <= end; ++n) {
     const bool sample_now = n % c.energy_interval == 0 || n == end;
     sim.step(sample_now);
+    experiment->after_step(sim);
     if (auto bad = sim.check_stability()) {
       energy_csv.flush();
       fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad->step, bad->particle,
@@ -222,6 +229,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
         last_progress = now;
       }
     }
+    if (n % c.series_interval == 0 || n == end) experiment->sample(sim);
     if (snapshots && n % c.snapshot_interval == 0) snapshots->write(sim);
     const int stop = stop_signal;
     if (stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0)) {
@@ -244,7 +252,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   energy_csv.flush();
   contacts_csv.flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
-  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads));
+  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, *experiment));
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
              sim.model().particles.n_owned, wall, o.out_dir.string());
   return exit_ok;

@@ -5,6 +5,7 @@
 #include <optional>
 #include <string>
 
+#include "lsm/experiment/experiment.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
 
@@ -13,8 +14,9 @@ namespace lsm {
 // The stepper's settings that a scenario gives.
 StepParams step_params(const Config& c);
 
-// Builds the model and checks dt against the stability limit; throws InputError on bad input.
-Simulation make_simulation(const Config& c);
+// Builds the model (letting the experiment prepare it) and checks dt against the stability limit;
+// throws InputError on bad input.
+Simulation make_simulation(const Config& c, Experiment* experiment = nullptr);
 
 struct RunOptions {
   std::filesystem::path out_dir;

@@ -110,6 +110,8 @@ struct Config {
 
   double skin = 0.3;                     // [neighbour] skin
   std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows
+  std::int64_t series_interval = 100;    // [output] series_interval, steps between series.csv rows
+  std::string experiment = "none";       // [experiment] type
   std::int64_t snapshot_interval = 0;    // [output] snapshot_interval, steps between VTK snapshots (0: none)
   double progress_seconds = 3.0;         // [output] progress: seconds between progress lines (0: none)
   double overlap_tolerance = 0.05;       // [check] overlap: largest allowed (R_i+R_j-r)/(R_i+R_j)

@@ -413,7 +413,9 @@ Config to_config(const toml::table& r) {
 
   c.skin = number_of(section_of(r, "neighbour"), "skin");
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
+  c.series_interval = section_of(r, "output")["series_interval"].value<std::int64_t>().value_or(c.energy_interval);
   c.snapshot_interval = integer_of(section_of(r, "output"), "snapshot_interval");
+  c.experiment = text_of(section_of(r, "experiment"), "type");
   c.progress_seconds = number_of(section_of(r, "output"), "progress");
   c.checkpoint_interval = integer_of(section_of(r, "output"), "checkpoint_interval");
   c.overlap_tolerance = number_of(section_of(r, "check"), "overlap");

@@ -105,6 +105,7 @@ constexpr SectionDoc section_docs[] = {
     {"cell", "Homogeneous deformation of the cell."},
     {"prescribed[]", "Groups of particles whose velocity is imposed rather than integrated."},
     {"neighbour", "Neighbour (Verlet) list."},
+    {"experiment", "Which experiment the run is: it chooses the series, files and figures the run writes (EXPERIMENTS.md)."},
     {"output", "What is written during the run."},
     {"check", "Sanity checks that stop a run which has gone wrong."},
     {"units", "Physical scales. With this table, any float key may be written with its unit, as a string such as \"0.5 mm/s\" or \"2 ms\", and is converted once to model units (MODEL.md section 1, plane strain: r0 = grain_size, k = (8 sqrt(3)/15) E b, m = (sqrt(3)/2) rho r0^2 b). Units: m, mm, um, km; s, ms, us; m/s, mm/s, um/s; N/m, kN/m, MN/m, GN/m; kg, g; 1/s; m/s^2; kg/s."},
@@ -199,7 +200,12 @@ const std::vector<KeyDef>& scenario_schema() {
 
       number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
 
+      choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge"}, "\"none\"",
+             "the experiment: its series.csv, extra files and summary figures"),
+
       integer("output.energy_interval", "steps", "100", "steps between rows of energy.csv").at_least(1),
+      integer("output.series_interval", "steps", "", "steps between rows of series.csv and plates.csv")
+          .at_least(1).absent_means("output.energy_interval"),
       integer("output.snapshot_interval", "steps", "0",
               "steps between particle snapshots (snapshots/*.vtu, particles.pvd; 0: none)")
           .at_least(0),

@@ -1,0 +1,16 @@
+#include "lsm/experiment/experiment.hpp"
+
+#include <fmt/format.h>
+
+#include "lsm/core/error.hpp"
+
+namespace lsm {
+
+std::unique_ptr<Experiment> make_experiment(const Config& c, const std::filesystem::path& /*out_dir*/,
+                                            bool /*resumed*/) {
+  // One line per experiment, each in its own file (waves.cpp, elastic.cpp, fracture.cpp, fault.cpp).
+  if (c.experiment == "none") return std::make_unique<Experiment>();
+  throw InputError(fmt::format("experiment.type: '{}' is not built yet", c.experiment));
+}
+
+}  // namespace lsm

@@ -1,0 +1,38 @@
+#pragma once
+// Experiments (EXPERIMENTS.md): observers that turn a run into the figures users come for. Each
+// reads the simulation, writes its own files (series.csv and the like) and adds its figures to
+// summary.json; only prepare() touches the model, once, before the stepper is built.
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include <toml++/toml.h>
+
+#include "lsm/model/model.hpp"
+#include "lsm/scenario/config.hpp"
+#include "lsm/stepper/simulation.hpp"
+
+namespace lsm {
+
+class Experiment {
+ public:
+  virtual ~Experiment() = default;
+  // Before the Simulation is built: sponge damping, an initial pulse, choosing receivers.
+  virtual void prepare(Model& /*model*/) {}
+  // After building (or resuming), before the first step.
+  virtual void start(const Simulation& /*sim*/) {}
+  // After every step: keep it O(1) or O(receivers).
+  virtual void after_step(const Simulation& /*sim*/) {}
+  // Every output.series_interval steps and at the last step.
+  virtual void sample(const Simulation& /*sim*/) {}
+  virtual void stage_started(const Simulation& /*sim*/, int /*index*/, const std::string& /*name*/) {}
+  // Just before summary.json is written: the experiment's figures.
+  virtual void finish(const Simulation& /*sim*/, toml::table& /*summary*/) {}
+};
+
+// The experiment the scenario names (experiment.type); "none" gives one that does nothing.
+// Files are opened in start(), after the output folder is prepared; resumed: append to them.
+std::unique_ptr<Experiment> make_experiment(const Config& c, const std::filesystem::path& out_dir,
+                                            bool resumed = false);
+
+}  // namespace lsm

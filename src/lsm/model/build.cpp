@@ -5,6 +5,8 @@
 #include <random>
 
 #include "lsm/core/error.hpp"
+#include "lsm/core/random.hpp"
+#include "lsm/model/fault.hpp"
 #include "lsm/model/lattice.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
 
@@ -44,6 +46,16 @@ void make_box(Model& m, const Config& c) {
   }
 }
 
+// Critical strain of the bond between particles a and b: bond.eps_c, or with bond.weibull_shape m
+// a Weibull draw of shape m and scale eps_c / Gamma(1 + 1/m) (so its mean is eps_c), by inverse
+// CDF from a uniform keyed by the pair's global ids (independent of the order bonds are made in).
+double bond_eps_c(const Config& c, GlobalId a, GlobalId b) {
+  if (!c.bond_weibull_shape) return c.bond_eps_c;
+  const double shape = *c.bond_weibull_shape, scale = c.bond_eps_c / std::tgamma(1.0 + 1.0 / shape);
+  const double u = uniform_open(c.seed, RandomStream::bond_strength, pair_key(a, b));
+  return scale * std::pow(-std::log1p(-u), 1.0 / shape);
+}
+
 void make_bonds(Model& m, const Config& c) {
   ParticleStore& p = m.particles;
   if (c.lattice && c.lattice_bonds) {
@@ -55,7 +67,7 @@ void make_bonds(Model& m, const Config& c) {
     const PairList near = NeighbourList::all_pairs_within(p, m.box, s * (1.0 + 1e-6));
     for (std::size_t q = 0; q < near.size(); ++q)
       m.bonds.add(near.i[q], near.j[q], near.image_x[q], near.image_y[q], s, c.bond_k,
-                  cut_distance(s, c.bond_eps_c));
+                  cut_distance(s, bond_eps_c(c, p.gid[near.i[q]], p.gid[near.j[q]])));
   }
   for (std::size_t q = 0; q < c.bonds.size(); ++q) {
     const BondSpec& b = c.bonds[q];
@@ -65,11 +77,12 @@ void make_bonds(Model& m, const Config& c) {
     dx += ix * m.box.length[0];
     dy += iy * m.box.length[1];
     const double r0 = std::sqrt(dx * dx + dy * dy);  // a listed bond rests at its initial length
-    const double k = b.k.value_or(c.bond_k), eps = b.eps_c.value_or(c.bond_eps_c);
+    const double k = b.k.value_or(c.bond_k), eps = b.eps_c.value_or(bond_eps_c(c, p.gid[i], p.gid[j]));
     if (!(k > 0)) throw InputError(fmt::format("bond[{}].k: must be > 0, got {}", q, k));
     if (!(eps > 0)) throw InputError(fmt::format("bond[{}].eps_c: must be > 0, got {}", q, eps));
     m.bonds.add(i, j, ix, iy, r0, k, cut_distance(r0, eps));
   }
+  if (c.fault) split_at_fault(m, make_fault_profile(*c.fault, m.box, c.seed), c.fault->gouge_thickness);
   m.initial_bonds = static_cast<std::int64_t>(m.bonds.size());
 }
 

@@ -65,6 +65,26 @@ struct UnitScales {
 
 enum class Boundary { free, periodic };
 
+enum class FaultProfileKind { flat, sinusoids, self_affine };
+
+struct FaultMode {                     // one [[fault.mode]] entry: h(x) += amplitude sin(2 pi x / wavelength + phase)
+  double amplitude = 0;
+  double wavelength = 0;               // must fit the periodic box: box length / wavelength an integer
+  double phase_deg = 0;
+};
+
+// [fault]: the [lattice] split into a lower and an upper block along y = y0 + h(x), periodic in x.
+struct FaultConfig {
+  std::optional<double> y0;            // absent: the middle of the box in y
+  FaultProfileKind profile = FaultProfileKind::flat;
+  std::vector<FaultMode> modes;        // profile = "sinusoids"
+  double hurst = 0.7;                  // profile = "self-affine": amplitudes ~ k^-(1/2 + H)
+  double rms = 1.0;                    // rms of h over the box
+  double min_wavelength = 4.0;
+  std::optional<double> max_wavelength;  // absent: the box length
+  double gouge_thickness = 0.0;        // unbonded band |y - y0 - h(x)| <= thickness / 2
+};
+
 struct Config {
   std::string name = "scenario";
   std::uint64_t seed = 1;
@@ -72,6 +92,7 @@ struct Config {
   std::optional<LatticeConfig> lattice;  // [lattice]; absent when particles are listed explicitly
   std::vector<ParticleSpec> particles;   // [[particle]]
   std::vector<BondSpec> bonds;           // [[bond]]
+  std::optional<FaultConfig> fault;      // [fault]; absent: the lattice is one block
 
   Boundary boundary_x = Boundary::free;  // [boundary] x
   Boundary boundary_y = Boundary::free;  // [boundary] y
@@ -82,6 +103,9 @@ struct Config {
   double bond_k = 1.0;                   // [bond] k
   double bond_eps_c = unbreakable;       // [bond] eps_c (absent: bonds never break)
   bool lattice_bonds = true;             // [bond] lattice: bond every nearest-neighbour pair
+  // [bond] weibull_shape m: eps_c of each bond drawn from a Weibull law of shape m whose mean is
+  // bond.eps_c (absent: every bond has eps_c exactly).
+  std::optional<double> bond_weibull_shape;
   double contact_k = 1.0;                // [contact] k, unbonded repulsion
 
   double mu_s = 0.0;                     // [friction] mu_s (mu sets both)

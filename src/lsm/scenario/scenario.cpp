@@ -307,8 +307,8 @@ toml::table resolve(const toml::table& doc, std::string_view default_name) {
       toml::table& parent = dot == std::string_view::npos ? resolved : table_at(resolved, list_path.substr(0, dot), "");
       parent.insert_or_assign(dot == std::string_view::npos ? list_path : list_path.substr(dot + 1), std::move(filled));
     } else {
-      // A lattice exists only when asked for; every other table is always filled.
-      if (section == "lattice" && !doc.contains("lattice")) continue;
+      // A lattice and a fault exist only when asked for; every other table is always filled.
+      if ((section == "lattice" || section == "fault") && !doc.contains(section)) continue;
       const toml::table* given = section.empty() ? &doc : doc.at_path(section).as_table();
       fill_section(section.empty() ? resolved : table_at(resolved, section, ""), given, section);
     }
@@ -369,6 +369,25 @@ Config to_config(const toml::table& r) {
                        .eps_c = maybe_number_of(t, "eps_c")});
   });
 
+  if (const toml::table* f = r["fault"].as_table()) {
+    FaultConfig& fault = c.fault.emplace();
+    fault.y0 = maybe_number_of(*f, "y0");
+    const std::string profile = text_of(*f, "profile");
+    fault.profile = profile == "sinusoids"     ? FaultProfileKind::sinusoids
+                    : profile == "self-affine" ? FaultProfileKind::self_affine
+                                               : FaultProfileKind::flat;
+    fault.hurst = number_of(*f, "hurst");
+    fault.rms = number_of(*f, "rms");
+    fault.min_wavelength = number_of(*f, "min_wavelength");
+    fault.max_wavelength = maybe_number_of(*f, "max_wavelength");
+    fault.gouge_thickness = number_of(*f, "gouge_thickness");
+    for_each_entry(r, "fault.mode", [&](const toml::table& t) {
+      fault.modes.push_back({.amplitude = number_of(t, "amplitude"),
+                             .wavelength = number_of(t, "wavelength"),
+                             .phase_deg = number_of(t, "phase")});
+    });
+  }
+
   const toml::table& boundary = section_of(r, "boundary");
   c.boundary_x = boundary_of(boundary, "x");
   c.boundary_y = boundary_of(boundary, "y");
@@ -378,6 +397,7 @@ Config to_config(const toml::table& r) {
   c.bond_k = number_of(bond, "k");
   c.bond_eps_c = maybe_number_of(bond, "eps_c").value_or(unbreakable);
   c.lattice_bonds = *bond["lattice"].value<bool>();
+  c.bond_weibull_shape = maybe_number_of(bond, "weibull_shape");
   c.contact_k = number_of(section_of(r, "contact"), "k");
   const toml::table& friction = section_of(r, "friction");
   c.mu_s = maybe_number_of(friction, "mu_s").value_or(number_of(friction, "mu"));
@@ -544,6 +564,23 @@ void check_consistency(const Config& c, std::string_view source_name) {
     if (std::hypot(wall.normal[0], wall.normal[1]) == 0) fail("wall[{}].normal: must not be zero", w);
     const double ms = wall.mu_s.value_or(c.mu_s), md = wall.mu_d.value_or(c.mu_d);
     if (ms < md) fail("wall[{}].mu_s: must be >= its mu_d ({}), got {}", w, md, ms);
+  }
+  if (c.bond_weibull_shape && !std::isfinite(c.bond_eps_c))
+    fail("bond.weibull_shape: needs bond.eps_c (the mean of the drawn critical strains)");
+  if (c.fault) {
+    const FaultConfig& f = *c.fault;
+    if (!c.lattice) fail("fault: splits a [lattice]; give a [lattice] table");
+    if (c.boundary_x != Boundary::periodic)
+      fail("fault: the interface is periodic in x; set boundary.x = \"periodic\"");
+    if (c.boundary_y != Boundary::free)
+      fail("fault: the blocks lie one above the other; set boundary.y = \"free\"");
+    if (f.profile == FaultProfileKind::sinusoids && f.modes.empty())
+      fail("fault.profile: \"sinusoids\" needs at least one [[fault.mode]]");
+    if (f.profile != FaultProfileKind::sinusoids && !f.modes.empty())
+      fail("fault.mode: sinusoids are used only with fault.profile = \"sinusoids\"");
+    if (f.max_wavelength && *f.max_wavelength < f.min_wavelength)
+      fail("fault.max_wavelength: must be >= fault.min_wavelength ({}), got {}", f.min_wavelength,
+           *f.max_wavelength);
   }
   if (c.adaptive && c.dt_min > c.dt) fail("time.dt_min: must be <= time.dt ({}), got {}", c.dt, c.dt_min);
 }

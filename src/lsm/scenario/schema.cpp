@@ -94,6 +94,8 @@ constexpr SectionDoc section_docs[] = {
     {"particle[]", "One entry per particle, for scenarios that list their particles explicitly."},
     {"bond", "Properties shared by all bonds."},
     {"bond.pair[]", "One entry per bond between listed particles (indices into [[particle]], from 0)."},
+    {"fault", "A fault: the [lattice] split into two blocks along the rough interface y = y0 + h(x), h periodic over the box (boundary.x = \"periodic\", boundary.y = \"free\"). Bonds that cross it are removed, so the blocks touch by repulsion and friction only. Particles are tagged: bit 28 lower block, bit 29 upper block, bit 30 gouge (unbonded)."},
+    {"fault.mode[]", "One sinusoid of a profile = \"sinusoids\" fault: h(x) += amplitude sin(2 pi x / wavelength + phase)."},
     {"boundary", "Boundary conditions of the simulation cell."},
     {"contact", "Repulsion between touching particles that are not bonded."},
     {"friction", "Intrinsic (Coulomb) friction between touching unbonded particles, solved exactly at each half step."},
@@ -116,7 +118,7 @@ constexpr SectionDoc section_docs[] = {
 const std::vector<KeyDef>& scenario_schema() {
   static const std::vector<KeyDef> schema = {
       text("name", "", "run name, used to label output").absent_means("file name stem"),
-      integer("seed", none, "1", "random seed (initial velocities)").at_least(0),
+      integer("seed", none, "1", "random seed (initial velocities, bond-strength disorder, fault profile)").at_least(0),
 
       integer("lattice.nx", none, "16", "particles per row").at_least(1).at_most(10'000'000),
       integer("lattice.ny", none, "16", "number of rows").at_least(1).at_most(10'000'000),
@@ -140,6 +142,11 @@ const std::vector<KeyDef>& scenario_schema() {
           .above(0)
           .absent_means("none (unbreakable)"),
       flag("bond.lattice", "true", "bond every nearest-neighbour pair of the [lattice]"),
+      number("bond.weibull_shape", none, "",
+             "Weibull shape m of the bonds' eps_c, drawn from the seed with mean bond.eps_c "
+             "(scale eps_c / Gamma(1 + 1/m))")
+          .above(0)
+          .absent_means("none (every bond has bond.eps_c)"),
 
       integer("bond.pair[].i", none, "", "index of the first particle").required().at_least(0),
       integer("bond.pair[].j", none, "", "index of the second particle").required().at_least(0),
@@ -147,6 +154,28 @@ const std::vector<KeyDef>& scenario_schema() {
       number("bond.pair[].eps_c", none, "", "critical strain of this bond")
           .above(0)
           .absent_means("bond.eps_c"),
+
+      number("fault.y0", length, "", "mean height of the interface y = y0 + h(x)")
+          .absent_means("the middle of the box in y"),
+      choice("fault.profile", {"flat", "sinusoids", "self-affine"}, "\"flat\"",
+             "h(x): 0, the sum of the [[fault.mode]] sinusoids, or random self-affine from the seed"),
+      number("fault.hurst", none, "0.7", "Hurst exponent H of a self-affine profile (amplitudes ~ k^-(1/2+H))")
+          .above(0)
+          .at_most(1),
+      number("fault.rms", length, "1.0", "rms height of a self-affine profile").at_least(0),
+      number("fault.min_wavelength", length, "4.0", "shortest wavelength of a self-affine profile").above(0),
+      number("fault.max_wavelength", length, "", "longest wavelength of a self-affine profile")
+          .above(0)
+          .absent_means("the box length"),
+      number("fault.gouge_thickness", length, "0.0",
+             "particles within this vertical band around the interface are unbonded (a gouge layer)")
+          .at_least(0),
+
+      number("fault.mode[].amplitude", length, "", "amplitude of this sinusoid").required(),
+      number("fault.mode[].wavelength", length, "", "wavelength; the box length must be a whole number of them")
+          .required()
+          .above(0),
+      number("fault.mode[].phase", "degree", "0.0", "phase at x = 0"),
 
       choice("boundary.x", {"free", "periodic"}, "\"free\"", "boundary condition in x"),
       choice("boundary.y", {"free", "periodic"}, "\"free\"", "boundary condition in y"),

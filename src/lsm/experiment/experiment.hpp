@@ -35,4 +35,8 @@ class Experiment {
 std::unique_ptr<Experiment> make_experiment(const Config& c, const std::filesystem::path& out_dir,
                                             bool resumed = false);
 
+// The experiments, one file each.
+std::unique_ptr<Experiment> make_waves(const Config& c, const std::filesystem::path& out_dir, bool resumed);
+std::unique_ptr<Experiment> make_elastic(const Config& c, const std::filesystem::path& out_dir, bool resumed);
+
 }  // namespace lsm

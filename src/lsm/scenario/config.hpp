@@ -63,6 +63,22 @@ struct UnitScales {
   double energy() const { return stiffness * length * length; }  // J per k r0^2
 };
 
+// [waves]: a plane pulse in a strip periodic in y, sponges at both ends (experiment/waves.cpp).
+struct WavesConfig {
+  double pulse_width = 6.0;      // r0, Gaussian width of the initial displacement pulse
+  double amplitude = 0.01;       // r0, its peak displacement (along x for P and y for S)
+  double sponge_width = 60.0;    // r0, length of the absorbing layer at each end
+  double sponge_damping = 0.25;  // viscosity at the outer edge of a sponge (rises as depth^2)
+  std::int64_t receivers = 6;
+};
+
+// [elastic]: a block between closing frictionless plates (experiment/elastic.cpp).
+struct ElasticConfig {
+  double strain = 1e-3;          // axial strain the plates reach at the last step
+  double gauge_margin = 0.25;    // gauge: particles this fraction of the block away from its edges
+  double fit_from = 0.5;         // moduli fitted over samples after this fraction of the run
+};
+
 enum class Boundary { free, periodic };
 
 enum class FaultProfileKind { flat, sinusoids, self_affine };
@@ -141,6 +157,9 @@ struct Config {
   double overlap_tolerance = 0.05;       // [check] overlap: largest allowed (R_i+R_j-r)/(R_i+R_j)
   double runaway_factor = 0.5;           // [check] runaway: balance error that stops the run
   std::int64_t checkpoint_interval = 0;  // [output] checkpoint_interval, steps between checkpoints (0: none)
+
+  WavesConfig waves;                     // [waves]
+  ElasticConfig elastic;                 // [elastic]
 
   UnitScales units;                      // [units]
   std::string resolved_toml;             // the scenario as resolved (defaults filled), for provenance

@@ -431,6 +431,17 @@ Config to_config(const toml::table& r) {
                             .ramp_time = number_of(t, "ramp_time")});
   });
 
+  const toml::table& waves = section_of(r, "waves");
+  c.waves.pulse_width = number_of(waves, "pulse_width");
+  c.waves.amplitude = number_of(waves, "amplitude");
+  c.waves.sponge_width = number_of(waves, "sponge_width");
+  c.waves.sponge_damping = number_of(waves, "sponge_damping");
+  c.waves.receivers = integer_of(waves, "receivers");
+  const toml::table& elastic = section_of(r, "elastic");
+  c.elastic.strain = number_of(elastic, "strain");
+  c.elastic.gauge_margin = number_of(elastic, "gauge_margin");
+  c.elastic.fit_from = number_of(elastic, "fit_from");
+
   c.skin = number_of(section_of(r, "neighbour"), "skin");
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
   c.series_interval = section_of(r, "output")["series_interval"].value<std::int64_t>().value_or(c.energy_interval);

@@ -110,6 +110,8 @@ constexpr SectionDoc section_docs[] = {
     {"experiment", "Which experiment the run is: it chooses the series, files and figures the run writes (EXPERIMENTS.md)."},
     {"output", "What is written during the run."},
     {"check", "Sanity checks that stop a run which has gone wrong."},
+    {"waves", "The waves experiment (experiment.type = \"waves\"): a plane pulse in a strip of regular lattice periodic in y, absorbing sponges at both ends, receivers recording seismograms; scale it with lattice.nx (time.steps must let the S pulse pass the farthest receiver: the error says how many)."},
+    {"elastic", "The elastic experiment (experiment.type = \"elastic\"): a block between two frictionless plates closing slowly (with [viscosity]) to a small strain; Young's modulus and Poisson's ratio (2D) from the plate force and an interior strain gauge. Without [[wall]] entries the experiment makes the plates; otherwise it uses the two walls given."},
     {"units", "Physical scales. With this table, any float key may be written with its unit, as a string such as \"0.5 mm/s\" or \"2 ms\", and is converted once to model units (MODEL.md section 1, plane strain: r0 = grain_size, k = (8 sqrt(3)/15) E b, m = (sqrt(3)/2) rho r0^2 b). Units: m, mm, um, km; s, ms, us; m/s, mm/s, um/s; N/m, kN/m, MN/m, GN/m; kg, g; 1/s; m/s^2; kg/s."},
 };
 
@@ -249,6 +251,16 @@ const std::vector<KeyDef>& scenario_schema() {
       number("units.grain_size", "m", "", "size of a particle: the physical r0").above(0).absent_means("none (model units)"),
       number("units.thickness", "m", "", "thickness b of the plane-strain slice").above(0).absent_means("units.grain_size"),
       choice("units.output", {"model", "SI"}, "\"model\"", "units of energy.csv and summary.json"),
+
+      number("waves.pulse_width", length, "6.0", "Gaussian width of the initial displacement pulse").above(0),
+      number("waves.amplitude", length, "0.01", "peak displacement of the pulse, along x (P) and y (S)").above(0),
+      number("waves.sponge_width", length, "60.0", "length of the absorbing layer at each end of the strip").above(0),
+      number("waves.sponge_damping", damping, "0.25", "viscosity at the outer edge of a sponge (rising as depth squared)").at_least(0),
+      integer("waves.receivers", none, "6", "receivers, equally spaced between the source and the far sponge").at_least(2).at_most(1000),
+
+      number("elastic.strain", none, "1e-3", "axial strain the plates reach at the last step (plates made by the experiment)").above(0).at_most(0.1),
+      number("elastic.gauge_margin", none, "0.25", "the strain gauge takes particles at least this fraction of the block away from plates and sides").at_least(0).at_most(0.45),
+      number("elastic.fit_from", none, "0.5", "moduli are fitted over the samples after this fraction of the run").at_least(0).at_most(0.95),
 
       number("check.overlap", none, "0.05", "largest allowed overlap (R_i+R_j-r)/(R_i+R_j)").at_least(0),
       number("check.runaway", none, "0.5", "relative energy-balance error that stops the run").above(0),

@@ -81,6 +81,14 @@ struct ElasticConfig {
 
 enum class Boundary { free, periodic };
 
+// [fracture]: a block between two plates glued to its end rows (experiment/fracture.cpp).
+struct FractureConfig {
+  double strain_rate = 4e-5;           // engineering strain rate of the block; > 0 compresses, < 0 pulls
+  int plate_rows = 2;                  // rows glued to each plate
+  double ramp_time = 50.0;             // the plate's speed ramps from 0 over this time
+  double confining_pressure = 0.0;     // on the free sides (needs the pressure plates; 0 for now)
+};
+
 enum class FaultProfileKind { flat, sinusoids, self_affine };
 
 struct FaultMode {                     // one [[fault.mode]] entry: h(x) += amplitude sin(2 pi x / wavelength + phase)
@@ -152,6 +160,7 @@ struct Config {
   std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows
   std::int64_t series_interval = 100;    // [output] series_interval, steps between series.csv rows
   std::string experiment = "none";       // [experiment] type
+  FractureConfig fracture;               // [fracture]
   std::int64_t snapshot_interval = 0;    // [output] snapshot_interval, steps between VTK snapshots (0: none)
   double progress_seconds = 3.0;         // [output] progress: seconds between progress lines (0: none)
   double overlap_tolerance = 0.05;       // [check] overlap: largest allowed (R_i+R_j-r)/(R_i+R_j)

@@ -447,6 +447,11 @@ Config to_config(const toml::table& r) {
   c.series_interval = section_of(r, "output")["series_interval"].value<std::int64_t>().value_or(c.energy_interval);
   c.snapshot_interval = integer_of(section_of(r, "output"), "snapshot_interval");
   c.experiment = text_of(section_of(r, "experiment"), "type");
+  const toml::table& fracture = section_of(r, "fracture");
+  c.fracture.strain_rate = number_of(fracture, "strain_rate");
+  c.fracture.plate_rows = static_cast<int>(integer_of(fracture, "plate_rows"));
+  c.fracture.ramp_time = number_of(fracture, "ramp_time");
+  c.fracture.confining_pressure = number_of(fracture, "confining_pressure");
   c.progress_seconds = number_of(section_of(r, "output"), "progress");
   c.checkpoint_interval = integer_of(section_of(r, "output"), "checkpoint_interval");
   c.overlap_tolerance = number_of(section_of(r, "check"), "overlap");
@@ -593,6 +598,8 @@ void check_consistency(const Config& c, std::string_view source_name) {
       fail("fault.max_wavelength: must be >= fault.min_wavelength ({}), got {}", f.min_wavelength,
            *f.max_wavelength);
   }
+  if (c.experiment == "fracture" && c.fracture.strain_rate == 0)
+    fail("fracture.strain_rate: must not be 0 (> 0 compresses, < 0 pulls)");
   if (c.adaptive && c.dt_min > c.dt) fail("time.dt_min: must be <= time.dt ({}), got {}", c.dt, c.dt_min);
 }
 

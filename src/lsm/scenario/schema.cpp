@@ -108,6 +108,7 @@ constexpr SectionDoc section_docs[] = {
     {"prescribed[]", "Groups of particles whose velocity is imposed rather than integrated."},
     {"neighbour", "Neighbour (Verlet) list."},
     {"experiment", "Which experiment the run is: it chooses the series, files and figures the run writes (EXPERIMENTS.md)."},
+    {"fracture", "The fracture experiment: the lowest and highest plate_rows rows of the block are glued to rigid plates, the bottom one held, the top one driven at a constant strain rate."},
     {"output", "What is written during the run."},
     {"check", "Sanity checks that stop a run which has gone wrong."},
     {"waves", "The waves experiment (experiment.type = \"waves\"): a plane pulse in a strip of regular lattice periodic in y, absorbing sponges at both ends, receivers recording seismograms; scale it with lattice.nx (time.steps must let the S pulse pass the farthest receiver: the error says how many)."},
@@ -233,6 +234,12 @@ const std::vector<KeyDef>& scenario_schema() {
 
       choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),
+      number("fracture.strain_rate", rate, "4e-5",
+             "engineering strain rate of the block between the plates (> 0 compresses, < 0 pulls)"),
+      integer("fracture.plate_rows", none, "2", "rows of particles glued to each plate").at_least(1).at_most(1000),
+      number("fracture.ramp_time", time_unit, "50.0", "the top plate's speed ramps from 0 over this time").at_least(0),
+      number("fracture.confining_pressure", stiffness, "0.0",
+             "pressure on the free sides (needs the pressure plates, not built yet: 0)").at_least(0),
 
       integer("output.energy_interval", "steps", "100", "steps between rows of energy.csv").at_least(1),
       integer("output.series_interval", "steps", "", "steps between rows of series.csv and plates.csv")

@@ -1,0 +1,216 @@
+// The fracture experiment (EXPERIMENTS.md): a block between two plates glued to its end rows, the
+// top plate driven at a constant engineering strain rate (compression for strain_rate > 0, tension
+// for < 0), the bottom one held. series.csv: strain_axial, stress_axial (compression positive),
+// broken_bonds; plates.csv: the plates' positions, velocities and the forces the block puts on
+// them; summary: the peak of the stress in the loading direction and the bonds broken before and
+// after it.
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "lsm/core/error.hpp"
+#include "lsm/experiment/experiment.hpp"
+#include "lsm/experiment/series.hpp"
+
+namespace lsm {
+namespace {
+
+constexpr const char* bottom_name = "fracture_bottom";
+constexpr const char* top_name = "fracture_top";
+
+struct PlateState {
+  double x = 0, y = 0, fx = 0, fy = 0;  // mean centre, total force of the rest of the model on it
+};
+
+PlateState plate_state(const ParticleStore& p, const PrescribedGroup& g) {
+  PlateState s;
+  for (Index i : g.members) {
+    s.x += p.x[i];
+    s.y += p.y[i];
+    s.fx += p.fx[i];
+    s.fy += p.fy[i];
+  }
+  const auto n = static_cast<double>(g.members.size());
+  s.x /= n;
+  s.y /= n;
+  return s;
+}
+
+const PrescribedGroup& group_named(const Model& m, const std::string& name) {
+  for (const PrescribedGroup& g : m.prescribed)
+    if (g.name == name) return g;
+  throw InputError(fmt::format("fracture: the plate '{}' is missing from the model", name));
+}
+
+// Keeps the rows of a CSV written by this experiment up to `step` (the first cell), dropping
+// those a run killed after its checkpoint wrote; returns the kept data rows, split into cells.
+std::vector<std::vector<std::string>> trim_after(const std::filesystem::path& path, std::int64_t step) {
+  std::ifstream in(path);
+  std::string header, line, kept;
+  std::vector<std::vector<std::string>> rows;
+  if (!std::getline(in, header)) return rows;
+  kept = header + "\n";
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream cells_in(line);
+    for (std::string cell; std::getline(cells_in, cell, ',');) cells.push_back(cell);
+    if (cells.empty() || std::stoll(cells[0]) > step) break;
+    kept += line + "\n";
+    rows.push_back(std::move(cells));
+  }
+  in.close();
+  std::ofstream(path, std::ios::trunc) << kept;
+  return rows;
+}
+
+class Fracture final : public Experiment {
+ public:
+  Fracture(const Config& c, std::filesystem::path out_dir, bool resumed)
+      : c_(c), f_(c.fracture), out_dir_(std::move(out_dir)), resumed_(resumed) {
+    // TODO(pressure plates): a confining pressure on the free sides needs the pressure-controlled
+    // plates ([[plate]] with pressure); until they are on main it is refused rather than ignored.
+    if (f_.confining_pressure > 0)
+      throw InputError("fracture.confining_pressure: the pressure-controlled side plates are not "
+                       "built yet; give 0 (free sides)");
+  }
+
+  // The plates are the particles of the lowest and highest plate_rows rows, driven as rigid groups.
+  void prepare(Model& m) override {
+    ParticleStore& p = m.particles;
+    double ymin = INFINITY, ymax = -INFINITY;
+    for (std::size_t k = 0; k < p.n_owned; ++k) {
+      ymin = std::min(ymin, p.y[k]);
+      ymax = std::max(ymax, p.y[k]);
+    }
+    const double spacing = m.typical_spacing;
+    const double band = (f_.plate_rows - 0.5) * spacing * std::numbers::sqrt3 / 2.0;
+    if (ymax - ymin < 2 * band + spacing)
+      throw InputError(fmt::format("fracture.plate_rows: {} rows at each end leave no block between "
+                                   "the plates (height {:.3g} r0)", f_.plate_rows, ymax - ymin));
+    PrescribedGroup bottom{bottom_name, {0, 0}, f_.ramp_time, {}};
+    PrescribedGroup top{top_name, {0, 0}, f_.ramp_time, {}};
+    for (std::size_t k = 0; k < p.n_owned; ++k) {
+      const bool low = p.y[k] <= ymin + band, high = p.y[k] >= ymax - band;
+      if (!low && !high) continue;
+      if (p.motion_group[k] != free_motion)
+        throw InputError(fmt::format("fracture: particle {} of a plate is already in the prescribed "
+                                     "group '{}'", p.gid[k], m.prescribed[p.motion_group[k]].name));
+      (low ? bottom : top).members.push_back(static_cast<Index>(k));
+    }
+    // Engineering strain of the block between the plates: the distance between their inner rows.
+    double top_inner = INFINITY, bottom_inner = -INFINITY;
+    for (Index i : top.members) top_inner = std::min(top_inner, p.y[i]);
+    for (Index i : bottom.members) bottom_inner = std::max(bottom_inner, p.y[i]);
+    top.velocity = {0, -f_.strain_rate * (top_inner - bottom_inner)};
+    for (PrescribedGroup* g : {&bottom, &top}) {
+      const auto index = static_cast<std::int16_t>(m.prescribed.size());
+      for (Index i : g->members) {
+        p.motion_group[i] = index;
+        p.tags[i] |= 1u << (index % 32);
+        p.damping[i] = 0;  // imposed motion: no viscous drag to book
+      }
+      m.prescribed.push_back(std::move(*g));
+    }
+  }
+
+  void start(const Simulation& sim) override {
+    const Model& m = sim.model();
+    const PrescribedGroup& bottom = group_named(m, bottom_name);
+    const PrescribedGroup& top = group_named(m, top_name);
+    // Initial length and width from the present positions less the plates' travel (so a resumed
+    // run finds the same values).
+    const ParticleStore& p = m.particles;
+    const double travel = top.travelled(sim.time());
+    double top_inner = INFINITY, bottom_inner = -INFINITY, xmin = INFINITY, xmax = -INFINITY;
+    for (Index i : top.members) {
+      top_inner = std::min(top_inner, p.y[i] - top.velocity[1] * travel);
+      xmin = std::min(xmin, p.x[i]);
+      xmax = std::max(xmax, p.x[i]);
+    }
+    for (Index i : bottom.members) bottom_inner = std::max(bottom_inner, p.y[i]);
+    length0_ = top_inner - bottom_inner;
+    // A lattice of nx particles per row is nx r0 wide (its area per particle is sqrt(3)/2 r0^2).
+    width_ = c_.lattice ? c_.lattice->nx * c_.lattice->spacing : xmax - xmin + m.typical_spacing;
+    sense_ = f_.strain_rate > 0 ? 1.0 : -1.0;
+
+    const std::vector<std::string> series_columns{"step", "time", "strain_axial", "stress_axial", "broken_bonds"};
+    const std::vector<std::string> plate_columns{"step", "time", "plate", "x", "y", "vx", "vy", "fx", "fy"};
+    if (resumed_) {
+      for (const auto& row : trim_after(out_dir_ / "series.csv", sim.step_count()))
+        consider(std::stod(row[2]), std::stod(row[3]), std::stoll(row[4]));
+      trim_after(out_dir_ / "plates.csv", sim.step_count());
+    }
+    series_ = std::make_unique<SeriesCsv>(out_dir_ / "series.csv", series_columns, resumed_);
+    plates_ = std::make_unique<SeriesCsv>(out_dir_ / "plates.csv", plate_columns, resumed_);
+  }
+
+  void sample(const Simulation& sim) override {
+    const Model& m = sim.model();
+    const double t = sim.time();
+    if (sim.step_count() == last_sampled_) return;  // the last step may also be an interval step
+    last_sampled_ = sim.step_count();
+    const PrescribedGroup& bottom = group_named(m, bottom_name);
+    const PrescribedGroup& top = group_named(m, top_name);
+    const PlateState b = plate_state(m.particles, bottom), u = plate_state(m.particles, top);
+    // Shortening over the initial length (compression positive); the bottom plate is held.
+    const double strain = -top.velocity[1] * top.travelled(t) / length0_;
+    // The block pushes the top plate up and the bottom one down in compression: the mean of the
+    // two ends over the width (their difference is the block's inertia and drag).
+    const double stress = 0.5 * (u.fy - b.fy) / width_;
+    const std::int64_t broken = sim.broken_bonds();
+    series_->row({static_cast<double>(sim.step_count()), t, strain, stress, static_cast<double>(broken)});
+    const auto step = static_cast<double>(sim.step_count());
+    for (const auto& [name, g, s] : {std::tuple{"bottom", &bottom, b}, std::tuple{"top", &top, u}})
+      plates_->row(name, {step, t, s.x, s.y, g->velocity[0] * g->ramp(t), g->velocity[1] * g->ramp(t),
+                          s.fx, s.fy});
+    consider(strain, stress, broken);
+  }
+
+  void finish(const Simulation& sim, toml::table& summary) override {
+    series_->flush();
+    plates_->flush();
+    summary.insert("peak_stress", peak_stress_);
+    summary.insert("strain_at_peak", strain_at_peak_);
+    summary.insert("broken_bonds_before_peak", broken_at_peak_);
+    summary.insert("broken_bonds_after_peak", sim.broken_bonds() - broken_at_peak_);
+    summary.insert("stress_final", stress_last_);
+    summary.insert("strain_final", strain_last_);
+    summary.insert("block_length", length0_);
+    summary.insert("block_width", width_);
+  }
+
+ private:
+  void consider(double strain, double stress, std::int64_t broken) {
+    if (!has_peak_ || sense_ * stress > sense_ * peak_stress_) {
+      has_peak_ = true;
+      peak_stress_ = stress;
+      strain_at_peak_ = strain;
+      broken_at_peak_ = broken;
+    }
+    stress_last_ = stress;
+    strain_last_ = strain;
+  }
+
+  Config c_;
+  FractureConfig f_;
+  std::filesystem::path out_dir_;
+  bool resumed_;
+  double length0_ = 1, width_ = 1, sense_ = 1;
+  std::unique_ptr<SeriesCsv> series_, plates_;
+  std::int64_t last_sampled_ = -1;
+  bool has_peak_ = false;
+  double peak_stress_ = 0, strain_at_peak_ = 0, stress_last_ = 0, strain_last_ = 0;
+  std::int64_t broken_at_peak_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Experiment> make_fracture(const Config& c, const std::filesystem::path& out_dir,
+                                          bool resumed) {
+  return std::make_unique<Fracture>(c, out_dir, resumed);
+}
+
+}  // namespace lsm

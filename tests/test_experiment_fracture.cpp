@@ -1,0 +1,159 @@
+// The fracture experiment through the real `lsm` command: examples/fracture.toml at a small size.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <regex>
+#include <sstream>
+#include <vector>
+
+#include "process_support.hpp"
+#include "support.hpp"
+
+namespace lsm {
+namespace {
+
+namespace fs = std::filesystem;
+using test::quote;
+using test::read_text;
+using test::run_lsm;
+
+class FractureExperiment : public test::TempDirTest {};
+
+double json_number(const std::string& json, const std::string& key) {
+  std::smatch m;
+  const std::regex re("\"" + key + "\"\\s*:\\s*([-+0-9.eE]+)");
+  if (!std::regex_search(json, m, re)) {
+    ADD_FAILURE() << "summary.json has no number " << key;
+    return NAN;
+  }
+  return std::stod(m[1].str());
+}
+
+// series.csv as columns by name.
+std::vector<std::vector<double>> read_columns(const fs::path& path, const std::vector<std::string>& names) {
+  std::istringstream in(read_text(path));
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  std::stringstream h(line);
+  for (std::string cell; std::getline(h, cell, ',');) header.push_back(cell);
+  std::vector<int> at;
+  for (const std::string& n : names) {
+    const auto it = std::find(header.begin(), header.end(), n);
+    EXPECT_NE(it, header.end()) << "no column " << n << " in " << line;
+    at.push_back(static_cast<int>(it - header.begin()));
+  }
+  std::vector<std::vector<double>> cols(names.size());
+  while (std::getline(in, line)) {
+    std::vector<double> cells;
+    std::stringstream s(line);
+    for (std::string cell; std::getline(s, cell, ',');) cells.push_back(std::stod(cell));
+    for (std::size_t k = 0; k < names.size(); ++k) cols[k].push_back(cells[static_cast<std::size_t>(at[k])]);
+  }
+  return cols;
+}
+
+TEST_F(FractureExperiment, CompressedBlockPeaksThenLosesItsStrengthAsMostBondsBreak) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
+  const fs::path out = dir() / "out";
+  const auto t0 = std::chrono::steady_clock::now();
+  const test::Result r = run_lsm(dir(), "run " + quote(example.string()) + " --out " + quote(out.string()) +
+                                            " --set lattice.nx=20 --set lattice.ny=24"
+                                            " --set output.snapshot_interval=0 --set output.progress=0");
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.code, 0) << r.err;
+
+  const std::string json = read_text(out / "summary.json");
+  EXPECT_NE(json.find("\"experiment\" : \"fracture\""), std::string::npos);
+  const double peak = json_number(json, "peak_stress"), strain_peak = json_number(json, "strain_at_peak");
+  const double before = json_number(json, "broken_bonds_before_peak");
+  const double after = json_number(json, "broken_bonds_after_peak");
+  const double total = json_number(json, "broken_bonds");
+
+  const auto cols = read_columns(out / "series.csv", {"time", "strain_axial", "stress_axial", "broken_bonds"});
+  const std::vector<double>&time = cols[0], &strain = cols[1], &stress = cols[2], &broken = cols[3];
+  ASSERT_GT(stress.size(), 50u);
+  const double series_peak = *std::max_element(stress.begin(), stress.end());
+  const double final_stress = stress.back();
+  // After the peak: the lowest stress, and the mean over the last quarter of the run (the broken
+  // block is compacted between the plates and carries some load again by repulsion and friction).
+  const auto at_peak = static_cast<std::size_t>(std::max_element(stress.begin(), stress.end()) - stress.begin());
+  const double lowest_after = *std::min_element(stress.begin() + static_cast<std::ptrdiff_t>(at_peak), stress.end());
+  double late_mean = 0;
+  const std::size_t late = stress.size() * 3 / 4;
+  for (std::size_t k = late; k < stress.size(); ++k) late_mean += stress[k] / static_cast<double>(stress.size() - late);
+
+  // Initial modulus: secant at a third of the peak strain (past the ramp). The lattice's Young's
+  // modulus is E = 2k/sqrt(3) in uniaxial stress; a block 20 wide is not a continuum: plates glued
+  // to the ends hold the Poisson expansion (stiffer), free edges have missing bonds (softer), the
+  // first weak bonds break: within 10% of E.
+  std::size_t third = 0;
+  while (third + 1 < strain.size() && strain[third] < strain_peak / 3) ++third;
+  const double modulus = stress[third] / strain[third];
+  // Strain is the plate's travel over the block's initial length: rate (t - ramp/2) after the ramp.
+  const double rate = 4e-5, ramp = 50.0;
+  double worst_strain = 0;
+  for (std::size_t k = 0; k < time.size(); ++k)
+    if (time[k] > ramp) worst_strain = std::max(worst_strain, std::abs(strain[k] - rate * (time[k] - 0.5 * ramp)));
+
+  std::printf("[ figures ] fracture 20 x 24, Weibull m = 3, eps_c 0.02: peak stress %.5f at strain "
+              "%.5f, lowest after it %.0f%% of peak, mean over the last quarter %.0f%%, final %.0f%% "
+              "at strain %.5f; bonds broken %.0f before the peak, %.0f after (of %.0f); initial "
+              "modulus %.4f (E = %.4f); run %.1f s\n",
+              peak, strain_peak, 100 * lowest_after / peak, 100 * late_mean / peak,
+              100 * final_stress / peak, strain.back(), before, after, total, modulus,
+              test::lattice_E, seconds);
+  EXPECT_LT(worst_strain, 1e-9);
+  EXPECT_DOUBLE_EQ(peak, series_peak);
+  EXPECT_GT(peak, 0);
+  EXPECT_LT(lowest_after, 0.3 * peak);  // the block fails: a sudden loss of strength
+  EXPECT_LT(late_mean, 0.7 * peak);      // and does not recover it
+  EXPECT_LT(final_stress, peak);
+  EXPECT_GT(strain.back(), 1.2 * strain_peak);
+  EXPECT_GT(after, before);             // most bonds break after the peak
+  EXPECT_EQ(before + after, total);
+  EXPECT_EQ(broken.back(), total);
+  EXPECT_NEAR(modulus / test::lattice_E, 1.0, 0.1);
+  EXPECT_LT(seconds, 20.0);
+
+  // plates.csv: one row per plate and sample; the held plate has zero velocity.
+  const std::string plates = read_text(out / "plates.csv");
+  EXPECT_EQ(plates.rfind("step,time,plate,x,y,vx,vy,fx,fy\n", 0), 0u);
+  EXPECT_NE(plates.find(",top,"), std::string::npos);
+  EXPECT_NE(plates.find(",bottom,"), std::string::npos);
+}
+
+// A run stopped at its checkpoint and resumed gives the figures of the uninterrupted run: the
+// peak is recovered from series.csv, whose rows past the checkpoint are dropped.
+TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
+  const std::string small = " --set lattice.nx=16 --set lattice.ny=20 --set output.snapshot_interval=0"
+                            " --set output.progress=0 --set time.steps=8000";
+  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " --out full" + small).code, 0);
+  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " --out part" + small +
+                               " --set output.checkpoint_interval=3000").code, 0);
+  // Back to the checkpoint at step 6000, as if the run had been killed after it.
+  const test::Result r = run_lsm(dir(), "resume part --steps 2000");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string full = read_text(dir() / "full" / "summary.json"), part = read_text(dir() / "part" / "summary.json");
+  for (const char* key : {"peak_stress", "strain_at_peak", "broken_bonds_before_peak", "broken_bonds_after_peak"})
+    EXPECT_DOUBLE_EQ(json_number(part, key), json_number(full, key)) << key;
+  const auto a = read_columns(dir() / "full" / "series.csv", {"step", "stress_axial"});
+  const auto b = read_columns(dir() / "part" / "series.csv", {"step", "stress_axial"});
+  EXPECT_EQ(a[0], b[0]);
+  EXPECT_EQ(a[1], b[1]);
+}
+
+TEST_F(FractureExperiment, ConfiningPressureIsRefusedUntilThePressurePlatesExist) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
+  const test::Result r = run_lsm(dir(), "run " + quote(example.string()) + " --out " +
+                                            quote((dir() / "out").string()) +
+                                            " --set fracture.confining_pressure=0.01");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("fracture.confining_pressure"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace lsm

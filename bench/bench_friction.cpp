@@ -47,6 +47,8 @@ struct Options {
   double seconds = 5.0;
   int warmup = 50;
   double mu = 0.5, viscosity = 0.05, dt = 0.2, compression = 0.01, shear_speed = 1e-3, rms = 0.0;
+  double wall_mu = -1;         // < 0: mu
+  double radius_spread = 0;    // radii r0/2 (1 + spread u), u uniform in [-1, 1]
   double tolerance = -1;       // < 0: Config's default
   long long max_sweeps = -1, polish_max = -1;
   bool trace = false;          // print every timed step of the friction run
@@ -84,6 +86,8 @@ Options parse(int argc, char** argv) {
                 : k == "--shear-speed" ? &o.shear_speed
                 : k == "--rms"         ? &o.rms
                 : k == "--tolerance"   ? &o.tolerance
+                : k == "--wall-mu"     ? &o.wall_mu
+                : k == "--radius-spread" ? &o.radius_spread
                                        : nullptr;
     if (d) {
       *d = std::strtod(v, &end);
@@ -116,10 +120,17 @@ lsm::Config packing_config(const Options& o, double mu) {
   const double r0 = 1.0, rad = 0.5 * r0, s = (1.0 - o.compression) * r0;
   const double row = s * std::numbers::sqrt3 / 2.0;
   c.particles.reserve(static_cast<std::size_t>(o.nx) * o.ny);
+  std::uint64_t seed = 12345;
+  auto uniform = [&] {  // in [-1, 1), a fixed sequence
+    seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(seed >> 11) * 0x1.0p-52 - 1.0;
+  };
   for (int b = 0; b < o.ny; ++b)
     for (int i = 0; i < o.nx; ++i)
       c.particles.push_back(lsm::ParticleSpec{.x = i * s + ((b % 2) ? 0.5 * s : 0.0),
-                                              .y = b * row, .radius = rad, .mass = 1.0});
+                                              .y = b * row,
+                                              .radius = rad * (1.0 + o.radius_spread * uniform()),
+                                              .mass = 1.0});
   c.lattice_bonds = false;
   c.boundary_x = lsm::Boundary::periodic;
   c.boundary_y = lsm::Boundary::free;
@@ -137,6 +148,9 @@ lsm::Config packing_config(const Options& o, double mu) {
   top.point = {0.0, y_top + (rad - wall_overlap)};
   top.normal = {0.0, -1.0};
   top.velocity = {o.shear_speed, 0.0};
+  if (o.wall_mu >= 0 && mu > 0) {
+    for (lsm::WallSpec* w : {&bottom, &top}) w->mu_s = w->mu_d = o.wall_mu;
+  }
   c.walls = {bottom, top};
   c.mu_s = c.mu_d = mu;  // the walls default to the same
   c.viscosity = o.viscosity;

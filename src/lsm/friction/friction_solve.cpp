@@ -12,6 +12,11 @@ void FrictionContacts::clear() {
   i.clear(); j.clear(); prior.clear(); next_prior.clear(); state.clear();
 }
 
+void FrictionContacts::resize(std::size_t n) {
+  for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->resize(n);
+  i.resize(n); j.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
+}
+
 void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n, double ms,
                            double md, double ou, std::int8_t pr, double us, double warm) {
   i.push_back(pi); j.push_back(pj); tx.push_back(t_x); ty.push_back(t_y); normal.push_back(n);
@@ -28,11 +33,15 @@ struct Solver {
   double* vx;
   double* vy;
   const double* mob;
-  std::vector<double> w;      // W_cc, the contact's own mobility
-  std::vector<double> hold;   // bound of the holding force: mu_s N, or mu_d N once it gave way
+  std::vector<double>& w;     // W_cc, the contact's own mobility
+  std::vector<double>& hold;  // bound of the holding force: mu_s N, or mu_d N once it gave way
 
   Solver(FrictionContacts& contacts, double* v_x, double* v_y, const double* mobility)
-      : c(contacts), vx(v_x), vy(v_y), mob(mobility), w(contacts.size()), hold(contacts.size()) {}
+      : c(contacts), vx(v_x), vy(v_y), mob(mobility), w(contacts.scratch_w),
+        hold(contacts.scratch_hold) {
+    w.resize(contacts.size());
+    hold.resize(contacts.size());
+  }
 
   double rel_u(std::size_t k) const {
     const Index a = c.i[k], b = c.j[k];
@@ -78,18 +87,43 @@ struct Solver {
   }
 
   // Gauss-Seidel sweeps in contact order until no velocity changes by more than the tolerance.
+  // The arrays are read through local pointers: stores to the velocities cannot then make the
+  // compiler reload them for every contact. The arithmetic is that of rel_u, local_force, apply.
   bool sweeps(int count, const FrictionParams& p, FrictionStats& st) {
+    const std::size_t n = c.size();
+    const Index* __restrict ci = c.i.data();
+    const Index* __restrict cj = c.j.data();
+    const double* __restrict tx = c.tx.data();
+    const double* __restrict ty = c.ty.data();
+    const double* __restrict ou = c.other_u.data();
+    const double* __restrict ww = w.data();
+    const double* __restrict hd = hold.data();
+    const std::int8_t* __restrict pr = c.prior.data();
+    double* __restrict force = c.force.data();
+    double* __restrict ux = vx;
+    double* __restrict uy = vy;
     for (int it = 0; it < count; ++it) {
       double change = 0;
-      for (std::size_t k = 0; k < c.size(); ++k) {
-        if (w[k] <= 0) continue;
-        const double u_excl = rel_u(k) - w[k] * c.force[k];
-        const double f = local_force(k, u_excl);
-        const double df = f - c.force[k];
+      for (std::size_t k = 0; k < n; ++k) {
+        const double wk = ww[k];
+        if (wk <= 0) continue;
+        const Index a = ci[k], b = cj[k];
+        double u = ux[b] * tx[k] + uy[b] * ty[k] - ou[k];
+        if (a != no_particle) u -= ux[a] * tx[k] + uy[a] * ty[k];
+        const double u_excl = u - wk * force[k];
+        double f;
+        if (pr[k] == 0) f = std::clamp(-u_excl / wk, -hd[k], hd[k]);
+        else f = local_force(k, u_excl);
+        const double df = f - force[k];
         if (df != 0) {
-          apply(k, df);
-          c.force[k] = f;
-          change = std::max(change, std::abs(df) * w[k]);
+          ux[b] += mob[b] * df * tx[k];
+          uy[b] += mob[b] * df * ty[k];
+          if (a != no_particle) {
+            ux[a] -= mob[a] * df * tx[k];
+            uy[a] -= mob[a] * df * ty[k];
+          }
+          force[k] = f;
+          change = std::max(change, std::abs(df) * wk);
         }
       }
       ++st.sweeps;
@@ -525,7 +559,9 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.u_end.resize(n);
   if (n == 0) return st;
   Solver s(c, vx, vy, mobility);
+  bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   for (std::size_t k = 0; k < n; ++k) {
+    may_release = may_release || c.mu_s[k] > c.mu_d[k];
     s.w[k] = mobility[c.j[k]] + (c.i[k] != no_particle ? mobility[c.i[k]] : 0.0);
     s.hold[k] = c.mu_s[k] * c.normal[k];
     // Warm start: last kick's force, inside the widest box this kick can have.
@@ -550,7 +586,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
       }
     }
     if (!ok) st.converged = false;
-    if (!s.release_at_static_limit()) break;
+    if (!may_release || !s.release_at_static_limit()) break;
     if (st.passes > 64) { st.converged = false; break; }
   }
   s.classify(h, st);

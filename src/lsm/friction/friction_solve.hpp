@@ -32,8 +32,12 @@ struct FrictionContacts {
   std::vector<double> heat;            // out: frictional heat made in this kick, >= 0
   std::vector<double> u_end;           // out
 
+  // Solver scratch, kept so that a solve allocates nothing once sizes settle.
+  std::vector<double> scratch_w, scratch_hold;
+
   std::size_t size() const { return i.size(); }
   void clear();
+  void resize(std::size_t n);  // every array to n contacts (no allocation below the capacity)
   void add(Index pi, Index pj, double t_x, double t_y, double n, double ms, double md, double ou,
            std::int8_t pr, double us, double warm);
 };

@@ -252,27 +252,44 @@ void Simulation::book_wall_work(double h) {
 }
 
 // Touching unbonded pairs and particle-wall contacts at the current positions: normal force and
-// tangent, fixed for the kick that follows and the one after it (same positions).
+// tangent, fixed for the kick that follows and the one after it (same positions). Each contact's
+// memory is gathered here once (into next_prior and force, what the next kick starts from); the
+// arrays are written in place, in pair order, so a build allocates nothing once sizes settle.
 void Simulation::build_contacts() {
-  contacts_.clear();
-  contact_wall_.clear();
-  contact_slot_.clear();
-  if (!friction_on_) return;
+  if (!friction_on_) {
+    contacts_.clear();
+    contact_wall_.clear();
+    contact_slot_.clear();
+    return;
+  }
   const ParticleStore& p = model_.particles;
   const PairList& pl = neighbours_.pairs();
+  std::size_t most = pl.size();
+  for (const WallCandidates& c : neighbours_.walls()) most += c.particle.size();
+  contacts_.resize(most);
+  contact_wall_.resize(most);
+  contact_slot_.resize(most);
+  FrictionContacts& fc = contacts_;
   const double lx = model_.box.length[0], ly = model_.box.length[1];
+  const double k = model_.contact_k, mu_s = model_.mu_s, mu_d = model_.mu_d;
+  const double* px = p.x.data();
+  const double* py = p.y.data();
+  std::size_t n = 0;
   for (std::size_t q = 0; q < pl.size(); ++q) {
     const Index i = pl.i[q], j = pl.j[q];
-    const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
-    const double dy = p.y[j] - p.y[i] + pl.image_y[q] * ly;
+    const double dx = px[j] - px[i] + pl.image_x[q] * lx;
+    const double dy = py[j] - py[i] + pl.image_y[q] * ly;
     const double r2 = dx * dx + dy * dy, r0 = pl.r0[q];
     if (r2 >= r0 * r0) continue;
     const double r = std::sqrt(r2);
     // t = e rotated by +90 degrees; the friction memory is carried by the pair.
-    contacts_.add(i, j, -dy / r, dx / r, model_.contact_k * (r0 - r), model_.mu_s, model_.mu_d,
-                  0.0, 0, 0.0, 0.0);
-    contact_wall_.push_back(-1);
-    contact_slot_.push_back(static_cast<std::int32_t>(q));
+    fc.i[n] = i; fc.j[n] = j; fc.tx[n] = -dy / r; fc.ty[n] = dx / r; fc.normal[n] = k * (r0 - r);
+    fc.mu_s[n] = mu_s; fc.mu_d[n] = mu_d; fc.other_u[n] = 0.0;
+    fc.next_prior[n] = pl.prior[q];
+    fc.force[n] = pl.friction[q];
+    contact_wall_[n] = -1;
+    contact_slot_[n] = static_cast<std::int32_t>(q);
+    ++n;
   }
   const double t = time_;
   for (std::size_t w = 0; w < model_.walls.size(); ++w) {
@@ -282,14 +299,21 @@ void Simulation::build_contacts() {
     const WallCandidates& c = neighbours_.walls()[w];
     for (std::size_t q = 0; q < c.particle.size(); ++q) {
       const Index i = c.particle[q];
-      const double d = wall.distance(p.x[i], p.y[i], t);
+      const double d = wall.distance(px[i], py[i], t);
       if (d >= p.radius[i]) continue;
-      contacts_.add(no_particle, i, tan[0], tan[1], wall.k * (p.radius[i] - d), wall.mu_s,
-                    wall.mu_d, other_u, 0, 0.0, 0.0);
-      contact_wall_.push_back(static_cast<std::int32_t>(w));
-      contact_slot_.push_back(static_cast<std::int32_t>(q));
+      fc.i[n] = no_particle; fc.j[n] = i; fc.tx[n] = tan[0]; fc.ty[n] = tan[1];
+      fc.normal[n] = wall.k * (p.radius[i] - d);
+      fc.mu_s[n] = wall.mu_s; fc.mu_d[n] = wall.mu_d; fc.other_u[n] = other_u;
+      fc.next_prior[n] = c.prior[q];
+      fc.force[n] = c.friction[q];
+      contact_wall_[n] = static_cast<std::int32_t>(w);
+      contact_slot_[n] = static_cast<std::int32_t>(q);
+      ++n;
     }
   }
+  contacts_.resize(n);
+  contact_wall_.resize(n);
+  contact_slot_.resize(n);
 }
 
 void Simulation::kick_with_friction(double h, bool first_half) {
@@ -300,31 +324,52 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   mobility_.resize(n);
   double* vx = p.vx.data();
   double* vy = p.vy.data();
-  // Velocities at the end of the kick without friction: forces and viscosity (trapezoid).
-  for (std::size_t k = 0; k < n; ++k) {
-    if (p.motion_group[k] != free_motion) { mobility_[k] = 0; continue; }
-    const ViscousKick vk(h, p.damping[k], p.inv_mass[k]);
-    vx[k] = vk.a * vx[k] + vk.b * p.fx[k];
-    vy[k] = vk.a * vy[k] + vk.b * p.fy[k];
-    mobility_[k] = vk.b;
+  const double* fx = p.fx.data();
+  const double* fy = p.fy.data();
+  const double* nu = p.damping.data();
+  const double* im = p.inv_mass.data();
+  // Velocities at the end of the kick without friction: forces and viscosity (trapezoid). The
+  // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
+  // differs (bitwise) from the previous particle's, as in damped_kick.
+  ViscousKick vk(h, 0.0, 1.0);
+  std::uint64_t key_nu = 0, key_im = 0;
+  bool have = false;
+  for (std::size_t q = 0; q < n; ++q) {
+    if (p.motion_group[q] != free_motion) { mobility_[q] = 0; continue; }
+    const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im[q]);
+    if (!have || b_nu != key_nu || b_im != key_im) [[unlikely]] {
+      vk = ViscousKick(h, nu[q], im[q]);
+      key_nu = b_nu;
+      key_im = b_im;
+      have = true;
+    }
+    vx[q] = vk.a * vx[q] + vk.b * fx[q];
+    vy[q] = vk.a * vy[q] + vk.b * fy[q];
+    mobility_[q] = vk.b;
   }
   impose_motion(h, first_half);
-  // The kick's start velocities and each contact's memory.
-  PairList& pl = neighbours_.pairs();
-  auto& walls = neighbours_.walls();
-  for (std::size_t c = 0; c < contacts_.size(); ++c) {
-    const Index i = contacts_.i[c], j = contacts_.j[c];
-    double u = vx0_[j] * contacts_.tx[c] + vy0_[j] * contacts_.ty[c] - contacts_.other_u[c];
-    if (i != no_particle) u -= vx0_[i] * contacts_.tx[c] + vy0_[i] * contacts_.ty[c];
-    contacts_.u_start[c] = u;
-    const auto slot = static_cast<std::size_t>(contact_slot_[c]);
-    const int w = contact_wall_[c];
-    std::int8_t prior = w < 0 ? pl.prior[slot] : walls[w].prior[slot];
-    // A contact that has just closed slips in the direction it arrives with.
-    if (prior == 0 && (w < 0 ? pl.friction[slot] : walls[w].friction[slot]) == 0 && u != 0)
-      prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
-    contacts_.prior[c] = prior;
-    contacts_.force[c] = w < 0 ? pl.friction[slot] : walls[w].friction[slot];
+  // The kick's start velocities; each contact starts from its memory (gathered when the contacts
+  // were built, or left by the previous kick on the same contacts).
+  FrictionContacts& fc = contacts_;
+  const std::size_t nc = fc.size();
+  {
+    const Index* ci = fc.i.data();
+    const Index* cj = fc.j.data();
+    const double* tx = fc.tx.data();
+    const double* ty = fc.ty.data();
+    const double* ou = fc.other_u.data();
+    const double* vx0 = vx0_.data();
+    const double* vy0 = vy0_.data();
+    for (std::size_t c = 0; c < nc; ++c) {
+      const Index i = ci[c], j = cj[c];
+      double u = vx0[j] * tx[c] + vy0[j] * ty[c] - ou[c];
+      if (i != no_particle) u -= vx0[i] * tx[c] + vy0[i] * ty[c];
+      fc.u_start[c] = u;
+      std::int8_t prior = fc.next_prior[c];
+      // A contact that has just closed slips in the direction it arrives with.
+      if (prior == 0 && fc.force[c] == 0 && u != 0) prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
+      fc.prior[c] = prior;
+    }
   }
   const auto t_solve = std::chrono::steady_clock::now();
   const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction);
@@ -337,40 +382,47 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   changed_ += st.counts[static_cast<int>(ContactState::start)] +
               st.counts[static_cast<int>(ContactState::stop)] +
               st.counts[static_cast<int>(ContactState::bounce)];
-  contact_kicks_ += static_cast<std::int64_t>(contacts_.size());
+  contact_kicks_ += static_cast<std::int64_t>(nc);
 
+  // Memory back to the pair list (it must survive a rebuild), heat and the drivers' work, in one
+  // pass. Pair contacts come first, in pair order, so the slots are visited in increasing order.
+  PairList& pl = neighbours_.pairs();
+  auto& walls = neighbours_.walls();
   double heat = 0, work = 0;
-  for (std::size_t c = 0; c < contacts_.size(); ++c) {
+  const bool driven = !model_.prescribed.empty();
+  for (std::size_t c = 0; c < nc; ++c) {
     const auto slot = static_cast<std::size_t>(contact_slot_[c]);
     const int w = contact_wall_[c];
-    (w < 0 ? pl.prior[slot] : walls[w].prior[slot]) = contacts_.next_prior[c];
-    (w < 0 ? pl.friction[slot] : walls[w].friction[slot]) = contacts_.force[c];
-    const Index i = contacts_.i[c], j = contacts_.j[c];
-    const double q = contacts_.heat[c], f = contacts_.force[c];
+    const Index i = fc.i[c], j = fc.j[c];
+    const double q = fc.heat[c], f = fc.force[c];
     heat += q;
-    const double fx = f * contacts_.tx[c], fy = f * contacts_.ty[c];  // on j; -f t on i
-    if (i == no_particle) {
-      p.heat[j] += q;
-      const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
-      work -= h * (-fx * v[0] - fy * v[1]);
-    } else {
+    const double fx_c = f * fc.tx[c], fy_c = f * fc.ty[c];  // on j; -f t on i
+    if (w < 0) {
+      pl.prior[slot] = fc.next_prior[c];
+      pl.friction[slot] = f;
       p.heat[i] += 0.5 * q;
       p.heat[j] += 0.5 * q;
-      if (mobility_[i] == 0 && p.motion_group[i] != free_motion)
-        work -= h * (-fx * 0.5 * (vx0_[i] + vx[i]) - fy * 0.5 * (vy0_[i] + vy[i]));
+      if (driven && mobility_[i] == 0 && p.motion_group[i] != free_motion)
+        work -= h * (-fx_c * 0.5 * (vx0_[i] + vx[i]) - fy_c * 0.5 * (vy0_[i] + vy[i]));
+    } else {
+      walls[w].prior[slot] = fc.next_prior[c];
+      walls[w].friction[slot] = f;
+      p.heat[j] += q;
+      const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
+      work -= h * (-fx_c * v[0] - fy_c * v[1]);
     }
-    if (mobility_[j] == 0 && p.motion_group[j] != free_motion)
-      work -= h * (fx * 0.5 * (vx0_[j] + vx[j]) + fy * 0.5 * (vy0_[j] + vy[j]));
+    if (driven && mobility_[j] == 0 && p.motion_group[j] != free_motion)
+      work -= h * (fx_c * 0.5 * (vx0_[j] + vx[j]) + fy_c * 0.5 * (vy0_[j] + vy[j]));
   }
   // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.
   double loss = 0, vmax2 = 0;
   const double sgn = first_half ? -1.0 : 1.0;
   for (std::size_t k = 0; k < n; ++k) {
     vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
-    if (p.damping[k] == 0) continue;
+    if (nu[k] == 0) continue;
     const double mx = 0.5 * (vx0_[k] + vx[k]), my = 0.5 * (vy0_[k] + vy[k]);
-    const double hx = 0.5 * h * p.inv_mass[k] * p.fx[k], hy = 0.5 * h * p.inv_mass[k] * p.fy[k];
-    loss += h * p.damping[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+    const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
+    loss += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
   }
   accounts_.viscous += loss;
   accounts_.heat += heat;

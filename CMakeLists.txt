@@ -43,8 +43,23 @@ target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1
 # The Python module links the core into a shared object.
 set_target_properties(lsm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-add_executable(lsm src/cli/main.cpp)
+add_executable(lsm src/cli/main.cpp src/cli/plot.cpp)
 target_link_libraries(lsm PRIVATE lsm_core CLI11::CLI11)
+
+# `lsm plot` runs the package python/lsm_plot (matplotlib) under Debian's interpreter; it looks in
+# the source tree first and then in python/ next to the executable, where the build copies it.
+file(GLOB LSM_PLOT_SOURCES CONFIGURE_DEPENDS python/lsm_plot/*.py)
+set(LSM_PLOT_COPIES)
+foreach(src ${LSM_PLOT_SOURCES})
+  get_filename_component(name ${src} NAME)
+  set(copy ${CMAKE_BINARY_DIR}/python/lsm_plot/${name})
+  add_custom_command(OUTPUT ${copy} COMMAND ${CMAKE_COMMAND} -E copy ${src} ${copy} DEPENDS ${src})
+  list(APPEND LSM_PLOT_COPIES ${copy})
+endforeach()
+add_custom_target(lsm_plot_package ALL DEPENDS ${LSM_PLOT_COPIES})
+add_dependencies(lsm lsm_plot_package)
+target_compile_definitions(lsm PRIVATE LSM_PYTHON="/usr/bin/python3"
+  LSM_PLOT_DIR="${CMAKE_SOURCE_DIR}/python")
 
 if(LSM_BUILD_PYTHON)
   # Debian's interpreter, not whatever python3 is first on PATH.

@@ -11,6 +11,7 @@
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/scenario/schema.hpp"
 #include "lsm/version.hpp"
+#include "plot.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"lsm: the lattice solid model of rock (bonds that break, friction, energy budget)"};
@@ -31,6 +32,8 @@ int main(int argc, char** argv) {
       ->take_all();
   run->add_option("--threads", threads, "Threads to use (results do not depend on it)")
       ->check(CLI::Range(1, 4096));
+  bool plot_at_end = false;
+  run->add_flag("--plot", plot_at_end, "Draw the figures at the end (lsm plot OUT)");
 
   std::string resume_dir;
   std::int64_t more_steps = -1;
@@ -42,6 +45,20 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
   resume->add_option("--threads", threads, "Threads to use (results do not depend on it)")
       ->check(CLI::Range(1, 4096));
+
+  std::string plot_dir, plot_color, plot_snapshots, movie_format;
+  bool movie = false;
+  int movie_frames = 0;
+  auto* plot = app.add_subcommand("plot", "Draw a run's figures into DIR/figures/*.png");
+  plot->add_option("dir", plot_dir, "Output folder of the run")->required();
+  plot->add_option("--color", plot_color,
+                   "Colour particles by broken_bonds (default), speed, heat, a list or all");
+  plot->add_option("--snapshots", plot_snapshots,
+                   "Snapshots to picture: first, last, all or indices (default first,last)");
+  plot->add_flag("--movie", movie, "Also animate the snapshots (GIF, or MP4 with ffmpeg)");
+  plot->add_option("--movie-format", movie_format, "auto (default), gif or mp4");
+  plot->add_option("--movie-frames", movie_frames, "At most this many frames (default 100)")
+      ->check(CLI::Range(1, 100000));
 
   auto* keys = app.add_subcommand("keys", "Print every scenario key with its unit, default and range");
 
@@ -59,19 +76,34 @@ int main(int argc, char** argv) {
       fmt::print("{}", lsm::schema_markdown());
       return 0;
     }
+    if (*plot) {
+      std::vector<std::string> args;  // as --key=value: a value such as -1 stays a value
+      if (!plot_color.empty()) args.push_back("--color=" + plot_color);
+      if (!plot_snapshots.empty()) args.push_back("--snapshots=" + plot_snapshots);
+      if (movie) args.push_back("--movie");
+      if (!movie_format.empty()) args.push_back("--movie-format=" + movie_format);
+      if (movie_frames > 0) args.push_back("--movie-frames=" + std::to_string(movie_frames));
+      lsm::exec_plot(plot_dir, args);
+    }
     if (*resume) {
       lsm::RunOptions o;
       o.out_dir = resume_dir;
       o.threads = threads;
-      return lsm::resume_run(o, more_steps >= 0 ? std::optional<std::int64_t>(more_steps)
-                                                : std::nullopt);
+      const int code = lsm::resume_run(
+          o, more_steps >= 0 ? std::optional<std::int64_t>(more_steps) : std::nullopt);
+      if (code == lsm::exit_ok) fmt::print("plot with: lsm plot {}\n", resume_dir);
+      return code;
     }
     const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
     lsm::RunOptions o;
     o.out_dir = out_dir.empty() ? std::filesystem::path("out") / c.name : std::filesystem::path(out_dir);
     o.overwrite = overwrite;
     o.threads = threads;
-    return lsm::run_scenario(c, o);
+    const int code = lsm::run_scenario(c, o);
+    if (code != lsm::exit_ok) return code;
+    if (plot_at_end) lsm::exec_plot(o.out_dir.string(), {});
+    fmt::print("plot with: lsm plot {}\n", o.out_dir.string());
+    return code;
   } catch (const std::exception& e) {
     fmt::print(stderr, "lsm: error: {}\n", e.what());
     return lsm::exit_bad_input;

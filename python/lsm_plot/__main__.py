@@ -1,0 +1,5 @@
+import sys
+
+from lsm_plot.cli import main
+
+sys.exit(main())

@@ -28,20 +28,34 @@ def seismograms(run, written):
         for off, tr in zip(offsets, traces):
             a.plot(t, off + 0.8 * spacing * tr / peak, "k-", lw=0.7)
         if distances is not None:
-            dd = np.array([0.0, max(distances)])
-            for key, style, label in (("p_wave_speed", "b-", "P measured"),
-                                      ("p_wave_speed_theory", "b:", "P theory"),
-                                      ("s_wave_speed", "r-", "S measured"),
-                                      ("s_wave_speed_theory", "r:", "S theory")):
-                v = run.figure(key)
-                if v:
-                    a.plot(dd / v, dd, style, lw=1, alpha=0.7, label=f"{label} {v:.4g}")
+            arrival_lines(run, a, np.array(distances))
             a.set_xlim(t[0], t[-1])
             a.legend(loc="lower right", fontsize=8)
         a.set_xlabel(run.time_label)
         a.set_ylabel("distance from the source (r0)" if distances is not None else "receiver")
         a.set_title(f"Seismograms: {comp}")
     save(fig, run, "seismograms", written)
+
+
+def arrival_lines(run, a, d):
+    """The picked arrivals (summary.json's p_arrivals, s_arrivals) and the lines t = t0 + d / V of
+    the measured and theoretical speeds, t0 the mean intercept of the picks at the measured speed
+    (the pulse's start, 0 without picks)."""
+    dd = np.array([0.0, float(np.max(d))])
+    for wave, colour in (("p", "b"), ("s", "r")):
+        picks = run.summary.get(f"{wave}_arrivals")
+        picks = (np.array(picks, dtype=float) if isinstance(picks, list) and len(picks) == len(d)
+                 else None)
+        v = run.figure(f"{wave}_wave_speed")
+        t0 = float(np.nanmean(picks - d / v)) if picks is not None and v else 0.0
+        if picks is not None:
+            a.plot(picks, d, colour + "o", ms=5, mfc="none", label=f"{wave.upper()} arrivals")
+        for key, style, label in ((f"{wave}_wave_speed", "-", "measured"),
+                                  (f"{wave}_wave_speed_theory", ":", "theory")):
+            speed = run.figure(key)
+            if speed:
+                a.plot(t0 + dd / speed, dd, colour + style, lw=1, alpha=0.7,
+                       label=f"{wave.upper()} {label} {speed:.4g}")
 
 
 def elastic(run, written):
@@ -58,18 +72,25 @@ def elastic(run, written):
     b.plot(ea, el, "k.", ms=3, label="series")
     x = np.array([0.0, np.max(ea)])
     sign = -1.0 if np.sum(ea * el) < 0 else 1.0  # lateral strain has the opposite sign in a test
+    steady = ea >= 0.5 * np.max(ea)  # the lines go through the upper half of the loading, where
+    # the slopes are measured (the start has the plates' transient)
+
+    def line(axes, y, slope, style, label):
+        c = float(np.mean(y[steady] - slope * ea[steady])) if np.any(steady) else 0.0
+        axes.plot(x, c + slope * x, style, label=label)
+
     for key, style, label in (("youngs_modulus", "b-", "measured"),
                               ("youngs_modulus_theory", "r:", "theory")):
         v = run.figure(key)
         if v:
-            a.plot(x, v * x, style, label=f"E {label} {v:.5g}")
+            line(a, sa, v, style, f"E {label} {v:.5g}")
     for key, style, label in (("poisson_ratio", "b-", "measured"),
                               ("poisson_ratio_theory", "r:", "theory")):
         v = run.figure(key)
         if v:
-            b.plot(x, sign * v * x, style, label=f"nu {label} {v:.4g}")
+            line(b, el, sign * v, style, f"nu {label} {v:.4g}")
     a.set_xlabel("axial strain (compression positive)")
-    a.set_ylabel("axial stress (k/r0)" if not run.si else "axial stress")
+    a.set_ylabel("axial stress")
     a.set_title("Stress-strain")
     b.set_xlabel("axial strain")
     b.set_ylabel("lateral strain")

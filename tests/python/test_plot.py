@@ -151,6 +151,15 @@ def test_run_with_plot_flag_plots_at_the_end(tmp_path):
     check_png(out / "figures" / "energy.png")
 
 
+def test_waves_example_plots_its_seismograms(tmp_path):
+    out = tmp_path / "waves"
+    r = lsm("run", os.path.join(SOURCE, "examples", "waves.toml"), "--out", out, "--plot")
+    assert r.returncode == 0, r.stderr
+    assert {os.path.basename(f) for f in written(r.stdout) if "/figures/" in f} == {
+        "energy.png", "seismograms.png"}
+    check_png(out / "figures" / "seismograms.png")
+
+
 @pytest.mark.parametrize("args,needle", [
     (["{tmp}/absent"], "run folder '{tmp}/absent' not found"),
     (["{tmp}/empty"], "no run files in '{tmp}/empty'"),

@@ -119,7 +119,7 @@ def fracture(run, written):
     a.set_xlabel("axial strain")
     a.set_ylabel("axial stress")
     a.set_title("Stress-strain")
-    a.legend(loc="upper left", fontsize=8)
+    a.legend(loc="lower right", fontsize=8)
     bonds = a.twinx()
     bonds.plot(ea, nb, "C1-", lw=1)
     bonds.set_ylabel("broken bonds", color="C1")

@@ -3,7 +3,7 @@
 //   bench_friction [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU]
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
-//                  [--trace 1]
+//                  [--wall-mu MU] [--radius-spread S] [--trace 1]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -11,7 +11,20 @@
 // 1e-3 r0/sqrt(m/k)). Each wall overlaps its row by the amount that balances the packing's
 // vertical stress, so the packing starts in equilibrium, compressed, and the moving wall shears it
 // through friction. mu (default 0.5) is the particles' and the walls' static and dynamic friction;
-// viscosity nu = 0.05 keeps the shear quasi-static; dt = 0.2.
+// viscosity nu = 0.05 keeps the shear quasi-static; dt = 0.2. --wall-mu sets the walls' friction
+// apart from the particles'; --radius-spread S gives radii r0/2 (1 + S u), u uniform in [-1, 1]
+// (a fixed sequence), to break the crystal's symmetry.
+//
+// The shear is quasi-static (inertial number about (1e-3 / 222) r0 / sqrt(P/rho) = 5e-5), but at
+// yield in every layer, so most contacts slip: a crystal of non-rotating discs held at all six
+// contacts is rigid (three tangential constraints per particle against two degrees of freedom;
+// only translation and isotropic compression keep t.L.d = 0 along all three directions), so any
+// shear strain is slip; and the top wall's grip mu N_wall equals each row interface's,
+// 2 mu N sin 60, so the slip is spread over all interfaces. The held set (the horizontal contacts
+// and some more, about 40%) must then balance a slip pattern that reshuffles, which Gauss-Seidel
+// does slowly at tight tolerances. --wall-mu 0.25 is the other extreme: the wall slides over the
+// packing and 99.7% of contacts stay held; warm starts then settle a 64 x 64 solve in about 4
+// sweeps, but at 256 x 256 the held network's slow modes still take over 1000 sweeps at 1e-10.
 //
 // Runs --warmup steps (default 50), then times steps until --seconds of wall time (default 5) or
 // exactly --steps; then builds the identical packing with mu = 0 and times the same number of
@@ -60,7 +73,7 @@ struct Options {
                "usage: %s [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU] "
                "[--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V] "
                "[--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless] "
-               "[--trace 1]\n",
+               "[--wall-mu MU] [--radius-spread S] [--trace 1]\n",
                argv0);
   std::exit(2);
 }

@@ -15,8 +15,8 @@ TEST(Fracture, PulledPairBreaksJustPastTheCutAndNeverHeals) {
   c.particles = {ParticleSpec{0, 0, 0, 0, 0.5, 1, 0}, ParticleSpec{1, 0, 0, 0, 0.5, 1, 0}};
   c.bonds = {BondSpec{0, 1, {}, eps_c}};
   c.dt = dt;
-  c.prescribed = {PrescribedSpec{"anchor", {-0.1, -0.1, 0.1, 0.1}, {0, 0}, 0},
-                  PrescribedSpec{"puller", {0.9, -0.1, 1.1, 0.1}, {V, 0}, 0}};
+  c.plates = {PlateSpec{"anchor", {-0.1, -0.1, 0.1, 0.1}, {0, 0}, 0},
+                  PlateSpec{"puller", {0.9, -0.1, 1.1, 0.1}, {V, 0}, 0}};
   Simulation sim = make_simulation(c);
   const double r_cut = 1.0 + eps_c;
   double separation_at_break = -1;

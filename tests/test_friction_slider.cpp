@@ -48,7 +48,7 @@ Config slider_config(const Slider& s) {
                  ParticleSpec{20, y, 0, 0, 0.25, s.driver_mass, 0}};
   c.bonds = {BondSpec{1, 0, s.k, {}}};
   c.walls = {WallSpec{"floor", {0, 0}, {0, 1}, {0, 0}, s.k_wall, s.mu_s, s.mu_d}};
-  c.prescribed = {PrescribedSpec{"driver", {19, y - 1, 21, y + 1}, {s.V, 0}, 0.0}};
+  c.plates = {PlateSpec{"driver", {19, y - 1, 21, y + 1}, {s.V, 0}, 0.0}};
   c.gravity = {0, -s.g};
   c.mu_s = s.mu_s;
   c.mu_d = s.mu_d;
@@ -192,7 +192,7 @@ OscillatingRun run_oscillating(double driver_mass) {
   s.V = 0;
   s.driver_mass = driver_mass;
   Simulation sim = make_simulation(slider_config(s));
-  auto& drive = sim.model().prescribed[0];
+  auto& drive = sim.model().plates[0];
   const double X0 = 3.0, w = 0.6 * s.omega(), T = 600.0;
   auto X = [&](double t) {
     const double e = std::sin(std::numbers::pi * t / T);
@@ -206,7 +206,7 @@ OscillatingRun run_oscillating(double driver_mass) {
   const int steps = 12000;  // t = 1200, two swells
   for (int n = 0; n < steps; ++n) {
     const double t0 = sim.time(), t1 = t0 + sim.dt();
-    drive.velocity = {(X(t1) - X(t0)) / (t1 - t0), 0};
+    drive.drive.velocity = {(X(t1) - X(t0)) / (t1 - t0), 0};
     sim.step(true);
     const double q = sim.accounts().heat;
     r.worst_dq = std::min(r.worst_dq, q - heat_prev);

@@ -81,12 +81,12 @@ void expect_same(const Config& a, const Config& b) {
   EXPECT_EQ(a.initial_velocity_rms, b.initial_velocity_rms);
   EXPECT_EQ(a.cell_strain, b.cell_strain);
   EXPECT_EQ(a.cell_strain_rate, b.cell_strain_rate);
-  ASSERT_EQ(a.prescribed.size(), b.prescribed.size());
-  for (std::size_t i = 0; i < a.prescribed.size(); ++i) {
-    EXPECT_EQ(a.prescribed[i].name, b.prescribed[i].name);
-    EXPECT_EQ(a.prescribed[i].region, b.prescribed[i].region);
-    EXPECT_EQ(a.prescribed[i].velocity, b.prescribed[i].velocity);
-    EXPECT_EQ(a.prescribed[i].ramp_time, b.prescribed[i].ramp_time);
+  ASSERT_EQ(a.plates.size(), b.plates.size());
+  for (std::size_t i = 0; i < a.plates.size(); ++i) {
+    EXPECT_EQ(a.plates[i].name, b.plates[i].name);
+    EXPECT_EQ(a.plates[i].region, b.plates[i].region);
+    EXPECT_EQ(a.plates[i].velocity, b.plates[i].velocity);
+    EXPECT_EQ(a.plates[i].ramp_time, b.plates[i].ramp_time);
   }
   EXPECT_EQ(a.skin, b.skin);
   EXPECT_EQ(a.energy_interval, b.energy_interval);
@@ -164,7 +164,7 @@ TEST(Scenario, PeriodicBoxAndPrescribedGroups) {
 [boundary]
 x = "periodic"
 box = [-1, -1, 3, 2]
-[[prescribed]]
+[[plate]]
 name = "top"
 region = [-1, 0.5, 3, 2]
 velocity = [0.01, 0]
@@ -174,10 +174,10 @@ ramp_time = 10
   EXPECT_EQ(c.boundary_y, Boundary::free);
   ASSERT_TRUE(c.box);
   EXPECT_EQ((*c.box)[2], 3.0);
-  ASSERT_EQ(c.prescribed.size(), 1u);
-  EXPECT_EQ(c.prescribed[0].name, "top");
-  EXPECT_EQ(c.prescribed[0].velocity[0], 0.01);
-  EXPECT_EQ(c.prescribed[0].ramp_time, 10.0);
+  ASSERT_EQ(c.plates.size(), 1u);
+  EXPECT_EQ(c.plates[0].name, "top");
+  EXPECT_EQ(c.plates[0].velocity[0], 0.01);
+  EXPECT_EQ(c.plates[0].ramp_time, 10.0);
 }
 
 TEST(Scenario, LoadsFileAndNamesRunAfterItsStem) {
@@ -263,8 +263,8 @@ TEST(Scenario, BadEnumAndArrayLength) {
 
 TEST(Scenario, MissingRequiredKey) {
   EXPECT_EQ(error_of("[[particle]]\nx = 0\n"), "particle[0].y: required key missing");
-  EXPECT_EQ(error_of(std::string(two_particles) + "[[prescribed]]\nname = \"a\"\n"),
-            "prescribed[0].region: required key missing");
+  EXPECT_EQ(error_of(std::string(two_particles) + "[[plate]]\nname = \"a\"\n"),
+            "plate[0].region: required key missing");
 }
 
 TEST(Scenario, FileErrors) {
@@ -296,9 +296,9 @@ TEST(Scenario, CrossFieldChecks) {
   EXPECT_EQ(error_of(std::string(two_particles) + "[boundary]\nbox = [0, 1, 2, 1]\n"),
             "boundary.box: ymax must be > ymin, got [0, 1, 2, 1]");
   EXPECT_EQ(error_of(std::string(two_particles) +
-                     "[[prescribed]]\nname = \"a\"\nregion = [0, 0, 1, 1]\n"
-                     "[[prescribed]]\nname = \"a\"\nregion = [0, 0, 1, 1]\n"),
-            "prescribed[1].name: 'a' is already used by prescribed[0]");
+                     "[[plate]]\nname = \"a\"\nregion = [0, 0, 1, 1]\n"
+                     "[[plate]]\nname = \"a\"\nregion = [0, 0, 1, 1]\n"),
+            "plate[1].name: 'a' is already used by plate[0]");
   // A periodic lattice gives its own box.
   EXPECT_NO_THROW(parse("[lattice]\n[boundary]\nx = \"periodic\"\ny = \"periodic\"\n"));
 }
@@ -308,7 +308,7 @@ TEST(Scenario, CrossFieldChecks) {
 TEST(Scenario, ResolvedTomlRoundTrips) {
   const std::vector<std::string> scenarios = {
       "[lattice]\nnx = 8\nangle = 30\norigin = [0.25, -1]\n[bond]\neps_c = 0.0123456789012345\n"
-      "[boundary]\nx = \"periodic\"\n[[prescribed]]\nname = \"base\"\nregion = [-1, -1, 9, 0.1]\n",
+      "[boundary]\nx = \"periodic\"\n[[plate]]\nname = \"base\"\nregion = [-1, -1, 9, 0.1]\n",
       std::string(two_particles) +
           "[[particle]]\nx = 0.1\ny = 0.3\nvy = -0.7\ntags = 4294967295\n"
           "[[bond.pair]]\ni = 0\nj = 1\nk = 2.5\n[[bond.pair]]\ni = 2\nj = 1\n"

@@ -37,13 +37,13 @@ TEST(Units, ScalesFollowThePlaneStrainMapping) {
 TEST(Units, ValuesWrittenWithUnitsAreConvertedOnce) {
   const Config c = parse_scenario_string(rock_scenario(
       "[lattice]\nspacing = \"1 mm\"\n[time]\ndt = \"0.02 us\"\n"
-      "[[prescribed]]\nname = \"top\"\nregion = [\"-1 mm\", \"10 mm\", \"20 mm\", \"12 mm\"]\n"
+      "[[plate]]\nname = \"top\"\nregion = [\"-1 mm\", \"10 mm\", \"20 mm\", \"12 mm\"]\n"
       "velocity = [\"0.5 m/s\", 0.0]\n"));
   EXPECT_DOUBLE_EQ(c.lattice->spacing, 1.0);
   EXPECT_NEAR(c.dt, 0.02e-6 / c.units.time, 1e-15);
-  EXPECT_NEAR(c.prescribed[0].region[1], 10.0, 1e-12);
-  EXPECT_NEAR(c.prescribed[0].velocity[0], 0.5 / (c.units.length / c.units.time), 1e-15);
-  EXPECT_EQ(c.prescribed[0].velocity[1], 0.0);
+  EXPECT_NEAR(c.plates[0].region[1], 10.0, 1e-12);
+  EXPECT_NEAR(c.plates[0].velocity[0], 0.5 / (c.units.length / c.units.time), 1e-15);
+  EXPECT_EQ(c.plates[0].velocity[1], 0.0);
 }
 
 TEST(Units, WrongOrMissingUnitsAreRefusedNamingTheKey) {

@@ -144,8 +144,8 @@ Config sheared_block() {
   c.viscosity = 0.02;
   c.initial_velocity_rms = 0.002;
   const double top = 5 * std::sqrt(3.0) / 2;
-  c.prescribed = {PrescribedSpec{"bottom", {-1, -0.1, 20, 0.1}, {-0.05, 0}, 0},
-                  PrescribedSpec{"top", {-1, top - 0.1, 20, top + 0.1}, {0.05, 0}, 0}};
+  c.plates = {PlateSpec{"bottom", {-1, -0.1, 20, 0.1}, {-0.05, 0}, 0},
+                  PlateSpec{"top", {-1, top - 0.1, 20, top + 0.1}, {0.05, 0}, 0}};
   return c;
 }
 

@@ -165,10 +165,12 @@ PYBIND11_MODULE(lsm, m) {
       .def_property("gravity",
            [](Run& r) { return r.sim().model().gravity; },
            [](Run& r, std::array<double, 2> g) { r.sim().model().gravity = g; })
-      .def("set_prescribed_velocity", [](Run& r, const std::string& name, double vx, double vy) {
-             for (auto& g : r.sim().model().prescribed)
-               if (g.name == name) { g.velocity = {vx, vy}; return; }
-             throw lsm::InputError("no prescribed group named '" + name + "'");
-           }, py::arg("name"), py::arg("vx"), py::arg("vy"),
-           "Change a prescribed group's velocity; the driver's kinetic-energy jump is booked as work.");
+      .def("set_plate_velocity", [](Run& r, const std::string& name, double vx, double vy, double ramp_time) {
+             r.sim().set_velocity(name, {vx, vy}, ramp_time);
+           }, py::arg("name"), py::arg("vx"), py::arg("vy"), py::arg("ramp_time") = 0.0,
+           "Change a plate's (or wall's) imposed velocity, reached over ramp_time; a jump's kinetic energy is booked as work.")
+      .def("set_plate_pressure", [](Run& r, const std::string& name, double pressure) {
+             r.sim().set_pressure(name, pressure);
+           }, py::arg("name"), py::arg("pressure"),
+           "Set a plate's (or wall's) pressure, turning on force control along its normal.");
 }

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <toml++/toml.h>
 
@@ -28,6 +29,10 @@ class Experiment {
   virtual void stage_started(const Simulation& /*sim*/, int /*index*/, const std::string& /*name*/) {}
   // Just before summary.json is written: the experiment's figures.
   virtual void finish(const Simulation& /*sim*/, toml::table& /*summary*/) {}
+  // Before a checkpoint: flush the files, and name them (relative to the output folder) so that
+  // a resumed run cuts them back to their length at the checkpoint.
+  virtual void flush() {}
+  virtual std::vector<std::string> files() const { return {}; }
 };
 
 // The experiment the scenario names (experiment.type); "none" gives one that does nothing.

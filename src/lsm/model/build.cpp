@@ -1,5 +1,7 @@
 #include "lsm/model/build.hpp"
 
+#include <limits>
+#include <optional>
 #include <cmath>
 #include <fmt/format.h>
 #include <random>
@@ -104,26 +106,51 @@ void check_overlaps(const Model& m, double tolerance) {
   }
 }
 
-void make_prescribed(Model& m, const Config& c) {
+// The length a pressure acts on when none is given: the periodic box along the driver's line.
+std::optional<double> periodic_length(const Model& m, const Config& c, const std::array<double, 2>& tangent) {
+  if (std::abs(tangent[1]) < 1e-12 && c.boundary_x == Boundary::periodic) return m.box.length[0];
+  if (std::abs(tangent[0]) < 1e-12 && c.boundary_y == Boundary::periodic) return m.box.length[1];
+  return std::nullopt;
+}
+
+void make_plates(Model& m, const Config& c) {
   ParticleStore& p = m.particles;
-  for (std::size_t g = 0; g < c.prescribed.size(); ++g) {
-    const PrescribedSpec& s = c.prescribed[g];
-    PrescribedGroup grp{s.name.empty() ? fmt::format("prescribed{}", g) : s.name, s.velocity,
-                        s.ramp_time, {}};
+  for (std::size_t g = 0; g < c.plates.size(); ++g) {
+    const PlateSpec& s = c.plates[g];
+    Plate plate;
+    plate.name = s.name;
+    plate.drive.velocity = s.velocity;
+    plate.drive.ramp_time = s.ramp_time;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    if (s.normal) {
+      const double len = std::hypot((*s.normal)[0], (*s.normal)[1]);
+      plate.normal = {(*s.normal)[0] / len, (*s.normal)[1] / len};
+    }
+    const auto t = plate.tangent();
     for (std::size_t k = 0; k < p.size(); ++k) {
       if (p.x[k] < s.region[0] || p.x[k] > s.region[2] || p.y[k] < s.region[1] ||
           p.y[k] > s.region[3])
         continue;
       if (p.motion_group[k] != free_motion)
-        throw InputError(fmt::format("prescribed[{}].region: particle {} is already in group '{}'",
-                                     g, p.gid[k], m.prescribed[p.motion_group[k]].name));
+        throw InputError(fmt::format("plate[{}].region: particle {} is already in plate '{}'",
+                                     g, p.gid[k], m.plates[p.motion_group[k]].name));
       p.motion_group[k] = static_cast<std::int16_t>(g);
       p.tags[k] |= 1u << (g % 32);
-      grp.members.push_back(static_cast<Index>(k));
+      plate.members.push_back(static_cast<Index>(k));
+      plate.member_mass += p.mass[k];
+      const double along = p.x[k] * t[0] + p.y[k] * t[1];
+      lo = std::min(lo, along);
+      hi = std::max(hi, along);
     }
-    if (grp.members.empty())
-      throw InputError(fmt::format("prescribed[{}].region: selects no particles", g));
-    m.prescribed.push_back(std::move(grp));
+    if (plate.members.empty())
+      throw InputError(fmt::format("plate[{}].region: selects no particles", g));
+    plate.load.on = s.pressure.has_value();
+    plate.load.pressure = s.pressure.value_or(0.0);
+    plate.load.length = s.length ? *s.length
+                                 : periodic_length(m, c, t).value_or(hi - lo + m.typical_spacing);
+    plate.load.mass = s.mass.value_or(plate.member_mass);
+    plate.load.damping = s.damping;
+    m.plates.push_back(std::move(plate));
   }
 }
 
@@ -193,10 +220,25 @@ Model build_model(const Config& c) {
   m.contact_k = c.contact_k;
   m.mu_s = c.mu_s;
   m.mu_d = c.mu_d;
-  for (const WallSpec& w : c.walls) {
+  for (std::size_t i = 0; i < c.walls.size(); ++i) {
+    const WallSpec& w = c.walls[i];
     const double len = std::hypot(w.normal[0], w.normal[1]);
-    m.walls.push_back(Wall{w.name, w.point, {w.normal[0] / len, w.normal[1] / len}, w.velocity,
-                           w.k.value_or(c.contact_k), w.mu_s.value_or(c.mu_s), w.mu_d.value_or(c.mu_d)});
+    Wall wall{w.name, w.point, {w.normal[0] / len, w.normal[1] / len}, w.velocity,
+              w.k.value_or(c.contact_k), w.mu_s.value_or(c.mu_s), w.mu_d.value_or(c.mu_d), {}, 0.0};
+    if (w.pressure) {
+      const auto t = wall.tangent();
+      const double vn = w.velocity[0] * wall.normal[0] + w.velocity[1] * wall.normal[1];
+      if (std::abs(vn) > 1e-12 * std::hypot(w.velocity[0], w.velocity[1]))
+        throw InputError(fmt::format("wall[{}].velocity: with a pressure, the velocity must lie along the "
+                                     "wall (its normal part is set by the load), got [{}, {}]",
+                                     i, w.velocity[0], w.velocity[1]));
+      const auto length = w.length ? w.length : periodic_length(m, c, t);
+      if (!length) throw InputError(fmt::format("wall[{}].length: needed with a pressure (the wall is not along a periodic direction)", i));
+      if (!w.mass) throw InputError(fmt::format("wall[{}].mass: needed with a pressure", i));
+      wall.load = NormalLoad{.on = true, .pressure = *w.pressure, .length = *length, .mass = *w.mass,
+                             .damping = w.damping, .speed = 0.0};
+    }
+    m.walls.push_back(wall);
   }
   m.gravity = c.gravity;
   for (const Wall& w : m.walls)
@@ -212,7 +254,7 @@ Model build_model(const Config& c) {
   double d = 0;
   for (double r : m.particles.radius) d += 2.0 * r;
   m.typical_spacing = d / static_cast<double>(m.particles.size());
-  make_prescribed(m, c);
+  make_plates(m, c);
   if (c.initial_velocity_rms > 0) set_random_velocities(m, c.initial_velocity_rms, c.seed);
   for (std::size_t k = 0; k < m.particles.size(); ++k)
     if (m.particles.motion_group[k] == free_motion) m.particles.damping[k] = c.viscosity;

@@ -100,12 +100,13 @@ struct CheckpointAccess {
     io.pod(m.initial_bonds);
   }
 
-  template <class IO, class G> static void group(IO& io, G& g) {
-    io.str(g.name); io.pod(g.velocity); io.pod(g.ramp_time); io.vec(g.members); io.pod(g.imposed);
+  template <class IO, class G> static void plate(IO& io, G& g) {
+    io.str(g.name); io.pod(g.drive); io.pod(g.normal); io.pod(g.load); io.vec(g.members);
+    io.pod(g.member_mass); io.pod(g.imposed); io.pod(g.force); io.pod(g.displacement);
   }
   template <class IO, class W> static void wall(IO& io, W& w) {
     io.str(w.name); io.pod(w.point); io.pod(w.normal); io.pod(w.velocity);
-    io.pod(w.k); io.pod(w.mu_s); io.pod(w.mu_d);
+    io.pod(w.k); io.pod(w.mu_s); io.pod(w.mu_d); io.pod(w.load); io.pod(w.offset); io.pod(w.displacement);
   }
 
   template <class IO, class N> static void neighbours(IO& io, N& n) {
@@ -156,8 +157,8 @@ struct CheckpointAccess {
     std::vector<std::pair<std::uint64_t, double>> broken(m.broken.begin(), m.broken.end());
     std::sort(broken.begin(), broken.end());
     pairs(w, broken);
-    w.pod(static_cast<std::uint64_t>(m.prescribed.size()));
-    for (const auto& g : m.prescribed) group(w, g);
+    w.pod(static_cast<std::uint64_t>(m.plates.size()));
+    for (const auto& g : m.plates) plate(w, g);
     w.pod(static_cast<std::uint64_t>(m.walls.size()));
     for (const auto& x : m.walls) wall(w, x);
     neighbours(w, s.neighbours_);
@@ -182,8 +183,8 @@ struct CheckpointAccess {
     std::vector<std::pair<std::uint64_t, double>> broken;
     pairs(r, broken);
     m.broken = BrokenPairs(broken.begin(), broken.end());
-    m.prescribed.resize(count(r, 1 << 20));
-    for (auto& g : m.prescribed) group(r, g);
+    m.plates.resize(count(r, 1 << 20));
+    for (auto& g : m.plates) plate(r, g);
     m.walls.resize(count(r, 1 << 20));
     for (auto& x : m.walls) wall(r, x);
     neighbours(r, s.neighbours_);
@@ -223,6 +224,8 @@ struct CheckpointAccess {
     v.clear();
     for (std::size_t k = 0; k < a.size(); ++k) v.emplace_back(a[k], b[k]);
   }
+
+ public:
   static std::size_t count(Reader& r, std::uint64_t limit) {
     const auto n = r.get<std::uint64_t>();
     if (n > limit) throw Truncated{};
@@ -239,6 +242,14 @@ std::string encode_checkpoint(std::string_view scenario_toml, const Simulation& 
   w.pod(progress.energy_csv_bytes);
   w.pod(progress.contacts_csv_bytes);
   w.pod(progress.target_step);
+  w.pod(progress.stage);
+  w.pod(progress.stage_step);
+  w.pod(progress.stage_origin);
+  w.pod(static_cast<std::uint64_t>(progress.files.size()));
+  for (const auto& [name, size] : progress.files) {
+    w.str(name);
+    w.pod(size);
+  }
   CheckpointAccess::save(w, sim);
   std::string file(magic, sizeof(magic));
   const std::uint32_t version = checkpoint_format_version;
@@ -283,6 +294,14 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& source) 
     r.pod(c.progress.energy_csv_bytes);
     r.pod(c.progress.contacts_csv_bytes);
     r.pod(c.progress.target_step);
+    r.pod(c.progress.stage);
+    r.pod(c.progress.stage_step);
+    r.pod(c.progress.stage_origin);
+    c.progress.files.resize(CheckpointAccess::count(r, 1 << 10));
+    for (auto& [name, size] : c.progress.files) {
+      r.str(name);
+      r.pod(size);
+    }
     c.sim.emplace(CheckpointAccess::load(r));
   } catch (const Truncated&) {
     throw fail("is corrupt (a section runs past the end of the payload)");

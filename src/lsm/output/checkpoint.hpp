@@ -6,18 +6,21 @@
 // lengths, target step) and every member of the Simulation, its Model and its NeighbourList, in
 // their exact order (pair and bond order fix the order of force sums). Little-endian, this
 // machine's doubles; a checkpoint is for resuming on the same kind of machine.
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "lsm/energy/energy.hpp"
 #include "lsm/stepper/simulation.hpp"
 
 namespace lsm {
 
-inline constexpr std::uint32_t checkpoint_format_version = 1;
+inline constexpr std::uint32_t checkpoint_format_version = 2;
 inline constexpr const char* checkpoint_file_name = "checkpoint.lsmc";
 
 // What the run loop needs besides the simulation to go on where it stopped.
@@ -26,7 +29,12 @@ struct RunProgress {
   FrictionTotals reported;               // friction totals at the last contacts.csv row
   std::uint64_t energy_csv_bytes = 0;    // lengths of the output files at the checkpoint
   std::uint64_t contacts_csv_bytes = 0;
-  std::int64_t target_step = 0;          // the step the run was going to
+  std::int64_t target_step = -1;         // the step the run was going to (-1: the end of its stages)
+  std::int64_t stage = 0;                // the stage in progress, and its steps done
+  std::int64_t stage_step = 0;
+  std::array<double, 2> stage_origin{0, 0};  // displacement of the stage's plate at its start
+  // Other output files (plates.csv, series.csv, ...) and their lengths at the checkpoint.
+  std::vector<std::pair<std::string, std::uint64_t>> files;
 };
 
 struct Checkpoint {

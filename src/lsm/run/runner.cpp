@@ -14,6 +14,7 @@
 #include "lsm/model/build.hpp"
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/output/files.hpp"
+#include "lsm/experiment/series.hpp"
 #include "lsm/output/vtk.hpp"
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/stepper/stability.hpp"
@@ -134,6 +135,56 @@ class StopSignals {
   struct sigaction old_int_ {}, old_term_ {};
 };
 
+// The stages the run goes through: the scenario's, or one of time.steps.
+std::vector<StageSpec> stages_of(const Config& c) {
+  if (!c.stages.empty()) return c.stages;
+  StageSpec one;
+  one.name = "run";
+  one.steps = c.steps;
+  return {one};
+}
+
+// plates.csv: each plate's and wall's position, velocity and force at each series sample.
+class PlatesCsv {
+ public:
+  PlatesCsv(const std::filesystem::path& path, const Model& m, bool append) {
+    for (const Plate& g : m.plates) names_.push_back(g.name);
+    for (const Wall& w : m.walls) names_.push_back(w.name);
+    if (!names_.empty())
+      csv_.emplace(path, std::vector<std::string>{"step", "time", "plate", "x", "y", "vx", "vy", "fx", "fy"}, append);
+  }
+  void write(const Simulation& sim, double time_scale) {
+    if (!csv_) return;
+    for (const std::string& name : names_) {
+      const auto d = sim.driver_state(name);
+      csv_->row(name, {static_cast<double>(sim.step_count()), time_scale * sim.time(), d.position[0],
+                       d.position[1], d.velocity[0], d.velocity[1], d.force[0], d.force[1]});
+    }
+  }
+  void flush() {
+    if (csv_) csv_->flush();
+  }
+  bool active() const { return csv_.has_value(); }
+
+ private:
+  std::vector<std::string> names_;
+  std::optional<SeriesCsv> csv_;
+};
+
+// Whether a stage that ends on a condition has reached it (checked at its series samples, and
+// every step for a displacement).
+bool settled(const Simulation& sim, double speed) {
+  const Model& m = sim.model();
+  for (const Plate& g : m.plates)
+    if (g.load.on && std::abs(g.load.speed) >= speed) return false;
+  for (const Wall& w : m.walls)
+    if (w.load.on && std::abs(w.load.speed) >= speed) return false;
+  const ParticleStore& p = m.particles;
+  double v2 = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) v2 += p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
+  return v2 < speed * speed * static_cast<double>(std::max<std::size_t>(1, p.size()));
+}
+
 // The run loop of a new run (resumed == nullptr) or of one resumed from its checkpoint.
 int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   using clock = std::chrono::steady_clock;
@@ -141,11 +192,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
-  experiment->start(sim);
   const StopSignals signals;
   const bool si = c.units.output_si;
-  EnergyCsv energy_csv(o.out_dir / "energy.csv", resumed != nullptr, si ? c.units.time : 1.0,
-                       si ? c.units.energy() : 1.0);
+  const double time_scale = si ? c.units.time : 1.0;
+  EnergyCsv energy_csv(o.out_dir / "energy.csv", resumed != nullptr, time_scale, si ? c.units.energy() : 1.0);
   // A relative balance error means nothing while every energy is at round-off level (a lattice
   // at rest): the denominator never drops below a floor far above round-off, far below motion.
   const double spacing = sim.model().typical_spacing;
@@ -155,15 +205,57 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   const auto start = clock::now();
   auto last_progress = start;
   ContactsCsv contacts_csv(o.out_dir / "contacts.csv", resumed != nullptr);
+  PlatesCsv plates_csv(o.out_dir / "plates.csv", sim.model(), resumed != nullptr);
+  experiment->start(sim);
   // Totals at the last contacts.csv row.
   FrictionTotals reported = resumed ? resumed->progress.reported : FrictionTotals{};
+  const std::vector<StageSpec> stages = stages_of(c);
   const std::int64_t first = sim.step_count() + 1;
-  const std::int64_t end = resumed ? resumed->progress.target_step : c.steps;
+  const std::int64_t target = resumed ? resumed->progress.target_step : -1;
+  std::int64_t planned = 0;  // for the progress line: the steps of all stages, at most
+  for (const StageSpec& st : stages) planned += st.steps;
+  if (target >= 0) planned = target;
+  std::size_t stage = resumed ? static_cast<std::size_t>(resumed->progress.stage) : 0;
+  std::int64_t stage_step = resumed ? resumed->progress.stage_step : 0;
+  std::array<double, 2> stage_origin = resumed ? resumed->progress.stage_origin : std::array<double, 2>{0, 0};
+  std::int64_t energy_interval = c.energy_interval, series_interval = c.series_interval,
+               snapshot_interval = c.snapshot_interval;
+  // A stage's intervals hold from its start to the next stage that sets them.
+  auto apply_intervals = [&](const StageSpec& st) {
+    if (st.energy_interval) energy_interval = *st.energy_interval;
+    if (st.series_interval) series_interval = *st.series_interval;
+    if (st.snapshot_interval) snapshot_interval = *st.snapshot_interval;
+  };
+  for (std::size_t k = 0; k + 1 <= stage && k < stages.size(); ++k) apply_intervals(stages[k]);
+  auto travelled = [&](const StageSpec& st) {
+    const auto d = sim.driver_state(st.plate).displacement;
+    return std::hypot(d[0] - stage_origin[0], d[1] - stage_origin[1]);
+  };
+  auto begin_stage = [&](std::size_t k) {
+    const StageSpec& st = stages[k];
+    apply_intervals(st);
+    if (st.viscosity) sim.set_viscosity(*st.viscosity);
+    for (const LoadChange& load : st.loads) {
+      if (load.velocity) sim.set_velocity(load.plate, *load.velocity, load.ramp_time);
+      if (load.pressure) sim.set_pressure(load.plate, *load.pressure);
+    }
+    stage_origin = st.plate.empty() ? std::array<double, 2>{0, 0} : sim.driver_state(st.plate).displacement;
+    stage_step = 0;
+    experiment->stage_started(sim, static_cast<int>(k), st.name);
+    if (stages.size() > 1)
+      fmt::print(stderr, "lsm: stage {} '{}' from step {}\n", k + 1, st.name, sim.step_count());
+  };
   auto checkpoint = [&] {
     energy_csv.flush();
     contacts_csv.flush();
+    plates_csv.flush();
+    experiment->flush();
     RunProgress pr{balance, reported, std::filesystem::file_size(o.out_dir / "energy.csv"),
-                   std::filesystem::file_size(o.out_dir / "contacts.csv"), end};
+                   std::filesystem::file_size(o.out_dir / "contacts.csv"), target,
+                   static_cast<std::int64_t>(stage), stage_step, stage_origin, {}};
+    std::vector<std::string> others = experiment->files();
+    if (plates_csv.active()) others.push_back("plates.csv");
+    for (const std::string& f : others) pr.files.emplace_back(f, std::filesystem::file_size(o.out_dir / f));
     write_checkpoint(o.out_dir / checkpoint_file_name, c.resolved_toml, sim, pr);
   };
   auto sample = [&] {
@@ -185,25 +277,41 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     reported = ft;
     return std::make_pair(s, e);
   };
-  if (!resumed) sample();
+  auto unstable = [&](const Instability& bad) {
+    energy_csv.flush();
+    fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad.step, bad.particle, bad.what);
+    return exit_unstable;
+  };
+  if (!resumed) {
+    sample();
+    plates_csv.write(sim, time_scale);
+    experiment->sample(sim);
+  }
   // Particle snapshots (snapshots/*.vtu and particles.pvd) at step 0 and every snapshot_interval;
   // a resumed run continues the series from its step.
   std::optional<SnapshotSeries> snapshots;
-  if (c.snapshot_interval > 0) {
-    snapshots.emplace(o.out_dir, sim.step_count());
-    if (sim.step_count() % c.snapshot_interval == 0) snapshots->write(sim);
-  }
-  for (std::int64_t n = first; n <= end; ++n) {
-    const bool sample_now = n % c.energy_interval == 0 || n == end;
-    sim.step(sample_now);
+  auto snapshot = [&] {
+    if (!snapshots) snapshots.emplace(o.out_dir, sim.step_count());
+    snapshots->write(sim);
+  };
+  if (!resumed && snapshot_interval > 0) snapshot();
+  if (resumed && snapshot_interval > 0) snapshots.emplace(o.out_dir, sim.step_count());
+  if (!resumed && !stages.empty()) begin_stage(0);
+  // `lsm resume --steps` past the end of the stages goes on with the last stage's loading.
+  while (stage < stages.size() || (target >= 0 && sim.step_count() < target)) {
+    const bool extending = stage >= stages.size();
+    const StageSpec& st = stages[std::min(stage, stages.size() - 1)];
+    const std::int64_t n = sim.step_count() + 1;
+    if (target >= 0 && n > target) break;
+    ++stage_step;
+    bool last = (!extending && stage_step >= st.steps) || (target >= 0 && n == target);
+    const bool series_now = stage_step % series_interval == 0;
+    sim.step(last || stage_step % energy_interval == 0);  // the potential energy only when sampled
     experiment->after_step(sim);
-    if (auto bad = sim.check_stability()) {
-      energy_csv.flush();
-      fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad->step, bad->particle,
-                 bad->what);
-      return exit_unstable;
-    }
-    if (sample_now) {
+    if (auto bad = sim.check_stability()) return unstable(*bad);
+    if (!extending && st.until == StageEnd::displacement && travelled(st) >= st.displacement) last = true;
+    if (!extending && st.until == StageEnd::settled && series_now && settled(sim, st.settle_speed)) last = true;
+    if (stage_step % energy_interval == 0 || last) {
       const auto [s, e] = sample();
       if (!std::isfinite(s.total())) {
         const auto bad = sim.check_stability(true);
@@ -224,23 +332,26 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
           std::chrono::duration<double>(now - last_progress).count() >= c.progress_seconds) {
         const double el = std::chrono::duration<double>(now - start).count();
         const double rate = static_cast<double>(n - first + 1) / el;
-        fmt::print(stderr, "step {}/{}  {:.3g} steps/s  {:.0f} s left  balance error {:.2e}\n", n,
-                   end, rate, static_cast<double>(end - n) / rate, e.corrected);
+        fmt::print(stderr, "step {}/{}  {:.3g} steps/s  {:.0f} s left at most  balance error {:.2e}\n", n,
+                   planned, rate, static_cast<double>(planned - n) / rate, e.corrected);
         last_progress = now;
       }
     }
-    if (n % c.series_interval == 0 || n == end) experiment->sample(sim);
-    if (snapshots && n % c.snapshot_interval == 0) snapshots->write(sim);
+    if (series_now || last) {
+      plates_csv.write(sim, time_scale);
+      experiment->sample(sim);
+    }
+    if (snapshot_interval > 0 && n % snapshot_interval == 0) snapshot();
+    if (last && !extending) {
+      ++stage;
+      stage_step = 0;
+      if (stage < stages.size() && !(target >= 0 && n == target)) begin_stage(stage);
+    }
     const int stop = stop_signal;
     if (stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0)) {
       // Never replace the last good checkpoint with a state holding a NaN that the largest-speed
       // check (which skips NaN) let through.
-      if (auto bad = sim.check_stability(true)) {
-        energy_csv.flush();
-        fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad->step, bad->particle,
-                   bad->what);
-        return exit_unstable;
-      }
+      if (auto bad = sim.check_stability(true)) return unstable(*bad);
       checkpoint();
     }
     if (stop != 0) {
@@ -251,6 +362,8 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   }
   energy_csv.flush();
   contacts_csv.flush();
+  plates_csv.flush();
+  experiment->flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
   write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, *experiment));
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
@@ -272,9 +385,11 @@ int resume_run(const RunOptions& o, std::optional<std::int64_t> more_steps) {
   c.resolved_toml = ck.scenario_toml;
   const std::int64_t at = ck.sim->step_count();
   if (more_steps) ck.progress.target_step = at + *more_steps;
+  std::vector<std::pair<std::string, std::uint64_t>> files = {{"energy.csv", ck.progress.energy_csv_bytes},
+                                                              {"contacts.csv", ck.progress.contacts_csv_bytes}};
+  files.insert(files.end(), ck.progress.files.begin(), ck.progress.files.end());
   // Rows written after the checkpoint (by a run killed later) are dropped.
-  for (const auto& [name, bytes] : {std::pair<const char*, std::uint64_t>{"energy.csv", ck.progress.energy_csv_bytes},
-                                    {"contacts.csv", ck.progress.contacts_csv_bytes}}) {
+  for (const auto& [name, bytes] : files) {
     const fs::path f = o.out_dir / name;
     const auto size = fs::file_size(f, ec);
     if (ec || size < bytes)
@@ -283,8 +398,10 @@ int resume_run(const RunOptions& o, std::optional<std::int64_t> more_steps) {
     fs::resize_file(f, bytes);
   }
   fs::remove(o.out_dir / "summary.json", ec);
-  fmt::print(stderr, "lsm: resuming {} at step {} of {}\n", o.out_dir.string(), at,
-             ck.progress.target_step);
+  if (ck.progress.target_step >= 0)
+    fmt::print(stderr, "lsm: resuming {} at step {} of {}\n", o.out_dir.string(), at, ck.progress.target_step);
+  else
+    fmt::print(stderr, "lsm: resuming {} at step {}, stage {}\n", o.out_dir.string(), at, ck.progress.stage + 1);
   return drive(c, o, &ck);
 }
 

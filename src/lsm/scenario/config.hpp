@@ -34,11 +34,37 @@ struct BondSpec {                      // one [[bond]] entry, indices into the [
   std::optional<double> eps_c;         // defaults to [bond].eps_c
 };
 
-struct PrescribedSpec {                // one [[prescribed]] entry: particles whose motion is imposed
+struct PlateSpec {                     // one [[plate]] entry: particles moved as one rigid body
   std::string name;
   std::array<double, 4> region{0, 0, 0, 0};   // xmin, ymin, xmax, ymax (particles whose centre is inside)
   std::array<double, 2> velocity{0, 0};
   double ramp_time = 0.0;              // velocity ramps linearly from 0 over this time
+  std::optional<double> pressure;      // normal stress along `normal`: force control across the plate
+  std::optional<std::array<double, 2>> normal;  // direction the pressure pushes (normalised on input)
+  std::optional<double> length;        // length the pressure acts on
+  std::optional<double> mass;          // mass of the motion along normal (default: the particles')
+  double damping = 0.0;                // viscous damping of that motion
+};
+
+struct LoadChange {                    // one [[stage.load]] entry
+  std::string plate;                   // a plate's or a wall's name
+  std::optional<std::array<double, 2>> velocity;
+  double ramp_time = 0.0;
+  std::optional<double> pressure;
+};
+
+enum class StageEnd { steps, settled, displacement };
+
+struct StageSpec {                     // one [[stage]] entry
+  std::string name;
+  std::int64_t steps = 0;              // the stage's steps, or the most it may take
+  StageEnd until = StageEnd::steps;
+  double settle_speed = 1e-4;
+  std::string plate;                   // until = displacement: whose travel ends the stage
+  double displacement = 0;
+  std::optional<double> viscosity;
+  std::optional<std::int64_t> energy_interval, series_interval, snapshot_interval;
+  std::vector<LoadChange> loads;
 };
 
 struct WallSpec {                      // one [[wall]] entry: a flat rigid wall of infinite mass
@@ -48,6 +74,9 @@ struct WallSpec {                      // one [[wall]] entry: a flat rigid wall 
   std::array<double, 2> velocity{0, 0};
   std::optional<double> k;             // defaults to [contact].k
   std::optional<double> mu_s, mu_d;    // default to [friction]
+  std::optional<double> pressure;      // force control along the normal
+  std::optional<double> length, mass;  // of the pressure-controlled motion
+  double damping = 0.0;
 };
 
 // Physical scales of a scenario with a [units] table (MODEL.md section 1, plane strain): r0 is the
@@ -154,7 +183,8 @@ struct Config {
   std::array<double, 3> cell_strain{0, 0, 0};       // [cell] strain = [exx, eyy, exy], applied at start
   std::array<double, 3> cell_strain_rate{0, 0, 0};  // [cell] strain_rate, per unit time
 
-  std::vector<PrescribedSpec> prescribed;           // [[prescribed]]
+  std::vector<PlateSpec> plates;                    // [[plate]]
+  std::vector<StageSpec> stages;                    // [[stage]]; empty: one stage of time.steps
 
   double skin = 0.3;                     // [neighbour] skin
   std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows

@@ -178,6 +178,7 @@ void validate_table(const toml::table& table, const std::string& schema_prefix, 
         validate_table(*entry, schema_path + "[]", entry_where);
       }
     } else {
+      if (schema_path == "prescribed") fail("unknown key 'prescribed' ([[plate]] is now [[plate]])");
       fail("{}", unknown_key_message(schema_path, node_where));
     }
   }
@@ -290,19 +291,41 @@ void fill_section(toml::table& target, const toml::table* given, std::string_vie
   }
 }
 
+// The array sections directly inside the entries of `section` ("stage[]" -> "stage[].load[]").
+std::vector<std::string_view> nested_lists(std::string_view section) {
+  std::vector<std::string_view> out;
+  for (std::string_view s : schema_sections())
+    if (s.size() > section.size() + 3 && s.starts_with(section) && s[section.size()] == '.' && s.ends_with("[]") &&
+        s.substr(section.size() + 1, s.size() - section.size() - 3).find('.') == std::string_view::npos)
+      out.push_back(s);
+  return out;
+}
+
+// One entry of an array of tables, its nested arrays included.
+toml::table fill_entry(const toml::table* given, std::string_view section) {
+  toml::table t;
+  fill_section(t, given, section);
+  for (std::string_view nested : nested_lists(section)) {
+    const std::string name(nested.substr(section.size() + 1, nested.size() - section.size() - 3));
+    const toml::array* entries = given ? (*given)[name].as_array() : nullptr;
+    if (!entries || entries->empty()) continue;
+    toml::array filled;
+    for (const toml::node& entry : *entries) filled.push_back(fill_entry(entry.as_table(), nested));
+    t.insert_or_assign(name, std::move(filled));
+  }
+  return t;
+}
+
 toml::table resolve(const toml::table& doc, std::string_view default_name) {
   toml::table resolved;
   for (std::string_view section : schema_sections()) {
+    if (section.find("[].") != std::string_view::npos) continue;  // filled with their parent entry
     if (section.ends_with("[]")) {
       const std::string_view list_path = section.substr(0, section.size() - 2);
       const toml::array* entries = doc.at_path(list_path).as_array();
       if (!entries || entries->empty()) continue;
       toml::array filled;
-      for (const toml::node& entry : *entries) {
-        toml::table t;
-        fill_section(t, entry.as_table(), section);
-        filled.push_back(std::move(t));
-      }
+      for (const toml::node& entry : *entries) filled.push_back(fill_entry(entry.as_table(), section));
       const auto dot = list_path.rfind('.');
       toml::table& parent = dot == std::string_view::npos ? resolved : table_at(resolved, list_path.substr(0, dot), "");
       parent.insert_or_assign(dot == std::string_view::npos ? list_path : list_path.substr(dot + 1), std::move(filled));
@@ -324,6 +347,13 @@ std::int64_t integer_of(const toml::table& t, std::string_view key) { return *t[
 std::string text_of(const toml::table& t, std::string_view key) { return *t[key].value<std::string>(); }
 std::optional<double> maybe_number_of(const toml::table& t, std::string_view key) {
   return t[key].value<double>();
+}
+template <std::size_t N>
+std::array<double, N> numbers_of(const toml::table& t, std::string_view key);
+template <std::size_t N>
+std::optional<std::array<double, N>> maybe_numbers_of(const toml::table& t, std::string_view key) {
+  if (!t.contains(key)) return std::nullopt;
+  return numbers_of<N>(t, key);
 }
 template <std::size_t N>
 std::array<double, N> numbers_of(const toml::table& t, std::string_view key) {
@@ -409,7 +439,9 @@ Config to_config(const toml::table& r) {
     c.walls.push_back({.name = text_of(t, "name"), .point = numbers_of<2>(t, "point"),
                        .normal = numbers_of<2>(t, "normal"), .velocity = numbers_of<2>(t, "velocity"),
                        .k = maybe_number_of(t, "k"), .mu_s = maybe_number_of(t, "mu_s"),
-                       .mu_d = maybe_number_of(t, "mu_d")});
+                       .mu_d = maybe_number_of(t, "mu_d"), .pressure = maybe_number_of(t, "pressure"),
+                       .length = maybe_number_of(t, "length"), .mass = maybe_number_of(t, "mass"),
+                       .damping = number_of(t, "damping")});
   });
   c.viscosity = number_of(section_of(r, "viscosity"), "nu");
   c.gravity = numbers_of<2>(section_of(r, "gravity"), "g");
@@ -425,10 +457,31 @@ Config to_config(const toml::table& r) {
   c.cell_strain = numbers_of<3>(section_of(r, "cell"), "strain");
   c.cell_strain_rate = numbers_of<3>(section_of(r, "cell"), "strain_rate");
 
-  for_each_entry(r, "prescribed", [&](const toml::table& t) {
-    c.prescribed.push_back({.name = text_of(t, "name"), .region = numbers_of<4>(t, "region"),
-                            .velocity = numbers_of<2>(t, "velocity"),
-                            .ramp_time = number_of(t, "ramp_time")});
+  for_each_entry(r, "plate", [&](const toml::table& t) {
+    c.plates.push_back({.name = text_of(t, "name"), .region = numbers_of<4>(t, "region"),
+                        .velocity = numbers_of<2>(t, "velocity"), .ramp_time = number_of(t, "ramp_time"),
+                        .pressure = maybe_number_of(t, "pressure"),
+                        .normal = maybe_numbers_of<2>(t, "normal"), .length = maybe_number_of(t, "length"),
+                        .mass = maybe_number_of(t, "mass"), .damping = number_of(t, "damping")});
+  });
+  for_each_entry(r, "stage", [&](const toml::table& t) {
+    StageSpec st;
+    st.name = text_of(t, "name");
+    st.steps = integer_of(t, "steps");
+    const std::string until = text_of(t, "until");
+    st.until = until == "settled" ? StageEnd::settled : until == "displacement" ? StageEnd::displacement : StageEnd::steps;
+    st.settle_speed = number_of(t, "settle_speed");
+    st.plate = t["plate"].value<std::string>().value_or("");
+    st.displacement = maybe_number_of(t, "displacement").value_or(0.0);
+    st.viscosity = maybe_number_of(t, "viscosity");
+    st.energy_interval = t["energy_interval"].value<std::int64_t>();
+    st.series_interval = t["series_interval"].value<std::int64_t>();
+    st.snapshot_interval = t["snapshot_interval"].value<std::int64_t>();
+    for_each_entry(t, "load", [&](const toml::table& l) {
+      st.loads.push_back({.plate = text_of(l, "plate"), .velocity = maybe_numbers_of<2>(l, "velocity"),
+                          .ramp_time = number_of(l, "ramp_time"), .pressure = maybe_number_of(l, "pressure")});
+    });
+    c.stages.push_back(std::move(st));
   });
 
   const toml::table& waves = section_of(r, "waves");
@@ -505,18 +558,29 @@ void write_keys(std::string& out, const toml::table& table, std::string_view sec
         out += fmt::format("{} = {}\n", key.name(), toml_value(*node));
 }
 
+// The entries of an array of tables at `header` ("stage", "stage.load"), nested arrays after each.
+void write_entries(std::string& out, const toml::array& entries, std::string_view section, const std::string& header) {
+  for (const toml::node& entry : entries) {
+    out += fmt::format("\n[[{}]]\n", header);
+    write_keys(out, *entry.as_table(), section);
+    for (std::string_view nested : nested_lists(section)) {
+      const std::string name(nested.substr(section.size() + 1, nested.size() - section.size() - 3));
+      if (const toml::array* sub = (*entry.as_table())[name].as_array())
+        write_entries(out, *sub, nested, header + "." + name);
+    }
+  }
+}
+
 std::string to_toml_text(const toml::table& resolved) {
   std::string out;
   for (std::string_view section : schema_sections()) {
+    if (section.find("[].") != std::string_view::npos) continue;  // written with their parent entry
     if (section.empty()) {
       write_keys(out, resolved, section);
     } else if (section.ends_with("[]")) {
       const std::string_view list_path = section.substr(0, section.size() - 2);
       if (const toml::array* entries = resolved.at_path(list_path).as_array())
-        for (const toml::node& entry : *entries) {
-          out += fmt::format("\n[[{}]]\n", list_path);
-          write_keys(out, *entry.as_table(), section);
-        }
+        write_entries(out, *entries, section, std::string(list_path));
     } else if (const toml::table* table = resolved.at_path(section).as_table()) {
       out += fmt::format("\n[{}]\n", section);
       write_keys(out, *table, section);
@@ -561,15 +625,19 @@ void check_consistency(const Config& c, std::string_view source_name) {
   }
   if (c.box) check_rectangle(*c.box, "boundary.box");
 
-  std::map<std::string, std::size_t> group_index;
-  for (std::size_t g = 0; g < c.prescribed.size(); ++g) {
-    const PrescribedSpec& group = c.prescribed[g];
-    if (group.name.empty()) fail("prescribed[{}].name: must not be empty", g);
-    if (const auto [it, fresh] = group_index.emplace(group.name, g); !fresh)
-      fail("prescribed[{}].name: '{}' is already used by prescribed[{}]", g, group.name, it->second);
-    check_rectangle(group.region, fmt::format("prescribed[{}].region", g));
+  // Plates and walls share one name space: stages and plates.csv refer to them by name.
+  std::map<std::string, std::string> driver;
+  auto normal_ok = [](const std::array<double, 2>& n) { return std::hypot(n[0], n[1]) > 0; };
+  for (std::size_t g = 0; g < c.plates.size(); ++g) {
+    const PlateSpec& plate = c.plates[g];
+    const std::string where = fmt::format("plate[{}]", g);
+    if (plate.name.empty()) fail("{}.name: must not be empty", where);
+    if (const auto [it, fresh] = driver.emplace(plate.name, where); !fresh)
+      fail("{}.name: '{}' is already used by {}", where, plate.name, it->second);
+    check_rectangle(plate.region, where + ".region");
+    if (plate.normal && !normal_ok(*plate.normal)) fail("{}.normal: must not be zero", where);
+    if (plate.pressure && !plate.normal) fail("{}.normal: needed with a pressure", where);
   }
-
   if (c.mu_s < c.mu_d) fail("friction.mu_s: must be >= friction.mu_d ({}), got {}", c.mu_d, c.mu_s);
   std::map<std::string, std::size_t> wall_index;
   for (std::size_t w = 0; w < c.walls.size(); ++w) {
@@ -580,6 +648,31 @@ void check_consistency(const Config& c, std::string_view source_name) {
     if (std::hypot(wall.normal[0], wall.normal[1]) == 0) fail("wall[{}].normal: must not be zero", w);
     const double ms = wall.mu_s.value_or(c.mu_s), md = wall.mu_d.value_or(c.mu_d);
     if (ms < md) fail("wall[{}].mu_s: must be >= its mu_d ({}), got {}", w, md, ms);
+    if (const auto [it, fresh] = driver.emplace(wall.name, fmt::format("wall[{}]", w)); !fresh && it->second.starts_with("plate"))
+      fail("wall[{}].name: '{}' is already used by {}", w, wall.name, it->second);
+  }
+  std::set<std::string> stage_names;
+  for (std::size_t s = 0; s < c.stages.size(); ++s) {
+    const StageSpec& st = c.stages[s];
+    const std::string where = fmt::format("stage[{}]", s);
+    if (st.name.empty()) fail("{}.name: must not be empty", where);
+    if (!stage_names.insert(st.name).second) fail("{}.name: '{}' is already used by another stage", where, st.name);
+    if (st.until == StageEnd::displacement) {
+      if (st.plate.empty()) fail("{}.plate: needed with until = \"displacement\"", where);
+      if (st.displacement <= 0) fail("{}.displacement: needed with until = \"displacement\"", where);
+    }
+    if (!st.plate.empty() && !driver.contains(st.plate))
+      fail("{}.plate: no plate or wall is named '{}'", where, st.plate);
+    for (std::size_t l = 0; l < st.loads.size(); ++l) {
+      const LoadChange& load = st.loads[l];
+      const std::string lw = fmt::format("{}.load[{}]", where, l);
+      const auto it = driver.find(load.plate);
+      if (it == driver.end()) fail("{}.plate: no plate or wall is named '{}'", lw, load.plate);
+      if (load.pressure && it->second.starts_with("plate")) {
+        const auto& p = c.plates[std::stoul(it->second.substr(6))];
+        if (!p.normal) fail("{}.pressure: plate '{}' has no normal", lw, load.plate);
+      }
+    }
   }
   if (c.bond_weibull_shape && !std::isfinite(c.bond_eps_c))
     fail("bond.weibull_shape: needs bond.eps_c (the mean of the drawn critical strains)");
@@ -736,6 +829,8 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
   const UnitScales units = unit_scales(doc);
   convert_units(doc, "", "", units);
   validate_document(doc);
+  if (doc.contains("stage") && doc.at_path("time.steps"))
+    fail("time.steps: not used when [[stage]] entries are given (each stage has its steps)");
 
   std::string default_name = std::filesystem::path(std::string(source_name)).stem().string();
   if (default_name.empty()) default_name = "scenario";

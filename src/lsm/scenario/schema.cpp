@@ -78,6 +78,7 @@ constexpr const char* velocity = "r0/sqrt(m/k)";
 constexpr const char* rate = "1/sqrt(m/k)";
 constexpr const char* acceleration = "k r0/m";
 constexpr const char* damping = "sqrt(k m)";
+constexpr const char* stress2d = "k";  // force per unit length of a 2D slice: k r0 / r0
 constexpr const char* none = "-";
 
 struct SectionDoc {
@@ -105,7 +106,9 @@ constexpr SectionDoc section_docs[] = {
     {"time", "Time integration."},
     {"initial", "Initial conditions."},
     {"cell", "Homogeneous deformation of the cell."},
-    {"prescribed[]", "Groups of particles whose velocity is imposed rather than integrated."},
+    {"plate[]", "Driving plates (MODEL.md section 5): groups of particles moved as one rigid body, at an imposed velocity, or under a constant pressure along their normal (as a rigid body of a set mass, optionally damped), or both (velocity along the plate, pressure across it). Their work is booked in `work`; plates.csv gives their position, velocity and force."},
+    {"stage[]", "The run as a list of stages, run in order (for example: consolidate under pressure until settled, then shear for a set displacement). With stages, time.steps is not used."},
+    {"stage[].load[]", "Changes of a plate's or wall's loading at the start of its stage."},
     {"neighbour", "Neighbour (Verlet) list."},
     {"experiment", "Which experiment the run is: it chooses the series, files and figures the run writes (EXPERIMENTS.md)."},
     {"fracture", "The fracture experiment: the lowest and highest plate_rows rows of the block are glued to rigid plates, the bottom one held, the top one driven at a constant strain rate."},
@@ -203,6 +206,12 @@ const std::vector<KeyDef>& scenario_schema() {
       number("wall[].k", stiffness, "", "stiffness of the wall's repulsion").above(0).absent_means("contact.k"),
       number("wall[].mu_s", none, "", "static friction with the wall").at_least(0).absent_means("friction.mu_s"),
       number("wall[].mu_d", none, "", "dynamic friction with the wall").at_least(0).absent_means("friction.mu_d"),
+      number("wall[].pressure", stress2d, "", "normal stress pushing the wall along its normal: its motion along the normal is then that of a rigid body of mass `mass`")
+          .at_least(0).absent_means("none: the wall moves at its velocity"),
+      number("wall[].length", length, "", "length the pressure acts on (force = pressure x length)")
+          .above(0).absent_means("the periodic box length along the wall; needed otherwise"),
+      number("wall[].mass", mass, "", "mass of the wall's motion along its normal").above(0).absent_means("needed with a pressure"),
+      number("wall[].damping", damping, "0.0", "viscous damping of the wall's motion along its normal").at_least(0),
 
       number("viscosity.nu", damping, "0.0", "damping force per unit velocity").at_least(0),
 
@@ -222,13 +231,45 @@ const std::vector<KeyDef>& scenario_schema() {
       numbers("cell.strain", 3, none, "[0.0, 0.0, 0.0]", "strain [exx, eyy, exy] applied at the start (exy must be 0 for now)"),
       numbers("cell.strain_rate", 3, rate, "[0.0, 0.0, 0.0]", "engineering strain rate [exx, eyy, exy] of a periodic direction (exy must be 0 for now)"),
 
-      text("prescribed[].name", "", "label of the group in output").required(),
-      numbers("prescribed[].region", 4, length, "",
-              "[xmin, ymin, xmax, ymax]: the particles whose centre is inside")
+      text("plate[].name", "", "label of the plate in output (plates.csv, stages)").required(),
+      numbers("plate[].region", 4, length, "",
+              "[xmin, ymin, xmax, ymax]: the particles whose centre is inside move as one rigid body")
           .required(),
-      numbers("prescribed[].velocity", 2, velocity, "[0.0, 0.0]", "imposed velocity [vx, vy]"),
-      number("prescribed[].ramp_time", time_unit, "0.0", "velocity ramps linearly from 0 over this time")
+      numbers("plate[].velocity", 2, velocity, "[0.0, 0.0]",
+              "imposed velocity [vx, vy]; with a pressure, only its part along the plate (across `normal`)"),
+      number("plate[].ramp_time", time_unit, "0.0", "the velocity ramps linearly from rest over this time")
           .at_least(0),
+      number("plate[].pressure", stress2d, "", "normal stress on the plate along `normal`: its motion along `normal` is then that of one rigid body under this load and the sample's forces")
+          .at_least(0).absent_means("none: the velocity is imposed in both directions"),
+      numbers("plate[].normal", 2, none, "", "direction [nx, ny] in which the pressure pushes the plate (towards the sample)")
+          .absent_means("needed with a pressure"),
+      number("plate[].length", length, "", "length the pressure acts on (force = pressure x length)")
+          .above(0).absent_means("the periodic box length along the plate, else the plate's extent plus one spacing"),
+      number("plate[].mass", mass, "", "mass of the plate's rigid-body motion along `normal`")
+          .above(0).absent_means("the sum of its particles' masses"),
+      number("plate[].damping", damping, "0.0", "viscous damping of the plate's motion along `normal`").at_least(0),
+
+      text("stage[].name", "", "label of the stage (progress lines, series)").required(),
+      integer("stage[].steps", "steps", "", "steps of the stage; with `until`, the most it may take").at_least(1).required(),
+      choice("stage[].until", {"steps", "settled", "displacement"}, "\"steps\"",
+             "what ends the stage: its steps; the pressure-controlled plates at rest (settled); or a plate's travel (displacement)"),
+      number("stage[].settle_speed", velocity, "1e-4",
+             "until = settled: ends once the pressure-controlled plates' normal speed and the rms particle speed are below this")
+          .above(0),
+      text("stage[].plate", "", "until = displacement: the plate (or wall) whose travel ends the stage").absent_means("none"),
+      number("stage[].displacement", length, "", "until = displacement: the travel of `plate` in this stage that ends it")
+          .above(0).absent_means("none"),
+      number("stage[].viscosity", damping, "", "viscosity.nu from the start of this stage").at_least(0).absent_means("unchanged"),
+      integer("stage[].energy_interval", "steps", "", "output.energy_interval in this stage").at_least(1).absent_means("unchanged"),
+      integer("stage[].series_interval", "steps", "", "output.series_interval in this stage").at_least(1).absent_means("unchanged"),
+      integer("stage[].snapshot_interval", "steps", "", "output.snapshot_interval in this stage (0: none)").at_least(0).absent_means("unchanged"),
+
+      text("stage[].load[].plate", "", "the plate or wall whose loading changes at the start of the stage").required(),
+      numbers("stage[].load[].velocity", 2, velocity, "", "new imposed velocity [vx, vy], reached over ramp_time from the current one")
+          .absent_means("unchanged"),
+      number("stage[].load[].ramp_time", time_unit, "0.0", "time over which the velocity changes").at_least(0),
+      number("stage[].load[].pressure", stress2d, "", "new pressure (the plate's `normal` must be set)")
+          .at_least(0).absent_means("unchanged"),
 
       number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
 
@@ -333,8 +374,12 @@ std::string schema_markdown() {
     if (section != current_section) {
       current_section = section;
       std::string heading = "Top level";
-      if (section.ends_with("[]"))
-        heading = fmt::format("[[{}]]", section.substr(0, section.size() - 2));
+      if (section.ends_with("[]")) {
+        std::string name(section.substr(0, section.size() - 2));
+        for (auto at = name.find("[]."); at != std::string::npos; at = name.find("[]."))
+          name.erase(at, 2);  // [[stage.load]]
+        heading = fmt::format("[[{}]]", name);
+      }
       else if (!section.empty())
         heading = fmt::format("[{}]", section);
       out += fmt::format("\n## {}\n\n", heading);

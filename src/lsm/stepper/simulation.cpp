@@ -9,6 +9,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "lsm/core/error.hpp"
 #include "lsm/physics/interactions.hpp"
 #include "lsm/stepper/forces.hpp"
 
@@ -24,16 +25,14 @@ Simulation::Simulation(Model model, const StepParams& params)
   const auto& p = model_.particles;
   for (std::size_t k = 0; k < p.size(); ++k) damped_ = damped_ || p.damping[k] > 0;
   friction_on_ = model_.mu_s > 0 || model_.mu_d > 0;
-  for (const Wall& w : model_.walls) {
-    friction_on_ = friction_on_ || w.mu_s > 0 || w.mu_d > 0;
-    wall_speed_ = std::max(wall_speed_, std::hypot(w.velocity[0], w.velocity[1]));
-  }
+  for (const Wall& w : model_.walls) friction_on_ = friction_on_ || w.mu_s > 0 || w.mu_d > 0;
+  note_wall_speed();
   // Imposed velocities hold from the start, so the first kick's work is booked correctly.
-  for (auto& g : model_.prescribed) {
-    g.imposed = {g.velocity[0] * g.ramp(0), g.velocity[1] * g.ramp(0)};
+  for (auto& g : model_.plates) {
+    g.imposed = imposed_part(g, g.drive.at(0.0));
     for (Index i : g.members) {
-      model_.particles.vx[i] = g.imposed[0];
-      model_.particles.vy[i] = g.imposed[1];
+      model_.particles.vx[i] = g.imposed[0] + g.load.speed * g.normal[0];
+      model_.particles.vy[i] = g.imposed[1] + g.load.speed * g.normal[1];
     }
   }
   refresh_neighbours(0.0);
@@ -206,49 +205,92 @@ void Simulation::kick(double h, bool first_half) {
                        : free_kick<true>(h, n, vx, vy, fx, fy, im);
   }
   accounts_.viscous += loss;
-  impose_motion(h, first_half);
-  book_wall_work(h);
+  drive_plates(h, first_half);
+  book_wall_work(h, first_half);
   if (!first_half) max_speed2_ = vmax2;
 }
 
-// Imposed motion overrides the kick; the driver's work is the kinetic energy it adds minus the
-// work of the other forces on the same motion (trapezoid over the kick, as for free particles).
-// Friction on the driven particles is booked by the friction kick.
-void Simulation::impose_motion(double h, bool first_half) {
+// The velocity a plate's drive imposes: all of it, or with a normal load only its part along the plate.
+std::array<double, 2> Simulation::imposed_part(const Plate& g, std::array<double, 2> v) {
+  if (!g.load.on) return v;
+  const auto t = g.tangent();
+  const double along = v[0] * t[0] + v[1] * t[1];
+  return {along * t[0], along * t[1]};
+}
+
+// One kick of a normally loaded body (a plate or a wall) along its normal: total force fn, the
+// same trapezoid with damping as a particle (ViscousKick), and its viscous loss (see damped_kick).
+double Simulation::kick_normal_load(NormalLoad& load, double h, double fn, bool first_half) {
+  const ViscousKick vk(h, load.damping, 1.0 / load.mass);
+  const double v0 = load.speed, v1 = vk.a * v0 + vk.b * fn;
+  const double mean = 0.5 * (v0 + v1), half = 0.5 * h * fn / load.mass;
+  load.speed = v1;
+  return h * load.damping * mean * (mean + (first_half ? -half : half));
+}
+
+// Plates override the kick of their particles. The imposed part of their motion does work: the
+// kinetic energy it adds minus the work of the other forces on the same motion (trapezoid over
+// the kick, as for free particles). A normally loaded plate kicks its normal speed as one body;
+// friction on plate particles is booked by the friction kick.
+void Simulation::drive_plates(double h, bool first_half) {
   ParticleStore& p = model_.particles;
-  double work = 0;
-  for (auto& g : model_.prescribed) {
+  double work = 0, loss = 0;
+  const double t0 = time_, t1 = time_ + dt_;
+  for (auto& g : model_.plates) {
+    double fx = 0, fy = 0;
+    for (Index i : g.members) { fx += p.fx[i]; fy += p.fy[i]; }
+    if (!first_half) g.force = {fx, fy};  // at the step's new positions
     // The half-step velocity is the exact mean velocity over the step.
-    const double mean = (g.travelled(time_ + dt_) - g.travelled(time_)) / dt_;
-    const double start = first_half ? g.ramp(time_) : mean;
-    const double end = first_half ? mean : g.ramp(time_ + dt_);
-    const double sx = g.velocity[0] * start, sy = g.velocity[1] * start;
-    const double ex = g.velocity[0] * end, ey = g.velocity[1] * end;
-    if (first_half) {
-      const double jump = sx * sx + sy * sy - g.imposed[0] * g.imposed[0] - g.imposed[1] * g.imposed[1];
-      if (jump != 0)
-        for (Index i : g.members) work += 0.5 * p.mass[i] * jump;
-    } else {
-      g.imposed = {ex, ey};
-    }
+    const auto mean = g.drive.mean(t0, t1);
+    const auto s = imposed_part(g, first_half ? g.drive.at(t0) : mean);
+    const auto e = imposed_part(g, first_half ? mean : g.drive.at(t1));
+    if (first_half)
+      work += 0.5 * g.member_mass * (s[0] * s[0] + s[1] * s[1] - g.imposed[0] * g.imposed[0] - g.imposed[1] * g.imposed[1]);
+    else
+      g.imposed = e;
+    work += 0.5 * g.member_mass * (e[0] * e[0] + e[1] * e[1] - s[0] * s[0] - s[1] * s[1]) -
+            h * (fx * 0.5 * (s[0] + e[0]) + fy * 0.5 * (s[1] + e[1]));
+    if (g.load.on) loss += kick_normal_load(g.load, h, normal_force(g), first_half);
+    const double vx = e[0] + g.load.speed * g.normal[0], vy = e[1] + g.load.speed * g.normal[1];
     for (Index i : g.members) {
-      const double m = p.mass[i];
-      work += 0.5 * m * (ex * ex + ey * ey - sx * sx - sy * sy) -
-              h * (p.fx[i] * 0.5 * (sx + ex) + p.fy[i] * 0.5 * (sy + ey));
-      p.vx[i] = ex;
-      p.vy[i] = ey;
+      p.vx[i] = vx;
+      p.vy[i] = vy;
     }
   }
   accounts_.work += work;
+  accounts_.viscous += loss;
 }
 
-// A moving wall works on the particles through its normal force (trapezoid over the kicks).
-void Simulation::book_wall_work(double h) {
+// Total force along the normal on a loaded plate: the sample's, the load's and gravity's.
+double Simulation::normal_force(const Plate& g) const {
+  const ParticleStore& p = model_.particles;
+  double fn = 0;
+  for (Index i : g.members) fn += p.fx[i] * g.normal[0] + p.fy[i] * g.normal[1];
+  return fn + g.load.force() + g.load.mass * (model_.gravity[0] * g.normal[0] + model_.gravity[1] * g.normal[1]);
+}
+double Simulation::normal_force(std::size_t w) const {
+  const Wall& wall = model_.walls[w];
+  const auto& f = neighbours_.walls()[w].force;  // the wall's push on the particles
+  return -(f[0] * wall.normal[0] + f[1] * wall.normal[1]) + wall.load.force() +
+         wall.load.mass * (model_.gravity[0] * wall.normal[0] + model_.gravity[1] * wall.normal[1]);
+}
+
+// A wall works on the particles through its normal force along its imposed velocity (trapezoid
+// over the kicks); a loaded wall's normal motion is a body of the system, kicked here.
+void Simulation::book_wall_work(double h, bool first_half) {
   for (std::size_t w = 0; w < model_.walls.size(); ++w) {
-    const auto& v = model_.walls[w].velocity;
+    Wall& wall = model_.walls[w];
+    const auto& v = wall.velocity;
     const auto& f = neighbours_.walls()[w].force;
     accounts_.work += h * (f[0] * v[0] + f[1] * v[1]);
+    if (wall.load.on) accounts_.viscous += kick_normal_load(wall.load, h, normal_force(w), first_half);
   }
+}
+
+void Simulation::note_wall_speed() {
+  wall_speed_ = 0;
+  for (const Wall& w : model_.walls)
+    wall_speed_ = std::max(wall_speed_, std::hypot(w.velocity[0], w.velocity[1]) + std::abs(w.load.speed));
 }
 
 // Touching unbonded pairs and particle-wall contacts at the current positions: normal force and
@@ -347,7 +389,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     vy[q] = vk.a * vy[q] + vk.b * fy[q];
     mobility_[q] = vk.b;
   }
-  impose_motion(h, first_half);
+  drive_plates(h, first_half);
   // The kick's start velocities; each contact starts from its memory (gathered when the contacts
   // were built, or left by the previous kick on the same contacts).
   FrictionContacts& fc = contacts_;
@@ -389,7 +431,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   PairList& pl = neighbours_.pairs();
   auto& walls = neighbours_.walls();
   double heat = 0, work = 0;
-  const bool driven = !model_.prescribed.empty();
+  const bool driven = !model_.plates.empty();
   for (std::size_t c = 0; c < nc; ++c) {
     const auto slot = static_cast<std::size_t>(contact_slot_[c]);
     const int w = contact_wall_[c];
@@ -427,7 +469,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   accounts_.viscous += loss;
   accounts_.heat += heat;
   accounts_.work += work;
-  book_wall_work(h);
+  book_wall_work(h, first_half);
   if (!first_half) max_speed2_ = vmax2;
 }
 
@@ -449,6 +491,25 @@ void Simulation::drift() {
     }
     accounts_.work += dt_ * (model_.gravity[0] * px + model_.gravity[1] * py);
   }
+  // Loaded plates and walls: the load and gravity work on their normal motion (constant forces).
+  for (auto& g : model_.plates) {
+    const Index i = g.members.front();
+    g.displacement[0] += dt_ * vx[i];
+    g.displacement[1] += dt_ * vy[i];
+    if (g.load.on)
+      accounts_.work += dt_ * g.load.speed *
+                        (g.load.force() + g.load.mass * (model_.gravity[0] * g.normal[0] + model_.gravity[1] * g.normal[1]));
+  }
+  for (Wall& w : model_.walls) {
+    const auto v = w.full_velocity();
+    w.displacement[0] += dt_ * v[0];
+    w.displacement[1] += dt_ * v[1];
+    if (!w.load.on) continue;
+    w.offset += dt_ * w.load.speed;
+    accounts_.work += dt_ * w.load.speed *
+                      (w.load.force() + w.load.mass * (model_.gravity[0] * w.normal[0] + model_.gravity[1] * w.normal[1]));
+  }
+  note_wall_speed();
   // A moving wall closes on its candidates as a moving particle would.
   wall_travel_ += dt_ * wall_speed_;
   if (neighbours_.note_step_displacement(dt_ * (std::sqrt(vmax2) + wall_speed_))) {
@@ -547,6 +608,11 @@ double Simulation::correction_term() const {
     if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
     s += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
   }
+  // Loaded plates and walls follow their normal force as one body each.
+  for (const Plate& g : model_.plates)
+    if (g.load.on) s += normal_force(g) * normal_force(g) / g.load.mass;
+  for (std::size_t w = 0; w < model_.walls.size(); ++w)
+    if (model_.walls[w].load.on) s += normal_force(w) * normal_force(w) / model_.walls[w].load.mass;
   return dt_ * dt_ / 8.0 * s;
 }
 
@@ -562,6 +628,12 @@ EnergySample Simulation::energy() {
   const ParticleStore& p = model_.particles;
   double k = 0;
   for (std::size_t q = 0; q < p.size(); ++q) k += p.mass[q] * (p.vx[q] * p.vx[q] + p.vy[q] * p.vy[q]);
+  // A loaded plate's normal motion has the plate's mass, its particles carry theirs; a loaded
+  // wall's motion is kinetic energy of the system too.
+  for (const Plate& g : model_.plates)
+    if (g.load.on) k += (g.load.mass - g.member_mass) * g.load.speed * g.load.speed;
+  for (const Wall& w : model_.walls)
+    if (w.load.on) k += w.load.mass * w.load.speed * w.load.speed;
   s.kinetic = 0.5 * k;
   s.elastic = potential_;
   s.correction = correction_term();
@@ -594,6 +666,84 @@ void Simulation::set_viscosity(double nu) {
   for (std::size_t k = 0; k < p.size(); ++k)
     if (p.motion_group[k] == free_motion) p.damping[k] = nu;
   damped_ = nu > 0;
+}
+
+namespace {
+template <class Drivers>
+auto* find_named(Drivers& list, const std::string& name) {
+  for (auto& d : list)
+    if (d.name == name) return &d;
+  return static_cast<decltype(&list.front())>(nullptr);
+}
+}  // namespace
+
+void Simulation::set_velocity(const std::string& driver, std::array<double, 2> velocity, double ramp_time) {
+  if (Plate* g = find_named(model_.plates, driver)) {
+    g->drive.from = g->drive.at(time_);
+    g->drive.velocity = velocity;
+    g->drive.ramp_start = time_;
+    g->drive.ramp_time = ramp_time;
+    return;
+  }
+  if (Wall* w = find_named(model_.walls, driver)) {
+    // The line stays where it is: re-anchor it for the new velocity.
+    std::array<double, 2> v = velocity;
+    if (w->load.on) {
+      const double vn = v[0] * w->normal[0] + v[1] * w->normal[1];
+      v = {v[0] - vn * w->normal[0], v[1] - vn * w->normal[1]};
+    }
+    w->point = {w->point[0] + (w->velocity[0] - v[0]) * time_, w->point[1] + (w->velocity[1] - v[1]) * time_};
+    w->velocity = v;
+    note_wall_speed();
+    return;
+  }
+  throw InputError(fmt::format("no plate or wall is named '{}'", driver));
+}
+
+void Simulation::set_pressure(const std::string& driver, double pressure) {
+  if (Plate* g = find_named(model_.plates, driver)) {
+    if (!g->load.on) {
+      // The normal motion goes on at its current speed, now as the loaded body's.
+      const Index i = g->members.front();
+      g->load.speed = model_.particles.vx[i] * g->normal[0] + model_.particles.vy[i] * g->normal[1];
+      g->load.on = true;
+      g->imposed = imposed_part(*g, g->imposed);
+    }
+    g->load.pressure = pressure;
+    return;
+  }
+  if (Wall* w = find_named(model_.walls, driver)) {
+    if (!w->load.on) {
+      const double vn = w->velocity[0] * w->normal[0] + w->velocity[1] * w->normal[1];
+      const std::array<double, 2> along = {w->velocity[0] - vn * w->normal[0], w->velocity[1] - vn * w->normal[1]};
+      w->point = {w->point[0] + (w->velocity[0] - along[0]) * time_, w->point[1] + (w->velocity[1] - along[1]) * time_};
+      w->velocity = along;
+      w->load.speed = vn;
+      w->load.on = true;
+    }
+    w->load.pressure = pressure;
+    note_wall_speed();
+    return;
+  }
+  throw InputError(fmt::format("no plate or wall is named '{}'", driver));
+}
+
+Simulation::DriverState Simulation::driver_state(const std::string& driver) const {
+  const ParticleStore& p = model_.particles;
+  if (const Plate* g = find_named(model_.plates, driver)) {
+    double x = 0, y = 0;
+    for (Index i : g->members) { x += p.x[i]; y += p.y[i]; }
+    const double n = static_cast<double>(g->members.size());
+    const Index i = g->members.front();
+    return {{x / n, y / n}, {p.vx[i], p.vy[i]}, g->force, g->displacement};
+  }
+  if (const Wall* w = find_named(model_.walls, driver)) {
+    const auto& f = neighbours_.walls()[static_cast<std::size_t>(w - model_.walls.data())].force;
+    return {{w->point[0] + w->velocity[0] * time_ + w->offset * w->normal[0],
+             w->point[1] + w->velocity[1] * time_ + w->offset * w->normal[1]},
+            w->full_velocity(), {-f[0], -f[1]}, w->displacement};
+  }
+  throw InputError(fmt::format("no plate or wall is named '{}'", driver));
 }
 
 // Potential and step correction before and after a scripted change, booked as described in the

@@ -58,8 +58,19 @@ class Simulation {
   // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
   std::optional<Instability> check_stability(bool full_scan = false) const;
   GlobalId fastest_particle() const;
-  // Changes the viscosity of every particle that moves by forces (scripts, staged tests).
+  // Changes the viscosity of every particle that moves by forces (scripts, stages).
   void set_viscosity(double nu);
+  // Loading changes between steps (stages, scripts) of a plate or a wall, by name (InputError if
+  // there is none): the imposed velocity, reached linearly over ramp_time (a wall's changes at
+  // once); the pressure, which turns force control along the normal on (a plate needs a normal).
+  void set_velocity(const std::string& driver, std::array<double, 2> velocity, double ramp_time = 0.0);
+  void set_pressure(const std::string& driver, double pressure);
+  // A plate's or wall's state for plates.csv: a reference position (a plate's centroid, a point
+  // of a wall's line), velocity, the force on it from the sample, its displacement since t = 0.
+  struct DriverState {
+    std::array<double, 2> position, velocity, force, displacement;
+  };
+  DriverState driver_state(const std::string& driver) const;
 
   // Scripted changes (the Python module). Each books its energy so that the budget stays closed:
   // a bond broken by hand gives its stored energy to the fracture account; any other change of
@@ -95,8 +106,13 @@ class Simulation {
       : neighbours_(params.skin), params_(params), dt_(params.dt) {}
   void kick(double h, bool first_half);
   void kick_with_friction(double h, bool first_half);
-  void impose_motion(double h, bool first_half);
-  void book_wall_work(double h);
+  void drive_plates(double h, bool first_half);
+  void book_wall_work(double h, bool first_half);
+  static std::array<double, 2> imposed_part(const Plate& g, std::array<double, 2> v);
+  double kick_normal_load(NormalLoad& load, double h, double fn, bool first_half);
+  double normal_force(const Plate& g) const;
+  double normal_force(std::size_t wall) const;
+  void note_wall_speed();
   void drift();
   void deform_cell();
   void refresh_neighbours(double t);

@@ -21,7 +21,7 @@ struct ParticleStore {
   std::vector<GlobalId> gid;
   std::vector<std::int32_t> grain;
   std::vector<std::uint32_t> tags;          // bit set of group tags
-  std::vector<std::int16_t> motion_group;   // free_motion, or index of the prescribed group
+  std::vector<std::int16_t> motion_group;   // free_motion, or index of the plate
   std::vector<std::int32_t> broken_bonds;   // bonds of this particle that broke
   std::vector<double> heat;                 // frictional heat made at its contacts (half each)
 

@@ -18,14 +18,14 @@
 namespace lsm {
 namespace {
 
-constexpr const char* bottom_name = "fracture_bottom";
-constexpr const char* top_name = "fracture_top";
+constexpr const char* bottom_name = "bottom";
+constexpr const char* top_name = "top";
 
 struct PlateState {
   double x = 0, y = 0, fx = 0, fy = 0;  // mean centre, total force of the rest of the model on it
 };
 
-PlateState plate_state(const ParticleStore& p, const PrescribedGroup& g) {
+PlateState plate_state(const ParticleStore& p, const Plate& g) {
   PlateState s;
   for (Index i : g.members) {
     s.x += p.x[i];
@@ -39,8 +39,8 @@ PlateState plate_state(const ParticleStore& p, const PrescribedGroup& g) {
   return s;
 }
 
-const PrescribedGroup& group_named(const Model& m, const std::string& name) {
-  for (const PrescribedGroup& g : m.prescribed)
+const Plate& group_named(const Model& m, const std::string& name) {
+  for (const Plate& g : m.plates)
     if (g.name == name) return g;
   throw InputError(fmt::format("fracture: the plate '{}' is missing from the model", name));
 }
@@ -90,43 +90,46 @@ class Fracture final : public Experiment {
     if (ymax - ymin < 2 * band + spacing)
       throw InputError(fmt::format("fracture.plate_rows: {} rows at each end leave no block between "
                                    "the plates (height {:.3g} r0)", f_.plate_rows, ymax - ymin));
-    PrescribedGroup bottom{bottom_name, {0, 0}, f_.ramp_time, {}};
-    PrescribedGroup top{top_name, {0, 0}, f_.ramp_time, {}};
+    Plate bottom, top;
+    bottom.name = bottom_name;
+    top.name = top_name;
+    bottom.drive.ramp_time = top.drive.ramp_time = f_.ramp_time;
     for (std::size_t k = 0; k < p.n_owned; ++k) {
       const bool low = p.y[k] <= ymin + band, high = p.y[k] >= ymax - band;
       if (!low && !high) continue;
       if (p.motion_group[k] != free_motion)
-        throw InputError(fmt::format("fracture: particle {} of a plate is already in the prescribed "
-                                     "group '{}'", p.gid[k], m.prescribed[p.motion_group[k]].name));
+        throw InputError(fmt::format("fracture: particle {} of an end row is already in plate "
+                                     "'{}'", p.gid[k], m.plates[p.motion_group[k]].name));
       (low ? bottom : top).members.push_back(static_cast<Index>(k));
+      (low ? bottom : top).member_mass += p.mass[k];
     }
     // Engineering strain of the block between the plates: the distance between their inner rows.
     double top_inner = INFINITY, bottom_inner = -INFINITY;
     for (Index i : top.members) top_inner = std::min(top_inner, p.y[i]);
     for (Index i : bottom.members) bottom_inner = std::max(bottom_inner, p.y[i]);
-    top.velocity = {0, -f_.strain_rate * (top_inner - bottom_inner)};
-    for (PrescribedGroup* g : {&bottom, &top}) {
-      const auto index = static_cast<std::int16_t>(m.prescribed.size());
+    top.drive.velocity = {0, -f_.strain_rate * (top_inner - bottom_inner)};
+    for (Plate* g : {&bottom, &top}) {
+      const auto index = static_cast<std::int16_t>(m.plates.size());
       for (Index i : g->members) {
         p.motion_group[i] = index;
         p.tags[i] |= 1u << (index % 32);
         p.damping[i] = 0;  // imposed motion: no viscous drag to book
       }
-      m.prescribed.push_back(std::move(*g));
+      m.plates.push_back(std::move(*g));
     }
   }
 
   void start(const Simulation& sim) override {
     const Model& m = sim.model();
-    const PrescribedGroup& bottom = group_named(m, bottom_name);
-    const PrescribedGroup& top = group_named(m, top_name);
+    const Plate& bottom = group_named(m, bottom_name);
+    const Plate& top = group_named(m, top_name);
     // Initial length and width from the present positions less the plates' travel (so a resumed
     // run finds the same values).
     const ParticleStore& p = m.particles;
-    const double travel = top.travelled(sim.time());
+    const double travel = top.drive.ramped(sim.time());
     double top_inner = INFINITY, bottom_inner = -INFINITY, xmin = INFINITY, xmax = -INFINITY;
     for (Index i : top.members) {
-      top_inner = std::min(top_inner, p.y[i] - top.velocity[1] * travel);
+      top_inner = std::min(top_inner, p.y[i] - top.drive.velocity[1] * travel);
       xmin = std::min(xmin, p.x[i]);
       xmax = std::max(xmax, p.x[i]);
     }
@@ -137,14 +140,11 @@ class Fracture final : public Experiment {
     sense_ = f_.strain_rate > 0 ? 1.0 : -1.0;
 
     const std::vector<std::string> series_columns{"step", "time", "strain_axial", "stress_axial", "broken_bonds"};
-    const std::vector<std::string> plate_columns{"step", "time", "plate", "x", "y", "vx", "vy", "fx", "fy"};
     if (resumed_) {
       for (const auto& row : trim_after(out_dir_ / "series.csv", sim.step_count()))
         consider(std::stod(row[2]), std::stod(row[3]), std::stoll(row[4]));
-      trim_after(out_dir_ / "plates.csv", sim.step_count());
     }
     series_ = std::make_unique<SeriesCsv>(out_dir_ / "series.csv", series_columns, resumed_);
-    plates_ = std::make_unique<SeriesCsv>(out_dir_ / "plates.csv", plate_columns, resumed_);
   }
 
   void sample(const Simulation& sim) override {
@@ -152,26 +152,26 @@ class Fracture final : public Experiment {
     const double t = sim.time();
     if (sim.step_count() == last_sampled_) return;  // the last step may also be an interval step
     last_sampled_ = sim.step_count();
-    const PrescribedGroup& bottom = group_named(m, bottom_name);
-    const PrescribedGroup& top = group_named(m, top_name);
+    const Plate& bottom = group_named(m, bottom_name);
+    const Plate& top = group_named(m, top_name);
     const PlateState b = plate_state(m.particles, bottom), u = plate_state(m.particles, top);
     // Shortening over the initial length (compression positive); the bottom plate is held.
-    const double strain = -top.velocity[1] * top.travelled(t) / length0_;
+    const double strain = -top.displacement[1] / length0_;
     // The block pushes the top plate up and the bottom one down in compression: the mean of the
     // two ends over the width (their difference is the block's inertia and drag).
     const double stress = 0.5 * (u.fy - b.fy) / width_;
     const std::int64_t broken = sim.broken_bonds();
     series_->row({static_cast<double>(sim.step_count()), t, strain, stress, static_cast<double>(broken)});
-    const auto step = static_cast<double>(sim.step_count());
-    for (const auto& [name, g, s] : {std::tuple{"bottom", &bottom, b}, std::tuple{"top", &top, u}})
-      plates_->row(name, {step, t, s.x, s.y, g->velocity[0] * g->ramp(t), g->velocity[1] * g->ramp(t),
-                          s.fx, s.fy});
     consider(strain, stress, broken);
   }
 
+  void flush() override {
+    if (series_) series_->flush();
+  }
+  std::vector<std::string> files() const override { return {"series.csv"}; }
+
   void finish(const Simulation& sim, toml::table& summary) override {
     series_->flush();
-    plates_->flush();
     summary.insert("peak_stress", peak_stress_);
     summary.insert("strain_at_peak", strain_at_peak_);
     summary.insert("broken_bonds_before_peak", broken_at_peak_);
@@ -199,7 +199,7 @@ class Fracture final : public Experiment {
   std::filesystem::path out_dir_;
   bool resumed_;
   double length0_ = 1, width_ = 1, sense_ = 1;
-  std::unique_ptr<SeriesCsv> series_, plates_;
+  std::unique_ptr<SeriesCsv> series_;
   std::int64_t last_sampled_ = -1;
   bool has_peak_ = false;
   double peak_stress_ = 0, strain_at_peak_ = 0, stress_last_ = 0, strain_last_ = 0;

@@ -11,7 +11,7 @@
 
 namespace lsm {
 
-// Bits of ParticleStore::tags set by the fault split (prescribed groups use the low bits).
+// Bits of ParticleStore::tags set by the fault split (plates use the low bits).
 inline constexpr std::uint32_t tag_lower_block = 1u << 28;  // bonded block below the interface
 inline constexpr std::uint32_t tag_upper_block = 1u << 29;  // bonded block above it
 inline constexpr std::uint32_t tag_gouge = 1u << 30;        // unbonded: in the gouge band, or cut off

@@ -178,7 +178,7 @@ void validate_table(const toml::table& table, const std::string& schema_prefix, 
         validate_table(*entry, schema_path + "[]", entry_where);
       }
     } else {
-      if (schema_path == "prescribed") fail("unknown key 'prescribed' ([[plate]] is now [[plate]])");
+      if (schema_path == "prescribed") fail("unknown key 'prescribed' ([[prescribed]] is now [[plate]])");
       fail("{}", unknown_key_message(schema_path, node_where));
     }
   }

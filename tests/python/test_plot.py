@@ -34,11 +34,11 @@ nu = 0.02
 [time]
 dt = 0.2
 steps = 3000
-[[prescribed]]
+[[plate]]
 name = "bottom"
 region = [-1.0, -1.0, 25.0, 1.0]
 velocity = [0.0, 0.0]
-[[prescribed]]
+[[plate]]
 name = "top"
 region = [-1.0, 7.0, 25.0, 10.0]
 velocity = [0.003, 0.006]
@@ -98,7 +98,7 @@ def test_plot_draws_the_budget_contacts_and_pictures(block_run):
     assert r.returncode == 0, r.stderr
     files = written(r.stdout)
     steps = [0, 3000]  # default snapshots: the first and the last (snapshot_interval 500)
-    expected = {"energy.png", "contacts.png"} | {
+    expected = {"energy.png", "contacts.png", "plates.png"} | {  # the block is held by plates
         f"particles_{s:09d}_{c}.png" for s in steps for c in ("broken_bonds", "speed", "heat")}
     assert {os.path.basename(f) for f in files} == expected
     assert all(os.path.dirname(f) == str(out / "figures") for f in files)

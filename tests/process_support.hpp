@@ -8,6 +8,10 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <vector>
+#include <regex>
+#include <cmath>
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -51,6 +55,41 @@ inline Result run_lsm(const std::filesystem::path& dir, const std::string& args)
   std::filesystem::remove(out);
   std::filesystem::remove(err);
   return r;
+}
+
+// A number of summary.json by its key (a failure when it is missing).
+inline double json_number(const std::string& json, const std::string& key) {
+  std::smatch m;
+  const std::regex re("\"" + key + "\"\\s*:\\s*([-+0-9.eE]+)");
+  if (!std::regex_search(json, m, re)) {
+    ADD_FAILURE() << "summary.json has no number " << key;
+    return NAN;
+  }
+  return std::stod(m[1].str());
+}
+
+// series.csv (or any numeric CSV) as columns by name.
+inline std::vector<std::vector<double>> read_columns(const std::filesystem::path& path, const std::vector<std::string>& names) {
+  std::istringstream in(read_text(path));
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  std::stringstream h(line);
+  for (std::string cell; std::getline(h, cell, ',');) header.push_back(cell);
+  std::vector<int> at;
+  for (const std::string& n : names) {
+    const auto it = std::find(header.begin(), header.end(), n);
+    EXPECT_NE(it, header.end()) << "no column " << n << " in " << line;
+    at.push_back(static_cast<int>(it - header.begin()));
+  }
+  std::vector<std::vector<double>> cols(names.size());
+  while (std::getline(in, line)) {
+    std::vector<double> cells;
+    std::stringstream s(line);
+    for (std::string cell; std::getline(s, cell, ',');) cells.push_back(std::stod(cell));
+    for (std::size_t k = 0; k < names.size(); ++k) cols[k].push_back(cells[static_cast<std::size_t>(at[k])]);
+  }
+  return cols;
 }
 
 // A fresh folder per test, named after the suite and the test; removed afterwards.

@@ -18,42 +18,10 @@ namespace fs = std::filesystem;
 using test::quote;
 using test::read_text;
 using test::run_lsm;
+using test::json_number;
+using test::read_columns;
 
 class FractureExperiment : public test::TempDirTest {};
-
-double json_number(const std::string& json, const std::string& key) {
-  std::smatch m;
-  const std::regex re("\"" + key + "\"\\s*:\\s*([-+0-9.eE]+)");
-  if (!std::regex_search(json, m, re)) {
-    ADD_FAILURE() << "summary.json has no number " << key;
-    return NAN;
-  }
-  return std::stod(m[1].str());
-}
-
-// series.csv as columns by name.
-std::vector<std::vector<double>> read_columns(const fs::path& path, const std::vector<std::string>& names) {
-  std::istringstream in(read_text(path));
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> header;
-  std::stringstream h(line);
-  for (std::string cell; std::getline(h, cell, ',');) header.push_back(cell);
-  std::vector<int> at;
-  for (const std::string& n : names) {
-    const auto it = std::find(header.begin(), header.end(), n);
-    EXPECT_NE(it, header.end()) << "no column " << n << " in " << line;
-    at.push_back(static_cast<int>(it - header.begin()));
-  }
-  std::vector<std::vector<double>> cols(names.size());
-  while (std::getline(in, line)) {
-    std::vector<double> cells;
-    std::stringstream s(line);
-    for (std::string cell; std::getline(s, cell, ',');) cells.push_back(std::stod(cell));
-    for (std::size_t k = 0; k < names.size(); ++k) cols[k].push_back(cells[static_cast<std::size_t>(at[k])]);
-  }
-  return cols;
-}
 
 TEST_F(FractureExperiment, CompressedBlockPeaksThenLosesItsStrengthAsMostBondsBreak) {
   const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";

@@ -1,8 +1,8 @@
 #!/usr/bin/python3
-"""Runs examples/default.toml from Python, as `lsm run` does, printing progress from a callback.
+"""Runs examples/tension.toml from Python, as `lsm run` does, printing progress from a callback.
 
     PYTHONPATH=build/python /usr/bin/python3 examples/python/run_default.py
-The summary figures it prints equal those of `./build/lsm run examples/default.toml`.
+The summary figures it prints equal those of `./build/lsm run examples/tension.toml`.
 """
 import os
 import sys
@@ -12,7 +12,7 @@ import numpy as np
 import lsm
 
 here = os.path.dirname(os.path.abspath(__file__))
-sim = lsm.Simulation.from_file(os.path.join(here, "..", "default.toml"), sys.argv[1:])
+sim = lsm.Simulation.from_file(os.path.join(here, "..", "tension.toml"), sys.argv[1:])
 
 
 def report(s):

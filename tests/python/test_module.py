@@ -90,14 +90,14 @@ def test_bad_scenario_raises_one_line():
 
 
 def test_same_summary_figures_as_lsm_run(tmp_path):
-    # The Python example's driver against the command line on examples/default.toml.
+    # The Python example's driver against the command line on examples/tension.toml.
     overrides = ["time.steps=3000"]
     out = tmp_path / "run"
-    subprocess.run([LSM_EXE, "run", os.path.join(SOURCE, "examples", "default.toml"), "--out",
+    subprocess.run([LSM_EXE, "run", os.path.join(SOURCE, "examples", "tension.toml"), "--out",
                     str(out)] + [a for o in overrides for a in ("--set", o)], check=True,
                    capture_output=True)
     cli = json.loads((out / "summary.json").read_text())
-    sim = lsm.Simulation.from_file(os.path.join(SOURCE, "examples", "default.toml"), overrides)
+    sim = lsm.Simulation.from_file(os.path.join(SOURCE, "examples", "tension.toml"), overrides)
     sim.run()
     py = sim.summary()
     for key in ("particles", "steps", "simulated_time", "broken_bonds",

@@ -13,6 +13,7 @@ std::unique_ptr<Experiment> make_experiment(const Config& c, const std::filesyst
   if (c.experiment == "waves") return make_waves(c, out_dir, resumed);
   if (c.experiment == "elastic") return make_elastic(c, out_dir, resumed);
   if (c.experiment == "fracture") return make_fracture(c, out_dir, resumed);
+  if (c.experiment == "stick-slip" || c.experiment == "gouge") return make_fault(c, out_dir, resumed);
   throw InputError(fmt::format("experiment.type: '{}' is not built yet", c.experiment));
 }
 

@@ -43,6 +43,7 @@ std::unique_ptr<Experiment> make_experiment(const Config& c, const std::filesyst
 // The experiments, one file each.
 std::unique_ptr<Experiment> make_waves(const Config& c, const std::filesystem::path& out_dir, bool resumed);
 std::unique_ptr<Experiment> make_elastic(const Config& c, const std::filesystem::path& out_dir, bool resumed);
+std::unique_ptr<Experiment> make_fault(const Config& c, const std::filesystem::path& out_dir, bool resumed);
 std::unique_ptr<Experiment> make_fracture(const Config& c, const std::filesystem::path& out_dir, bool resumed);
 
 }  // namespace lsm

@@ -108,6 +108,17 @@ struct ElasticConfig {
   double fit_from = 0.5;         // moduli fitted over samples after this fraction of the run
 };
 
+// [shear]: the stick-slip and gouge experiments (experiment/fault.cpp).
+struct ShearConfig {
+  std::string drive = "bottom", load = "top";  // plate names
+  double slip_band = 2.0;              // particles this far from the interface measure the slip
+  double event_threshold = 3.0;        // slip rate above this many times V: an event
+  double merge_gap = 0.0;
+  double steady_from = 0.5;
+  double profile_bin = 0.5;
+  bool bare_fault = false;             // gouge: also run the fault without its layer
+};
+
 enum class Boundary { free, periodic };
 
 // [fracture]: a block between two plates glued to its end rows (experiment/fracture.cpp).
@@ -199,6 +210,7 @@ struct Config {
 
   WavesConfig waves;                     // [waves]
   ElasticConfig elastic;                 // [elastic]
+  ShearConfig shear;                     // [shear]
 
   UnitScales units;                      // [units]
   std::string resolved_toml;             // the scenario as resolved (defaults filled), for provenance

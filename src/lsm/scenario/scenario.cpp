@@ -494,6 +494,15 @@ Config to_config(const toml::table& r) {
   c.elastic.strain = number_of(elastic, "strain");
   c.elastic.gauge_margin = number_of(elastic, "gauge_margin");
   c.elastic.fit_from = number_of(elastic, "fit_from");
+  const toml::table& shear = section_of(r, "shear");
+  c.shear.drive = text_of(shear, "drive");
+  c.shear.load = text_of(shear, "load");
+  c.shear.slip_band = number_of(shear, "slip_band");
+  c.shear.event_threshold = number_of(shear, "event_threshold");
+  c.shear.merge_gap = number_of(shear, "merge_gap");
+  c.shear.steady_from = number_of(shear, "steady_from");
+  c.shear.profile_bin = number_of(shear, "profile_bin");
+  c.shear.bare_fault = *shear["bare_fault"].value<bool>();
 
   c.skin = number_of(section_of(r, "neighbour"), "skin");
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");

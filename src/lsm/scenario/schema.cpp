@@ -115,6 +115,7 @@ constexpr SectionDoc section_docs[] = {
     {"output", "What is written during the run."},
     {"check", "Sanity checks that stop a run which has gone wrong."},
     {"waves", "The waves experiment (experiment.type = \"waves\"): a plane pulse in a strip of regular lattice periodic in y, absorbing sponges at both ends, receivers recording seismograms; scale it with lattice.nx (time.steps must let the S pulse pass the farthest receiver: the error says how many)."},
+    {"shear", "The stick-slip and gouge experiments (experiment.type = \"stick-slip\" or \"gouge\"): a [fault] between two blocks, a driven plate and a loaded plate; stresses on the fault, its slip from particle displacements, the event catalogue (events.csv), the size exponent; for a gouge, the velocity profile (profile.csv) and its width."},
     {"elastic", "The elastic experiment (experiment.type = \"elastic\"): a block between two frictionless plates closing slowly (with [viscosity]) to a small strain; Young's modulus and Poisson's ratio (2D) from the plate force and an interior strain gauge. Without [[wall]] entries the experiment makes the plates; otherwise it uses the two walls given."},
     {"units", "Physical scales. With this table, any float key may be written with its unit, as a string such as \"0.5 mm/s\" or \"2 ms\", and is converted once to model units (MODEL.md section 1, plane strain: r0 = grain_size, k = (8 sqrt(3)/15) E b, m = (sqrt(3)/2) rho r0^2 b). Units: m, mm, um, km; s, ms, us; m/s, mm/s, um/s; N/m, kN/m, MN/m, GN/m; kg, g; 1/s; m/s^2; kg/s."},
 };
@@ -309,6 +310,15 @@ const std::vector<KeyDef>& scenario_schema() {
       number("elastic.strain", none, "1e-3", "axial strain the plates reach at the last step (plates made by the experiment)").above(0).at_most(0.1),
       number("elastic.gauge_margin", none, "0.25", "the strain gauge takes particles at least this fraction of the block away from plates and sides").at_least(0).at_most(0.45),
       number("elastic.fit_from", none, "0.5", "moduli are fitted over the samples after this fraction of the run").at_least(0).at_most(0.95),
+
+      text("shear.drive", "\"bottom\"", "the plate driven along the fault (its x velocity is the drive speed V)"),
+      text("shear.load", "\"top\"", "the plate that carries the normal load; its force gives the shear and normal stress on the fault"),
+      number("shear.slip_band", length, "2.0", "fault slip: mean x displacement of the block particles within this distance below the interface minus those above").above(0),
+      number("shear.event_threshold", none, "3.0", "an event: the fault slips faster than this many times the drive speed V").above(0),
+      number("shear.merge_gap", time_unit, "0.0", "quiet gaps shorter than this join two slipping stretches into one event").at_least(0),
+      number("shear.steady_from", none, "0.5", "the steady state: the shearing samples after this fraction of them (friction_steady, the velocity profile)").at_least(0).at_most(0.95),
+      number("shear.profile_bin", length, "0.5", "bin height of the velocity profile across the fault").above(0),
+      flag("shear.bare_fault", "false", "gouge: also run the same fault without its gouge layer (folder bare_fault/) and report its friction beside the gouge's"),
 
       number("check.overlap", none, "0.05", "largest allowed overlap (R_i+R_j-r)/(R_i+R_j)").at_least(0),
       number("check.runaway", none, "0.5", "relative energy-balance error that stops the run").above(0),

@@ -1,0 +1,304 @@
+// The stick-slip and gouge experiments (EXPERIMENTS.md, MODEL.md section 5): a [fault] between two
+// bonded blocks, periodic in x, the bottom plate driven along x, the top plate loaded along y.
+// Shear and normal stress on the fault are the loaded plate's force over the fault length; the
+// slip is measured from particle displacements across the fault (blocks' bands next to it), not
+// from the stress, so the event catalogue can be checked against the loading stiffness. A gouge
+// run adds the velocity profile across the layer, its width, and heat against work.
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <fmt/format.h>
+#include <limits>
+#include <optional>
+
+#include "lsm/core/error.hpp"
+#include "lsm/experiment/analysis.hpp"
+#include "lsm/experiment/experiment.hpp"
+#include "lsm/experiment/series.hpp"
+#include "lsm/experiment/series_read.hpp"
+#include "lsm/model/build.hpp"
+#include "lsm/model/fault.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/scenario.hpp"
+
+namespace lsm {
+namespace {
+
+const std::vector<std::string> series_columns = {
+    "step", "time", "plate_displacement", "slip", "shear_stress", "normal_stress", "friction",
+    "broken_bonds", "kinetic", "elastic", "heat", "work"};
+
+const Plate* plate_named(const Model& m, const std::string& name) {
+  for (const Plate& g : m.plates)
+    if (g.name == name) return &g;
+  return nullptr;
+}
+
+class FaultExperiment : public Experiment {
+ public:
+  FaultExperiment(const Config& c, std::filesystem::path out_dir, bool resumed)
+      : c_(c), s_(c.shear), out_dir_(std::move(out_dir)), resumed_(resumed), gouge_(c.experiment == "gouge") {
+    if (!c.fault)
+      throw InputError(fmt::format("{}: needs a [fault] table (the two blocks and their interface)", c.experiment));
+    if (c.boundary_x != Boundary::periodic)
+      throw InputError(fmt::format("{}: boundary.x must be \"periodic\" (the fault runs round the box)", c.experiment));
+    if (gouge_ && !(c.fault->gouge_thickness > 0))
+      throw InputError("gouge: fault.gouge_thickness must be > 0 (the layer between the blocks)");
+  }
+
+  void prepare(Model& m) override { setup(m); }
+
+  void start(const Simulation& sim) override {
+    if (!resumed_) {
+      csv_.emplace(out_dir_ / "series.csv", series_columns);
+      return;
+    }
+    // Resumed: the same bands from the model as built, the series up to the checkpoint read back.
+    setup(build_model(c_));
+    const auto rows = read_series_rows(out_dir_ / "series.csv");
+    csv_.emplace(out_dir_ / "series.csv", series_columns);
+    for (const auto& row : rows) {
+      if (row.size() != series_columns.size() || row[0] > static_cast<double>(sim.step_count())) continue;
+      csv_->row(row);
+      record(row);
+    }
+  }
+
+  void sample(const Simulation& sim) override {
+    if (sim.step_count() == last_step_) return;  // the last step of a stage may also be an interval step
+    last_step_ = sim.step_count();
+    const Model& m = sim.model();
+    const Plate* drive = plate_named(m, s_.drive);
+    const Plate* load = plate_named(m, s_.load);
+    const double L = m.box.length[0];
+    const double d = drive->displacement[0];
+    // Lower band moves with the drive, upper band with the held top: each displacement is the
+    // nearest periodic image of what that rigid motion predicts.
+    auto band_mean = [&](const std::vector<GlobalId>& ids, const std::vector<double>& x0, double expect) {
+      double sum = 0;
+      for (std::size_t k = 0; k < ids.size(); ++k) {
+        const double dx = m.particles.x[m.particles.index_of.at(ids[k])] - x0[k] - expect;
+        sum += expect + dx - L * std::round(dx / L);
+      }
+      return sum / static_cast<double>(ids.size());
+    };
+    const double slip = band_mean(lower_, lower_x0_, d) - band_mean(upper_, upper_x0_, load->displacement[0]);
+    const double tau = load->force[0] / L, sigma = load->force[1] / L;
+    Simulation& s = const_cast<Simulation&>(sim);  // energy() evaluates U when the step did not
+    const EnergySample e = s.energy();
+    const std::vector<double> row = {static_cast<double>(sim.step_count()), sim.time(), d, slip, tau, sigma,
+                                     sigma != 0 ? tau / sigma : 0.0, static_cast<double>(sim.broken_bonds()),
+                                     e.kinetic, e.elastic, e.accounts.heat, e.accounts.work};
+    csv_->row(row);
+    record(row);
+    const double v = std::abs(drive->drive.at(sim.time())[0]);
+    drive_speed_ = std::max(drive_speed_, v);
+    if (gouge_ && v > 0) {
+      // The velocity profile of this sample, kept so that the steady part can be chosen at the end.
+      std::vector<double> sum(profile_bins_, 0.0), count(profile_bins_, 0.0);
+      const ParticleStore& p = m.particles;
+      for (std::size_t k = 0; k < p.n_owned; ++k) {
+        const double y = p.y[k] - profile_.interface_y(p.x[k]);
+        const auto b = static_cast<std::ptrdiff_t>(std::floor((y - profile_lo_) / s_.profile_bin));
+        if (b < 0 || b >= static_cast<std::ptrdiff_t>(profile_bins_)) continue;
+        sum[static_cast<std::size_t>(b)] += p.vx[k];
+        count[static_cast<std::size_t>(b)] += 1;
+      }
+      profiles_.push_back({std::move(sum), std::move(count)});
+    }
+  }
+
+  void flush() override {
+    if (csv_) csv_->flush();
+  }
+  std::vector<std::string> files() const override { return {"series.csv"}; }
+
+  void finish(const Simulation& sim, toml::table& summary) override {
+    sample(sim);
+    csv_->flush();
+    const double L = sim.model().box.length[0];
+    // The shearing part of the run: from the first sample at which the drive moved.
+    FaultSeries shear;
+    std::size_t first = rows_.time.size();
+    for (std::size_t k = 1; k < rows_.time.size(); ++k)
+      if (rows_.plate[k] != rows_.plate[k - 1]) { first = k - 1; break; }
+    for (std::size_t k = first; k < rows_.time.size(); ++k) {
+      shear.time.push_back(rows_.time[k]);
+      shear.slip.push_back(rows_.slip[k]);
+      shear.stress.push_back(rows_.stress[k]);
+      shear.elastic.push_back(rows_.elastic[k]);
+      shear.plate.push_back(rows_.plate[k]);
+    }
+    const std::size_t n = shear.time.size();
+    EventCriteria crit;
+    crit.slip_rate_threshold = s_.event_threshold * drive_speed_;
+    crit.merge_gap = s_.merge_gap;
+    crit.fault_length = L;
+    const std::vector<SlipEvent> events = n >= 3 && drive_speed_ > 0 ? detect_events(shear, crit) : std::vector<SlipEvent>{};
+    {
+      SeriesCsv ev(out_dir_ / "events.csv", {"start_time", "duration", "slip", "stress_drop", "energy_released", "size"});
+      for (const SlipEvent& e : events)
+        ev.row({e.start_time, e.duration, e.slip, e.stress_drop, e.energy_released, e.size});
+    }
+    std::vector<double> sizes;
+    for (const SlipEvent& e : events) sizes.push_back(e.size);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const PowerLawFit fit = sizes.size() >= 2 ? power_law_exponent(sizes, *std::ranges::min_element(sizes)) : PowerLawFit{nan, nan, 0};
+    // The system's stiffness: shear stress against the elastic offset (plate displacement less
+    // fault slip) over the quiet stretches, so creep while stuck does not soften it.
+    FaultSeries offset = shear;
+    for (std::size_t k = 0; k < n; ++k) offset.plate[k] = shear.plate[k] - shear.slip[k];
+    const double k_load = events.empty() ? nan : loading_stiffness(offset, events);
+    // Means over the steady part of the shearing.
+    const std::size_t from = static_cast<std::size_t>(s_.steady_from * static_cast<double>(n));
+    double mu_sum = 0, tau_sum = 0, sig_sum = 0;
+    std::size_t used = 0;
+    for (std::size_t k = first + from; k < rows_.time.size(); ++k, ++used) {
+      mu_sum += rows_.friction[k];
+      tau_sum += rows_.stress[k];
+      sig_sum += rows_.normal[k];
+    }
+    auto put = [&](const char* key, double v) { summary.insert(key, std::isfinite(v) ? v : nan); };
+    summary.insert("events", static_cast<std::int64_t>(events.size()));
+    put("size_exponent", fit.alpha);
+    put("size_exponent_error", fit.error);
+    put("loading_stiffness", k_load);
+    put("drive_speed", drive_speed_);
+    put("fault_length", L);
+    put("friction_mean", used > 0 ? mu_sum / static_cast<double>(used) : nan);
+    put("shear_stress_mean", used > 0 ? tau_sum / static_cast<double>(used) : nan);
+    put("normal_stress_mean", used > 0 ? sig_sum / static_cast<double>(used) : nan);
+    put("friction_intrinsic_static", c_.mu_s);
+    put("friction_intrinsic", c_.mu_d);
+    put("slip_total", n > 0 ? shear.slip.back() - shear.slip.front() : nan);
+    put("plate_displacement_total", n > 0 ? shear.plate.back() - shear.plate.front() : nan);
+    if (n > 0) {
+      const double heat = rows_.heat.back() - rows_.heat[first], work = rows_.work.back() - rows_.work[first];
+      put("heat_shear", heat);
+      put("work_shear", work);
+      put("heat_over_work", work != 0 ? heat / work : nan);
+    }
+    if (gouge_) finish_gouge(summary, from);
+  }
+
+ private:
+  struct Rows {
+    std::vector<double> time, plate, slip, stress, normal, friction, elastic, heat, work;
+  };
+
+  void record(const std::vector<double>& row) {
+    rows_.time.push_back(row[1]);
+    rows_.plate.push_back(row[2]);
+    rows_.slip.push_back(row[3]);
+    rows_.stress.push_back(row[4]);
+    rows_.normal.push_back(row[5]);
+    rows_.friction.push_back(row[6]);
+    rows_.elastic.push_back(row[9]);
+    rows_.heat.push_back(row[10]);
+    rows_.work.push_back(row[11]);
+  }
+
+  // The slip bands and the profile's extent, from the model as built.
+  void setup(const Model& m) {
+    const Plate* drive = plate_named(m, s_.drive);
+    const Plate* load = plate_named(m, s_.load);
+    if (!drive) throw InputError(fmt::format("shear.drive: no [[plate]] is named '{}'", s_.drive));
+    if (!load) throw InputError(fmt::format("shear.load: no [[plate]] is named '{}'", s_.load));
+    profile_ = fault_profile(c_);
+    const ParticleStore& p = m.particles;
+    lower_.clear(); upper_.clear(); lower_x0_.clear(); upper_x0_.clear();
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (std::size_t k = 0; k < p.n_owned; ++k) {
+      const double h = p.y[k] - profile_.interface_y(p.x[k]);
+      lo = std::min(lo, h);
+      hi = std::max(hi, h);
+      if (p.motion_group[k] != free_motion) continue;
+      if ((p.tags[k] & tag_lower_block) && h < 0 && h >= -s_.slip_band - 0.5 * c_.fault->gouge_thickness) {
+        lower_.push_back(p.gid[k]);
+        lower_x0_.push_back(p.x[k]);
+      }
+      if ((p.tags[k] & tag_upper_block) && h > 0 && h <= s_.slip_band + 0.5 * c_.fault->gouge_thickness) {
+        upper_.push_back(p.gid[k]);
+        upper_x0_.push_back(p.x[k]);
+      }
+    }
+    if (lower_.empty() || upper_.empty())
+      throw InputError("shear.slip_band: no free block particle lies that close to the fault on one side");
+    profile_lo_ = lo;
+    profile_bins_ = static_cast<std::size_t>(std::ceil((hi - lo) / s_.profile_bin)) + 1;
+  }
+
+  void finish_gouge(toml::table& summary, std::size_t from) {
+    // Time-averaged velocity profile across the layer over the steady part of the shearing.
+    std::vector<double> sum(profile_bins_, 0.0), count(profile_bins_, 0.0);
+    for (std::size_t k = std::min(from, profiles_.size()); k < profiles_.size(); ++k)
+      for (std::size_t b = 0; b < profile_bins_; ++b) {
+        sum[b] += profiles_[k].first[b];
+        count[b] += profiles_[k].second[b];
+      }
+    std::vector<double> ys, vs;
+    {
+      SeriesCsv prof(out_dir_ / "profile.csv", {"y", "vx", "count"});
+      for (std::size_t b = 0; b < profile_bins_; ++b) {
+        if (count[b] == 0) continue;
+        const double y = profile_lo_ + (static_cast<double>(b) + 0.5) * s_.profile_bin;
+        ys.push_back(y);
+        vs.push_back(sum[b] / count[b]);
+        prof.row({y, sum[b] / count[b], count[b]});
+      }
+    }
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double width = ys.size() >= 2 ? localisation_width(ys, vs) : nan;
+    summary.insert("localisation_width", std::isfinite(width) ? width : nan);
+    summary.insert("layer_thickness", c_.fault->gouge_thickness);
+    summary.insert("friction_steady", summary["friction_mean"].value<double>().value_or(nan));
+    if (s_.bare_fault && !resumed_) summary.insert("friction_bare_fault", bare_fault_friction());
+  }
+
+  // The same scenario without its gouge layer, run beside this one (folder bare_fault/).
+  double bare_fault_friction() {
+    Config bare = c_;
+    bare.experiment = "stick-slip";
+    bare.fault->gouge_thickness = 0.0;
+    bare.shear.bare_fault = false;
+    bare.progress_seconds = 0;
+    bare.snapshot_interval = 0;
+    bare.checkpoint_interval = 0;
+    RunOptions o;
+    o.out_dir = out_dir_ / "bare_fault";
+    o.overwrite = true;
+    if (run_scenario(bare, o) != exit_ok) return std::numeric_limits<double>::quiet_NaN();
+    // summary.json is JSON, which toml++ writes but does not read: take the one number.
+    std::ifstream in(o.out_dir / "summary.json");
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const auto at = text.find("\"friction_mean\"");
+    const auto colon = at == std::string::npos ? at : text.find(':', at);
+    if (colon == std::string::npos) return std::numeric_limits<double>::quiet_NaN();
+    return std::strtod(text.c_str() + colon + 1, nullptr);
+  }
+
+  Config c_;
+  ShearConfig s_;
+  std::filesystem::path out_dir_;
+  bool resumed_, gouge_;
+  FaultProfile profile_;
+  std::vector<GlobalId> lower_, upper_;
+  std::vector<double> lower_x0_, upper_x0_;
+  std::optional<SeriesCsv> csv_;
+  Rows rows_;
+  std::int64_t last_step_ = -1;
+  double drive_speed_ = 0;
+  double profile_lo_ = 0;
+  std::size_t profile_bins_ = 0;
+  std::vector<std::pair<std::vector<double>, std::vector<double>>> profiles_;
+};
+
+}  // namespace
+
+std::unique_ptr<Experiment> make_fault(const Config& c, const std::filesystem::path& out_dir, bool resumed) {
+  return std::make_unique<FaultExperiment>(c, out_dir, resumed);
+}
+
+}  // namespace lsm

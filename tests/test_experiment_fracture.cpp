@@ -114,13 +114,26 @@ TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
   EXPECT_EQ(a[1], b[1]);
 }
 
-TEST_F(FractureExperiment, ConfiningPressureIsRefusedUntilThePressurePlatesExist) {
+// Confinement strengthens rock: the same block with its free sides held by a pressure peaks
+// higher, and the side walls carry that pressure.
+TEST_F(FractureExperiment, ConfiningPressureRaisesThePeakStress) {
   const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
-  const test::Result r = run_lsm(dir(), "run " + quote(example.string()) + " --out " +
-                                            quote((dir() / "out").string()) +
-                                            " --set fracture.confining_pressure=0.01");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("fracture.confining_pressure"), std::string::npos) << r.err;
+  const std::string small = " --set lattice.nx=20 --set lattice.ny=24 --set time.steps=12000";
+  double peak[2] = {0, 0};
+  const double P = 0.004;
+  for (int confined = 0; confined < 2; ++confined) {
+    const std::string out = confined ? "confined" : "free";
+    const test::Result r = run_lsm(dir(), "run " + quote(example.string()) + " -o " + out + small +
+                                              (confined ? " --set fracture.confining_pressure=0.004" : ""));
+    ASSERT_EQ(r.code, 0) << r.err;
+    const std::string json = read_text(dir() / out / "summary.json");
+    peak[confined] = json_number(json, "peak_stress");
+    EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
+    if (confined) EXPECT_NE(read_text(dir() / out / "plates.csv").find(",left,"), std::string::npos);
+  }
+  std::printf("[ figures ] fracture peak stress: free sides %.5f, confined at %.3g %.5f (ratio %.3f)\n",
+              peak[0], P, peak[1], peak[1] / peak[0]);
+  EXPECT_GT(peak[1], peak[0] + P);
 }
 
 }  // namespace

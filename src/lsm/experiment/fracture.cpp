@@ -6,6 +6,7 @@
 // after it.
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 #include <fmt/format.h>
 #include <fstream>
 #include <numbers>
@@ -70,11 +71,8 @@ class Fracture final : public Experiment {
  public:
   Fracture(const Config& c, std::filesystem::path out_dir, bool resumed)
       : c_(c), f_(c.fracture), out_dir_(std::move(out_dir)), resumed_(resumed) {
-    // TODO(pressure plates): a confining pressure on the free sides needs the pressure-controlled
-    // plates ([[plate]] with pressure); until they are on main it is refused rather than ignored.
-    if (f_.confining_pressure > 0)
-      throw InputError("fracture.confining_pressure: the pressure-controlled side plates are not "
-                       "built yet; give 0 (free sides)");
+    if (f_.confining_pressure > 0 && c.boundary_x != Boundary::free)
+      throw InputError("fracture.confining_pressure: needs free sides (boundary.x \"free\")");
   }
 
   // The plates are the particles of the lowest and highest plate_rows rows, driven as rigid groups.
@@ -116,6 +114,30 @@ class Fracture final : public Experiment {
         p.damping[i] = 0;  // imposed motion: no viscous drag to book
       }
       m.plates.push_back(std::move(*g));
+    }
+    if (f_.confining_pressure > 0) add_confinement(m, ymin, ymax);
+  }
+
+  // Frictionless walls on both free sides, each pushed in by the confining pressure over the
+  // block's height as a damped body of one particle mass per r0 of wall.
+  void add_confinement(Model& m, double ymin, double ymax) {
+    const ParticleStore& p = m.particles;
+    double left = INFINITY, right = -INFINITY;
+    for (std::size_t k = 0; k < p.n_owned; ++k) {
+      left = std::min(left, p.x[k] - p.radius[k]);
+      right = std::max(right, p.x[k] + p.radius[k]);
+    }
+    const double length = ymax - ymin + m.typical_spacing;
+    const NormalLoad load{.on = true, .pressure = f_.confining_pressure, .length = length, .mass = length,
+                          .damping = 2.0 * length, .speed = 0.0};
+    for (const auto& [name, x, nx] : {std::tuple{"left", left, 1.0}, std::tuple{"right", right, -1.0}}) {
+      Wall w;
+      w.name = name;
+      w.point = {x, 0.0};
+      w.normal = {nx, 0.0};
+      w.k = m.contact_k;
+      w.load = load;
+      m.walls.push_back(w);
     }
   }
 

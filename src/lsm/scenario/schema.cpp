@@ -281,7 +281,7 @@ const std::vector<KeyDef>& scenario_schema() {
       integer("fracture.plate_rows", none, "2", "rows of particles glued to each plate").at_least(1).at_most(1000),
       number("fracture.ramp_time", time_unit, "50.0", "the top plate's speed ramps from 0 over this time").at_least(0),
       number("fracture.confining_pressure", stiffness, "0.0",
-             "pressure on the free sides (needs the pressure plates, not built yet: 0)").at_least(0),
+             "pressure on the free sides, through frictionless walls under that load (0: free sides)").at_least(0),
 
       integer("output.energy_interval", "steps", "100", "steps between rows of energy.csv").at_least(1),
       integer("output.series_interval", "steps", "", "steps between rows of series.csv and plates.csv")

@@ -47,13 +47,15 @@ TEST_F(FaultExperiment, StickSlipEventsDropTheStressByTheStiffnessTimesTheirSlip
     if (e > 0) slip_sum += ev[2][e];
   }
   // Slip from particle displacements follows the plate over the whole shearing (no slip lost
-  // or invented by the measurement); the events' share of it is reported.
+  // or invented by the measurement), and the events carry it: from the end of the first event to
+  // the end of the last, the slip of the events in between matches the plate's travel.
   const double slip_total = json_number(json, "slip_total"), plate = json_number(json, "plate_displacement_total");
   const double between = ev[0].back() + ev[1].back() - (ev[0].front() + ev[1].front());
   std::printf("[ figures ] fault slip %.4f over plate travel %.4f; events 2..n slip %.4f over the plate's %.4f "
               "from the end of the first to the end of the last (ratio %.3f)\n",
               slip_total, plate, slip_sum, V * between, slip_sum / (V * between));
   EXPECT_NEAR(slip_total / plate, 1.0, 0.1);
+  EXPECT_NEAR(slip_sum / (V * between), 1.0, 0.1);
   EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
 }
 

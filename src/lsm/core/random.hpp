@@ -7,7 +7,12 @@
 namespace lsm {
 
 // One stream per use of the seed, so that adding a use never shifts the numbers of another.
-enum class RandomStream : std::uint64_t { fault_phase = 1, bond_strength = 2 };
+enum class RandomStream : std::uint64_t {
+  fault_phase = 1,
+  bond_strength = 2,
+  packing_radius = 11,    // the random lattice's radii, keyed by draw number
+  packing_position = 12,  // its initial positions, keyed by 2 k and 2 k + 1
+};
 
 inline std::uint64_t splitmix64(std::uint64_t z) {
   z += 0x9e3779b97f4a7c15ULL;

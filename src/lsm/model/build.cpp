@@ -1,15 +1,21 @@
 #include "lsm/model/build.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <limits>
+#include <numbers>
 #include <optional>
 #include <cmath>
 #include <fmt/format.h>
 #include <random>
+#include <set>
 
 #include "lsm/core/error.hpp"
 #include "lsm/core/random.hpp"
 #include "lsm/model/fault.hpp"
+#include "lsm/model/import.hpp"
 #include "lsm/model/lattice.hpp"
+#include "lsm/model/packing.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
 
 namespace lsm {
@@ -19,7 +25,7 @@ double cut_distance(double r0, double eps_c) {
   return std::isfinite(eps_c) ? r0 * (1.0 + eps_c) : unbreakable;
 }
 
-void make_box(Model& m, const Config& c) {
+void make_box(Model& m, const Config& c, const std::optional<std::array<double, 4>>& imported_box) {
   const bool px = c.boundary_x == Boundary::periodic, py = c.boundary_y == Boundary::periodic;
   if (c.box) {
     const auto& b = *c.box;
@@ -33,8 +39,20 @@ void make_box(Model& m, const Config& c) {
     if (py && c.lattice->ny % 2 != 0)
       throw InputError(fmt::format("lattice.ny: must be even with periodic y, got {}", c.lattice->ny));
     m.box = lattice_box(*c.lattice, px, py);
+  } else if (c.packing) {
+    const auto& r = c.packing->region;
+    m.box.lo = {r[0], r[1]};
+    m.box.length = {r[2] - r[0], r[3] - r[1]};
+    m.box.periodic = {px, py};
+  } else if (c.imported && imported_box && (px || py)) {
+    const auto& r = *imported_box;
+    m.box.lo = {r[0], r[1]};
+    m.box.length = {r[2] - r[0], r[3] - r[1]};
+    m.box.periodic = {px, py};
   } else if (px || py) {
-    throw InputError("boundary.box: required for a periodic boundary without a lattice");
+    throw InputError(c.imported ? fmt::format("boundary.box: required for a periodic boundary ('{}' gives "
+                                              "no BoundingBox)", c.imported->file)
+                                : std::string("boundary.box: required for a periodic boundary without a lattice"));
   }
   if (!px && !py && !c.box) {  // free box: the particles' extent, for reference only
     double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
@@ -58,8 +76,70 @@ double bond_eps_c(const Config& c, GlobalId a, GlobalId b) {
   return scale * std::pow(-std::log1p(-u), 1.0 / shape);
 }
 
-void make_bonds(Model& m, const Config& c) {
+// A bond resting at the pair's present (nearest-image) distance, as listed and imported bonds do.
+void add_bond_at_rest(Model& m, const Config& c, Index i, Index j) {
+  const ParticleStore& p = m.particles;
+  double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+  const auto ix = m.box.nearest_image(0, dx), iy = m.box.nearest_image(1, dy);
+  dx += ix * m.box.length[0];
+  dy += iy * m.box.length[1];
+  const double r0 = std::sqrt(dx * dx + dy * dy);
+  m.bonds.add(i, j, ix, iy, r0, c.bond_k, cut_distance(r0, bond_eps_c(c, p.gid[i], p.gid[j])));
+}
+
+void wrap_into_box(Model& m) {  // pair searches need positions inside the box on periodic axes
   ParticleStore& p = m.particles;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    p.x[k] = m.box.wrap(0, p.x[k]);
+    p.y[k] = m.box.wrap(1, p.y[k]);
+  }
+}
+
+// Bonds a packing's neighbours, each at rest at its present length: every pair whose gap
+// r - R_i - R_j is below `gap`, then the pairs with the next-smallest gaps until the mean
+// coordination 2 bonds / N reaches `coordination` (pairs further apart than twice the largest
+// radius are never bonded). `skip` holds pairs already bonded (by index, first < second).
+void bond_neighbours(Model& m, const Config& c, double gap, double coordination,
+                     const std::set<std::pair<Index, Index>>& skip = {}) {
+  ParticleStore& p = m.particles;
+  wrap_into_box(m);
+  double rmax = 0;
+  for (double r : p.radius) rmax = std::max(rmax, r);
+  const double reach = std::max(gap, 0.0) + 2.0 * rmax, search = std::max(reach, 4.0 * rmax);
+  const PairList near = NeighbourList::all_pairs_within(p, m.box, search);
+  std::vector<double> gaps(near.size());
+  for (std::size_t q = 0; q < near.size(); ++q) {
+    const Index i = near.i[q], j = near.j[q];
+    const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
+    const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
+    gaps[q] = std::sqrt(dx * dx + dy * dy) - p.radius[i] - p.radius[j];
+  }
+  std::vector<std::size_t> order(near.size());
+  for (std::size_t q = 0; q < order.size(); ++q) order[q] = q;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return gaps[a] < gaps[b]; });
+  const auto wanted = static_cast<std::int64_t>(std::ceil(0.5 * coordination * static_cast<double>(p.size())));
+  for (std::size_t q : order) {
+    const bool close = gaps[q] < gap;
+    if (!close && static_cast<std::int64_t>(m.bonds.size()) >= wanted) break;
+    if (!close && gaps[q] >= 2.0 * rmax) break;
+    const Index i = near.i[q], j = near.j[q];
+    if (!skip.empty() && skip.contains(std::minmax(i, j))) continue;
+    m.bonds.add(i, j, near.image_x[q], near.image_y[q], gaps[q] + p.radius[i] + p.radius[j], c.bond_k,
+                cut_distance(gaps[q] + p.radius[i] + p.radius[j], bond_eps_c(c, p.gid[i], p.gid[j])));
+  }
+}
+
+void make_bonds(Model& m, const Config& c, const ImportedPacking* imported) {
+  ParticleStore& p = m.particles;
+  if (c.packing && c.lattice_bonds) bond_neighbours(m, c, c.packing->bond_gap, c.packing->coordination);
+  if (imported) {
+    std::set<std::pair<Index, Index>> listed;
+    for (const auto& [a, b] : imported->bonds) {
+      add_bond_at_rest(m, c, static_cast<Index>(a), static_cast<Index>(b));
+      listed.emplace(static_cast<Index>(a), static_cast<Index>(b));
+    }
+    if (c.imported->bond_gap) bond_neighbours(m, c, *c.imported->bond_gap, 0.0, listed);
+  }
   if (c.lattice && c.lattice_bonds) {
     const double s = c.lattice->spacing;
     for (std::size_t k = 0; k < p.size(); ++k) {  // pair search needs positions inside the box
@@ -198,12 +278,83 @@ void apply_cell_strain(Model& m, const Config& c) {
   }
 }
 
+// The random lattice's discs: a disc of radius R has mass packing.mass (2R)^2.
+void add_random_packing(Model& m, const Config& c) {
+  const PackingConfig& k = *c.packing;
+  PackingSpec s;
+  s.region = k.region;
+  s.periodic = {c.boundary_x == Boundary::periodic, c.boundary_y == Boundary::periodic};
+  s.radius_min = k.radius[0];
+  s.radius_max = k.radius[1];
+  s.distribution = k.distribution == "log-uniform" ? RadiusDistribution::log_uniform : RadiusDistribution::uniform;
+  s.solid_fraction = k.solid_fraction;
+  s.overlap = k.overlap;
+  s.max_iterations = k.max_iterations;
+  s.seed = c.seed;
+  const Packing packing = random_packing(s);
+  for (std::size_t q = 0; q < packing.x.size(); ++q) {
+    const double r = packing.radius[q];
+    m.particles.add_owned(static_cast<GlobalId>(q), packing.x[q], packing.y[q], 0, 0, k.mass * 4.0 * r * r, r);
+  }
+  m.specimen.source = "random";
+  m.specimen.solid_fraction = packing.solid_fraction;
+  m.specimen.relax_iterations = packing.iterations;
+}
+
+ImportedPacking add_imported(Model& m, const Config& c) {
+  const ImportConfig& k = *c.imported;
+  ImportedPacking f = read_packing_file(k.file, k.format);
+  const char* axis[2] = {"x", "y"};
+  const bool periodic[2] = {c.boundary_x == Boundary::periodic, c.boundary_y == Boundary::periodic};
+  for (int a = 0; a < 2; ++a)
+    if (f.periodic[a] && !periodic[a])
+      throw InputError(fmt::format("import.file: '{}' is periodic in {} (PeriodicBoundaries); set boundary.{} = "
+                                   "\"periodic\"", k.file, axis[a], axis[a]));
+  for (std::size_t q = 0; q < f.x.size(); ++q) {
+    const double r = f.radius[q];
+    m.particles.add_owned(static_cast<GlobalId>(q), f.x[q], f.y[q], f.vx.empty() ? 0.0 : f.vx[q],
+                          f.vy.empty() ? 0.0 : f.vy[q], f.mass.empty() ? k.mass * 4.0 * r * r : f.mass[q], r,
+                          f.tags.empty() ? 0u : f.tags[q]);
+  }
+  m.specimen.source = k.format;
+  if (f.bounding_box) {
+    const auto& b = *f.bounding_box;
+    double area = 0;
+    for (double r : f.radius) area += std::numbers::pi * r * r;
+    m.specimen.solid_fraction = area / ((b[2] - b[0]) * (b[3] - b[1]));
+  }
+  return f;
+}
+
+// Largest relative overlap (R_i + R_j - r) / (R_i + R_j) of any pair.
+double max_overlap(const Model& m) {
+  const ParticleStore& p = m.particles;
+  double rmax = 0, worst = 0;
+  for (double r : p.radius) rmax = std::max(rmax, r);
+  const PairList near = NeighbourList::all_pairs_within(p, m.box, 2.0 * rmax);
+  for (std::size_t q = 0; q < near.size(); ++q) {
+    const Index i = near.i[q], j = near.j[q];
+    const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
+    const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
+    const double contact = p.radius[i] + p.radius[j];
+    worst = std::max(worst, (contact - std::sqrt(dx * dx + dy * dy)) / contact);
+  }
+  return worst;
+}
+
 }  // namespace
 
 Model build_model(const Config& c) {
   Model m;
+  const auto started = std::chrono::steady_clock::now();
+  std::optional<ImportedPacking> imported;
   if (c.lattice) {
     add_triangular_lattice(m.particles, *c.lattice, 0);
+    m.specimen.source = "lattice";
+  } else if (c.packing) {
+    add_random_packing(m, c);
+  } else if (c.imported) {
+    imported = add_imported(m, c);
   } else {
     for (std::size_t q = 0; q < c.particles.size(); ++q) {
       const ParticleSpec& s = c.particles[q];
@@ -214,9 +365,14 @@ Model build_model(const Config& c) {
     }
   }
   if (m.particles.size() == 0) throw InputError("scenario: no particles (give [lattice] or [[particle]])");
-  make_box(m, c);
-  make_bonds(m, c);
+  make_box(m, c, imported ? imported->bounding_box : std::nullopt);
+  make_bonds(m, c, imported ? &*imported : nullptr);
   check_overlaps(m, c.overlap_tolerance);
+  if (c.packing || c.imported) {
+    m.specimen.coordination = 2.0 * static_cast<double>(m.initial_bonds) / static_cast<double>(m.particles.size());
+    m.specimen.max_overlap = std::max(0.0, max_overlap(m));
+    m.specimen.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  }
   m.contact_k = c.contact_k;
   m.mu_s = c.mu_s;
   m.mu_d = c.mu_d;

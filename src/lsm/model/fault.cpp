@@ -8,6 +8,7 @@
 
 #include "lsm/core/error.hpp"
 #include "lsm/core/random.hpp"
+#include "lsm/model/build.hpp"
 #include "lsm/model/lattice.hpp"
 
 namespace lsm {
@@ -68,8 +69,14 @@ FaultProfile fault_profile(const Config& c) {
   if (c.box) {
     box.lo = {(*c.box)[0], (*c.box)[1]};
     box.length = {(*c.box)[2] - (*c.box)[0], (*c.box)[3] - (*c.box)[1]};
-  } else {
+  } else if (c.packing) {
+    const auto& r = c.packing->region;
+    box.lo = {r[0], r[1]};
+    box.length = {r[2] - r[0], r[3] - r[1]};
+  } else if (c.lattice) {
     box = lattice_box(*c.lattice, true, false);
+  } else {
+    box = build_model(c).box;  // an imported packing: the box its file gives
   }
   return make_fault_profile(*c.fault, box, c.seed);
 }

@@ -94,6 +94,17 @@ struct Wall {
   }
 };
 
+// How the specimen was made, for the log and summary.json: its solid fraction (disc area over the
+// region's) and mean coordination (2 bonds / particles) at t = 0.
+struct SpecimenFigures {
+  std::string source = "listed";   // lattice, random, csv, esys, listed
+  double solid_fraction = 0;       // 0 when there is no region to refer it to
+  double coordination = 0;
+  double max_overlap = 0;          // largest (R_i + R_j - r) / (R_i + R_j) of any pair at t = 0
+  std::int64_t relax_iterations = 0;
+  double seconds = 0;              // to make it
+};
+
 struct Model {
   ParticleStore particles;
   Box box;
@@ -110,6 +121,7 @@ struct Model {
   std::array<double, 2> cell_length0{0, 0};      // cell lengths at t = 0, for the strain rate
   double typical_spacing = 1.0;              // mean contact distance, the length scale of checks
   std::int64_t initial_bonds = 0;
+  SpecimenFigures specimen;
 };
 
 }  // namespace lsm

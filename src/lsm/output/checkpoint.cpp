@@ -98,6 +98,8 @@ struct CheckpointAccess {
     io.pod(m.contact_k); io.pod(m.mu_s); io.pod(m.mu_d); io.pod(m.gravity);
     io.pod(m.cell_strain_rate); io.pod(m.cell_length0); io.pod(m.typical_spacing);
     io.pod(m.initial_bonds);
+    io.str(m.specimen.source); io.pod(m.specimen.solid_fraction); io.pod(m.specimen.coordination);
+    io.pod(m.specimen.max_overlap); io.pod(m.specimen.relax_iterations); io.pod(m.specimen.seconds);
   }
 
   template <class IO, class G> static void plate(IO& io, G& g) {

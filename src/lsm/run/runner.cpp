@@ -69,6 +69,16 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("energy_balance_error_raw_final", bal.last().raw);
   t.insert("broken_bonds", sim.broken_bonds());
   t.insert("initial_bonds", sim.model().initial_bonds);
+  if (const SpecimenFigures& f = sim.model().specimen; f.source != "lattice" && f.source != "listed") {
+    toml::table spec;  // a random or imported packing: how dense and how well bonded it is at t = 0
+    spec.insert("source", f.source);
+    spec.insert("solid_fraction", f.solid_fraction);
+    spec.insert("coordination", f.coordination);
+    spec.insert("max_overlap", f.max_overlap);
+    if (f.source == "random") spec.insert("relax_iterations", f.relax_iterations);
+    spec.insert("seconds", f.seconds);
+    t.insert("packing", std::move(spec));
+  }
   t.insert("neighbour_rebuilds", sim.neighbours().builds());
   t.insert("heat", es * sim.accounts().heat);
   t.insert("step_size_min", ts * sim.dt_min_used());
@@ -192,6 +202,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
+  if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
+    fmt::print(stderr, "lsm: {} packing: {} particles, {} bonds, solid fraction {:.4f}, coordination {:.3f}, "
+               "max overlap {:.2g}, made in {:.2f} s\n", f.source, sim.model().particles.n_owned,
+               sim.model().initial_bonds, f.solid_fraction, f.coordination, f.max_overlap, f.seconds);
   const StopSignals signals;
   const bool si = c.units.output_si;
   const double time_scale = si ? c.units.time : 1.0;

@@ -21,6 +21,29 @@ struct LatticeConfig {
   std::array<double, 2> origin{0.0, 0.0};
 };
 
+// [packing]: the random lattice (model/packing.cpp), polydisperse discs filling a region, bonded
+// to their nearest neighbours.
+struct PackingConfig {
+  std::string type = "random";
+  std::array<double, 4> region{0, 0, 20, 20};   // xmin, ymin, xmax, ymax
+  std::array<double, 2> radius{0.4, 0.6};       // range of the radii
+  std::string distribution = "uniform";        // "uniform" or "log-uniform" in the radius
+  double solid_fraction = 0.84;                // target disc area over region area
+  double overlap = 0.01;                       // largest (R_i + R_j - r) / (R_i + R_j) left
+  double bond_gap = 0.05;                      // bond every pair with r - R_i - R_j below this
+  double coordination = 5.5;                   // then the next-closest pairs until 2 bonds / N reaches this
+  double mass = 1.0;                           // of a disc of radius 1/2; others scale with R^2
+  std::int64_t max_iterations = 20000;         // of the relaxation
+};
+
+// [import]: particles (and bonds) read from a file (model/import.cpp).
+struct ImportConfig {
+  std::string file;                            // absolute, or relative to the working directory
+  std::string format;                          // "csv" or "esys"
+  double mass = 1.0;                           // of a disc of radius 1/2 with no mass given
+  std::optional<double> bond_gap;              // also bond every pair with r - R_i - R_j below this
+};
+
 struct ParticleSpec {                  // one [[particle]] entry
   double x = 0, y = 0, vx = 0, vy = 0;
   double radius = 0.5;
@@ -154,6 +177,8 @@ struct Config {
   std::uint64_t seed = 1;
 
   std::optional<LatticeConfig> lattice;  // [lattice]; absent when particles are listed explicitly
+  std::optional<PackingConfig> packing;  // [packing]: the random lattice
+  std::optional<ImportConfig> imported;  // [import]: particles and bonds from a file
   std::vector<ParticleSpec> particles;   // [[particle]]
   std::vector<BondSpec> bonds;           // [[bond]]
   std::optional<FaultConfig> fault;      // [fault]; absent: the lattice is one block

@@ -187,12 +187,18 @@ void validate_table(const toml::table& table, const std::string& schema_prefix, 
       fail("{}: required key missing", join_path(where, key.name()));
 }
 
+// Tables that exist only when the scenario gives them (the others are always filled with defaults).
+bool is_optional_table(std::string_view section) {
+  return section == "lattice" || section == "fault" || section == "packing" || section == "import";
+}
+
 void validate_document(const toml::table& doc) {
   validate_table(doc, "", "");
-  // Required keys of tables that are absent altogether (keys inside arrays are checked per entry).
+  // Required keys of tables that are absent altogether (keys inside arrays are checked per entry;
+  // optional tables such as [packing] only when given).
   for (const KeyDef& key : scenario_schema())
     if (key.presence == Presence::required && key.path.find("[]") == std::string::npos &&
-        !doc.at_path(key.path))
+        !doc.at_path(key.path) && !is_optional_table(key.section()))
       fail("{}: required key missing", key.path);
 }
 
@@ -331,7 +337,7 @@ toml::table resolve(const toml::table& doc, std::string_view default_name) {
       parent.insert_or_assign(dot == std::string_view::npos ? list_path : list_path.substr(dot + 1), std::move(filled));
     } else {
       // A lattice and a fault exist only when asked for; every other table is always filled.
-      if ((section == "lattice" || section == "fault") && !doc.contains(section)) continue;
+      if (is_optional_table(section) && !doc.contains(section)) continue;
       const toml::table* given = section.empty() ? &doc : doc.at_path(section).as_table();
       fill_section(section.empty() ? resolved : table_at(resolved, section, ""), given, section);
     }
@@ -387,6 +393,27 @@ Config to_config(const toml::table& r) {
     l.angle_deg = number_of(*lat, "angle");
     l.mass = number_of(*lat, "mass");
     l.origin = numbers_of<2>(*lat, "origin");
+  }
+  if (const toml::table* t = r["packing"].as_table()) {
+    PackingConfig& k = c.packing.emplace();
+    k.type = text_of(*t, "type");
+    k.region = numbers_of<4>(*t, "region");
+    k.radius = numbers_of<2>(*t, "radius");
+    k.distribution = text_of(*t, "distribution");
+    k.solid_fraction = number_of(*t, "solid_fraction");
+    k.overlap = number_of(*t, "overlap");
+    k.bond_gap = number_of(*t, "bond_gap");
+    k.coordination = number_of(*t, "coordination");
+    k.mass = number_of(*t, "mass");
+    k.max_iterations = integer_of(*t, "max_iterations");
+  }
+  if (const toml::table* t = r["import"].as_table()) {
+    ImportConfig& k = c.imported.emplace();
+    k.file = text_of(*t, "file");
+    const std::string ext = std::filesystem::path(k.file).extension().string();
+    k.format = t->contains("format") ? text_of(*t, "format") : ext == ".geo" ? "esys" : ext == ".csv" ? "csv" : "";
+    k.mass = number_of(*t, "mass");
+    k.bond_gap = maybe_number_of(*t, "bond_gap");
   }
   for_each_entry(r, "particle", [&](const toml::table& t) {
     c.particles.push_back({.x = number_of(t, "x"), .y = number_of(t, "y"), .vx = number_of(t, "vx"),
@@ -607,13 +634,31 @@ void check_rectangle(const std::array<double, 4>& r, std::string_view where) {
 
 void check_consistency(const Config& c, std::string_view source_name) {
   if (c.name.empty()) fail("name: must not be empty");
-  if (c.lattice && !c.particles.empty())
-    fail("lattice, particle: give either a [lattice] table or [[particle]] entries, not both");
-  if (!c.lattice && c.particles.empty())
-    fail("scenario '{}' has no particles: give a [lattice] table or [[particle]] entries", source_name);
+  const int sources = int{c.lattice.has_value()} + int{c.packing.has_value()} + int{c.imported.has_value()} +
+                      int{!c.particles.empty()};
+  if (sources > 1)
+    fail("lattice, packing, import, particle: give one of a [lattice], a [packing], an [import] table or "
+         "[[particle]] entries, not both");
+  if (sources == 0)
+    fail("scenario '{}' has no particles: give a [lattice], [packing] or [import] table or [[particle]] entries",
+         source_name);
 
-  if (c.lattice && !c.bonds.empty())
-    fail("bond.pair: explicit bonds index [[particle]] entries and cannot be used with a [lattice]");
+  if (c.particles.empty() && !c.bonds.empty())
+    fail("bond.pair: explicit bonds index [[particle]] entries and cannot be used with a [lattice], "
+         "[packing] or [import]");
+  if (c.packing) {
+    const PackingConfig& k = *c.packing;
+    check_rectangle(k.region, "packing.region");
+    if (k.radius[1] < k.radius[0])
+      fail("packing.radius: the largest radius must be >= the smallest, got [{}, {}]", k.radius[0], k.radius[1]);
+    if (c.box) fail("boundary.box: the [packing]'s region is the cell; give packing.region only");
+  }
+  if (c.imported && c.imported->format.empty()) {
+    const std::string ext = std::filesystem::path(c.imported->file).extension().string();
+    if (ext != ".csv" && ext != ".geo")
+      fail("import.format: cannot tell the format of '{}' from its extension; give \"csv\" or \"esys\"",
+           c.imported->file);
+  }
   const auto n = static_cast<std::int64_t>(c.particles.size());
   std::set<std::pair<std::int64_t, std::int64_t>> bonded;
   for (std::size_t b = 0; b < c.bonds.size(); ++b) {
@@ -626,7 +671,7 @@ void check_consistency(const Config& c, std::string_view source_name) {
       fail("bond.pair[{}]: particles {} and {} are already bonded", b, bond.i, bond.j);
   }
 
-  if (!c.lattice && !c.box) {
+  if (!c.lattice && !c.packing && !c.imported && !c.box) {
     if (c.boundary_x == Boundary::periodic)
       fail("boundary.box: required when boundary.x is \"periodic\" and there is no [lattice]");
     if (c.boundary_y == Boundary::periodic)
@@ -687,7 +732,8 @@ void check_consistency(const Config& c, std::string_view source_name) {
     fail("bond.weibull_shape: needs bond.eps_c (the mean of the drawn critical strains)");
   if (c.fault) {
     const FaultConfig& f = *c.fault;
-    if (!c.lattice) fail("fault: splits a [lattice]; give a [lattice] table");
+    if (!c.lattice && !c.packing && !c.imported)
+      fail("fault: splits a [lattice], [packing] or [import]; give one of them");
     if (c.boundary_x != Boundary::periodic)
       fail("fault: the interface is periodic in x; set boundary.x = \"periodic\"");
     if (c.boundary_y != Boundary::free)
@@ -817,6 +863,21 @@ void convert_units(toml::table& table, const std::string& schema_prefix, const s
   }
 }
 
+// import.file is relative to the scenario file; it is made absolute once, so that the resolved
+// scenario (provenance, checkpoints) names the same file wherever it is read from.
+void resolve_import_path(toml::table& doc, std::string_view source_name) {
+  toml::table* t = doc["import"].as_table();
+  if (!t || !(*t)["file"].is_string()) return;
+  namespace fs = std::filesystem;
+  const fs::path file((*t)["file"].as_string()->get());
+  if (file.is_absolute()) return;
+  std::error_code ec;
+  const fs::path base = fs::path(std::string(source_name)).parent_path();
+  fs::path full = fs::absolute(base / file, ec);
+  if (ec) full = base / file;
+  t->insert_or_assign("file", full.lexically_normal().string());
+}
+
 std::string single_line(std::string_view s) {
   std::string out(s);
   std::ranges::replace(out, '\n', ' ');
@@ -838,6 +899,7 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
   const UnitScales units = unit_scales(doc);
   convert_units(doc, "", "", units);
   validate_document(doc);
+  resolve_import_path(doc, source_name);
   if (doc.contains("stage") && doc.at_path("time.steps"))
     fail("time.steps: not used when [[stage]] entries are given (each stage has its steps)");
 

@@ -92,6 +92,10 @@ constexpr SectionDoc section_docs[] = {
     {"lattice",
      "A triangular lattice of identical particles, rows along the first bond direction. "
      "Give either this table or [[particle]] entries, not both; an empty [lattice] uses the defaults."},
+    {"packing",
+     "The random lattice (MODEL.md section 1): a dense random packing of discs with radii in a range, filling a region (walled along free boundaries, periodic along periodic ones; the region is then the cell), relaxed until no pair overlaps more than `overlap`, and bonded to its nearest neighbours: every pair whose gap r - R_i - R_j is below `bond_gap`, then the next-closest pairs until the mean coordination reaches `coordination` (central springs at 4 are nearly floppy). Each bond rests at its length at creation; a broken pair touches at min(R_i + R_j, bond r0). Deterministic from the seed. Give one of [lattice], [packing], [import] or [[particle]]."},
+    {"import",
+     "Particles and bonds read from a file. format = \"esys\": an ESyS-Particle geometry file (LSMGeometry 1.2: BoundingBox, PeriodicBoundaries, Dimension 2D, the particle block `x y z radius id tag`, the BeginConnect block `id1 id2 tag`); tag becomes the particle's tags. format = \"csv\": a header naming the columns x, y, radius and optionally mass, vx, vy, tags, id, then one particle per line; bonds in the same file after a line `bonds` with columns i, j (particle ids, or row numbers from 0 without an id column). Bonds rest at their length in the file. A malformed file stops with its name and line number."},
     {"particle[]", "One entry per particle, for scenarios that list their particles explicitly."},
     {"bond", "Properties shared by all bonds."},
     {"bond.pair[]", "One entry per bond between listed particles (indices into [[particle]], from 0)."},
@@ -125,7 +129,7 @@ constexpr SectionDoc section_docs[] = {
 const std::vector<KeyDef>& scenario_schema() {
   static const std::vector<KeyDef> schema = {
       text("name", "", "run name, used to label output").absent_means("file name stem"),
-      integer("seed", none, "1", "random seed (initial velocities, bond-strength disorder, fault profile)").at_least(0),
+      integer("seed", none, "1", "random seed (initial velocities, bond-strength disorder, fault profile, random packing)").at_least(0),
 
       integer("lattice.nx", none, "16", "particles per row").at_least(1).at_most(10'000'000),
       integer("lattice.ny", none, "16", "number of rows").at_least(1).at_most(10'000'000),
@@ -133,6 +137,27 @@ const std::vector<KeyDef>& scenario_schema() {
       number("lattice.angle", "degree", "0.0", "direction of the first bond, counter-clockwise from +x"),
       number("lattice.mass", mass, "1.0", "mass of every particle").above(0),
       numbers("lattice.origin", 2, length, "[0.0, 0.0]", "position [x, y] of the first particle"),
+
+      choice("packing.type", {"random"}, "\"random\"", "how the packing is made: random discs relaxed apart"),
+      numbers("packing.region", 4, length, "", "[xmin, ymin, xmax, ymax] filled by the packing").required(),
+      numbers("packing.radius", 2, length, "[0.4, 0.6]", "[smallest, largest] radius").above(0),
+      choice("packing.distribution", {"uniform", "log-uniform"}, "\"uniform\"", "distribution of the radii in their range"),
+      number("packing.solid_fraction", none, "0.84",
+             "target area of the discs over the region's (about 0.84 is the densest a random packing reaches; above, the discs shrink until they fit)")
+          .above(0.1).at_most(0.9),
+      number("packing.overlap", none, "0.01", "largest overlap (R_i+R_j-r)/(R_i+R_j) of any pair after the relaxation").above(0).at_most(0.1),
+      number("packing.bond_gap", length, "0.05", "bond every pair whose gap r - R_i - R_j is below this"),
+      number("packing.coordination", none, "5.5",
+             "then bond the next-closest pairs until the mean coordination (2 bonds / particles) reaches this (0: bond_gap alone)")
+          .at_least(0).at_most(8),
+      number("packing.mass", mass, "1.0", "mass of a disc of radius 1/2; a disc of radius R has mass * (2R)^2").above(0),
+      integer("packing.max_iterations", none, "20000", "iterations of the relaxation at most").at_least(1),
+
+      text("import.file", "", "the file, relative to the scenario file").required(),
+      choice("import.format", {"csv", "esys"}, "", "file format").absent_means("from the extension: .csv is csv, .geo is esys"),
+      number("import.mass", mass, "1.0", "mass of a disc of radius 1/2 when the file gives none; a disc of radius R has mass * (2R)^2").above(0),
+      number("import.bond_gap", length, "", "also bond every pair whose gap r - R_i - R_j is below this")
+          .absent_means("only the file's bonds"),
 
       number("particle[].x", length, "", "x of the centre").required(),
       number("particle[].y", length, "", "y of the centre").required(),
@@ -148,7 +173,7 @@ const std::vector<KeyDef>& scenario_schema() {
       number("bond.eps_c", none, "", "critical strain at which a bond breaks")
           .above(0)
           .absent_means("none (unbreakable)"),
-      flag("bond.lattice", "true", "bond every nearest-neighbour pair of the [lattice]"),
+      flag("bond.lattice", "true", "bond every nearest-neighbour pair of the [lattice], or the neighbours of the [packing]"),
       number("bond.weibull_shape", none, "",
              "Weibull shape m of the bonds' eps_c, drawn from the seed with mean bond.eps_c "
              "(scale eps_c / Gamma(1 + 1/m))")

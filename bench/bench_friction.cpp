@@ -3,7 +3,7 @@
 //   bench_friction [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU]
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
-//                  [--wall-mu MU] [--radius-spread S] [--trace 1]
+//                  [--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -48,6 +48,7 @@
 #include <vector>
 
 #include "lsm/core/error.hpp"
+#include "lsm/model/build.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
@@ -64,6 +65,7 @@ struct Options {
   double radius_spread = 0;    // radii r0/2 (1 + spread u), u uniform in [-1, 1]
   double tolerance = -1;       // < 0: Config's default
   long long max_sweeps = -1, polish_max = -1;
+  bool line_solves = true;     // FrictionParams::line_solves
   bool trace = false;          // print every timed step of the friction run
   std::string only;            // "", "friction" or "frictionless"
 };
@@ -73,7 +75,7 @@ struct Options {
                "usage: %s [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU] "
                "[--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V] "
                "[--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless] "
-               "[--wall-mu MU] [--radius-spread S] [--trace 1]\n",
+               "[--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]\n",
                argv0);
   std::exit(2);
 }
@@ -113,6 +115,7 @@ Options parse(int argc, char** argv) {
       else if (k == "--max-sweeps") o.max_sweeps = n;
       else if (k == "--polish-max") o.polish_max = n;
       else if (k == "--trace") o.trace = n != 0;
+      else if (k == "--line-solves") o.line_solves = n != 0;
       else usage(argv[0]);
     }
     if (end == v || *end != '\0') usage(argv[0]);
@@ -232,7 +235,10 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   using clock = std::chrono::steady_clock;
   RunResult r;
   r.ran = true;
-  lsm::Simulation sim = lsm::make_simulation(packing_config(o, mu));
+  const lsm::Config cfg = packing_config(o, mu);
+  lsm::StepParams params = lsm::step_params(cfg);
+  params.friction.line_solves = o.line_solves;
+  lsm::Simulation sim(lsm::build_model(cfg), params);
   r.particles = sim.model().particles.size();
   for (int w = 0; w < o.warmup; ++w) sim.step(false);
   const lsm::PhaseTimes ph0 = sim.phase_times();

@@ -10,11 +10,13 @@ namespace lsm {
 void FrictionContacts::clear() {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->clear();
   i.clear(); j.clear(); prior.clear(); next_prior.clear(); state.clear();
+  lines_fresh = false;
 }
 
 void FrictionContacts::resize(std::size_t n) {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->resize(n);
   i.resize(n); j.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
+  lines_fresh = false;
 }
 
 void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n, double ms,
@@ -22,6 +24,7 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
   i.push_back(pi); j.push_back(pj); tx.push_back(t_x); ty.push_back(t_y); normal.push_back(n);
   mu_s.push_back(ms); mu_d.push_back(md); other_u.push_back(ou); prior.push_back(pr);
   u_start.push_back(us); force.push_back(warm);
+  lines_fresh = false;
 }
 
 namespace {
@@ -102,6 +105,11 @@ struct Solver {
     double* __restrict force = c.force.data();
     double* __restrict ux = vx;
     double* __restrict uy = vy;
+    // Lines whose contacts moved get the next line pass (a slow mode moves by little per sweep,
+    // so any change counts; lines already at rest are skipped).
+    const bool mark = p.line_solves && c.lines_fresh;
+    const std::int32_t* __restrict line_of = mark ? c.lines.line_of.data() : nullptr;
+    std::uint8_t* __restrict dirty = mark ? c.scratch_dirty.data() : nullptr;
     for (int it = 0; it < count; ++it) {
       double change = 0;
       for (std::size_t k = 0; k < n; ++k) {
@@ -123,14 +131,122 @@ struct Solver {
             uy[a] -= mob[a] * df * ty[k];
           }
           force[k] = f;
-          change = std::max(change, std::abs(df) * wk);
+          const double moved = std::abs(df) * wk;
+          change = std::max(change, moved);
+          if (mark && line_of[k] >= 0) dirty[line_of[k]] = 1;
         }
       }
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
+      if (p.line_solves) line_pass();
     }
     return false;
+  }
+
+  // A contact the line solves may move: held before the kick, strictly inside its bound (its
+  // local rule is then u = 0, a linear equation).
+  bool line_free(std::int32_t k) const {
+    return c.prior[k] == 0 && w[k] > 0 && std::abs(c.force[k]) < at_bound * hold[k];
+  }
+
+  // Line Gauss-Seidel: along every line that the last sweep moved, each run of free contacts is
+  // solved exactly for u = 0 with the other contacts' forces fixed (a tridiagonal system, the
+  // run's particles being shared by consecutive contacts only). The step is cut where a contact
+  // meets its bound, which then splits the run, and the parts are solved again. Each step
+  // minimises Phi over its run, so, like the sweeps, it only lowers Phi; the sweeps after it
+  // judge convergence.
+  void line_pass() {
+    ContactLines& L = c.lines;
+    std::uint8_t* dirty;
+    if (!c.lines_fresh) {  // first line pass on these contacts: every line
+      L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
+      c.lines_fresh = true;
+      c.scratch_segment.resize(L.longest);
+      c.scratch_couple.resize(L.longest);
+      c.scratch_c.resize(L.longest);
+      c.scratch_d.resize(L.longest);
+      c.scratch_dirty.assign(L.count(), 1);
+    }
+    dirty = c.scratch_dirty.data();
+    const std::uint32_t turn = c.line_turn++;
+    std::int32_t* seg = c.scratch_segment.data();
+    double* cp = c.scratch_couple.data();
+    for (std::size_t l = 0; l < L.count(); ++l) {
+      if (!dirty[l]) continue;
+      dirty[l] = 0;
+      const std::int32_t b = L.start[l], e = L.start[l + 1], m = e - b;
+      const bool ring = L.closed[l];
+      // Runs of free contacts, in line order from position z (a ring is scanned from a contact
+      // that is not free, or opened at a turning position when all are).
+      std::int32_t z = 0;
+      bool all_free = ring;
+      if (ring)
+        for (std::int32_t q = 0; q < m && all_free; ++q)
+          if (!line_free(L.order[b + q])) { z = q; all_free = false; }
+      if (all_free) z = static_cast<std::int32_t>(turn % static_cast<std::uint32_t>(m));
+      std::int32_t len = 0;
+      auto flush = [&] {
+        if (len >= 2) solve_run(seg, cp, len);
+        len = 0;
+      };
+      const std::int32_t first = ring ? 1 : 0;  // a ring's scan starts after z, which ends it
+      for (std::int32_t s = first; s < m; ++s) {
+        const std::int32_t q = b + (z + s) % m;
+        const std::int32_t k = L.order[q];
+        if (!line_free(k)) { flush(); continue; }
+        seg[len] = k;
+        // W to the next contact of the line, through their shared particle (unused for the last)
+        if (s + 1 < m || ring) {
+          const std::int32_t d = L.order[b + (z + s + 1) % m];
+          const Index p = L.through[q];
+          const double sk = c.j[k] == p ? 1.0 : -1.0, sd = c.j[d] == p ? 1.0 : -1.0;
+          cp[len] = sk * sd * mob[p] * (c.tx[k] * c.tx[d] + c.ty[k] * c.ty[d]);
+        }
+        ++len;
+      }
+      flush();
+    }
+  }
+
+  // Exact solve of W_RR df = -u_R on a run (Thomas algorithm), cut at the first bound; a contact
+  // stopped on its bound splits the run and the parts are solved again (a few times at most).
+  void solve_run(std::int32_t* seg, double* cp, std::int32_t len, int depth = 0) {
+    double* cc = c.scratch_c.data();
+    double* dd = c.scratch_d.data();
+    double prev_c = 0, prev_d = 0;
+    for (std::int32_t t = 0; t < len; ++t) {
+      const std::int32_t k = seg[t];
+      const double lower = t > 0 ? cp[t - 1] : 0.0;
+      const double denom = w[k] - lower * prev_c;
+      if (!(denom > 0)) return;  // not positive definite by round-off: leave it to the sweeps
+      prev_c = t + 1 < len ? cp[t] / denom : 0.0;
+      prev_d = (-rel_u(static_cast<std::size_t>(k)) - lower * prev_d) / denom;
+      cc[t] = prev_c;
+      dd[t] = prev_d;
+    }
+    for (std::int32_t t = len - 1; t-- > 0;) dd[t] -= cc[t] * dd[t + 1];
+    double alpha = 1.0;
+    std::int32_t block = -1;
+    for (std::int32_t t = 0; t < len; ++t) {
+      const std::int32_t k = seg[t];
+      const double f = c.force[k], nf = f + dd[t], H = hold[k];
+      if (nf > H && dd[t] > 0 && (H - f) < alpha * dd[t]) { alpha = (H - f) / dd[t]; block = t; }
+      if (nf < -H && dd[t] < 0 && (-H - f) > alpha * dd[t]) { alpha = (-H - f) / dd[t]; block = t; }
+    }
+    if (!std::isfinite(alpha)) return;
+    for (std::int32_t t = 0; t < len; ++t) {
+      const std::int32_t k = seg[t];
+      double step = alpha * dd[t];
+      if (t == block) step = (dd[t] > 0 ? hold[k] : -hold[k]) - c.force[k];
+      if (step != 0) {
+        apply(static_cast<std::size_t>(k), step);
+        c.force[k] += step;
+      }
+    }
+    if (block < 0 || depth >= 3) return;
+    if (block >= 2) solve_run(seg, cp, block, depth + 1);
+    if (len - block - 1 >= 2) solve_run(seg + block + 1, cp + block + 1, len - block - 1, depth + 1);
   }
 
   // The exact solve. With the holding bounds fixed (one pass), the local rule of every contact is
@@ -495,11 +611,17 @@ struct Solver {
     return changed;
   }
 
-  void classify(double h, FrictionStats& st) {
+  // The end states and heat; returns the largest local-rule residual (the velocity change a
+  // sweep would still make at any contact), which certifies the solve: a sweep's changes bound
+  // its contacts' residuals only before the later contacts of the same sweep move them.
+  double classify(double h, FrictionStats& st) {
+    double worst = 0;
+    for (int q = 0; q < contact_state_count; ++q) st.counts[q] = 0;
     for (std::size_t k = 0; k < c.size(); ++k) {
       const double u = rel_u(k), f = c.force[k], dyn = c.mu_d[k] * c.normal[k];
       const int s = c.prior[k];
       c.u_end[k] = u;
+      if (w[k] > 0) worst = std::max(worst, std::abs(local_force(k, u - w[k] * f) - f) * w[k]);
       ContactState state;
       double heat = 0;
       std::int8_t next;
@@ -544,6 +666,7 @@ struct Solver {
       c.next_prior[k] = next;
       ++st.counts[static_cast<int>(state)];
     }
+    return worst;
   }
 };
 
@@ -559,6 +682,10 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.u_end.resize(n);
   if (n == 0) return st;
   Solver s(c, vx, vy, mobility);
+  // Lines built on an earlier kick serve while the same pairs touch.
+  if (params.line_solves && !c.lines_fresh && c.lines.built_on(n, c.i.data(), c.j.data()))
+    c.lines_fresh = true;
+  if (c.lines_fresh) std::fill(c.scratch_dirty.begin(), c.scratch_dirty.end(), 0);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   for (std::size_t k = 0; k < n; ++k) {
     may_release = may_release || c.mu_s[k] > c.mu_d[k];
@@ -569,6 +696,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     c.force[k] = s.w[k] > 0 ? std::clamp(c.force[k], -wmax, wmax) : 0.0;
     if (c.force[k] != 0) s.apply(k, c.force[k]);
   }
+  for (int round = 0;; ++round) {
   for (;;) {
     ++st.passes;
     // Sweeps settle most contacts quickly (a warm-started quasi-static kick takes a few) but crawl
@@ -589,7 +717,11 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     if (!may_release || !s.release_at_static_limit()) break;
     if (st.passes > 64) { st.converged = false; break; }
   }
-  s.classify(h, st);
+    const double worst = s.classify(h, st);
+    if (!st.converged) break;
+    if (worst <= params.tolerance) { st.residual = worst; break; }
+    if (round >= 100) { st.residual = worst; st.converged = false; break; }
+  }
   return st;
 }
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "lsm/core/particles.hpp"
+#include "lsm/friction/contact_lines.hpp"
 
 namespace lsm {
 
@@ -34,6 +35,14 @@ struct FrictionContacts {
 
   // Solver scratch, kept so that a solve allocates nothing once sizes settle.
   std::vector<double> scratch_w, scratch_hold;
+  // Lines of contacts for the line solves, built when first needed, and kept while the same pairs
+  // touch (clear, resize and add mark them for a check against the pairs they were built on).
+  ContactLines lines;
+  bool lines_fresh = false;
+  std::uint32_t line_turn = 0;                     // where a ring is opened, turning each pass
+  std::vector<std::uint8_t> scratch_dirty;         // per line: a contact moved by > tolerance
+  std::vector<std::int32_t> scratch_segment;
+  std::vector<double> scratch_couple, scratch_c, scratch_d;
 
   std::size_t size() const { return i.size(); }
   void clear();
@@ -45,6 +54,7 @@ struct FrictionContacts {
 struct FrictionParams {
   double tolerance = 1e-11;       // on end velocities, r0/sqrt(m/k)
   int max_sweeps = 2000;          // Gauss-Seidel sweeps per pass
+  bool line_solves = true;        // exact solves of held chains (ContactLines) between sweeps
   std::size_t polish_max = 4096;  // exact solve (active-set Newton) between sweep batches when at
                                   // most this many contacts are off their bounds (0: never)
 };

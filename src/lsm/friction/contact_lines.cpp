@@ -1,0 +1,119 @@
+#include "lsm/friction/contact_lines.hpp"
+
+#include <algorithm>
+
+namespace lsm {
+
+bool ContactLines::built_on(std::size_t n, const Index* i, const Index* j) const {
+  return built_i.size() == n && std::equal(built_i.begin(), built_i.end(), i) &&
+         std::equal(built_j.begin(), built_j.end(), j);
+}
+
+void ContactLines::build(std::size_t n, const Index* i, const Index* j, const double* tx,
+                         const double* ty, double straight, std::size_t min_length) {
+  built_i.assign(i, i + n);
+  built_j.assign(j, j + n);
+  start.clear();
+  order.clear();
+  through.clear();
+  closed.clear();
+  line_of.assign(n, -1);
+  longest = 0;
+  Index np = 0;
+  for (std::size_t c = 0; c < n; ++c) np = std::max({np, i[c] + 1, j[c] + 1});
+  // Each particle's particle-pair contacts (counting sort), with the direction from the particle
+  // to the other one: -e from j, +e from i, e = (ty, -tx).
+  first.assign(static_cast<std::size_t>(np) + 1, 0);
+  auto joins = [&](std::size_t c) { return i[c] >= 0; };  // i < 0: a wall
+  for (std::size_t c = 0; c < n; ++c)
+    if (joins(c)) { ++first[i[c] + 1]; ++first[j[c] + 1]; }
+  for (Index p = 0; p < np; ++p) first[p + 1] += first[p];
+  const auto total = static_cast<std::size_t>(first[np]);
+  members.resize(total);
+  out_x.resize(total);
+  out_y.resize(total);
+  stamp.assign(first.begin(), first.end() - 1);  // fill cursor per particle
+  for (std::size_t c = 0; c < n; ++c)
+    if (joins(c)) {
+      const std::int32_t a = stamp[i[c]]++, b = stamp[j[c]]++;
+      members[a] = members[b] = static_cast<std::int32_t>(c);
+      out_x[a] = ty[c]; out_y[a] = -tx[c];
+      out_x[b] = -ty[c]; out_y[b] = tx[c];
+    }
+  auto far = [&](std::int32_t c, Index p) { return j[c] == p ? i[c] : j[c]; };
+  auto side = [&](std::int32_t c, Index p) { return j[c] == p ? 1 : 0; };
+  // The straightest continuation of each member at its particle (as a member slot, -1 for none).
+  best.assign(total, -1);
+  for (Index p = 0; p < np; ++p)
+    for (std::int32_t a = first[p]; a < first[p + 1]; ++a) {
+      double lowest = -straight;
+      for (std::int32_t b = first[p]; b < first[p + 1]; ++b) {
+        if (b == a || far(members[b], p) == far(members[a], p)) continue;  // same pair twice
+        const double cosine = out_x[a] * out_x[b] + out_y[a] * out_y[b];
+        if (cosine < lowest) { lowest = cosine; best[a] = b; }
+      }
+    }
+  // link[2c + side]: the contact continuing c through its i (side 0) or j (side 1) particle.
+  link.assign(2 * n, -1);
+  for (Index p = 0; p < np; ++p)
+    for (std::int32_t a = first[p]; a < first[p + 1]; ++a) {
+      const std::int32_t b = best[a];
+      if (b > a && best[b] == a) {
+        const std::int32_t c = members[a], d = members[b];
+        link[2 * c + side(c, p)] = d;
+        link[2 * d + side(d, p)] = c;
+      }
+    }
+  // Walk the links: open lines from their ends first, then the rings that remain.
+  seen.assign(n, 0);
+  stamp.assign(static_cast<std::size_t>(np), -1);
+  std::int32_t walk_id = 0;
+  auto walk = [&](std::int32_t c, int out) {
+    const std::size_t begin = order.size();
+    ++walk_id;
+    order.push_back(c);
+    seen[c] = 1;
+    stamp[i[c]] = stamp[j[c]] = walk_id;
+    bool ring = false;
+    Index ring_p = 0;
+    std::int32_t cur = c;
+    for (;;) {
+      const std::int32_t d = link[2 * cur + out];
+      if (d < 0) break;
+      const Index p = out == 1 ? j[cur] : i[cur];
+      if (seen[d]) {
+        if (d == c && order.size() - begin > 2) { ring = true; ring_p = p; }
+        break;
+      }
+      const Index q = far(d, p);
+      if (stamp[q] == walk_id) break;  // the line would meet itself: not a chain
+      through.push_back(p);
+      order.push_back(d);
+      seen[d] = 1;
+      stamp[q] = walk_id;
+      out = 1 - side(d, p);
+      cur = d;
+    }
+    through.push_back(ring ? ring_p : -1);
+    const std::size_t length = order.size() - begin;
+    if (length < min_length) {
+      order.resize(begin);
+      through.resize(begin);
+      return;
+    }
+    for (std::size_t q = begin; q < order.size(); ++q) line_of[order[q]] = static_cast<std::int32_t>(closed.size());
+    start.push_back(static_cast<std::int32_t>(begin));
+    closed.push_back(ring ? 1 : 0);
+    longest = std::max(longest, length);
+  };
+  for (std::size_t c = 0; c < n; ++c) {
+    if (seen[c] || !joins(c)) continue;
+    const bool has_i = link[2 * c] >= 0, has_j = link[2 * c + 1] >= 0;
+    if (!has_i || !has_j) walk(static_cast<std::int32_t>(c), has_j ? 1 : 0);
+  }
+  for (std::size_t c = 0; c < n; ++c)
+    if (!seen[c] && joins(c)) walk(static_cast<std::int32_t>(c), 1);
+  start.push_back(static_cast<std::int32_t>(order.size()));
+}
+
+}  // namespace lsm

@@ -1,0 +1,43 @@
+#pragma once
+// Lines of contacts for the friction solve's line (block) Gauss-Seidel: chains of contacts that
+// continue each other straight through a shared particle, like the rows of a packed crystal.
+// Along such a chain the held contacts are coupled as a tridiagonal system (each particle shared
+// by two consecutive contacts), whose slow modes (the chain's force rearranging along its whole
+// length) scalar Gauss-Seidel needs of the order of length^2 sweeps for; solved exactly it takes one.
+#include <cstdint>
+#include <vector>
+
+#include "lsm/core/particles.hpp"
+
+namespace lsm {
+
+struct ContactLines {
+  // Line L holds contacts order[start[L]] ... order[start[L + 1] - 1], consecutive ones sharing
+  // the particle through[q] (for a closed line the last entry is the particle that the last and
+  // the first share; for an open one it is unused). Only topology: the lines stay valid while the
+  // same pairs touch, as the tangents turn (their couplings are taken from the tangents when used).
+  std::vector<std::int32_t> start, order, through;
+  std::vector<std::uint8_t> closed;  // the line is a ring (periodic row)
+  std::vector<std::int32_t> line_of;  // per contact: its line, -1 for none
+  std::size_t longest = 0;
+
+  std::size_t count() const { return closed.size(); }
+
+  // From the contacts (particle ends i, j, i = -1 for a wall, which joins no line; tangents tx,
+  // ty). Contacts continue each other through particle p when each is the other's straightest
+  // continuation there and their directions from p are opposite within 'straight' (cosine); lines
+  // shorter than min_length are left out.
+  void build(std::size_t n, const Index* i, const Index* j, const double* tx, const double* ty,
+             double straight = 0.95, std::size_t min_length = 3);
+  // The lines were built on these same contacts (pairs, in order).
+  bool built_on(std::size_t n, const Index* i, const Index* j) const;
+
+ private:
+  std::vector<Index> built_i, built_j;
+  // Scratch kept between builds, so that a build allocates nothing once sizes settle.
+  std::vector<std::int32_t> first, members, best, link, stamp;
+  std::vector<double> out_x, out_y;
+  std::vector<std::uint8_t> seen;
+};
+
+}  // namespace lsm

@@ -19,7 +19,7 @@ struct ParticleStore {
   std::vector<double> mass, inv_mass, radius;
   std::vector<double> damping;    // viscosity coefficient nu of Eq. (2), per particle
   std::vector<GlobalId> gid;
-  std::vector<std::int32_t> grain;
+  std::vector<std::int32_t> grain;           // grain id from 0, or -1: in no grain
   std::vector<std::uint32_t> tags;          // bit set of group tags
   std::vector<std::int16_t> motion_group;   // free_motion, or index of the plate
   std::vector<std::int32_t> broken_bonds;   // bonds of this particle that broke
@@ -37,7 +37,7 @@ struct ParticleStore {
     x.push_back(px); y.push_back(py); vx.push_back(pvx); vy.push_back(pvy);
     fx.push_back(0); fy.push_back(0);
     mass.push_back(m); inv_mass.push_back(1.0 / m); radius.push_back(r); damping.push_back(0);
-    gid.push_back(id); grain.push_back(0); tags.push_back(tag_bits);
+    gid.push_back(id); grain.push_back(-1); tags.push_back(tag_bits);
     motion_group.push_back(free_motion); broken_bonds.push_back(0); heat.push_back(0);
     index_of.emplace(id, i);
     ++n_owned;

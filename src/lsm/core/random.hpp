@@ -12,6 +12,9 @@ enum class RandomStream : std::uint64_t {
   bond_strength = 2,
   packing_radius = 11,    // the random lattice's radii, keyed by draw number
   packing_position = 12,  // its initial positions, keyed by 2 k and 2 k + 1
+  grain_size = 20,        // grain sizes, keyed by draw number
+  grain_shape = 21,       // each grain's aspect, angle and roughness
+  grain_order = 22,       // the seeds' tie-break key, by global id
 };
 
 inline std::uint64_t splitmix64(std::uint64_t z) {

@@ -158,7 +158,10 @@ class Fracture final : public Experiment {
     for (Index i : bottom.members) bottom_inner = std::max(bottom_inner, p.y[i]);
     length0_ = top_inner - bottom_inner;
     // A lattice of nx particles per row is nx r0 wide (its area per particle is sqrt(3)/2 r0^2).
-    width_ = c_.lattice ? c_.lattice->nx * c_.lattice->spacing : xmax - xmin + m.typical_spacing;
+    // A lattice cut to a region (any angle) fills it, so its width is the region's.
+    width_ = c_.lattice && c_.lattice->region ? (*c_.lattice->region)[2] - (*c_.lattice->region)[0]
+             : c_.lattice                     ? c_.lattice->nx * c_.lattice->spacing
+                                              : xmax - xmin + m.typical_spacing;
     sense_ = f_.strain_rate > 0 ? 1.0 : -1.0;
 
     const std::vector<std::string> series_columns{"step", "time", "strain_axial", "stress_axial", "broken_bonds"};

@@ -14,6 +14,7 @@
 #include "lsm/core/random.hpp"
 #include "lsm/model/fault.hpp"
 #include "lsm/model/import.hpp"
+#include "lsm/model/grains.hpp"
 #include "lsm/model/lattice.hpp"
 #include "lsm/model/packing.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
@@ -69,9 +70,10 @@ void make_box(Model& m, const Config& c, const std::optional<std::array<double, 
 // Critical strain of the bond between particles a and b: bond.eps_c, or with bond.weibull_shape m
 // a Weibull draw of shape m and scale eps_c / Gamma(1 + 1/m) (so its mean is eps_c), by inverse
 // CDF from a uniform keyed by the pair's global ids (independent of the order bonds are made in).
-double bond_eps_c(const Config& c, GlobalId a, GlobalId b) {
-  if (!c.bond_weibull_shape) return c.bond_eps_c;
-  const double shape = *c.bond_weibull_shape, scale = c.bond_eps_c / std::tgamma(1.0 + 1.0 / shape);
+// Grains' bond classes use the same draw with their own mean.
+double bond_eps_c(const Config& c, GlobalId a, GlobalId b, double mean) {
+  if (!c.bond_weibull_shape || !std::isfinite(mean)) return mean;
+  const double shape = *c.bond_weibull_shape, scale = mean / std::tgamma(1.0 + 1.0 / shape);
   const double u = uniform_open(c.seed, RandomStream::bond_strength, pair_key(a, b));
   return scale * std::pow(-std::log1p(-u), 1.0 / shape);
 }
@@ -84,7 +86,7 @@ void add_bond_at_rest(Model& m, const Config& c, Index i, Index j) {
   dx += ix * m.box.length[0];
   dy += iy * m.box.length[1];
   const double r0 = std::sqrt(dx * dx + dy * dy);
-  m.bonds.add(i, j, ix, iy, r0, c.bond_k, cut_distance(r0, bond_eps_c(c, p.gid[i], p.gid[j])));
+  m.bonds.add(i, j, ix, iy, r0, c.bond_k, cut_distance(r0, bond_eps_c(c, p.gid[i], p.gid[j], c.bond_eps_c)));
 }
 
 void wrap_into_box(Model& m) {  // pair searches need positions inside the box on periodic axes
@@ -125,7 +127,7 @@ void bond_neighbours(Model& m, const Config& c, double gap, double coordination,
     const Index i = near.i[q], j = near.j[q];
     if (!skip.empty() && skip.contains(std::minmax(i, j))) continue;
     m.bonds.add(i, j, near.image_x[q], near.image_y[q], gaps[q] + p.radius[i] + p.radius[j], c.bond_k,
-                cut_distance(gaps[q] + p.radius[i] + p.radius[j], bond_eps_c(c, p.gid[i], p.gid[j])));
+                cut_distance(gaps[q] + p.radius[i] + p.radius[j], bond_eps_c(c, p.gid[i], p.gid[j], c.bond_eps_c)));
   }
 }
 
@@ -149,7 +151,7 @@ void make_bonds(Model& m, const Config& c, const ImportedPacking* imported) {
     const PairList near = NeighbourList::all_pairs_within(p, m.box, s * (1.0 + 1e-6));
     for (std::size_t q = 0; q < near.size(); ++q)
       m.bonds.add(near.i[q], near.j[q], near.image_x[q], near.image_y[q], s, c.bond_k,
-                  cut_distance(s, bond_eps_c(c, p.gid[near.i[q]], p.gid[near.j[q]])));
+                  cut_distance(s, bond_eps_c(c, p.gid[near.i[q]], p.gid[near.j[q]], c.bond_eps_c)));
   }
   for (std::size_t q = 0; q < c.bonds.size(); ++q) {
     const BondSpec& b = c.bonds[q];
@@ -159,12 +161,32 @@ void make_bonds(Model& m, const Config& c, const ImportedPacking* imported) {
     dx += ix * m.box.length[0];
     dy += iy * m.box.length[1];
     const double r0 = std::sqrt(dx * dx + dy * dy);  // a listed bond rests at its initial length
-    const double k = b.k.value_or(c.bond_k), eps = b.eps_c.value_or(bond_eps_c(c, p.gid[i], p.gid[j]));
+    const double k = b.k.value_or(c.bond_k), eps = b.eps_c.value_or(bond_eps_c(c, p.gid[i], p.gid[j], c.bond_eps_c));
     if (!(k > 0)) throw InputError(fmt::format("bond[{}].k: must be > 0, got {}", q, k));
     if (!(eps > 0)) throw InputError(fmt::format("bond[{}].eps_c: must be > 0, got {}", q, eps));
     m.bonds.add(i, j, ix, iy, r0, k, cut_distance(r0, eps));
   }
-  if (c.fault) split_at_fault(m, make_fault_profile(*c.fault, m.box, c.seed), c.fault->gouge_thickness);
+  const bool gouge_grains = c.grains && c.grains->fill == GrainFill::gouge;
+  if (c.fault) {
+    GougeGrains hook;
+    if (gouge_grains)
+      hook = [&](Model& model, const std::vector<char>& gouge) { make_grains(model, gouge, *c.grains, c.seed); };
+    split_at_fault(m, make_fault_profile(*c.fault, m.box, c.seed), c.fault->gouge_thickness, hook);
+  }
+  if (c.grains) {
+    const GrainConfig& g = *c.grains;
+    if (g.fill == GrainFill::block) {
+      std::vector<char> eligible(p.size(), 0);
+      for (std::size_t k = 0; k < p.size(); ++k) {
+        const bool inside = !g.region || (p.x[k] >= (*g.region)[0] && p.x[k] <= (*g.region)[2] &&
+                                          p.y[k] >= (*g.region)[1] && p.y[k] <= (*g.region)[3]);
+        eligible[k] = inside && !(p.tags[k] & tag_gouge);
+      }
+      make_grains(m, eligible, g, c.seed);
+    }
+    set_grain_bonds(m, g, c.bond_k, c.bond_eps_c,
+                    [&](GlobalId a, GlobalId b, double mean) { return bond_eps_c(c, a, b, mean); });
+  }
   m.initial_bonds = static_cast<std::int64_t>(m.bonds.size());
 }
 

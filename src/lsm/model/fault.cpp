@@ -95,7 +95,8 @@ struct Components {  // union-find over particles
 
 }  // namespace
 
-FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_thickness) {
+FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_thickness,
+                          const GougeGrains& gouge_grains) {
   ParticleStore& p = m.particles;
   const std::size_t n = p.size();
   const double half = 0.5 * gouge_thickness;
@@ -107,8 +108,6 @@ FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_th
                  : d < 0                                    ? tag_lower_block
                                                             : tag_upper_block;
   }
-  // Grains come in a later issue: they will replace the gouge particles here (the tag_gouge set).
-
   // A bond stays if both ends are in one block and no point of its segment is across the interface
   // (16 points: a bond can dip through a narrow peak of the profile with both ends on one side).
   const BondList& b = m.bonds;
@@ -146,8 +145,21 @@ FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_th
       }
   }
 
+  // Grains of the gouge: cut along the bonds while they are all there; a bond inside the gouge stays
+  // for the grains to class (inside one grain, or between two).
+  if (gouge_grains) {
+    std::vector<char> gouge(n, 0);
+    for (std::size_t k = 0; k < n; ++k) gouge[k] = (p.tags[k] & tag_gouge) != 0;
+    gouge_grains(m, gouge);
+  }
+
   BondList kept;
   for (std::size_t q = 0; q < b.size(); ++q) {
+    const bool in_gouge = (p.tags[b.i[q]] & tag_gouge) && (p.tags[b.j[q]] & tag_gouge);
+    if (gouge_grains && in_gouge) {
+      kept.add(b.i[q], b.j[q], b.image_x[q], b.image_y[q], b.r0[q], b.k[q], b.r_cut[q]);
+      continue;
+    }
     if (!keep[q] || (p.tags[b.i[q]] & tag_gouge) || (p.tags[b.j[q]] & tag_gouge)) {
       ++out.bonds_removed;
       continue;

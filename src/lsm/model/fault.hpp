@@ -3,6 +3,7 @@
 // y = y0 + h(x), h periodic over the box length, with an optional unbonded gouge band around it.
 // Experiments find the blocks and the gouge by the tag bits below.
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "lsm/core/box.hpp"
@@ -48,6 +49,11 @@ struct FaultSplit {
 // the interface at most gouge_thickness / 2), removes every bond that joins different blocks,
 // touches a gouge particle or whose segment crosses the interface, then moves any piece of a block
 // not bonded to the block's largest piece into the gouge, so that each block is one connected body.
-FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_thickness);
+// With `gouge_grains` (the hook for [grains] fill = "gouge"), it is called with the gouge set
+// (gouge[k] != 0) while the lattice bonds are all there, to cut the gouge into grains; bonds
+// between two gouge particles are then kept, for the grains to class (model/grains.cpp).
+using GougeGrains = std::function<void(Model& m, const std::vector<char>& gouge)>;
+FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_thickness,
+                          const GougeGrains& gouge_grains = {});
 
 }  // namespace lsm

@@ -1,6 +1,7 @@
 #pragma once
 // Regular triangular lattice (MODEL.md section 1): rows of nx particles, spacing r0, odd rows
-// shifted by r0/2, rotated by `angle_deg` about the origin.
+// shifted by r0/2, rotated by `angle_deg` about the origin; or, with a region, the sites of that
+// lattice (continued in every direction) whose centres lie inside the rectangle.
 #include "lsm/core/box.hpp"
 #include "lsm/core/particles.hpp"
 #include "lsm/scenario/config.hpp"

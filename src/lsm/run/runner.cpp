@@ -14,6 +14,7 @@
 #include "lsm/model/build.hpp"
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/output/files.hpp"
+#include "lsm/output/grains_csv.hpp"
 #include "lsm/experiment/series.hpp"
 #include "lsm/output/vtk.hpp"
 #include "lsm/scenario/scenario.hpp"
@@ -51,7 +52,7 @@ Simulation make_simulation(const Config& c, Experiment* experiment) {
 namespace {
 
 std::string summary_json(const Config& c, const Simulation& sim, const EnergyBalance& bal,
-                         double wall, int threads, Experiment& experiment) {
+                         double wall, int threads, Experiment& experiment, GrainsCsv& grains) {
   toml::table t;
   t.insert("experiment", c.experiment);
   t.insert("particles", static_cast<std::int64_t>(sim.model().particles.n_owned));
@@ -112,6 +113,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
     }
   }
   t.insert("provenance", std::move(prov));
+  grains.summarise(sim.model(), ts, t);
   experiment.finish(sim, t);
   std::ostringstream os;
   os << toml::json_formatter{t} << "\n";
@@ -220,6 +222,8 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   auto last_progress = start;
   ContactsCsv contacts_csv(o.out_dir / "contacts.csv", resumed != nullptr);
   PlatesCsv plates_csv(o.out_dir / "plates.csv", sim.model(), resumed != nullptr);
+  // Grains are measured against the model as built (rebuilt from the scenario on resume).
+  GrainsCsv grains_csv(o.out_dir / "grains.csv", resumed ? build_model(c) : sim.model(), resumed != nullptr);
   experiment->start(sim);
   // Totals at the last contacts.csv row.
   FrictionTotals reported = resumed ? resumed->progress.reported : FrictionTotals{};
@@ -263,12 +267,14 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     energy_csv.flush();
     contacts_csv.flush();
     plates_csv.flush();
+    grains_csv.flush();
     experiment->flush();
     RunProgress pr{balance, reported, std::filesystem::file_size(o.out_dir / "energy.csv"),
                    std::filesystem::file_size(o.out_dir / "contacts.csv"), target,
                    static_cast<std::int64_t>(stage), stage_step, stage_origin, {}};
     std::vector<std::string> others = experiment->files();
     if (plates_csv.active()) others.push_back("plates.csv");
+    if (grains_csv.active()) others.push_back("grains.csv");
     for (const std::string& f : others) pr.files.emplace_back(f, std::filesystem::file_size(o.out_dir / f));
     write_checkpoint(o.out_dir / checkpoint_file_name, c.resolved_toml, sim, pr);
   };
@@ -299,6 +305,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   if (!resumed) {
     sample();
     plates_csv.write(sim, time_scale);
+    grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);
     experiment->sample(sim);
   }
   // Particle snapshots (snapshots/*.vtu and particles.pvd) at step 0 and every snapshot_interval;
@@ -353,6 +360,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     }
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
+      grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);
       experiment->sample(sim);
     }
     if (snapshot_interval > 0 && n % snapshot_interval == 0) snapshot();
@@ -377,9 +385,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   energy_csv.flush();
   contacts_csv.flush();
   plates_csv.flush();
+  grains_csv.flush();
   experiment->flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
-  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, *experiment));
+  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, *experiment, grains_csv));
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
              sim.model().particles.n_owned, wall, o.out_dir.string());
   return exit_ok;

@@ -19,6 +19,9 @@ struct LatticeConfig {
   double angle_deg = 0.0;              // orientation of the first bond direction from +x
   double mass = 1.0;
   std::array<double, 2> origin{0.0, 0.0};
+  // [xmin, ymin, xmax, ymax]: fill this rectangle with the (rotated) lattice instead of nx by ny
+  // rows, so that a lattice at any angle makes a rectangular specimen with flat ends.
+  std::optional<std::array<double, 4>> region;
 };
 
 // [packing]: the random lattice (model/packing.cpp), polydisperse discs filling a region, bonded
@@ -172,6 +175,25 @@ struct FaultConfig {
   double gouge_thickness = 0.0;        // unbonded band |y - y0 - h(x)| <= thickness / 2
 };
 
+enum class GrainSizeLaw { uniform, lognormal, powerlaw };
+enum class GrainFill { block, gouge };
+
+// [grains]: the lattice partitioned into contiguous grains grown from seeds (model/grains.cpp).
+// Sizes are in particles, drawn from a discrete law on [min_size, max_size].
+struct GrainConfig {
+  GrainSizeLaw distribution = GrainSizeLaw::lognormal;
+  double median = 20.0;                // lognormal: median size
+  double sigma = 0.5;                  // lognormal: standard deviation of ln(size)
+  double exponent = 2.0;               // powerlaw: P(size = s) ~ s^-exponent
+  std::int64_t min_size = 3, max_size = 200;
+  double aspect_max = 2.0;             // each grain grows as an ellipse of aspect ratio in [1, aspect_max]
+  GrainFill fill = GrainFill::block;   // block: the lattice (outside any gouge band); gouge: the [fault] gouge band
+  std::optional<std::array<double, 4>> region;  // only particles whose centre is inside (block fill)
+  std::optional<double> intra_k, intra_eps_c;   // bonds inside a grain (absent: bond.k; unbreakable)
+  std::optional<double> inter_k, inter_eps_c;   // bonds between grains (absent: bond.k, bond.eps_c)
+  bool bonded_between = true;          // false: grains touch by repulsion and friction only
+};
+
 struct Config {
   std::string name = "scenario";
   std::uint64_t seed = 1;
@@ -182,6 +204,7 @@ struct Config {
   std::vector<ParticleSpec> particles;   // [[particle]]
   std::vector<BondSpec> bonds;           // [[bond]]
   std::optional<FaultConfig> fault;      // [fault]; absent: the lattice is one block
+  std::optional<GrainConfig> grains;     // [grains]; absent: no grains (every particle's grain is -1)
 
   Boundary boundary_x = Boundary::free;  // [boundary] x
   Boundary boundary_y = Boundary::free;  // [boundary] y

@@ -189,7 +189,7 @@ void validate_table(const toml::table& table, const std::string& schema_prefix, 
 
 // Tables that exist only when the scenario gives them (the others are always filled with defaults).
 bool is_optional_table(std::string_view section) {
-  return section == "lattice" || section == "fault" || section == "packing" || section == "import";
+  return section == "lattice" || section == "fault" || section == "packing" || section == "import" || section == "grains";
 }
 
 void validate_document(const toml::table& doc) {
@@ -393,6 +393,7 @@ Config to_config(const toml::table& r) {
     l.angle_deg = number_of(*lat, "angle");
     l.mass = number_of(*lat, "mass");
     l.origin = numbers_of<2>(*lat, "origin");
+    l.region = maybe_numbers_of<4>(*lat, "region");
   }
   if (const toml::table* t = r["packing"].as_table()) {
     PackingConfig& k = c.packing.emplace();
@@ -443,6 +444,27 @@ Config to_config(const toml::table& r) {
                              .wavelength = number_of(t, "wavelength"),
                              .phase_deg = number_of(t, "phase")});
     });
+  }
+
+  if (const toml::table* g = r["grains"].as_table()) {
+    GrainConfig& grains = c.grains.emplace();
+    const std::string law = text_of(*g, "distribution");
+    grains.distribution = law == "uniform"    ? GrainSizeLaw::uniform
+                          : law == "powerlaw" ? GrainSizeLaw::powerlaw
+                                              : GrainSizeLaw::lognormal;
+    grains.median = number_of(*g, "median");
+    grains.sigma = number_of(*g, "sigma");
+    grains.exponent = number_of(*g, "exponent");
+    grains.min_size = integer_of(*g, "min_size");
+    grains.max_size = integer_of(*g, "max_size");
+    grains.aspect_max = number_of(*g, "aspect_max");
+    grains.fill = text_of(*g, "fill") == "gouge" ? GrainFill::gouge : GrainFill::block;
+    grains.region = maybe_numbers_of<4>(*g, "region");
+    grains.intra_k = maybe_number_of(*g, "intra_k");
+    grains.intra_eps_c = maybe_number_of(*g, "intra_eps_c");
+    grains.inter_k = maybe_number_of(*g, "inter_k");
+    grains.inter_eps_c = maybe_number_of(*g, "inter_eps_c");
+    grains.bonded_between = *(*g)["bonded_between"].value<bool>();
   }
 
   const toml::table& boundary = section_of(r, "boundary");
@@ -745,6 +767,24 @@ void check_consistency(const Config& c, std::string_view source_name) {
     if (f.max_wavelength && *f.max_wavelength < f.min_wavelength)
       fail("fault.max_wavelength: must be >= fault.min_wavelength ({}), got {}", f.min_wavelength,
            *f.max_wavelength);
+  }
+  if (c.lattice && c.lattice->region) {
+    check_rectangle(*c.lattice->region, "lattice.region");
+    if (c.boundary_x == Boundary::periodic || c.boundary_y == Boundary::periodic)
+      fail("lattice.region: a lattice cut to a rectangle has free sides; set boundary.x and boundary.y = \"free\"");
+  }
+  if (c.grains) {
+    const GrainConfig& g = *c.grains;
+    if (g.max_size < g.min_size)
+      fail("grains.max_size: must be >= grains.min_size ({}), got {}", g.min_size, g.max_size);
+    if (g.region) check_rectangle(*g.region, "grains.region");
+    if (g.fill == GrainFill::gouge) {
+      if (!c.fault || !(c.fault->gouge_thickness > 0))
+        fail("grains.fill: \"gouge\" needs a [fault] with gouge_thickness > 0");
+      if (g.region) fail("grains.region: used only with fill = \"block\"");
+    }
+    if (c.bonds.empty() && !(c.lattice && c.lattice_bonds) && !(c.packing && c.lattice_bonds) && !c.imported)
+      fail("grains: grains are grown along bonds; give a [lattice] or [packing] with bond.lattice = true, an [import], or [[bond.pair]] entries");
   }
   if (c.experiment == "fracture" && c.fracture.strain_rate == 0)
     fail("fracture.strain_rate: must not be 0 (> 0 compresses, < 0 pulls)");

@@ -101,6 +101,7 @@ constexpr SectionDoc section_docs[] = {
     {"bond.pair[]", "One entry per bond between listed particles (indices into [[particle]], from 0)."},
     {"fault", "A fault: the [lattice] split into two blocks along the rough interface y = y0 + h(x), h periodic over the box (boundary.x = \"periodic\", boundary.y = \"free\"). Bonds that cross it are removed, so the blocks touch by repulsion and friction only. Particles are tagged: bit 28 lower block, bit 29 upper block, bit 30 gouge (unbonded)."},
     {"fault.mode[]", "One sinusoid of a profile = \"sinusoids\" fault: h(x) += amplitude sin(2 pi x / wavelength + phase)."},
+    {"grains", "Grains (MODEL.md section 6): the lattice, or the gouge band of a [fault], cut into contiguous grains grown from seeds, with sizes (in particles) drawn from the seed. Bonds inside a grain and between grains get their own stiffness and strength. Each particle's grain id (-1: none) is in the snapshots; grains.csv gives each grain's size, centre of mass, rotation and angular velocity and whether it has broken apart."},
     {"boundary", "Boundary conditions of the simulation cell."},
     {"contact", "Repulsion between touching particles that are not bonded."},
     {"friction", "Intrinsic (Coulomb) friction between touching unbonded particles, solved exactly at each half step."},
@@ -129,7 +130,7 @@ constexpr SectionDoc section_docs[] = {
 const std::vector<KeyDef>& scenario_schema() {
   static const std::vector<KeyDef> schema = {
       text("name", "", "run name, used to label output").absent_means("file name stem"),
-      integer("seed", none, "1", "random seed (initial velocities, bond-strength disorder, fault profile, random packing)").at_least(0),
+      integer("seed", none, "1", "random seed (initial velocities, bond-strength disorder, fault profile, random packing, grains)").at_least(0),
 
       integer("lattice.nx", none, "16", "particles per row").at_least(1).at_most(10'000'000),
       integer("lattice.ny", none, "16", "number of rows").at_least(1).at_most(10'000'000),
@@ -137,6 +138,10 @@ const std::vector<KeyDef>& scenario_schema() {
       number("lattice.angle", "degree", "0.0", "direction of the first bond, counter-clockwise from +x"),
       number("lattice.mass", mass, "1.0", "mass of every particle").above(0),
       numbers("lattice.origin", 2, length, "[0.0, 0.0]", "position [x, y] of the first particle"),
+      numbers("lattice.region", 4, length, "",
+              "[xmin, ymin, xmax, ymax]: fill this rectangle with the lattice (any angle; sites of the lattice "
+              "through origin whose centre is inside); nx and ny are then not used")
+          .absent_means("nx by ny rows from origin"),
 
       choice("packing.type", {"random"}, "\"random\"", "how the packing is made: random discs relaxed apart"),
       numbers("packing.region", 4, length, "", "[xmin, ymin, xmax, ymax] filled by the packing").required(),
@@ -208,6 +213,25 @@ const std::vector<KeyDef>& scenario_schema() {
           .required()
           .above(0),
       number("fault.mode[].phase", "degree", "0.0", "phase at x = 0"),
+
+      choice("grains.distribution", {"uniform", "lognormal", "powerlaw"}, "\"lognormal\"",
+             "law of the grain sizes (particles per grain) on [min_size, max_size]: uniform, discretised log-normal, or P(s) ~ s^-exponent"),
+      number("grains.median", none, "20.0", "lognormal: median grain size, in particles").above(0),
+      number("grains.sigma", none, "0.5", "lognormal: standard deviation of ln(size)").above(0),
+      number("grains.exponent", none, "2.0", "powerlaw: P(size = s) proportional to s^-exponent (fractal gouge: about 1.3 to 2)").at_least(0),
+      integer("grains.min_size", none, "3", "smallest grain drawn, in particles").at_least(1),
+      integer("grains.max_size", none, "200", "largest grain drawn, in particles").at_least(1),
+      number("grains.aspect_max", none, "2.0", "each grain grows from its seed as an ellipse of aspect ratio drawn in [1, aspect_max], at a random angle").at_least(1),
+      choice("grains.fill", {"block", "gouge"}, "\"block\"",
+             "what is cut into grains: the lattice (outside any gouge band), or the [fault] gouge band (never bonded to the blocks)"),
+      numbers("grains.region", 4, length, "", "[xmin, ymin, xmax, ymax]: only particles whose centre is inside are cut into grains (fill = \"block\")")
+          .absent_means("all of the lattice"),
+      number("grains.intra_k", stiffness, "", "stiffness of bonds inside a grain").above(0).absent_means("bond.k"),
+      number("grains.intra_eps_c", none, "", "critical strain (mean, with bond.weibull_shape) of bonds inside a grain")
+          .above(0).absent_means("none (unbreakable)"),
+      number("grains.inter_k", stiffness, "", "stiffness of bonds between grains (and between a grain and the rest)").above(0).absent_means("bond.k"),
+      number("grains.inter_eps_c", none, "", "critical strain (mean) of bonds between grains").above(0).absent_means("bond.eps_c"),
+      flag("grains.bonded_between", "true", "bond neighbouring grains (false: a gouge, grains touch by repulsion and friction only)"),
 
       choice("boundary.x", {"free", "periodic"}, "\"free\"", "boundary condition in x"),
       choice("boundary.y", {"free", "periodic"}, "\"free\"", "boundary condition in y"),

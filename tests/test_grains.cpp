@@ -1,0 +1,286 @@
+// Grains ([grains], model/grains.cpp): sizes reached follow the requested law (Kolmogorov-Smirnov),
+// every grain is connected through its own bonds, bond classes, the gouge band cut into unbonded
+// grains, and the angular momentum of spinning grains kept by the stepper to round-off.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <vector>
+
+#include "lsm/model/build.hpp"
+#include "lsm/model/fault.hpp"
+#include "lsm/model/grains.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/scenario.hpp"
+#include "lsm/stepper/simulation.hpp"
+
+namespace lsm {
+namespace {
+
+Config scenario(const std::string& text) { return parse_scenario_string(text, {}, "test"); }
+
+// Particles per grain id (ids from 0); every particle with grain >= 0.
+std::vector<std::int64_t> grain_sizes(const Model& m) {
+  std::vector<std::int64_t> sizes;
+  for (std::size_t k = 0; k < m.particles.size(); ++k) {
+    const std::int32_t g = m.particles.grain[k];
+    if (g < 0) continue;
+    if (static_cast<std::size_t>(g) >= sizes.size()) sizes.resize(static_cast<std::size_t>(g) + 1, 0);
+    ++sizes[static_cast<std::size_t>(g)];
+  }
+  return sizes;
+}
+
+// Kolmogorov-Smirnov distance between the sizes and a discrete law given by its weights on
+// [lo, hi]: the largest gap between the two CDFs at the integers.
+double ks_discrete(std::vector<std::int64_t> sizes, std::int64_t lo, std::int64_t hi,
+                   const std::function<double(double)>& weight) {
+  std::sort(sizes.begin(), sizes.end());
+  double total = 0;
+  for (std::int64_t s = lo; s <= hi; ++s) total += weight(static_cast<double>(s));
+  double cdf = 0, d = 0;
+  std::size_t below = 0;
+  for (std::int64_t s = lo; s <= hi; ++s) {
+    cdf += weight(static_cast<double>(s)) / total;
+    while (below < sizes.size() && sizes[below] <= s) ++below;
+    d = std::max(d, std::abs(static_cast<double>(below) / static_cast<double>(sizes.size()) - cdf));
+  }
+  return d;
+}
+
+std::string grains_lattice(int nx, int ny, const std::string& grains) {
+  return "[lattice]\nnx = " + std::to_string(nx) + "\nny = " + std::to_string(ny) +
+         "\n[bond]\neps_c = 0.02\n[grains]\n" + grains;
+}
+
+struct Law {
+  const char* name;
+  std::string keys;
+  std::int64_t lo, hi;
+  std::function<double(double)> weight;
+};
+
+// The laws written out here, independently of grain_size_cdf.
+std::vector<Law> laws() {
+  auto lognormal = [](double median, double sigma) {
+    return [=](double s) {
+      auto phi = [&](double x) { return 0.5 * std::erfc(-(std::log(x) - std::log(median)) / (sigma * std::sqrt(2.0))); };
+      return phi(s + 0.5) - phi(s - 0.5);
+    };
+  };
+  return {
+      {"uniform", "distribution = \"uniform\"\nmin_size = 5\nmax_size = 40\n", 5, 40, [](double) { return 1.0; }},
+      {"lognormal", "distribution = \"lognormal\"\nmedian = 15.0\nsigma = 0.6\nmin_size = 3\nmax_size = 120\n", 3, 120,
+       lognormal(15.0, 0.6)},
+      {"powerlaw", "distribution = \"powerlaw\"\nexponent = 1.8\nmin_size = 3\nmax_size = 300\n", 3, 300,
+       [](double s) { return std::pow(s, -1.8); }},
+  };
+}
+
+TEST(Grains, SizesReachedFollowTheRequestedLawByKolmogorovSmirnov) {
+  for (const Law& law : laws()) {
+    const Model m = build_model(scenario("seed = 1\n" + grains_lattice(160, 160, law.keys)));
+    const std::vector<std::int64_t> sizes = grain_sizes(m);
+    const double n = static_cast<double>(sizes.size());
+    const double d = ks_discrete(sizes, law.lo, law.hi, law.weight);
+    const double critical = 1.628 / std::sqrt(n);  // significance 1% (conservative for a discrete law)
+    // A wrong law is rejected at the same size: the sizes against the law with its parameter off.
+    double d_wrong = 0;
+    if (std::string(law.name) == "uniform") d_wrong = ks_discrete(sizes, 5, 48, law.weight);
+    if (std::string(law.name) == "lognormal")
+      d_wrong = ks_discrete(sizes, law.lo, law.hi, [](double s) {
+        auto phi = [&](double x) { return 0.5 * std::erfc(-(std::log(x) - std::log(18.0)) / (0.6 * std::sqrt(2.0))); };
+        return phi(s + 0.5) - phi(s - 0.5);
+      });
+    if (std::string(law.name) == "powerlaw") d_wrong = ks_discrete(sizes, law.lo, law.hi, [](double s) { return std::pow(s, -2.1); });
+    std::int64_t total = 0;
+    for (auto s : sizes) total += s;
+    std::printf("[ figures ] grains %s: %zu grains on %lld particles, KS D = %.4f (critical %.4f at 1%%), "
+                "wrong law D = %.4f\n",
+                law.name, sizes.size(), static_cast<long long>(total), d, critical, d_wrong);
+    EXPECT_EQ(total, static_cast<std::int64_t>(m.particles.size())) << law.name << ": every particle in a grain";
+    EXPECT_LT(d, critical) << law.name;
+    EXPECT_GT(d_wrong, critical) << law.name << ": the test would see a wrong law";
+  }
+}
+
+// Union-find over the particles joined by bonds inside one grain: pieces per grain.
+std::vector<int> pieces_per_grain(const Model& m) {
+  const ParticleStore& p = m.particles;
+  std::vector<Index> parent(p.size());
+  std::iota(parent.begin(), parent.end(), Index{0});
+  auto root = [&](Index a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  for (std::size_t q = 0; q < m.bonds.size(); ++q)
+    if (p.grain[m.bonds.i[q]] == p.grain[m.bonds.j[q]] && p.grain[m.bonds.i[q]] >= 0)
+      parent[root(m.bonds.i[q])] = root(m.bonds.j[q]);
+  std::vector<std::vector<Index>> roots(grain_sizes(m).size());
+  for (std::size_t k = 0; k < p.size(); ++k)
+    if (p.grain[k] >= 0) roots[static_cast<std::size_t>(p.grain[k])].push_back(root(static_cast<Index>(k)));
+  std::vector<int> pieces;
+  for (auto& r : roots) {
+    std::sort(r.begin(), r.end());
+    pieces.push_back(static_cast<int>(std::unique(r.begin(), r.end()) - r.begin()));
+  }
+  return pieces;
+}
+
+TEST(Grains, EveryGrainIsConnectedThroughItsOwnBonds) {
+  const std::vector<std::string> cases = {
+      grains_lattice(120, 120, "distribution = \"powerlaw\"\nexponent = 1.5\nmax_size = 400\nbonded_between = false\n"),
+      grains_lattice(120, 120, "distribution = \"lognormal\"\naspect_max = 3.0\nintra_eps_c = 0.2\n"),
+      // A lattice at 30 degrees cut to a rectangle, grains in part of it.
+      "[lattice]\nangle = 30.0\nregion = [0.0, 0.0, 80.0, 60.0]\n[bond]\neps_c = 0.02\n[grains]\nregion = [10.0, 10.0, 70.0, 50.0]\n",
+  };
+  for (const std::string& text : cases) {
+    const Model m = build_model(scenario(text));
+    const std::vector<int> pieces = pieces_per_grain(m);
+    const int broken = static_cast<int>(std::count_if(pieces.begin(), pieces.end(), [](int n) { return n != 1; }));
+    std::int64_t outside = 0;
+    for (auto g : m.particles.grain) outside += g < 0;
+    std::printf("[ figures ] contiguity: %zu grains, %d not one connected piece, %lld particles in no grain\n",
+                pieces.size(), broken, static_cast<long long>(outside));
+    EXPECT_EQ(broken, 0);
+    EXPECT_GT(pieces.size(), 20u);
+  }
+}
+
+TEST(Grains, BondsInsideAndBetweenGrainsTakeTheirClassesAndAGougeHasNoBondsBetweenGrains) {
+  const Model m = build_model(scenario(grains_lattice(60, 60,
+      "intra_k = 3.0\nintra_eps_c = 0.1\ninter_k = 0.5\ninter_eps_c = 0.01\nregion = [0.0, 0.0, 30.0, 60.0]\n")));
+  const ParticleStore& p = m.particles;
+  std::int64_t inside = 0, between = 0, plain = 0;
+  for (std::size_t q = 0; q < m.bonds.size(); ++q) {
+    const auto gi = p.grain[m.bonds.i[q]], gj = p.grain[m.bonds.j[q]];
+    const double r0 = m.bonds.r0[q], k = m.bonds.k[q], strain = m.bonds.r_cut[q] / r0 - 1;
+    if (gi < 0 && gj < 0) {
+      ++plain;
+      EXPECT_DOUBLE_EQ(k, 1.0);
+      EXPECT_NEAR(strain, 0.02, 1e-12);
+    } else if (gi == gj) {
+      ++inside;
+      EXPECT_DOUBLE_EQ(k, 3.0);
+      EXPECT_NEAR(strain, 0.1, 1e-12);
+    } else {
+      ++between;  // between two grains, or a grain and the plain lattice at x > 30
+      EXPECT_DOUBLE_EQ(k, 0.5);
+      EXPECT_NEAR(strain, 0.01, 1e-12);
+    }
+  }
+  EXPECT_GT(inside, 0);
+  EXPECT_GT(between, 0);
+  EXPECT_GT(plain, 0);
+  const Model gouge = build_model(scenario(grains_lattice(60, 60, "bonded_between = false\n")));
+  std::int64_t joined = 0;
+  for (std::size_t q = 0; q < gouge.bonds.size(); ++q)
+    joined += gouge.particles.grain[gouge.bonds.i[q]] != gouge.particles.grain[gouge.bonds.j[q]];
+  EXPECT_EQ(joined, 0);
+  // 3 bonds per particle in a lattice; each grain of s particles keeps fewer than 3 s.
+  EXPECT_LT(gouge.bonds.size(), m.bonds.size());
+}
+
+TEST(Grains, TheFaultGougeBandIsCutIntoGrainsUnbondedToEachOtherAndToTheBlocks) {
+  const Config c = scenario(
+      "[lattice]\nnx = 96\nny = 60\n[boundary]\nx = \"periodic\"\n[bond]\neps_c = 0.02\n"
+      "[fault]\nprofile = \"self-affine\"\nrms = 1.5\ngouge_thickness = 8.0\n"
+      "[grains]\nfill = \"gouge\"\ndistribution = \"powerlaw\"\nexponent = 1.6\nmin_size = 2\nmax_size = 60\n"
+      "bonded_between = false\nintra_eps_c = 0.05\n");
+  const Model m = build_model(c);
+  const ParticleStore& p = m.particles;
+  std::int64_t gouge = 0, gouge_without_grain = 0, block_with_grain = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const bool in_gouge = (p.tags[k] & tag_gouge) != 0;
+    gouge += in_gouge;
+    gouge_without_grain += in_gouge && p.grain[k] < 0;
+    block_with_grain += !in_gouge && p.grain[k] >= 0;
+  }
+  std::int64_t across = 0;
+  for (std::size_t q = 0; q < m.bonds.size(); ++q) {
+    const Index i = m.bonds.i[q], j = m.bonds.j[q];
+    const bool gi = (p.tags[i] & tag_gouge) != 0, gj = (p.tags[j] & tag_gouge) != 0;
+    across += (gi != gj) || (gi && p.grain[i] != p.grain[j]);
+    if (gi && gj) EXPECT_NEAR(m.bonds.r_cut[q] / m.bonds.r0[q] - 1, 0.05, 1e-12);
+  }
+  const std::vector<int> pieces = pieces_per_grain(m);
+  const auto sizes = grain_sizes(m);
+  std::printf("[ figures ] gouge band: %lld particles in %zu grains (mean %.2f), bonds across grains or to the blocks %lld\n",
+              static_cast<long long>(gouge), sizes.size(), static_cast<double>(gouge) / static_cast<double>(sizes.size()),
+              static_cast<long long>(across));
+  EXPECT_GT(gouge, 0);
+  EXPECT_EQ(gouge_without_grain, 0);
+  EXPECT_EQ(block_with_grain, 0);
+  EXPECT_EQ(across, 0);
+  EXPECT_TRUE(std::all_of(pieces.begin(), pieces.end(), [](int n) { return n == 1; }));
+  EXPECT_GT(sizes.size(), 10u);
+}
+
+// Sum of m (x vy - y vx) over the particles.
+double angular_momentum(const ParticleStore& p) {
+  double l = 0;
+  for (std::size_t k = 0; k < p.n_owned; ++k) l += p.mass[k] * (p.x[k] * p.vy[k] - p.y[k] * p.vx[k]);
+  return l;
+}
+
+// Each grain spun rigidly about its centre of mass at omega (alternating sign by grain id), then
+// stepped without viscosity; the largest relative change of the total angular momentum.
+double spin_and_step(const std::string& text, double omega, int steps, std::int64_t& contacts_seen) {
+  const Config c = scenario(text);
+  Model m = build_model(c);
+  ParticleStore& p = m.particles;
+  const auto sizes = grain_sizes(m);
+  std::vector<double> cx(sizes.size(), 0), cy(sizes.size(), 0);
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    cx[p.grain[k]] += p.x[k] / static_cast<double>(sizes[p.grain[k]]);
+    cy[p.grain[k]] += p.y[k] / static_cast<double>(sizes[p.grain[k]]);
+  }
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double w = (p.grain[k] % 2 == 0 ? 1.0 : -1.0) * omega;
+    p.vx[k] = -w * (p.y[k] - cy[p.grain[k]]);
+    p.vy[k] = w * (p.x[k] - cx[p.grain[k]]);
+  }
+  Simulation sim(std::move(m), step_params(c));
+  const double l0 = angular_momentum(sim.model().particles);
+  double worst = 0;
+  contacts_seen = 0;
+  for (int s = 0; s < steps; ++s) {
+    sim.step();
+    const PairList& pl = sim.neighbours().pairs();
+    const ParticleStore& q = sim.model().particles;
+    std::int64_t touching = 0;
+    for (std::size_t a = 0; a < pl.size(); ++a)
+      touching += std::hypot(q.x[pl.j[a]] - q.x[pl.i[a]], q.y[pl.j[a]] - q.y[pl.i[a]]) < pl.r0[a];
+    contacts_seen = std::max(contacts_seen, touching);
+    worst = std::max(worst, std::abs(angular_momentum(sim.model().particles) - l0) / std::abs(l0));
+  }
+  return worst;
+}
+
+TEST(Grains, SpinningGrainsKeepTheirAngularMomentumWithoutViscosity) {
+  std::int64_t contacts = 0;
+  // A lone grain: the whole 12 x 12 lattice (min = max = 144), spun at 0.02 rad per unit time.
+  const double lone = spin_and_step(
+      "[lattice]\nnx = 12\nny = 12\n[grains]\ndistribution = \"uniform\"\nmin_size = 144\nmax_size = 144\n"
+      "[time]\ndt = 0.1\n", 0.02, 3000, contacts);
+  // A set of grains unbonded to each other, spinning in alternate senses, so they collide
+  // (frictionless: friction between non-rotating discs is not central and exchanges angular
+  // momentum with the spins they do not have).
+  std::int64_t collisions = 0;
+  const double set = spin_and_step(
+      "[lattice]\nnx = 30\nny = 30\n[bond]\neps_c = 0.05\n[grains]\nmin_size = 10\nmax_size = 60\n"
+      "bonded_between = false\nintra_eps_c = 0.05\n[time]\ndt = 0.1\n", 0.02, 3000, collisions);
+  std::printf("[ figures ] angular momentum, 3000 steps, no viscosity: lone grain max relative change %.3g; "
+              "%s grains colliding (up to %lld contacts) %.3g\n",
+              lone, "30 x 30 lattice of", static_cast<long long>(collisions), set);
+  EXPECT_LT(lone, 1e-12);
+  EXPECT_LT(set, 1e-12);
+  EXPECT_GT(collisions, 0);
+}
+
+}  // namespace
+}  // namespace lsm

@@ -227,8 +227,9 @@ double angular_momentum(const ParticleStore& p) {
   return l;
 }
 
-// Each grain spun rigidly about its centre of mass at omega (alternating sign by grain id), then
-// stepped without viscosity; the largest relative change of the total angular momentum.
+// Each grain spun rigidly about its centre of mass at omega (all in one sense, so the total does
+// not cancel), then stepped without viscosity; the largest relative change of the total angular
+// momentum. Non-round grains turning in place knock into their neighbours.
 double spin_and_step(const std::string& text, double omega, int steps, std::int64_t& contacts_seen) {
   const Config c = scenario(text);
   Model m = build_model(c);
@@ -240,7 +241,7 @@ double spin_and_step(const std::string& text, double omega, int steps, std::int6
     cy[p.grain[k]] += p.y[k] / static_cast<double>(sizes[p.grain[k]]);
   }
   for (std::size_t k = 0; k < p.size(); ++k) {
-    const double w = (p.grain[k] % 2 == 0 ? 1.0 : -1.0) * omega;
+    const double w = omega;
     p.vx[k] = -w * (p.y[k] - cy[p.grain[k]]);
     p.vy[k] = w * (p.x[k] - cx[p.grain[k]]);
   }
@@ -267,7 +268,7 @@ TEST(Grains, SpinningGrainsKeepTheirAngularMomentumWithoutViscosity) {
   const double lone = spin_and_step(
       "[lattice]\nnx = 12\nny = 12\n[grains]\ndistribution = \"uniform\"\nmin_size = 144\nmax_size = 144\n"
       "[time]\ndt = 0.1\n", 0.02, 3000, contacts);
-  // A set of grains unbonded to each other, spinning in alternate senses, so they collide
+  // A set of grains unbonded to each other, spinning side by side, so they collide
   // (frictionless: friction between non-rotating discs is not central and exchanges angular
   // momentum with the spins they do not have).
   std::int64_t collisions = 0;
@@ -280,6 +281,37 @@ TEST(Grains, SpinningGrainsKeepTheirAngularMomentumWithoutViscosity) {
   EXPECT_LT(lone, 1e-12);
   EXPECT_LT(set, 1e-12);
   EXPECT_GT(collisions, 0);
+}
+
+// A lattice at any angle cut to a rectangle (lattice.region): every site of the rotated lattice
+// inside it and none outside, so the specimen has the lattice's density, flat ends for plates and
+// nearest neighbours at exactly the spacing.
+TEST(LatticeRegion, ARotatedLatticeFillsTheRectangleAtItsDensity) {
+  for (const double angle : {0.0, 15.0, 30.0, 47.0}) {
+    const Model m = build_model(scenario("[lattice]\nangle = " + std::to_string(angle) +
+                                         "\norigin = [0.3, 0.2]\nregion = [0.0, 0.0, 40.0, 48.0]\n"));
+    const ParticleStore& p = m.particles;
+    bool inside = true;
+    double ymin = INFINITY, ymax = -INFINITY;
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      inside = inside && p.x[k] >= 0 && p.x[k] <= 40 && p.y[k] >= 0 && p.y[k] <= 48;
+      ymin = std::min(ymin, p.y[k]);
+      ymax = std::max(ymax, p.y[k]);
+    }
+    // Sites in the rectangle: area over sqrt(3)/2 per site, give or take the rough perimeter.
+    const double expected = 40.0 * 48.0 / (std::sqrt(3.0) / 2.0), perimeter = 2 * (40.0 + 48.0);
+    std::int64_t short_bonds = 0;
+    for (std::size_t q = 0; q < m.bonds.size(); ++q) short_bonds += std::abs(m.bonds.r0[q] - 1.0) > 1e-9;
+    std::printf("[ figures ] lattice at %g degrees in 40 x 48: %zu particles (area / (sqrt(3)/2) = %.0f), "
+                "%zu bonds, ends at y = %.3f and %.3f\n",
+                angle, p.size(), expected, m.bonds.size(), ymin, 48.0 - ymax);
+    EXPECT_TRUE(inside);
+    EXPECT_NEAR(static_cast<double>(p.size()), expected, 0.5 * perimeter);
+    EXPECT_LT(ymin, 1.0);           // the ends reach the rectangle's: flat within a row spacing
+    EXPECT_GT(ymax, 47.0);
+    EXPECT_EQ(short_bonds, 0);      // bonds are nearest neighbours of the lattice only
+    EXPECT_GT(static_cast<double>(m.bonds.size()), 2.8 * static_cast<double>(p.size()));
+  }
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
 """Each experiment's own figures (shared/EXPERIMENTS.md), from series.csv, seismograms.csv,
-events.csv, profile.csv and plates.csv, with the measured figures of summary.json marked."""
+events.csv, profile.csv, plates.csv and grains.csv, with the measured figures of summary.json marked."""
 import numpy as np
 
 from .figures import new_figure, save
@@ -292,6 +292,46 @@ def plates(run, written):
     save(fig, run, "plates", written)
 
 
+def grains(run, written):
+    """From grains.csv: the grain sizes, the rms and largest rotation and the rms angular velocity
+    against time, and the number of grains broken apart (in more than one piece)."""
+    g = run.table("grains.csv")
+    if g is None or g.rows == 0:
+        return
+    g.require("time", "grain", "size", "angle", "angular_velocity", "pieces")
+    times = np.unique(g["time"])
+    first = g["time"] == times[0]
+    rms, largest, spin, broken = [], [], [], []
+    for t in times:
+        m = g["time"] == t
+        rms.append(np.sqrt(np.mean(g["angle"][m] ** 2)))
+        largest.append(np.max(np.abs(g["angle"][m])))
+        spin.append(np.sqrt(np.mean(g["angular_velocity"][m] ** 2)))
+        broken.append(np.count_nonzero(g["pieces"][m] > 1))
+    fig, ax = new_figure(2, 2, size=(10.0, 7.0))
+    a = ax[0, 0]
+    sizes = g["size"][first]
+    a.hist(sizes, bins=min(40, max(5, len(np.unique(sizes)))), color="C0")
+    a.set_xlabel("grain size (particles)")
+    a.set_ylabel("grains")
+    a.set_title(f"{len(sizes)} grains, mean size {np.mean(sizes):.3g}")
+    b = ax[0, 1]
+    b.plot(times, rms, label="rms")
+    b.plot(times, largest, "--", label="largest |angle|")
+    b.set_ylabel("rotation (rad)")
+    b.set_xlabel(run.time_label)
+    b.legend(fontsize=8)
+    c = ax[1, 0]
+    c.plot(times, spin, color="C2")
+    c.set_ylabel("rms angular velocity")
+    c.set_xlabel(run.time_label)
+    d = ax[1, 1]
+    d.plot(times, broken, color="C3")
+    d.set_ylabel("grains broken apart")
+    d.set_xlabel(run.time_label)
+    save(fig, run, "grains", written)
+
+
 # The figures of each experiment type, in the order they are drawn.
 BY_EXPERIMENT = {
     "none": (),
@@ -310,3 +350,4 @@ def experiment_figures(run, written):
     for draw in BY_EXPERIMENT[kind]:
         draw(run, written)
     plates(run, written)
+    grains(run, written)

@@ -90,3 +90,29 @@ TEST_F(FaultExperiment, GougeShearsWithItsBudgetClosed) {
 
 }  // namespace
 }  // namespace lsm
+
+namespace lsm {
+namespace {
+
+// A staged run stopped part way (SIGTERM) and resumed ends with the same files as one
+// that never stopped: the stage, its start and every output file's length are in the checkpoint.
+TEST_F(FaultExperiment, StagedRunStoppedAndResumedGivesTheSameOutputs) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "stick-slip.toml";
+  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " -o full").code, 0);
+  const std::string exe = quote(LSM_EXE);
+  const std::string cmd = "cd " + quote(dir().string()) + " && (" + exe + " run " + quote(example.string()) +
+                          " -o part > part.log 2>&1 & pid=$!; sleep 0.5; kill -TERM $pid; wait $pid) ; true";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string log = read_text(dir() / "part.log");
+  if (log.find("stopped at step") == std::string::npos) GTEST_SKIP() << "the run ended before the signal";
+  const auto r = run_lsm(dir(), "resume part");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::printf("[ figures ] %s", log.substr(log.find("stopped at step")).c_str());
+  for (const char* f : {"series.csv", "plates.csv", "events.csv", "energy.csv", "contacts.csv"})
+    EXPECT_EQ(read_text(dir() / "part" / f), read_text(dir() / "full" / f)) << f;
+  EXPECT_EQ(json_number(read_text(dir() / "part" / "summary.json"), "loading_stiffness"),
+            json_number(read_text(dir() / "full" / "summary.json"), "loading_stiffness"));
+}
+
+}  // namespace
+}  // namespace lsm

@@ -641,6 +641,13 @@ std::string to_toml_text(const toml::table& resolved) {
         write_entries(out, *entries, section, std::string(list_path));
     } else if (const toml::table* table = resolved.at_path(section).as_table()) {
       out += fmt::format("\n[{}]\n", section);
+      if (section == "time" && resolved.contains("stage")) {
+        // With stages time.steps is not used, and giving it is an error: leave it out.
+        toml::table time = *table;
+        time.erase("steps");
+        write_keys(out, time, section);
+        continue;
+      }
       write_keys(out, *table, section);
     }
   }

@@ -4,15 +4,8 @@
 
 namespace lsm {
 
-bool ContactLines::built_on(std::size_t n, const Index* i, const Index* j) const {
-  return built_i.size() == n && std::equal(built_i.begin(), built_i.end(), i) &&
-         std::equal(built_j.begin(), built_j.end(), j);
-}
-
 void ContactLines::build(std::size_t n, const Index* i, const Index* j, const double* tx,
                          const double* ty, double straight, std::size_t min_length) {
-  built_i.assign(i, i + n);
-  built_j.assign(j, j + n);
   start.clear();
   order.clear();
   through.clear();

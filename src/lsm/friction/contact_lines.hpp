@@ -14,8 +14,8 @@ namespace lsm {
 struct ContactLines {
   // Line L holds contacts order[start[L]] ... order[start[L + 1] - 1], consecutive ones sharing
   // the particle through[q] (for a closed line the last entry is the particle that the last and
-  // the first share; for an open one it is unused). Only topology: the lines stay valid while the
-  // same pairs touch, as the tangents turn (their couplings are taken from the tangents when used).
+  // the first share; for an open one it is unused). Only topology: the couplings are taken from
+  // the tangents when used.
   std::vector<std::int32_t> start, order, through;
   std::vector<std::uint8_t> closed;  // the line is a ring (periodic row)
   std::vector<std::int32_t> line_of;  // per contact: its line, -1 for none
@@ -29,11 +29,8 @@ struct ContactLines {
   // shorter than min_length are left out.
   void build(std::size_t n, const Index* i, const Index* j, const double* tx, const double* ty,
              double straight = 0.95, std::size_t min_length = 3);
-  // The lines were built on these same contacts (pairs, in order).
-  bool built_on(std::size_t n, const Index* i, const Index* j) const;
 
  private:
-  std::vector<Index> built_i, built_j;
   // Scratch kept between builds, so that a build allocates nothing once sizes settle.
   std::vector<std::int32_t> first, members, best, link, stamp;
   std::vector<double> out_x, out_y;

@@ -38,6 +38,7 @@ struct Solver {
   const double* mob;
   std::vector<double>& w;     // W_cc, the contact's own mobility
   std::vector<double>& hold;  // bound of the holding force: mu_s N, or mu_d N once it gave way
+  std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
 
   Solver(FrictionContacts& contacts, double* v_x, double* v_y, const double* mobility)
       : c(contacts), vx(v_x), vy(v_y), mob(mobility), w(contacts.scratch_w),
@@ -105,8 +106,8 @@ struct Solver {
     double* __restrict force = c.force.data();
     double* __restrict ux = vx;
     double* __restrict uy = vy;
-    // Lines whose contacts moved get the next line pass (a slow mode moves by little per sweep,
-    // so any change counts; lines already at rest are skipped).
+    // Lines whose contacts moved get the next line pass but the first (a slow mode moves by little
+    // per sweep, so any change counts; lines already at rest are skipped).
     const bool mark = p.line_solves && c.lines_fresh;
     const std::int32_t* __restrict line_of = mark ? c.lines.line_of.data() : nullptr;
     std::uint8_t* __restrict dirty = mark ? c.scratch_dirty.data() : nullptr;
@@ -159,7 +160,7 @@ struct Solver {
   void line_pass() {
     ContactLines& L = c.lines;
     std::uint8_t* dirty;
-    if (!c.lines_fresh) {  // first line pass on these contacts: every line
+    if (!c.lines_fresh) {  // the solve's first line pass: every line
       L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
       c.lines_fresh = true;
       c.scratch_segment.resize(L.longest);
@@ -169,7 +170,7 @@ struct Solver {
       c.scratch_dirty.assign(L.count(), 1);
     }
     dirty = c.scratch_dirty.data();
-    const std::uint32_t turn = c.line_turn++;
+    const std::uint32_t turn = line_turn++;
     std::int32_t* seg = c.scratch_segment.data();
     double* cp = c.scratch_couple.data();
     for (std::size_t l = 0; l < L.count(); ++l) {
@@ -682,10 +683,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.u_end.resize(n);
   if (n == 0) return st;
   Solver s(c, vx, vy, mobility);
-  // Lines built on an earlier kick serve while the same pairs touch.
-  if (params.line_solves && !c.lines_fresh && c.lines.built_on(n, c.i.data(), c.j.data()))
-    c.lines_fresh = true;
-  if (c.lines_fresh) std::fill(c.scratch_dirty.begin(), c.scratch_dirty.end(), 0);
+  c.lines_fresh = false;  // built by this solve's first line pass, from its contacts alone
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   for (std::size_t k = 0; k < n; ++k) {
     may_release = may_release || c.mu_s[k] > c.mu_d[k];

@@ -35,11 +35,10 @@ struct FrictionContacts {
 
   // Solver scratch, kept so that a solve allocates nothing once sizes settle.
   std::vector<double> scratch_w, scratch_hold;
-  // Lines of contacts for the line solves, built when first needed, and kept while the same pairs
-  // touch (clear, resize and add mark them for a check against the pairs they were built on).
+  // Lines of contacts for the line solves, built by each solve's first line pass, so that a solve
+  // depends on nothing but its contacts (a run resumed from a checkpoint gives the same figures).
   ContactLines lines;
-  bool lines_fresh = false;
-  std::uint32_t line_turn = 0;                     // where a ring is opened, turning each pass
+  bool lines_fresh = false;  // built in this solve
   std::vector<std::uint8_t> scratch_dirty;         // per line: a contact moved by > tolerance
   std::vector<std::int32_t> scratch_segment;
   std::vector<double> scratch_couple, scratch_c, scratch_d;

@@ -15,16 +15,10 @@ namespace lsm {
 namespace {
 
 namespace fs = std::filesystem;
+using test::json_number;
 using test::quote;
 using test::read_text;
 using test::run_lsm;
-
-// The number after "key" : in a JSON text; NaN if absent.
-double json_number(const std::string& json, const std::string& key) {
-  std::smatch m;
-  const std::regex re("\"" + key + "\"\\s*:\\s*([-+0-9.eE]+)");
-  return std::regex_search(json, m, re) ? std::stod(m[1].str()) : std::nan("");
-}
 
 bool has_key(const std::string& json, const std::string& key) {
   return json.find("\"" + key + "\"") != std::string::npos;

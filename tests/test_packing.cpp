@@ -22,16 +22,11 @@ namespace lsm {
 namespace {
 
 namespace fs = std::filesystem;
+using test::json_number;
 using test::quote;
 using test::read_text;
 using test::run_lsm;
 using test::write_text;
-
-double json_number(const std::string& json, const std::string& key) {
-  std::smatch m;
-  const std::regex re("\"" + key + "\"\\s*:\\s*([-+0-9.eE]+)");
-  return std::regex_search(json, m, re) ? std::stod(m[1].str()) : std::nan("");
-}
 
 struct Counted {
   double solid_fraction, coordination, max_overlap, max_rest_error;

@@ -190,22 +190,36 @@ void make_bonds(Model& m, const Config& c, const ImportedPacking* imported) {
   m.initial_bonds = static_cast<std::int64_t>(m.bonds.size());
 }
 
-void check_overlaps(const Model& m, double tolerance) {
+// The pair with the largest relative overlap (R_i + R_j - r) / (R_i + R_j); overlap 0 when none
+// overlaps.
+struct WorstOverlap {
+  Index i = 0, j = 0;
+  double overlap = 0;
+};
+WorstOverlap worst_overlap(const Model& m) {
   const ParticleStore& p = m.particles;
   double rmax = 0;
   for (double r : p.radius) rmax = std::max(rmax, r);
   const PairList near = NeighbourList::all_pairs_within(p, m.box, 2.0 * rmax);
+  WorstOverlap worst;
   for (std::size_t q = 0; q < near.size(); ++q) {
     const Index i = near.i[q], j = near.j[q];
     const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
     const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
-    const double contact = p.radius[i] + p.radius[j], r = std::sqrt(dx * dx + dy * dy);
-    const double overlap = (contact - r) / contact;
-    if (overlap > tolerance)
-      throw InputError(fmt::format("particles {} and {} overlap by {:.3g}% of their contact "
-                                   "distance (check.overlap allows {:.3g}%)",
-                                   p.gid[i], p.gid[j], 100 * overlap, 100 * tolerance));
+    const double contact = p.radius[i] + p.radius[j];
+    const double overlap = (contact - std::sqrt(dx * dx + dy * dy)) / contact;
+    if (overlap > worst.overlap) worst = {i, j, overlap};
   }
+  return worst;
+}
+
+void check_overlaps(const Model& m, double tolerance) {
+  const WorstOverlap w = worst_overlap(m);
+  if (w.overlap > tolerance)
+    throw InputError(fmt::format("particles {} and {} overlap by {:.3g}% of their contact "
+                                 "distance (check.overlap allows {:.3g}%)",
+                                 m.particles.gid[w.i], m.particles.gid[w.j], 100 * w.overlap,
+                                 100 * tolerance));
 }
 
 // The length a pressure acts on when none is given: the periodic box along the driver's line.
@@ -349,20 +363,7 @@ ImportedPacking add_imported(Model& m, const Config& c) {
 }
 
 // Largest relative overlap (R_i + R_j - r) / (R_i + R_j) of any pair.
-double max_overlap(const Model& m) {
-  const ParticleStore& p = m.particles;
-  double rmax = 0, worst = 0;
-  for (double r : p.radius) rmax = std::max(rmax, r);
-  const PairList near = NeighbourList::all_pairs_within(p, m.box, 2.0 * rmax);
-  for (std::size_t q = 0; q < near.size(); ++q) {
-    const Index i = near.i[q], j = near.j[q];
-    const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
-    const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
-    const double contact = p.radius[i] + p.radius[j];
-    worst = std::max(worst, (contact - std::sqrt(dx * dx + dy * dy)) / contact);
-  }
-  return worst;
-}
+double max_overlap(const Model& m) { return worst_overlap(m).overlap; }
 
 }  // namespace
 

@@ -13,6 +13,7 @@ option(LSM_NATIVE "Build with -march=native (benchmark variant; not portable)" O
 option(LSM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(LSM_BUILD_BENCH "Build the benchmarks" ON)
 option(LSM_BUILD_PYTHON "Build the Python module (pybind11, Debian's /usr/bin/python3)" ON)
+option(LSM_LONG_TESTS "Also register the long sweeps (ctest label long, minutes each; ctest -L long runs them)" OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(LSM_NATIVE)
@@ -98,4 +99,19 @@ if(LSM_BUILD_BENCH)
     target_link_libraries(${name} PRIVATE lsm_core)
     target_compile_definitions(${name} PRIVATE LSM_SOURCE_DIR_BENCH="${CMAKE_SOURCE_DIR}")
   endforeach()
+  if(LSM_BUILD_TESTS AND LSM_LONG_TESTS)
+    # The isotropy target of issue 6 on grains of the random lattice, compression and tension
+    # (bench_isotropy --assert-below 10); not in the default suite, and CI's ctest skips -L long.
+    foreach(load compression tension)
+      set(steps 8000)
+      if(load STREQUAL tension)
+        set(steps 6000)  # tension peaks by a strain of 0.02
+      endif()
+      add_test(NAME isotropy_random_grains_${load}
+               COMMAND bench_isotropy --scenario ${CMAKE_SOURCE_DIR}/examples/fracture_random_grains.toml
+                       --load ${load} --seeds 10 --set time.steps=${steps} --assert-below 10
+                       --out ${CMAKE_BINARY_DIR}/isotropy_${load})
+      set_tests_properties(isotropy_random_grains_${load} PROPERTIES LABELS long TIMEOUT 14400)
+    endforeach()
+  endif()
 endif()

@@ -30,7 +30,7 @@ cmake --build build -j "$jobs"
 case "$mode" in
   build) ;;
   run)   ./build/lsm run examples/default.toml --overwrite ;;
-  test)  ctest --test-dir build --output-on-failure -j "$jobs" ;;
+  test)  ctest --test-dir build --output-on-failure -j "$jobs" -LE long ;;  # long sweeps: ctest -L long
   bench)
     [ -f build-native/build.ninja ] || cmake -S . -B build-native -G Ninja -DCMAKE_BUILD_TYPE=Release \
         -DLSM_NATIVE=ON -DLSM_BUILD_TESTS=OFF -DLSM_BUILD_PYTHON=OFF >/dev/null

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -312,6 +313,104 @@ TEST(LatticeRegion, ARotatedLatticeFillsTheRectangleAtItsDensity) {
     EXPECT_EQ(short_bonds, 0);      // bonds are nearest neighbours of the lattice only
     EXPECT_GT(static_cast<double>(m.bonds.size()), 2.8 * static_cast<double>(p.size()));
   }
+}
+
+
+// Grains on the random lattice ([packing] + [grains]): growth along bonds works on any bond graph.
+// The sizes follow the law (KS at 1%), every grain is one connected piece, the bonds take their
+// classes, and the cement bonds between grains point every way: their direction moments
+// |<e^{2i theta}>| and |<e^{6i theta}>| are a few hundredths, where on the regular lattice every
+// bond has |<e^{6i theta}>| = 1 (the lattice's three directions, the cause of its strength
+// anisotropy, architecture.md). The bonds around one dense disc sit about 60 degrees apart, so
+// the 6-fold moment stays above 1/sqrt(bonds): measured 0.008-0.045 over seeds 1-6.
+TEST(GrainsOnRandomPacking, FollowTheLawAreContiguousClassTheirBondsAndTheCementPointsEveryWay) {
+  const std::string grains =
+      "[grains]\ndistribution = \"lognormal\"\nmedian = 15.0\nsigma = 0.6\nmin_size = 3\nmax_size = 120\n"
+      "intra_k = 3.0\nintra_eps_c = 0.1\ninter_k = 0.5\ninter_eps_c = 0.01\n";
+  const Model m = build_model(scenario("seed = 3\n[packing]\nregion = [0.0, 0.0, 60.0, 60.0]\nangle = 0.0\n[bond]\neps_c = 0.02\n" + grains));
+  const ParticleStore& p = m.particles;
+  const std::vector<std::int64_t> sizes = grain_sizes(m);
+  std::int64_t total = 0;
+  for (auto s : sizes) total += s;
+  EXPECT_EQ(total, static_cast<std::int64_t>(p.size())) << "every particle in a grain";
+  const Law law = laws()[1];
+  const double d = ks_discrete(sizes, law.lo, law.hi, law.weight);
+  const double critical = 1.628 / std::sqrt(static_cast<double>(sizes.size()));
+  const double d_wrong = ks_discrete(sizes, law.lo, law.hi, [](double s) {
+    auto phi = [&](double x) { return 0.5 * std::erfc(-(std::log(x) - std::log(22.0)) / (0.6 * std::sqrt(2.0))); };
+    return phi(s + 0.5) - phi(s - 0.5);
+  });
+  const std::vector<int> pieces = pieces_per_grain(m);
+  const auto split = std::count_if(pieces.begin(), pieces.end(), [](int n) { return n != 1; });
+
+  std::int64_t inside = 0, between = 0, wrong_class = 0;
+  double c2 = 0, s2 = 0, c6 = 0, s6 = 0;
+  for (std::size_t q = 0; q < m.bonds.size(); ++q) {
+    const Index i = m.bonds.i[q], j = m.bonds.j[q];
+    const double k = m.bonds.k[q], strain = m.bonds.r_cut[q] / m.bonds.r0[q] - 1;
+    if (p.grain[i] == p.grain[j]) {
+      ++inside;
+      wrong_class += !(k == 3.0 && std::abs(strain - 0.1) < 1e-12);
+      continue;
+    }
+    ++between;
+    wrong_class += !(k == 0.5 && std::abs(strain - 0.01) < 1e-12);
+    const double theta = std::atan2(p.y[j] - p.y[i], p.x[j] - p.x[i]);
+    c2 += std::cos(2 * theta), s2 += std::sin(2 * theta), c6 += std::cos(6 * theta), s6 += std::sin(6 * theta);
+  }
+  const double nb = static_cast<double>(between);
+  const double m2 = std::hypot(c2, s2) / nb, m6 = std::hypot(c6, s6) / nb;
+  std::printf("[ figures ] grains on a random packing 60 x 60 (cut, packing.angle = 0): %zu particles, %zu grains, KS D = %.4f (critical %.4f at "
+              "1%%, median 22 instead: %.4f), %lld grains not one piece; bonds inside %lld, between %lld; cement "
+              "direction moments |<e^2it>| = %.4f, |<e^6it>| = %.4f at %.1f deg (noise 1/sqrt(n) = %.4f; regular lattice: 1)\n",
+              p.size(), sizes.size(), d, critical, d_wrong, static_cast<long long>(split), static_cast<long long>(inside),
+              static_cast<long long>(between), m2, m6, std::atan2(s6, c6) * 30 / std::numbers::pi, 1 / std::sqrt(nb));
+  EXPECT_LT(d, critical);
+  EXPECT_GT(d_wrong, critical);
+  EXPECT_EQ(split, 0);
+  EXPECT_EQ(wrong_class, 0);
+  EXPECT_GT(between, 1000);
+  EXPECT_LT(m2, 0.05);
+  EXPECT_LT(m6, 0.1);  // a tenth of the regular lattice's
+}
+
+// packing.angle: the specimen is cut from one packing per seed turned by the angle. A square region
+// turned by 90 degrees holds the same discs as at 0, turned; at 30 the cut still fills the region
+// (no wall: discs reach every edge) at the packing's density.
+TEST(GrainsOnRandomPacking, ATurnedPackingIsThePacking) {
+  auto build = [](double angle, const std::string& region) {
+    return build_model(scenario("seed = 2\n[packing]\nregion = " + region + "\nangle = " + std::to_string(angle) + "\n"));
+  };
+  const Model a = build(0.0, "[0.0, 0.0, 30.0, 30.0]"), b = build(90.0, "[0.0, 0.0, 30.0, 30.0]");
+  // b's discs turned back by -90 degrees about the centre (15, 15): (x, y) -> (y, 30 - x).
+  std::vector<std::array<double, 3>> pa, pb;
+  for (std::size_t k = 0; k < a.particles.size(); ++k) pa.push_back({a.particles.x[k], a.particles.y[k], a.particles.radius[k]});
+  for (std::size_t k = 0; k < b.particles.size(); ++k)
+    pb.push_back({b.particles.y[k], 30.0 - b.particles.x[k], b.particles.radius[k]});
+  std::sort(pa.begin(), pa.end());
+  std::sort(pb.begin(), pb.end());
+  double worst = 0;
+  if (pa.size() == pb.size())
+    for (std::size_t k = 0; k < pa.size(); ++k)
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(pa[k][c] - pb[k][c]));
+  const Model t = build(30.0, "[0.0, 0.0, 40.0, 48.0]");
+  double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
+  for (std::size_t k = 0; k < t.particles.size(); ++k) {
+    xmin = std::min(xmin, t.particles.x[k]), xmax = std::max(xmax, t.particles.x[k]);
+    ymin = std::min(ymin, t.particles.y[k]), ymax = std::max(ymax, t.particles.y[k]);
+  }
+  const double coordination = 2.0 * static_cast<double>(t.bonds.size()) / static_cast<double>(t.particles.size());
+  std::printf("[ figures ] turned packing: 30 x 30 at 0 and 90 degrees %zu / %zu discs, largest difference %.3g; "
+              "40 x 48 at 30 degrees %zu discs, solid fraction %.4f, coordination %.3f, edges %.3f %.3f %.3f %.3f\n",
+              pa.size(), pb.size(), worst, t.particles.size(), t.specimen.solid_fraction, coordination, xmin, ymin,
+              40 - xmax, 48 - ymax);
+  ASSERT_EQ(pa.size(), pb.size());
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_GE(t.specimen.solid_fraction, 0.82);
+  EXPECT_GE(coordination, 5.0);
+  for (double gap : {xmin, ymin, 40 - xmax, 48 - ymax}) EXPECT_LT(gap, 0.6);  // within a radius of every edge
+  EXPECT_THROW(scenario("[packing]\nregion = [0.0, 0.0, 30.0, 30.0]\nangle = 10.0\n[boundary]\nx = \"periodic\"\n"),
+               ScenarioError);
 }
 
 }  // namespace

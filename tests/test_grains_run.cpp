@@ -9,6 +9,8 @@
 #include <sstream>
 #include <vector>
 
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/scenario.hpp"
 #include "process_support.hpp"
 #include "support.hpp"
 
@@ -87,6 +89,45 @@ TEST_F(GrainsRun, GrainsCsvFollowsEveryGrainAndResumesToTheSameFile) {
   std::printf("[ figures ] fracture with grains, 20 x 24 at 15 degrees: %zu grains, %d broken apart, "
               "largest rotation %.3g rad, peak stress %.4g\n",
               grains, broken, turned, json_number(json, "peak_stress"));
+}
+
+
+// Peak strength against the load's direction at test size (20 x 24, 8000 steps): grains on the
+// random lattice (examples/fracture_random_grains.toml, the packing turned by packing.angle), seeds
+// 1-3, have mean peaks at 0 and 30 degrees within 25% of each other (measured 15%: at this size one
+// run scatters by about 11%, so a band closer than that would test the seeds); grains on the regular
+// lattice (fracture_grains.toml) are over twice as strong at 30 degrees as at 0 (the bonds' three
+// directions; at 30 the stress still rises at the end, so the ratio is a lower bound), so the band
+// tells the two apart. The full sweep: bench_isotropy (README).
+TEST_F(GrainsRun, GrainsOnTheRandomLatticeAreAsStrongAtZeroAndThirtyDegreesAndOnTheRegularOneNot) {
+  auto peak = [&](const std::string& example, const std::vector<std::string>& sets, const std::string& name) {
+    std::vector<std::string> o = sets;
+    for (const char* s : {"time.steps=8000", "output.progress=0", "output.snapshot_interval=0",
+                          "output.series_interval=100", "output.energy_interval=1000"})
+      o.push_back(s);
+    const Config c = load_scenario((fs::path(LSM_SOURCE_DIR) / "examples" / example).string(), o);
+    RunOptions ro;
+    ro.out_dir = dir() / name;
+    EXPECT_EQ(run_scenario(c, ro), exit_ok);
+    return test::json_number(read_text(ro.out_dir / "summary.json"), "peak_stress");
+  };
+  double random[2] = {0, 0};
+  for (int seed = 1; seed <= 3; ++seed)
+    for (int a = 0; a < 2; ++a)
+      random[a] += peak("fracture_random_grains.toml",
+                        {"packing.region=[0.0,0.0,20.0,24.0]", "packing.angle=" + std::to_string(30 * a),
+                         "seed=" + std::to_string(seed)},
+                        "random_" + std::to_string(a) + "_" + std::to_string(seed)) / 3.0;
+  double lattice[2];
+  for (int a = 0; a < 2; ++a)
+    lattice[a] = peak("fracture_grains.toml", {"lattice.region=[0.0,0.0,20.0,24.0]", "lattice.angle=" + std::to_string(30 * a)},
+                      "lattice_" + std::to_string(a));
+  const double random_spread = std::abs(random[1] - random[0]) / (0.5 * (random[0] + random[1]));
+  std::printf("[ figures ] peak stress with grains, 20 x 24, at 0 / 30 degrees: random lattice (mean of seeds 1-3) %.4g / "
+              "%.4g (differ by %.1f%%), regular lattice %.4g / %.4g (ratio %.2f)\n",
+              random[0], random[1], 100 * random_spread, lattice[0], lattice[1], lattice[1] / lattice[0]);
+  EXPECT_LT(random_spread, 0.25);
+  EXPECT_GT(lattice[1] / lattice[0], 1.5);
 }
 
 }  // namespace

@@ -158,8 +158,9 @@ class Fracture final : public Experiment {
     for (Index i : bottom.members) bottom_inner = std::max(bottom_inner, p.y[i]);
     length0_ = top_inner - bottom_inner;
     // A lattice of nx particles per row is nx r0 wide (its area per particle is sqrt(3)/2 r0^2).
-    // A lattice cut to a region (any angle) fills it, so its width is the region's.
+    // A lattice cut to a region (any angle) and a packing fill it, so their width is the region's.
     width_ = c_.lattice && c_.lattice->region ? (*c_.lattice->region)[2] - (*c_.lattice->region)[0]
+             : c_.packing                     ? c_.packing->region[2] - c_.packing->region[0]
              : c_.lattice                     ? c_.lattice->nx * c_.lattice->spacing
                                               : xmax - xmin + m.typical_spacing;
     sense_ = f_.strain_rate > 0 ? 1.0 : -1.0;

@@ -314,11 +314,18 @@ void apply_cell_strain(Model& m, const Config& c) {
   }
 }
 
-// The random lattice's discs: a disc of radius R has mass packing.mass (2R)^2.
+// The random lattice's discs: a disc of radius R has mass packing.mass (2R)^2. With packing.angle
+// the discs are packed in a square about the region's centre that holds the region at any angle
+// with 4 largest radii to spare (the layering along a wall fades within a few diameters), turned
+// by the angle and cut to the discs whose centre is in the region: one packing per seed, loaded
+// at any angle to it.
 void add_random_packing(Model& m, const Config& c) {
   const PackingConfig& k = *c.packing;
+  const auto& r = k.region;
+  const double cx = 0.5 * (r[0] + r[2]), cy = 0.5 * (r[1] + r[3]);
+  const double half = 0.5 * std::hypot(r[2] - r[0], r[3] - r[1]) + 4.0 * k.radius[1];
   PackingSpec s;
-  s.region = k.region;
+  s.region = k.angle_deg ? std::array<double, 4>{cx - half, cy - half, cx + half, cy + half} : k.region;
   s.periodic = {c.boundary_x == Boundary::periodic, c.boundary_y == Boundary::periodic};
   s.radius_min = k.radius[0];
   s.radius_max = k.radius[1];
@@ -327,10 +334,26 @@ void add_random_packing(Model& m, const Config& c) {
   s.overlap = k.overlap;
   s.max_iterations = k.max_iterations;
   s.seed = c.seed;
-  const Packing packing = random_packing(s);
+  Packing packing = random_packing(s);
+  if (k.angle_deg) {
+    const double a = *k.angle_deg * std::numbers::pi / 180.0, ca = std::cos(a), sa = std::sin(a);
+    double area = 0;
+    std::size_t kept = 0;
+    for (std::size_t q = 0; q < packing.x.size(); ++q) {
+      const double dx = packing.x[q] - cx, dy = packing.y[q] - cy;
+      const double x = cx + ca * dx - sa * dy, y = cy + sa * dx + ca * dy;
+      if (x < r[0] || x > r[2] || y < r[1] || y > r[3]) continue;
+      packing.x[kept] = x, packing.y[kept] = y, packing.radius[kept] = packing.radius[q];
+      area += std::numbers::pi * packing.radius[q] * packing.radius[q];
+      ++kept;
+    }
+    packing.x.resize(kept), packing.y.resize(kept), packing.radius.resize(kept);
+    packing.solid_fraction = area / ((r[2] - r[0]) * (r[3] - r[1]));
+  }
   for (std::size_t q = 0; q < packing.x.size(); ++q) {
-    const double r = packing.radius[q];
-    m.particles.add_owned(static_cast<GlobalId>(q), packing.x[q], packing.y[q], 0, 0, k.mass * 4.0 * r * r, r);
+    const double radius = packing.radius[q];
+    m.particles.add_owned(static_cast<GlobalId>(q), packing.x[q], packing.y[q], 0, 0, k.mass * 4.0 * radius * radius,
+                          radius);
   }
   m.specimen.source = "random";
   m.specimen.solid_fraction = packing.solid_fraction;

@@ -37,6 +37,7 @@ struct PackingConfig {
   double coordination = 5.5;                   // then the next-closest pairs until 2 bonds / N reaches this
   double mass = 1.0;                           // of a disc of radius 1/2; others scale with R^2
   std::int64_t max_iterations = 20000;         // of the relaxation
+  std::optional<double> angle_deg;             // given: cut from a larger packing turned by this angle
 };
 
 // [import]: particles (and bonds) read from a file (model/import.cpp).

@@ -407,6 +407,7 @@ Config to_config(const toml::table& r) {
     k.coordination = number_of(*t, "coordination");
     k.mass = number_of(*t, "mass");
     k.max_iterations = integer_of(*t, "max_iterations");
+    k.angle_deg = maybe_number_of(*t, "angle");
   }
   if (const toml::table* t = r["import"].as_table()) {
     ImportConfig& k = c.imported.emplace();
@@ -681,6 +682,8 @@ void check_consistency(const Config& c, std::string_view source_name) {
     if (k.radius[1] < k.radius[0])
       fail("packing.radius: the largest radius must be >= the smallest, got [{}, {}]", k.radius[0], k.radius[1]);
     if (c.box) fail("boundary.box: the [packing]'s region is the cell; give packing.region only");
+    if (k.angle_deg && (c.boundary_x == Boundary::periodic || c.boundary_y == Boundary::periodic))
+      fail("packing.angle: a turned packing is cut to its region and needs free boundaries (boundary.x and boundary.y \"free\")");
   }
   if (c.imported && c.imported->format.empty()) {
     const std::string ext = std::filesystem::path(c.imported->file).extension().string();

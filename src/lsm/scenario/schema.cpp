@@ -157,6 +157,11 @@ const std::vector<KeyDef>& scenario_schema() {
           .at_least(0).at_most(8),
       number("packing.mass", mass, "1.0", "mass of a disc of radius 1/2; a disc of radius R has mass * (2R)^2").above(0),
       integer("packing.max_iterations", none, "20000", "iterations of the relaxation at most").at_least(1),
+      number("packing.angle", "degree", "",
+             "cut the region from a larger packing (a square holding it at any angle, plus 4 radii) turned by this angle "
+             "about the region's centre, so the same seed gives the same packing at every angle and no wall layering is left "
+             "at the edges (free boundaries only)")
+          .absent_means("not turned: the packing fills the region between walls"),
 
       text("import.file", "", "the file, relative to the scenario file").required(),
       choice("import.format", {"csv", "esys"}, "", "file format").absent_means("from the extension: .csv is csv, .geo is esys"),

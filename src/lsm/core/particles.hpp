@@ -24,6 +24,9 @@ struct ParticleStore {
   std::vector<std::int16_t> motion_group;   // free_motion, or index of the plate
   std::vector<std::int32_t> broken_bonds;   // bonds of this particle that broke
   std::vector<double> heat;                 // frictional heat made at its contacts (half each)
+  // Rotation (the DEM of MODEL.md section 7; the lattice solid model leaves it at zero): angular
+  // velocity, orientation (unwrapped), torque at the current positions, moment of inertia m R^2/2.
+  std::vector<double> omega, theta, torque, inertia;
 
   std::size_t n_owned = 0;
   std::size_t n_ghost = 0;
@@ -39,6 +42,7 @@ struct ParticleStore {
     mass.push_back(m); inv_mass.push_back(1.0 / m); radius.push_back(r); damping.push_back(0);
     gid.push_back(id); grain.push_back(-1); tags.push_back(tag_bits);
     motion_group.push_back(free_motion); broken_bonds.push_back(0); heat.push_back(0);
+    omega.push_back(0); theta.push_back(0); torque.push_back(0); inertia.push_back(0.5 * m * r * r);
     index_of.emplace(id, i);
     ++n_owned;
     return i;

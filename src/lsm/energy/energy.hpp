@@ -20,6 +20,7 @@ struct EnergySample {
   std::int64_t step = 0;
   double time = 0, dt = 0;
   double kinetic = 0, elastic = 0;
+  double kinetic_rotational = 0;  // the discs' spin (DEM), already inside kinetic
   double correction = 0;  // (dt^2/8) sum |F|^2/m: velocity Verlet conserves K + U - correction
   EnergyAccounts accounts;
 

@@ -1,3 +1,4 @@
+#include "lsm/dem/dem_forces.hpp"
 #include "lsm/model/build.hpp"
 
 #include <algorithm>
@@ -426,7 +427,8 @@ Model build_model(const Config& c) {
     const WallSpec& w = c.walls[i];
     const double len = std::hypot(w.normal[0], w.normal[1]);
     Wall wall{w.name, w.point, {w.normal[0] / len, w.normal[1] / len}, w.velocity,
-              w.k.value_or(c.contact_k), w.mu_s.value_or(c.mu_s), w.mu_d.value_or(c.mu_d), {}, 0.0};
+              w.k.value_or(c.dem.on ? c.dem.kn : c.contact_k), w.mu_s.value_or(c.mu_s),
+              w.mu_d.value_or(c.dem.on ? c.dem.mu : c.mu_d), {}, 0.0};
     if (w.pressure) {
       const auto t = wall.tangent();
       const double vn = w.velocity[0] * wall.normal[0] + w.velocity[1] * wall.normal[1];
@@ -460,6 +462,10 @@ Model build_model(const Config& c) {
   if (c.initial_velocity_rms > 0) set_random_velocities(m, c.initial_velocity_rms, c.seed);
   for (std::size_t k = 0; k < m.particles.size(); ++k)
     if (m.particles.motion_group[k] == free_motion) m.particles.damping[k] = c.viscosity;
+  if (c.dem.on) {  // the comparison model, set up on the bonds as made (before any cell strain)
+    m.dem.params = c.dem;
+    dem_setup(m);
+  }
   apply_cell_strain(m, c);
   return m;
 }

@@ -8,6 +8,7 @@
 
 #include "lsm/core/box.hpp"
 #include "lsm/core/particles.hpp"
+#include "lsm/dem/dem_model.hpp"
 #include "lsm/model/bonds.hpp"
 
 namespace lsm {
@@ -122,6 +123,7 @@ struct Model {
   double typical_spacing = 1.0;              // mean contact distance, the length scale of checks
   std::int64_t initial_bonds = 0;
   SpecimenFigures specimen;
+  DemModel dem;                              // the comparison model (dem/), off for the lattice solid model
 };
 
 }  // namespace lsm

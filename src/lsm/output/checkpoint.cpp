@@ -87,6 +87,7 @@ struct CheckpointAccess {
     io.vec(p.mass); io.vec(p.inv_mass); io.vec(p.radius); io.vec(p.damping);
     io.vec(p.gid); io.vec(p.grain); io.vec(p.tags); io.vec(p.motion_group);
     io.vec(p.broken_bonds); io.vec(p.heat);
+    io.vec(p.omega); io.vec(p.theta); io.vec(p.torque); io.vec(p.inertia);
     io.pod(p.n_owned); io.pod(p.n_ghost);
   }
 
@@ -100,6 +101,10 @@ struct CheckpointAccess {
     io.pod(m.initial_bonds);
     io.str(m.specimen.source); io.pod(m.specimen.solid_fraction); io.pod(m.specimen.coordination);
     io.pod(m.specimen.max_overlap); io.pod(m.specimen.relax_iterations); io.pod(m.specimen.seconds);
+    io.pod(m.dem.params);
+    auto& d = m.dem.bonds;
+    io.vec(d.ex0); io.vec(d.ey0); io.vec(d.arm_i); io.vec(d.arm_j); io.vec(d.width);
+    io.vec(d.theta_i0); io.vec(d.theta_j0); io.vec(d.tensile); io.vec(d.shear);
   }
 
   template <class IO, class G> static void plate(IO& io, G& g) {

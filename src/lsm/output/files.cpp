@@ -49,7 +49,7 @@ EnergyCsv::EnergyCsv(const fs::path& path, bool append, double time_scale, doubl
   if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
   if (!append)
     std::fputs("step,time,dt,kinetic,elastic,viscous,fracture,heat,work,balance_error,"
-               "balance_error_raw,correction\n", f_);
+               "balance_error_raw,correction,kinetic_rotational\n", f_);
 }
 
 EnergyCsv::~EnergyCsv() {
@@ -59,9 +59,10 @@ EnergyCsv::~EnergyCsv() {
 void EnergyCsv::write(const EnergySample& s, const EnergyBalance::Errors& e) {
   const auto& a = s.accounts;
   const double t = time_scale_, u = energy_scale_;
-  fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g}\n",
+  fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g},{:.17g}\n",
              s.step, t * s.time, t * s.dt, u * s.kinetic, u * s.elastic, u * a.viscous,
-             u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction);
+             u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction,
+             u * s.kinetic_rotational);
 }
 
 void EnergyCsv::flush() { std::fflush(f_); }

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "lsm/dem/dem_model.hpp"
+
 namespace lsm {
 
 inline constexpr double unbreakable = std::numeric_limits<double>::infinity();
@@ -198,6 +200,8 @@ struct GrainConfig {
 struct Config {
   std::string name = "scenario";
   std::uint64_t seed = 1;
+  std::string model = "lsm";             // model: "lsm" or "dem" (the Cundall-Strack comparison model)
+  DemParams dem;                         // [dem]; dem.on follows model
 
   std::optional<LatticeConfig> lattice;  // [lattice]; absent when particles are listed explicitly
   std::optional<PackingConfig> packing;  // [packing]: the random lattice

@@ -384,6 +384,7 @@ Config to_config(const toml::table& r) {
   Config c;
   c.name = text_of(r, "name");
   c.seed = static_cast<std::uint64_t>(integer_of(r, "seed"));
+  c.model = text_of(r, "model");
 
   if (const toml::table* lat = r["lattice"].as_table()) {
     LatticeConfig& l = c.lattice.emplace();
@@ -485,6 +486,16 @@ Config to_config(const toml::table& r) {
   c.friction_tolerance = number_of(friction, "tolerance");
   c.friction_max_sweeps = integer_of(friction, "max_sweeps");
   c.friction_polish_max = integer_of(friction, "polish_max");
+  {
+    const toml::table& dem = section_of(r, "dem");
+    c.dem.on = c.model == "dem";
+    c.dem.kn = number_of(dem, "kn");
+    c.dem.ks = number_of(dem, "ks");
+    c.dem.mu = maybe_number_of(dem, "mu").value_or(c.mu_d);
+    c.dem.bending = number_of(dem, "bending");
+    c.dem.tensile = maybe_number_of(dem, "tensile").value_or(unbreakable);
+    c.dem.shear = maybe_number_of(dem, "shear").value_or(c.dem.tensile);
+  }
   for_each_entry(r, "wall", [&](const toml::table& t) {
     c.walls.push_back({.name = text_of(t, "name"), .point = numbers_of<2>(t, "point"),
                        .normal = numbers_of<2>(t, "normal"), .velocity = numbers_of<2>(t, "velocity"),

@@ -103,6 +103,7 @@ constexpr SectionDoc section_docs[] = {
     {"fault.mode[]", "One sinusoid of a profile = \"sinusoids\" fault: h(x) += amplitude sin(2 pi x / wavelength + phase)."},
     {"grains", "Grains (MODEL.md section 6): the lattice, or the gouge band of a [fault], cut into contiguous grains grown from seeds, with sizes (in particles) drawn from the seed. Bonds inside a grain and between grains get their own stiffness and strength. Each particle's grain id (-1: none) is in the snapshots; grains.csv gives each grain's size, centre of mass, rotation and angular velocity and whether it has broken apart."},
     {"boundary", "Boundary conditions of the simulation cell."},
+    {"dem", "The comparison model (model = \"dem\", MODEL.md section 7): Cundall-Strack discs that turn (moment of inertia m R^2 / 2). Touching unbonded pairs (and walls) push with a normal spring kn and hold with an incremental shear spring ks at the contact point, capped at mu times the normal force (its slip is heat). Bonds (made as for the lattice solid model) are parallel bonds: normal kn, shear ks and moment stiffness bending * kn * w^2 / 12 (w = 2 min(R_i, R_j)); one breaks when (sigma / tensile)^2 + (tau / shear)^2 >= 1, sigma = F_n / w + 6 |M| / w^2 the section's largest tensile stress, tau = |F_s| / w. bond.k, bond.eps_c, contact.k and the grains' bond stiffnesses are not used by the DEM."},
     {"contact", "Repulsion between touching particles that are not bonded."},
     {"friction", "Intrinsic (Coulomb) friction between touching unbonded particles, solved exactly at each half step."},
     {"wall[]", "Flat rigid walls of infinite mass: they push with the repulsion law and hold with the friction law."},
@@ -131,6 +132,14 @@ const std::vector<KeyDef>& scenario_schema() {
   static const std::vector<KeyDef> schema = {
       text("name", "", "run name, used to label output").absent_means("file name stem"),
       integer("seed", none, "1", "random seed (initial velocities, bond-strength disorder, fault profile, random packing, grains)").at_least(0),
+      choice("model", {"lsm", "dem"}, "\"lsm\"", "lsm: the lattice solid model; dem: the Cundall-Strack comparison model ([dem])"),
+
+      number("dem.kn", stiffness, "1.0", "normal stiffness of DEM contacts and bonds").above(0),
+      number("dem.ks", stiffness, "0.5", "shear stiffness of DEM contacts and bonds").at_least(0),
+      number("dem.mu", none, "", "Coulomb cap of a contact's shear spring (and a wall's, unless wall[].mu_d)").at_least(0).absent_means("friction.mu_d"),
+      number("dem.bending", none, "1.0", "bond moment stiffness in units of kn w^2 / 12").at_least(0),
+      number("dem.tensile", stress2d, "", "tensile strength of a parallel bond").above(0).absent_means("none (unbreakable)"),
+      number("dem.shear", stress2d, "", "shear strength of a parallel bond").above(0).absent_means("dem.tensile"),
 
       integer("lattice.nx", none, "16", "particles per row").at_least(1).at_most(10'000'000),
       integer("lattice.ny", none, "16", "number of rows").at_least(1).at_most(10'000'000),

@@ -7,6 +7,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "lsm/dem/dem_forces.hpp"
 #include "lsm/physics/interactions.hpp"
 
 namespace lsm {
@@ -167,6 +168,11 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   ForcePass out;
   static thread_local std::vector<std::size_t> to_break;
   to_break.clear();
+  // The DEM (dem/): bonds' shear and bending first, so its strength criterion breaks them before
+  // their normal spring is applied below.
+  const bool dem = m.dem.params.on;
+  DemPass dem_pass;
+  if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
   out.potential = want_energy ? bond_loop<true>(m, to_break, breaking)
                               : bond_loop<false>(m, to_break, breaking);
   for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
@@ -186,6 +192,16 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     ++p.broken_bonds[j];
     b.remove(q);
     ++out.broken;
+  }
+  if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
+    const double dt_advance = breaking ? 2.0 * half_step : 0.0;
+    dem_contact_forces(m, pairs, dt_advance, dem_pass);
+    if (!m.walls.empty()) dem_wall_forces(m, nl.walls(), time, dt_advance, dem_pass);
+    if (want_energy) out.potential += dem_pass.potential;
+    out.fracture += dem_pass.fracture;
+    out.broken += dem_pass.broken;
+    out.heat = dem_pass.heat;
+    return out;
   }
   out.potential += want_energy ? pair_loop<true>(m, pairs) : pair_loop<false>(m, pairs);
   if (!m.walls.empty()) out.potential += wall_loop(m, nl.walls(), time);

@@ -11,6 +11,7 @@ struct ForcePass {
   double potential = 0;          // bonds + repulsion at the current positions (if asked for)
   double fracture = 0;           // stored energy of the bonds that broke in this pass
   std::int64_t broken = 0;
+  double heat = 0;               // DEM: slip of the shear springs in this pass
 };
 
 // Sets particles' fx, fy to bond + repulsion + wall + body forces at the current positions. Bonds longer

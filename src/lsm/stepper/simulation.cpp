@@ -10,6 +10,7 @@
 #endif
 
 #include "lsm/core/error.hpp"
+#include "lsm/dem/dem_forces.hpp"
 #include "lsm/physics/interactions.hpp"
 #include "lsm/stepper/forces.hpp"
 
@@ -26,6 +27,10 @@ Simulation::Simulation(Model model, const StepParams& params)
   for (std::size_t k = 0; k < p.size(); ++k) damped_ = damped_ || p.damping[k] > 0;
   friction_on_ = model_.mu_s > 0 || model_.mu_d > 0;
   for (const Wall& w : model_.walls) friction_on_ = friction_on_ || w.mu_s > 0 || w.mu_d > 0;
+  if (model_.dem.params.on) {  // the DEM's shear springs carry friction; its discs turn
+    friction_on_ = false;
+    dem_prepare_rotation(model_.particles);
+  }
   note_wall_speed();
   // Imposed velocities hold from the start, so the first kick's work is booked correctly.
   for (auto& g : model_.plates) {
@@ -184,6 +189,7 @@ double drift_positions(double dt, std::size_t n, double* __restrict x, double* _
 }  // namespace
 
 void Simulation::kick(double h, bool first_half) {
+  if (model_.dem.params.on) dem_kick_rotation(model_.particles, h);
   if (friction_on_ && contacts_.size() > 0) {
     kick_with_friction(h, first_half);
     return;
@@ -579,12 +585,14 @@ void Simulation::step(bool want_energy) {
   const double before = times_.friction + times_.neighbour;
   kick(h, true);
   drift();
+  if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
   deform_cell();
   const auto t_forces = std::chrono::steady_clock::now();
   const ForcePass f = compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
   accounts_.fracture += f.fracture;
+  accounts_.heat += f.heat;
   broken_total_ += f.broken;
   potential_ = f.potential;
   potential_fresh_ = want_energy;
@@ -608,6 +616,7 @@ double Simulation::correction_term() const {
     if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
     s += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
   }
+  if (model_.dem.params.on) s += rotational_force_term(p);  // the spin follows the torques
   // Loaded plates and walls follow their normal force as one body each.
   for (const Plate& g : model_.plates)
     if (g.load.on) s += normal_force(g) * normal_force(g) / g.load.mass;
@@ -634,7 +643,8 @@ EnergySample Simulation::energy() {
     if (g.load.on) k += (g.load.mass - g.member_mass) * g.load.speed * g.load.speed;
   for (const Wall& w : model_.walls)
     if (w.load.on) k += w.load.mass * w.load.speed * w.load.speed;
-  s.kinetic = 0.5 * k;
+  s.kinetic_rotational = rotational_kinetic_energy(p);
+  s.kinetic = 0.5 * k + s.kinetic_rotational;
   s.elastic = potential_;
   s.correction = correction_term();
   s.accounts = accounts_;
@@ -773,8 +783,10 @@ bool Simulation::break_bond(GlobalId a, GlobalId b) {
     const Index i = bl.i[q], j = bl.j[q];
     const double dx = p.x[j] - p.x[i] + bl.image_x[q] * model_.box.length[0];
     const double dy = p.y[j] - p.y[i] + bl.image_y[q] * model_.box.length[1];
-    const double stored = bond_energy(bl.k[q], bl.r0[q], std::sqrt(dx * dx + dy * dy));
+    const double stored = model_.dem.params.on ? dem_bond_energy(model_, q)
+                                               : bond_energy(bl.k[q], bl.r0[q], std::sqrt(dx * dx + dy * dy));
     scripted_change([&] {
+      if (model_.dem.params.on) model_.dem.bonds.remove(q);
       model_.broken.emplace(pair_key(a, b), bl.r0[q]);
       ++p.broken_bonds[i];
       ++p.broken_bonds[j];
@@ -833,6 +845,10 @@ std::array<double, 3> Simulation::virial_stress(bool include_kinetic) const {
     const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
     const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
     add(repulsion_force_factor(model_.contact_k, pl.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
+  }
+  if (model_.dem.params.on) {  // the shear springs' part
+    const auto d = dem_virial_sum(model_, pl);
+    sxx += d[0]; syy += d[1]; sxy += d[2];
   }
   if (include_kinetic)
     for (std::size_t k = 0; k < p.size(); ++k) {

@@ -1,7 +1,10 @@
 #include "lsm/stepper/stability.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
+
+#include "lsm/dem/dem_forces.hpp"
 
 namespace lsm {
 
@@ -34,6 +37,7 @@ StabilityLimit stability_limit(const Model& m, const PairList& pairs) {
     const double v = 2.0 * lmax * p.inv_mass[k];
     if (v > w2) { w2 = v; out.stiffest = static_cast<Index>(k); }
   }
+  if (m.dem.params.on) w2 = std::max(w2, dem_omega2_bound(m, pairs));  // shear springs and spin
   out.omega_max = std::sqrt(w2);
   out.dt_limit = w2 > 0 ? 2.0 / out.omega_max : INFINITY;
   return out;

@@ -1,0 +1,310 @@
+#include "lsm/dem/dem_forces.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "lsm/dem/contact_laws.hpp"
+
+namespace lsm {
+namespace {
+
+// Geometry and forces of one parallel bond's shear and bending part (the normal part is the
+// BondList's), in the total form of contact_laws.hpp.
+struct BondState {
+  double dx, dy, r, tx, ty;
+  double s, beta;         // shear displacement and relative rotation
+  double fshear;          // ks s r0 / r: F_i = fshear t, F_j = -fshear t
+  double tau_i, tau_j;    // torques
+  double energy;          // shear + bending
+  double kb;
+};
+
+BondState bond_state(const Model& m, std::size_t q) {
+  const ParticleStore& p = m.particles;
+  const BondList& b = m.bonds;
+  const DemBonds& d = m.dem.bonds;
+  const DemParams& prm = m.dem.params;
+  const Index i = b.i[q], j = b.j[q];
+  BondState st;
+  st.dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
+  st.dy = p.y[j] - p.y[i] + b.image_y[q] * m.box.length[1];
+  st.r = std::sqrt(st.dx * st.dx + st.dy * st.dy);
+  const double ex = st.dx / st.r, ey = st.dy / st.r;
+  st.tx = -ey;
+  st.ty = ex;
+  const double phi = std::atan2(d.ex0[q] * ey - d.ey0[q] * ex, d.ex0[q] * ex + d.ey0[q] * ey);
+  const double ti = p.theta[i] - d.theta_i0[q], tj = p.theta[j] - d.theta_j0[q];
+  const double r0 = b.r0[q];
+  st.s = r0 * phi - d.arm_i[q] * ti - d.arm_j[q] * tj;
+  st.beta = tj - ti;
+  st.kb = bond_bending_stiffness(b.k[q], prm.bending, d.width[q]);
+  const double ks = prm.ks;
+  st.fshear = ks * st.s * r0 / st.r;
+  st.tau_i = ks * st.s * d.arm_i[q] + st.kb * st.beta;
+  st.tau_j = ks * st.s * d.arm_j[q] - st.kb * st.beta;
+  st.energy = 0.5 * ks * st.s * st.s + 0.5 * st.kb * st.beta * st.beta;
+  return st;
+}
+
+}  // namespace
+
+void dem_setup(Model& m) {
+  DemParams& prm = m.dem.params;
+  prm.on = true;
+  ParticleStore& p = m.particles;
+  dem_prepare_rotation(p);
+  m.contact_k = prm.kn;
+  m.mu_s = m.mu_d = 0.0;  // friction lives in the shear springs
+  BondList& b = m.bonds;
+  DemBonds& d = m.dem.bonds;
+  d.clear();
+  for (std::size_t q = 0; q < b.size(); ++q) {
+    const Index i = b.i[q], j = b.j[q];
+    const double dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
+    const double dy = p.y[j] - p.y[i] + b.image_y[q] * m.box.length[1];
+    const double r = std::sqrt(dx * dx + dy * dy);
+    const double ri = p.radius[i], rj = p.radius[j];
+    // Arms in proportion to the radii and summing to r0, so the bond conserves angular momentum.
+    const double ai = b.r0[q] * ri / (ri + rj), aj = b.r0[q] * rj / (ri + rj);
+    d.add(dx / r, dy / r, ai, aj, 2.0 * std::min(ri, rj), p.theta[i], p.theta[j], prm.tensile, prm.shear);
+    b.k[q] = prm.kn;
+    b.r_cut[q] = INFINITY;  // the DEM's strength criterion breaks bonds, not the stretch
+  }
+}
+
+void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step, DemPass& out) {
+  ParticleStore& p = m.particles;
+  std::fill(p.torque.begin(), p.torque.end(), 0.0);
+  BondList& b = m.bonds;
+  DemBonds& d = m.dem.bonds;
+  static thread_local std::vector<std::size_t> to_break;
+  to_break.clear();
+  for (std::size_t q = 0; q < b.size(); ++q) {
+    const BondState st = bond_state(m, q);
+    const Index i = b.i[q], j = b.j[q];
+    if (breaking && std::isfinite(d.tensile[q] + d.shear[q])) {
+      const double fn = b.k[q] * (st.r - b.r0[q]);
+      if (bond_failure_index(fn, m.dem.params.ks * st.s, st.kb * st.beta, d.width[q], d.tensile[q],
+                             d.shear[q]) >= 1.0) [[unlikely]] {
+        to_break.push_back(q);
+        continue;
+      }
+    }
+    p.fx[i] += st.fshear * st.tx; p.fy[i] += st.fshear * st.ty;
+    p.fx[j] -= st.fshear * st.tx; p.fy[j] -= st.fshear * st.ty;
+    p.torque[i] += st.tau_i;
+    p.torque[j] += st.tau_j;
+    out.potential += st.energy;
+  }
+  for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
+    const std::size_t q = to_break[t];
+    const BondState st = bond_state(m, q);
+    const Index i = b.i[q], j = b.j[q];
+    const double fn = b.k[q] * (st.r - b.r0[q]);  // tension positive; F_i = fn e
+    const double dvx = p.vx[j] - p.vx[i], dvy = p.vy[j] - p.vy[i];
+    const double power = -fn * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
+                         st.tau_i * p.omega[i] + st.tau_j * p.omega[j];
+    out.fracture += 0.5 * b.k[q] * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
+    const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
+    m.broken.emplace(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
+    pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
+    ++p.broken_bonds[i];
+    ++p.broken_bonds[j];
+    b.remove(q);
+    d.remove(q);
+    ++out.broken;
+  }
+}
+
+void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out) {
+  ParticleStore& p = m.particles;
+  const DemParams& prm = m.dem.params;
+  const double lx = m.box.length[0], ly = m.box.length[1], kn = prm.kn, ks = prm.ks, mu = prm.mu;
+  const bool advance = dt_advance > 0;
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    const Index i = pl.i[q], j = pl.j[q];
+    const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
+    const double dy = p.y[j] - p.y[i] + pl.image_y[q] * ly;
+    const double r2 = dx * dx + dy * dy, r0 = pl.r0[q];
+    const bool touching = r2 < r0 * r0;
+    double f = pl.friction[q];  // shear force on j along t, at the last positions
+    if (!touching && f == 0) continue;
+    const double r = std::sqrt(r2);
+    const double tx = -dy / r, ty = dx / r;
+    const double ri = p.radius[i], rj = p.radius[j];
+    const double ai = r * ri / (ri + rj), aj = r * rj / (ri + rj);  // arms to the contact point
+    if (advance) {
+      const double u = (p.vx[j] - p.vx[i]) * tx + (p.vy[j] - p.vy[i]) * ty - (ai * p.omega[i] + aj * p.omega[j]);
+      const double ds = dt_advance * u;
+      if (!touching) {
+        // The contact opened: its spring lets go, the particles' last work on it and its energy are heat.
+        out.heat += shear_spring_energy(f, ks) - 0.5 * f * ds;
+        pl.friction[q] = 0.0;
+        continue;
+      }
+      const ShearUpdate up = shear_spring_update(f, ds, ks, mu * kn * (r0 - r));
+      f = up.force;
+      out.heat += up.heat;
+      pl.friction[q] = f;
+    } else if (!touching) {
+      continue;
+    }
+    const double fn = kn * (r0 - r);  // pushes j along e, i against it
+    const double ex = dx / r, ey = dy / r;
+    const double fxj = fn * ex + f * tx, fyj = fn * ey + f * ty;
+    p.fx[j] += fxj; p.fy[j] += fyj;
+    p.fx[i] -= fxj; p.fy[i] -= fyj;
+    p.torque[i] -= ai * f;
+    p.torque[j] -= aj * f;
+    out.potential += 0.5 * kn * (r0 - r) * (r0 - r) + shear_spring_energy(f, ks);
+  }
+}
+
+void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, double dt_advance,
+                     DemPass& out) {
+  ParticleStore& p = m.particles;
+  const DemParams& prm = m.dem.params;
+  const bool advance = dt_advance > 0;
+  for (std::size_t w = 0; w < m.walls.size(); ++w) {
+    const Wall& wall = m.walls[w];
+    WallCandidates& c = lists[w];
+    const double nx = wall.normal[0], ny = wall.normal[1];
+    const auto t = wall.tangent();
+    const auto vw = wall.full_velocity();
+    const double ks = wall.k * prm.ks / prm.kn;  // the wall's shear spring in the contacts' ratio
+    double sx = 0, sy = 0;
+    for (std::size_t q = 0; q < c.particle.size(); ++q) {
+      const Index i = c.particle[q];
+      const double d = wall.distance(p.x[i], p.y[i], time), r = p.radius[i];
+      const bool touching = d < r;
+      double f = c.friction[q];  // shear force on the particle along the wall's tangent
+      if (!touching && f == 0) continue;
+      if (advance) {
+        // The contact point is d behind the centre along the normal.
+        const double u = (p.vx[i] - vw[0]) * t[0] + (p.vy[i] - vw[1]) * t[1] - d * p.omega[i];
+        const double ds = dt_advance * u;
+        if (!touching) {
+          out.heat += shear_spring_energy(f, ks) - 0.5 * f * ds;
+          c.friction[q] = 0.0;
+          continue;
+        }
+        const ShearUpdate up = shear_spring_update(f, ds, ks, wall.mu_d * wall.k * (r - d));
+        f = up.force;
+        out.heat += up.heat;
+        c.friction[q] = f;
+      } else if (!touching) {
+        continue;
+      }
+      const double push = wall.k * (r - d);
+      const double fx = push * nx + f * t[0], fy = push * ny + f * t[1];
+      p.fx[i] += fx; p.fy[i] += fy;
+      p.torque[i] -= d * f;
+      sx += fx; sy += fy;
+      out.potential += 0.5 * wall.k * (r - d) * (r - d) + shear_spring_energy(f, ks);
+    }
+    c.force = {sx, sy};
+  }
+}
+
+void dem_prepare_rotation(ParticleStore& p) {
+  const std::size_t n = p.size();
+  p.omega.resize(n, 0.0);
+  p.theta.resize(n, 0.0);
+  p.torque.resize(n, 0.0);
+  p.inertia.resize(n);
+  for (std::size_t k = 0; k < n; ++k) p.inertia[k] = 0.5 * p.mass[k] * p.radius[k] * p.radius[k];
+}
+
+void dem_kick_rotation(ParticleStore& p, double h) {
+  for (std::size_t k = 0; k < p.size(); ++k)
+    p.omega[k] = p.motion_group[k] == free_motion ? p.omega[k] + h * p.torque[k] / p.inertia[k] : 0.0;
+}
+
+void dem_drift_rotation(ParticleStore& p, double dt) {
+  for (std::size_t k = 0; k < p.size(); ++k) p.theta[k] += dt * p.omega[k];
+}
+
+double rotational_kinetic_energy(const ParticleStore& p) {
+  double e = 0;
+  for (std::size_t k = 0; k < p.omega.size(); ++k) e += p.inertia[k] * p.omega[k] * p.omega[k];
+  return 0.5 * e;
+}
+
+double rotational_force_term(const ParticleStore& p) {
+  double s = 0;
+  for (std::size_t k = 0; k < p.torque.size(); ++k)
+    if (p.motion_group[k] == free_motion) s += p.torque[k] * p.torque[k] / p.inertia[k];
+  return s;
+}
+
+std::array<double, 3> dem_virial_sum(const Model& m, const PairList& pl) {
+  const ParticleStore& p = m.particles;
+  double sxx = 0, syy = 0, sxy = 0;
+  auto add = [&](double fx, double fy, double dx, double dy) {  // F_i (x) d, symmetrised
+    sxx += fx * dx; syy += fy * dy; sxy += 0.5 * (fx * dy + fy * dx);
+  };
+  for (std::size_t q = 0; q < m.bonds.size(); ++q) {
+    const BondState st = bond_state(m, q);
+    add(st.fshear * st.tx, st.fshear * st.ty, st.dx, st.dy);
+  }
+  const double lx = m.box.length[0], ly = m.box.length[1];
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    if (pl.friction[q] == 0) continue;
+    const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
+    const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
+    const double r = std::sqrt(dx * dx + dy * dy), f = pl.friction[q];
+    add(f * dy / r, -f * dx / r, dx, dy);  // F_i = -f t, t = (-dy, dx) / r
+  }
+  return {sxx, syy, sxy};
+}
+
+double dem_omega2_bound(const Model& m, const PairList& pl) {
+  const ParticleStore& p = m.particles;
+  const DemParams& prm = m.dem.params;
+  const std::size_t n = p.size();
+  std::vector<double> axx(n, 0), ayy(n, 0), axy(n, 0), rot(n, 0), coupling(n, 0);
+  const double lx = m.box.length[0], ly = m.box.length[1];
+  auto add = [&](Index i, Index j, double kn, double ks, double kb, double dx, double dy) {
+    const double r2 = dx * dx + dy * dy, r = std::sqrt(r2);
+    const double ri = p.radius[i], rj = p.radius[j];
+    const double ai = r * ri / (ri + rj), aj = r * rj / (ri + rj);
+    for (Index k : {i, j}) {
+      axx[k] += (kn * dx * dx + ks * dy * dy) / r2;
+      ayy[k] += (kn * dy * dy + ks * dx * dx) / r2;
+      axy[k] += (kn - ks) * dx * dy / r2;
+    }
+    rot[i] += ks * ai * (ai + aj) + 2.0 * kb;
+    rot[j] += ks * aj * (ai + aj) + 2.0 * kb;
+    coupling[i] += 2.0 * ks * ai;
+    coupling[j] += 2.0 * ks * aj;
+  };
+  const BondList& b = m.bonds;
+  for (std::size_t q = 0; q < b.size(); ++q) {
+    const double kb = q < m.dem.bonds.size() ? bond_bending_stiffness(b.k[q], prm.bending, m.dem.bonds.width[q]) : 0.0;
+    add(b.i[q], b.j[q], b.k[q], prm.ks, kb, p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx,
+        p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly);
+  }
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
+    const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
+    if (dx * dx + dy * dy < pl.r0[q] * pl.r0[q]) add(pl.i[q], pl.j[q], prm.kn, prm.ks, 0.0, dx, dy);
+  }
+  double w2 = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (p.motion_group[k] != free_motion) continue;
+    const double tr = axx[k] + ayy[k], det = axx[k] * ayy[k] - axy[k] * axy[k];
+    const double lmax = 0.5 * tr + std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
+    const double im = 1.0 / p.mass[k], ii = 1.0 / p.inertia[k];
+    w2 = std::max(w2, 2.0 * lmax * im + coupling[k] * std::sqrt(im * ii));
+    w2 = std::max(w2, rot[k] * ii + coupling[k] * std::sqrt(im * ii));
+  }
+  return w2;
+}
+
+double dem_bond_energy(const Model& m, std::size_t q) {
+  const BondState st = bond_state(m, q);
+  return 0.5 * m.bonds.k[q] * (st.r - m.bonds.r0[q]) * (st.r - m.bonds.r0[q]) + st.energy;
+}
+
+}  // namespace lsm

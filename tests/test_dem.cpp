@@ -227,3 +227,70 @@ TEST(Dem, CheckpointResumesSpinShearSpringsAndBondsExactly) {
 
 }  // namespace
 }  // namespace lsm
+
+#include "lsm/dem/calibrate.hpp"
+
+namespace lsm {
+namespace {
+
+// Calibration on a coarse random packing (radii 0.8-1.2, ~240 discs): a Poisson's ratio below what
+// central springs give needs ks > 0, and the elastic experiment run with the parameters found must
+// give both targets within 2%.
+TEST(Dem, CalibrationOnACoarseRandomPackingReachesItsTargetsWithShearStiffness) {
+  Config c;
+  c.packing = PackingConfig{.region = {0, 0, 30, 30}, .radius = {0.8, 1.2}};
+  c.experiment = "elastic";
+  c.viscosity = 0.05;
+  c.dt = 0.2;
+  c.steps = 2500;
+  c.series_interval = 20;
+  const CalibrationTargets targets{.youngs_modulus = 0.8, .poisson_ratio = 0.2, .tensile_strength = {}};
+  const auto work = std::filesystem::temp_directory_path() / "lsm_test_calibrate";
+  const CalibrationResult r = calibrate_dem(c, targets, work, false);
+  std::filesystem::remove_all(work);
+  std::printf("[ figures ] DEM calibration (coarse random packing): kn %.5f, ks %.5f (ks/kn %.4f), %d runs; "
+              "E %.5f (target 0.8, %+.2f%%), nu %.5f (target 0.2, %+.2f%%)\n",
+              r.kn, r.ks, r.ks / r.kn, r.runs, r.youngs_modulus, 100 * (r.youngs_modulus / 0.8 - 1),
+              r.poisson_ratio, 100 * (r.poisson_ratio / 0.2 - 1));
+  EXPECT_GT(r.ks, 0.05 * r.kn);
+  EXPECT_NEAR(r.youngs_modulus / 0.8, 1.0, 0.02);
+  EXPECT_NEAR(r.poisson_ratio / 0.2, 1.0, 0.02);
+}
+
+}  // namespace
+}  // namespace lsm
+
+#include "process_support.hpp"
+
+namespace lsm {
+namespace {
+
+// `lsm calibrate` on the example's coarse packing: the printed reached values are within 2% of the
+// targets, the [dem] table has ks > 0, and a target nu the packing cannot reach is one clear error.
+TEST(Dem, CalibrateCommandPrintsParametersAndReachedValues) {
+  const auto dir = std::filesystem::temp_directory_path() / "lsm_test_calibrate_cli";
+  std::filesystem::create_directories(dir);
+  const std::string example = (std::filesystem::path(LSM_SOURCE_DIR) / "examples" / "dem_calibrate.toml").string();
+  const test::Result r = test::run_lsm(dir, "calibrate " + test::quote(example) +
+                                                " --target-E 0.8 --target-nu 0.2 --target-tensile 1e-3");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string reached = r.out.substr(std::min(r.out.size(), r.out.find("reached E")));
+  auto after = [&](const std::string& key) {  // in the closing line and the [dem] table
+    const auto at = reached.find(key);
+    EXPECT_NE(at, std::string::npos) << key << " in " << r.out;
+    return at == std::string::npos ? NAN : std::stod(reached.substr(at + key.size()));
+  };
+  const double E = after("reached E "), nu = after(", nu "), tensile = after("tensile strength "), ks = after("ks = ");
+  std::printf("[ figures ] lsm calibrate: E %.5f, nu %.5f, tensile strength %.6f, ks %.4f\n", E, nu, tensile, ks);
+  EXPECT_NEAR(E / 0.8, 1.0, 0.02);
+  EXPECT_NEAR(nu / 0.2, 1.0, 0.02);
+  EXPECT_NEAR(tensile / 1e-3, 1.0, 0.02);
+  EXPECT_GT(ks, 0.0);
+  const test::Result bad = test::run_lsm(dir, "calibrate " + test::quote(example) + " --target-E 0.8 --target-nu 0.6");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("above"), std::string::npos) << bad.err;
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace lsm

@@ -1,5 +1,7 @@
 // lsm: the command line. Every error reaches the user as one line and a non-zero exit.
 #include <CLI/CLI.hpp>
+#include <unistd.h>
+#include <filesystem>
 #include <cstdint>
 #include <limits>
 #include <optional>
@@ -7,6 +9,7 @@
 #include <toml++/toml.h>
 
 #include "lsm/core/error.hpp"
+#include "lsm/dem/calibrate.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/scenario/schema.hpp"
@@ -46,6 +49,19 @@ int main(int argc, char** argv) {
   resume->add_option("--threads", threads, "Threads to use (results do not depend on it)")
       ->check(CLI::Range(1, 4096));
 
+  std::string calibrate_path;
+  double target_E = 0, target_nu = 0, target_tensile = 0;
+  std::vector<std::string> calibrate_overrides;
+  auto* calibrate = app.add_subcommand(
+      "calibrate", "Find the DEM's kn, ks (and bond strength) that give target moduli (and tensile "
+                   "strength) on the scenario's packing, by running the elastic (and tension) experiment");
+  calibrate->add_option("scenario", calibrate_path, "Scenario file (TOML) with the packing")->required();
+  calibrate->add_option("--target-E", target_E, "Young's modulus (2D) to reach")->required()->check(CLI::PositiveNumber);
+  calibrate->add_option("--target-nu", target_nu, "Poisson's ratio (2D) to reach")->required()->check(CLI::Range(-1.0, 1.0));
+  calibrate->add_option("--target-tensile", target_tensile, "Tensile strength (peak stress in tension) to reach")
+      ->check(CLI::PositiveNumber);
+  calibrate->add_option("--set", calibrate_overrides, "Override a scenario key (repeatable)")->take_all();
+
   std::string plot_dir, plot_color, plot_snapshots, movie_format;
   bool movie = false;
   int movie_frames = 0;
@@ -84,6 +100,23 @@ int main(int argc, char** argv) {
       if (!movie_format.empty()) args.push_back("--movie-format=" + movie_format);
       if (movie_frames > 0) args.push_back("--movie-frames=" + std::to_string(movie_frames));
       lsm::exec_plot(plot_dir, args);
+    }
+    if (*calibrate) {
+      const lsm::Config c = lsm::load_scenario(calibrate_path, calibrate_overrides);
+      lsm::CalibrationTargets t{.youngs_modulus = target_E, .poisson_ratio = target_nu, .tensile_strength = {}};
+      if (target_tensile > 0) t.tensile_strength = target_tensile;
+      const auto work = std::filesystem::temp_directory_path() / fmt::format("lsm-calibrate-{}", ::getpid());
+      const lsm::CalibrationResult r = lsm::calibrate_dem(c, t, work);
+      std::filesystem::remove_all(work);
+      fmt::print("lsm: calibrate: {} runs; reached E {:.6g} (target {:.6g}, {:+.2f}%), nu {:.6g} (target {:.6g}, {:+.2f}%)",
+                 r.runs, r.youngs_modulus, target_E, 100 * (r.youngs_modulus / target_E - 1), r.poisson_ratio,
+                 target_nu, 100 * (r.poisson_ratio / target_nu - 1));
+      if (t.tensile_strength)
+        fmt::print(", tensile strength {:.6g} (target {:.6g}, {:+.2f}%)", r.tensile_strength, target_tensile,
+                   100 * (r.tensile_strength / target_tensile - 1));
+      fmt::print("\nmodel = \"dem\"\n[dem]\nkn = {:.8g}\nks = {:.8g}   # ks/kn = {:.6g}\n", r.kn, r.ks, r.ks / r.kn);
+      if (t.tensile_strength) fmt::print("tensile = {:.8g}\nshear = {:.8g}\n", r.bond_tensile, r.bond_tensile);
+      return 0;
     }
     if (*resume) {
       lsm::RunOptions o;

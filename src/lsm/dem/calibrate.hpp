@@ -1,0 +1,37 @@
+#pragma once
+// Calibration of the DEM's micro parameters (MODEL.md section 7) to macroscopic targets on a
+// scenario's packing, by running the elastic (and tension) experiment in-process.
+#include <filesystem>
+#include <optional>
+
+#include "lsm/scenario/config.hpp"
+
+namespace lsm {
+
+struct CalibrationTargets {
+  double youngs_modulus = 0, poisson_ratio = 0;
+  std::optional<double> tensile_strength;  // peak stress in the fracture experiment in tension
+};
+
+struct CalibrationResult {
+  double kn = 0, ks = 0, bond_tensile = 0;          // the micro parameters found
+  double youngs_modulus = 0, poisson_ratio = 0;     // reached by them
+  double tensile_strength = 0;                      // reached (0 when not asked for)
+  int runs = 0;
+};
+
+// Elastic moduli of the scenario's packing with the DEM at (kn, ks): the elastic experiment.
+struct Moduli { double youngs_modulus = 0, poisson_ratio = 0; };
+Moduli dem_elastic_moduli(const Config& scenario, double kn, double ks, const std::filesystem::path& work);
+// Peak stress of the block pulled apart (the fracture experiment at a negative strain rate).
+double dem_tensile_strength(const Config& scenario, double kn, double ks, double bond_tensile,
+                            const std::filesystem::path& work);
+
+// nu depends only on ks / kn and E scales with kn at a fixed ratio (linear elasticity), so the ratio
+// is found first (secant steps on nu, bracketed), then kn = E_target / E(ratio); the bond strength
+// scales the peak stress in proportion at fixed stiffness, so it takes one run and a check.
+// Throws InputError when the target nu is above what ks = 0 gives (ks would have to be negative).
+CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets& targets,
+                                const std::filesystem::path& work, bool verbose = true);
+
+}  // namespace lsm

@@ -1,10 +1,11 @@
 // The stick-slip and gouge experiments through the real `lsm run` (examples/stick-slip.toml,
-// examples/gouge.toml at a small size): events whose stress drop is the loading stiffness times
+// examples/gouge.toml as they stand): events whose stress drop is the loading stiffness times
 // the slip measured from particle displacements, and a gouge whose energy budget closes.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <regex>
 
 #include "process_support.hpp"
 
@@ -35,14 +36,18 @@ TEST_F(FaultExperiment, StickSlipEventsDropTheStressByTheStiffnessTimesTheirSlip
   std::printf("[ figures ] %g events, loading stiffness %.5f (mu/H between the plates %.5f), drive %g\n",
               n, k, mu / H, V);
   EXPECT_NEAR(k / (mu / H), 1.0, 0.25);
-  // During an event the stress falls by k times the elastic offset released: the slip less what
-  // the drive moved meanwhile.
+  // The loading is a spring between the plate and the fault: tau = k (plate - slip). Over an event
+  // of duration T the plate goes on by V T, so tau drops by k (slip - V T): k times the slip of the
+  // fault relative to the plate (the spring's shortening). Here the events last 20-100 time units
+  // while they slip 0.06-0.7 r0, so V T is 25-60% of the slip and k x slip alone misses the drop
+  // by as much (printed beside it); the "drop = k x slip" is the V T << slip limit of this.
   double slip_sum = 0;
   for (std::size_t e = 0; e < ev[0].size(); ++e) {
     const double released = ev[2][e] - V * ev[1][e];
     const double ratio = ev[3][e] / (k * released);
-    std::printf("[ figures ] event %zu at t %.0f: slip %.4f, stress drop %.3e, k x (slip - V dt) %.3e, ratio %.3f\n",
-                e, ev[0][e], ev[2][e], ev[3][e], k * released, ratio);
+    std::printf("[ figures ] event %zu at t %.0f: duration %.0f, slip %.4f (V T %.4f), stress drop %.3e, "
+                "k x (slip - V T) %.3e, ratio %.3f (k x slip: ratio %.3f)\n",
+                e, ev[0][e], ev[1][e], ev[2][e], V * ev[1][e], ev[3][e], k * released, ratio, ev[3][e] / (k * ev[2][e]));
     EXPECT_NEAR(ratio, 1.0, 0.2);
     if (e > 0) slip_sum += ev[2][e];
   }
@@ -59,55 +64,84 @@ TEST_F(FaultExperiment, StickSlipEventsDropTheStressByTheStiffnessTimesTheirSlip
   EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
 }
 
-TEST_F(FaultExperiment, GougeShearsWithItsBudgetClosed) {
+// Resumes a copy of a finished run from its last interval checkpoint (mid-run) and returns the
+// checkpoint's step; the copy must then end with the same files as the run itself.
+std::int64_t resume_copy(const fs::path& dir, const std::string& run, const std::string& copy) {
+  fs::copy(dir / run, dir / copy, fs::copy_options::recursive);
+  const auto r = run_lsm(dir, "resume " + copy);
+  EXPECT_EQ(r.code, 0) << r.err;
+  const auto at = r.err.find(" at step ");
+  return at == std::string::npos ? -1 : std::stoll(r.err.substr(at + 9));
+}
+
+// The gouge of grains shears as a granular flow: over the last two of four windows of the shearing
+// its friction is steady (the windows' means and the linear trend across them within
+// shear.steady_tolerance, 10%, of the mean), and heat + stored energy + losses = the plates' work
+// within 1%. Resumed from a checkpoint in the steady part, it gives the same profile and figures.
+TEST_F(FaultExperiment, GougeReachesASteadyFrictionWithItsBudgetClosed) {
   const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "gouge.toml";
   const auto r = run_lsm(dir(), "run " + quote(example.string()) +
-                                    " -o out --set lattice.nx=32 --set shear.bare_fault=false");
+                                    " -o out --set shear.bare_fault=false"
+                                    " --set output.checkpoint_interval=3000");
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string json = read_text(dir() / "out" / "summary.json");
-  const double mu = json_number(json, "friction_steady"), width = json_number(json, "localisation_width");
-  const double balance = json_number(json, "energy_balance_error_max");
-  std::printf("[ figures ] gouge: steady friction %.4f (intrinsic mu_d %.2f), heat/work %.3f, width %.3f, "
+  const double mu = json_number(json, "friction_steady"), std = json_number(json, "friction_steady_std");
+  const double change = json_number(json, "friction_steady_halves_change"),
+               trend = json_number(json, "friction_steady_trend");
+  const double width = json_number(json, "localisation_width"), balance = json_number(json, "energy_balance_error_max");
+  const double heat = json_number(json, "heat_shear"), work = json_number(json, "work_shear");
+  // The windows, recomputed here from series.csv (the shearing: from the sample before the plate
+  // moves), each its mean shear stress over its mean normal stress.
+  const auto s = read_columns(dir() / "out" / "series.csv", {"plate_displacement", "shear_stress", "normal_stress"});
+  std::size_t first = 0;
+  while (first + 1 < s[0].size() && s[0][first + 1] == s[0][first]) ++first;
+  const std::size_t n = s[0].size() - first;
+  double w[4] = {0, 0, 0, 0};
+  for (int q = 0; q < 4; ++q) {
+    double tau = 0, sigma = 0;
+    for (std::size_t k = first + n * q / 4; k < first + n * (q + 1) / 4; ++k) { tau += s[1][k]; sigma += s[2][k]; }
+    w[q] = tau / sigma;
+  }
+  std::printf("[ figures ] gouge: friction windows %.4f %.4f %.4f %.4f; steady %.4f +- %.4f (sample std), "
+              "halves differ by %.3f of it, trend %.3f; intrinsic mu_d %.2f; heat/work %.3f; width %.3f; "
               "balance error max %.2e\n",
-              mu, json_number(json, "friction_intrinsic"), json_number(json, "heat_over_work"), width, balance);
-  // The friction of the third and last quarters, reported: at this size and travel the crystalline
-  // layer still slips in bursts, so steadiness is not asserted here (see the closing note).
-  const auto s = read_columns(dir() / "out" / "series.csv", {"friction"});
-  const std::size_t n = s[0].size(), q = n / 4;
-  double third = 0, fourth = 0;
-  for (std::size_t k = 2 * q; k < 3 * q; ++k) third += s[0][k] / static_cast<double>(q);
-  for (std::size_t k = 3 * q; k < n; ++k) fourth += s[0][k] / static_cast<double>(n - 3 * q);
-  std::printf("[ figures ] gouge friction, third quarter %.4f, last quarter %.4f\n", third, fourth);
-  EXPECT_GT(mu, 0.0);
+              w[0], w[1], w[2], w[3], mu, std, change, trend, json_number(json, "friction_intrinsic"), heat / work,
+              width, balance);
+  EXPECT_TRUE(std::regex_search(json, std::regex("\"steady\"\\s*:\\s*true"))) << "summary.json says steady";
+  EXPECT_LT(std::abs(w[3] - w[2]) / (0.5 * (w[2] + w[3])), 0.1) << "the last two windows agree within 10%";
+  EXPECT_NEAR(0.5 * (w[2] + w[3]), mu, 0.01 * mu);
+  EXPECT_LT(change, 0.1);
+  EXPECT_LT(trend, 0.1);
+  EXPECT_GT(mu, 0.3) << "a layer shears at more than its contacts' dynamic friction";
   // Heat + stored energy + losses = the plates' work, within 1%.
   EXPECT_LT(balance, 1e-2);
-  EXPECT_GT(json_number(json, "heat_over_work"), 0.0);
-  EXPECT_LT(json_number(json, "heat_over_work"), 1.0);
+  EXPECT_GT(heat / work, 0.0);
+  EXPECT_LT(heat / work, 1.0);
   EXPECT_GT(width, 0.0);
   const auto prof = read_columns(dir() / "out" / "profile.csv", {"y", "vx"});
   EXPECT_GT(prof[0].size(), 10u);
+  // Resumed from the checkpoint at step 3000 (in the steady part): the same files, profile included.
+  const std::int64_t from = resume_copy(dir(), "out", "again");
+  std::printf("[ figures ] gouge resumed from step %lld\n", static_cast<long long>(from));
+  EXPECT_EQ(from, 3000);
+  for (const char* f : {"series.csv", "profile.csv", "profiles.csv", "events.csv", "plates.csv", "energy.csv", "grains.csv"})
+    EXPECT_EQ(read_text(dir() / "again" / f), read_text(dir() / "out" / f)) << f;
+  const std::string again = read_text(dir() / "again" / "summary.json");
+  for (const char* key : {"friction_steady", "friction_steady_std", "localisation_width", "heat_over_work"})
+    EXPECT_EQ(json_number(again, key), json_number(json, key)) << key;
 }
 
-}  // namespace
-}  // namespace lsm
-
-namespace lsm {
-namespace {
-
-// A staged run stopped part way (SIGTERM) and resumed ends with the same files as one
-// that never stopped: the stage, its start and every output file's length are in the checkpoint.
-TEST_F(FaultExperiment, StagedRunStoppedAndResumedGivesTheSameOutputs) {
+// A staged run resumed from a checkpoint taken during its shear stage ends with the same files as
+// the run that never stopped: the stage, its start and every output file's length are in the
+// checkpoint. (Deterministic: the run writes checkpoints at a fixed interval, and a copy of its
+// folder is resumed from the last one, before the end; SIGINT/SIGTERM stops are tested in
+// test_checkpoint_cli.)
+TEST_F(FaultExperiment, StagedRunResumedFromAMidRunCheckpointGivesTheSameOutputs) {
   const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "stick-slip.toml";
-  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " -o full").code, 0);
-  const std::string exe = quote(LSM_EXE);
-  const std::string cmd = "cd " + quote(dir().string()) + " && (" + exe + " run " + quote(example.string()) +
-                          " -o part > part.log 2>&1 & pid=$!; sleep 0.5; kill -TERM $pid; wait $pid) ; true";
-  ASSERT_EQ(std::system(cmd.c_str()), 0);
-  const std::string log = read_text(dir() / "part.log");
-  if (log.find("stopped at step") == std::string::npos) GTEST_SKIP() << "the run ended before the signal";
-  const auto r = run_lsm(dir(), "resume part");
-  ASSERT_EQ(r.code, 0) << r.err;
-  std::printf("[ figures ] %s", log.substr(log.find("stopped at step")).c_str());
+  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " -o full --set output.checkpoint_interval=4000").code, 0);
+  const std::int64_t from = resume_copy(dir(), "full", "part");
+  std::printf("[ figures ] stick-slip resumed from step %lld\n", static_cast<long long>(from));
+  EXPECT_EQ(from, 4000);  // the run has 6,111 steps, its shear stage starts at 1,010
   for (const char* f : {"series.csv", "plates.csv", "events.csv", "energy.csv", "contacts.csv"})
     EXPECT_EQ(read_text(dir() / "part" / f), read_text(dir() / "full" / f)) << f;
   EXPECT_EQ(json_number(read_text(dir() / "part" / "summary.json"), "loading_stiffness"),

@@ -164,6 +164,24 @@ def friction(run, written):
         v = run.figure(key)
         if v is not None:
             a.axhline(v, ls=style[1:], color=style[0], lw=1, label=f"{key} {v:.3g}")
+    windows = run.summary.get("friction_windows")
+    if isinstance(windows, list) and len(windows) == 4 and s.has("plate_displacement"):
+        # gouge: the shearing (from the sample before the plate moves) in four windows, each its
+        # mean shear over mean normal stress; steady when the last two agree (summary.json steady).
+        d = s["plate_displacement"]
+        first = next((k for k in range(1, len(d)) if d[k] != d[k - 1]), len(d)) - 1
+        n = len(d) - first
+        steady = run.summary.get("steady")
+        for q, w in enumerate(windows):
+            a0, a1 = first + n * q // 4, min(first + n * (q + 1) // 4, len(d) - 1)
+            if isinstance(w, (int, float)) and a1 > a0:
+                a.plot([t[a0], t[a1]], [w, w], "c-", lw=2.5,
+                       label=(f"window means (steady: {str(steady).lower()})" if q == 0 else None))
+    mu = np.asarray(s["friction"], dtype=float)
+    if mu.size > 10:  # a sample's ratio spikes when the blocks part: keep the bulk in view
+        lo, hi = np.percentile(mu, [1, 99])
+        span = hi - lo if hi > lo else 1.0
+        a.set_ylim(min(0.0, lo - 0.1 * span), hi + 0.2 * span)
     if ev is not None:
         for k, (t0, dur) in enumerate(zip(ev["start_time"], ev["duration"])):
             for p in axes:

@@ -29,6 +29,9 @@ namespace {
 const std::vector<std::string> series_columns = {
     "step", "time", "plate_displacement", "slip", "shear_stress", "normal_stress", "friction",
     "broken_bonds", "kinetic", "elastic", "heat", "work"};
+// gouge: the velocity profile of every shearing sample (bin mean), so that a resumed run can
+// average the steady part over the whole run.
+const std::vector<std::string> profile_columns = {"step", "time", "y", "vx", "count"};
 
 const Plate* plate_named(const Model& m, const std::string& name) {
   for (const Plate& g : m.plates)
@@ -53,6 +56,7 @@ class FaultExperiment : public Experiment {
   void start(const Simulation& sim) override {
     if (!resumed_) {
       csv_.emplace(out_dir_ / "series.csv", series_columns);
+      if (gouge_) profile_csv_.emplace(out_dir_ / "profiles.csv", profile_columns);
       return;
     }
     // Resumed: the same bands from the model as built, the series up to the checkpoint read back.
@@ -63,6 +67,23 @@ class FaultExperiment : public Experiment {
       if (row.size() != series_columns.size() || row[0] > static_cast<double>(sim.step_count())) continue;
       csv_->row(row);
       record(row);
+    }
+    if (!gouge_) return;
+    // The profiles up to the checkpoint, regrouped by sample.
+    const auto prows = read_series_rows(out_dir_ / "profiles.csv");
+    profile_csv_.emplace(out_dir_ / "profiles.csv", profile_columns);
+    double step = -1;
+    for (const auto& row : prows) {
+      if (row.size() != profile_columns.size() || row[0] > static_cast<double>(sim.step_count())) continue;
+      profile_csv_->row(row);
+      if (row[0] != step) {
+        profiles_.push_back({std::vector<double>(profile_bins_, 0.0), std::vector<double>(profile_bins_, 0.0)});
+        step = row[0];
+      }
+      const auto b = static_cast<std::ptrdiff_t>(std::lround((row[2] - profile_lo_) / s_.profile_bin - 0.5));
+      if (b < 0 || b >= static_cast<std::ptrdiff_t>(profile_bins_)) continue;
+      profiles_.back().first[static_cast<std::size_t>(b)] = row[3];
+      profiles_.back().second[static_cast<std::size_t>(b)] = row[4];
     }
   }
 
@@ -106,18 +127,27 @@ class FaultExperiment : public Experiment {
         sum[static_cast<std::size_t>(b)] += p.vx[k];
         count[static_cast<std::size_t>(b)] += 1;
       }
+      for (std::size_t b = 0; b < profile_bins_; ++b) {
+        if (count[b] == 0) continue;
+        sum[b] /= count[b];  // the bin mean, as written (a resumed run reads these back)
+        profile_csv_->row({row[0], row[1], bin_centre(b), sum[b], count[b]});
+      }
       profiles_.push_back({std::move(sum), std::move(count)});
     }
   }
 
   void flush() override {
     if (csv_) csv_->flush();
+    if (profile_csv_) profile_csv_->flush();
   }
-  std::vector<std::string> files() const override { return {"series.csv"}; }
+  std::vector<std::string> files() const override {
+    if (gouge_) return {"series.csv", "profiles.csv"};
+    return {"series.csv"};
+  }
 
   void finish(const Simulation& sim, toml::table& summary) override {
     sample(sim);
-    csv_->flush();
+    flush();
     const double L = sim.model().box.length[0];
     // The shearing part of the run: from the first sample at which the drive moved.
     FaultSeries shear;
@@ -167,7 +197,9 @@ class FaultExperiment : public Experiment {
     put("loading_stiffness", k_load);
     put("drive_speed", drive_speed_);
     put("fault_length", L);
-    put("friction_mean", used > 0 ? mu_sum / static_cast<double>(used) : nan);
+    // Mean shear over mean normal stress: a sample's ratio blows up when the blocks part for a moment.
+    put("friction_mean", used > 0 && sig_sum != 0 ? tau_sum / sig_sum : nan);
+    put("friction_sample_mean", used > 0 ? mu_sum / static_cast<double>(used) : nan);
     put("shear_stress_mean", used > 0 ? tau_sum / static_cast<double>(used) : nan);
     put("normal_stress_mean", used > 0 ? sig_sum / static_cast<double>(used) : nan);
     put("friction_intrinsic_static", c_.mu_s);
@@ -180,7 +212,7 @@ class FaultExperiment : public Experiment {
       put("work_shear", work);
       put("heat_over_work", work != 0 ? heat / work : nan);
     }
-    if (gouge_) finish_gouge(summary, from);
+    if (gouge_) finish_gouge(summary, first, from);
   }
 
  private:
@@ -230,12 +262,14 @@ class FaultExperiment : public Experiment {
     profile_bins_ = static_cast<std::size_t>(std::ceil((hi - lo) / s_.profile_bin)) + 1;
   }
 
-  void finish_gouge(toml::table& summary, std::size_t from) {
+  double bin_centre(std::size_t b) const { return profile_lo_ + (static_cast<double>(b) + 0.5) * s_.profile_bin; }
+
+  void finish_gouge(toml::table& summary, std::size_t first, std::size_t from) {
     // Time-averaged velocity profile across the layer over the steady part of the shearing.
     std::vector<double> sum(profile_bins_, 0.0), count(profile_bins_, 0.0);
     for (std::size_t k = std::min(from, profiles_.size()); k < profiles_.size(); ++k)
       for (std::size_t b = 0; b < profile_bins_; ++b) {
-        sum[b] += profiles_[k].first[b];
+        sum[b] += profiles_[k].first[b] * profiles_[k].second[b];
         count[b] += profiles_[k].second[b];
       }
     std::vector<double> ys, vs;
@@ -243,7 +277,7 @@ class FaultExperiment : public Experiment {
       SeriesCsv prof(out_dir_ / "profile.csv", {"y", "vx", "count"});
       for (std::size_t b = 0; b < profile_bins_; ++b) {
         if (count[b] == 0) continue;
-        const double y = profile_lo_ + (static_cast<double>(b) + 0.5) * s_.profile_bin;
+        const double y = bin_centre(b);
         ys.push_back(y);
         vs.push_back(sum[b] / count[b]);
         prof.row({y, sum[b] / count[b], count[b]});
@@ -253,8 +287,47 @@ class FaultExperiment : public Experiment {
     const double width = ys.size() >= 2 ? localisation_width(ys, vs) : nan;
     summary.insert("localisation_width", std::isfinite(width) ? width : nan);
     summary.insert("layer_thickness", c_.fault->gouge_thickness);
-    summary.insert("friction_steady", summary["friction_mean"].value<double>().value_or(nan));
+    steadiness(summary, first, first + from);
     if (s_.bare_fault && !resumed_) summary.insert("friction_bare_fault", bare_fault_friction());
+  }
+
+  // Steady friction: over the steady part (samples from `from` on; with steady_from = 0.5 the last
+  // two of four windows of the shearing) the means of its two halves agree, and its linear trend
+  // against the plate's travel changes it, within shear.steady_tolerance of its mean.
+  void steadiness(toml::table& summary, std::size_t first, std::size_t from) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const std::size_t n = rows_.time.size();
+    auto mean_of = [&](std::size_t a, std::size_t b) {  // mean shear over mean normal stress
+      double tau = 0, sigma = 0;
+      for (std::size_t k = a; k < b; ++k) { tau += rows_.stress[k]; sigma += rows_.normal[k]; }
+      return b > a && sigma != 0 ? tau / sigma : nan;
+    };
+    toml::array windows;  // the shearing in four windows of equal samples (equal travel at speed V)
+    for (int w = 0; w < 4; ++w)
+      windows.push_back(mean_of(first + (n - first) * w / 4, first + (n - first) * (w + 1) / 4));
+    summary.insert("friction_windows", windows);
+    const std::size_t half = from + (n - from) / 2;
+    const double mean = mean_of(from, n), a = mean_of(from, half), b = mean_of(half, n);
+    double var = 0, sigma = 0;
+    for (std::size_t k = from; k < n; ++k) {
+      var += (rows_.friction[k] - mean) * (rows_.friction[k] - mean);
+      sigma += rows_.normal[k] / static_cast<double>(n - from);
+    }
+    // The trend: shear stress against the plate's travel, over the mean normal stress.
+    const std::vector<double> travel(rows_.plate.begin() + static_cast<std::ptrdiff_t>(from), rows_.plate.end());
+    std::vector<double> mu(rows_.stress.begin() + static_cast<std::ptrdiff_t>(from), rows_.stress.end());
+    for (double& v : mu) v /= sigma;
+    const LineFit trend = fit_line(travel, mu);
+    const double change = std::abs(b - a) / std::abs(mean);
+    const double drift = std::abs(trend.slope * (travel.empty() ? 0.0 : travel.back() - travel.front())) / std::abs(mean);
+    auto put = [&](const char* key, double v) { summary.insert(key, std::isfinite(v) ? v : nan); };
+    put("friction_steady", mean);
+    put("friction_steady_std", n - from >= 2 ? std::sqrt(var / static_cast<double>(n - from - 1)) : nan);
+    put("friction_steady_halves_change", change);
+    put("friction_steady_trend", drift);
+    put("steady_tolerance", s_.steady_tolerance);
+    summary.insert("steady", std::isfinite(change) && std::isfinite(drift) && change < s_.steady_tolerance &&
+                                 drift < s_.steady_tolerance);
   }
 
   // The same scenario without its gouge layer, run beside this one (folder bare_fault/).
@@ -262,6 +335,7 @@ class FaultExperiment : public Experiment {
     Config bare = c_;
     bare.experiment = "stick-slip";
     bare.fault->gouge_thickness = 0.0;
+    if (bare.grains && bare.grains->fill == GrainFill::gouge) bare.grains.reset();  // no layer to cut
     bare.shear.bare_fault = false;
     bare.progress_seconds = 0;
     bare.snapshot_interval = 0;
@@ -286,7 +360,7 @@ class FaultExperiment : public Experiment {
   FaultProfile profile_;
   std::vector<GlobalId> lower_, upper_;
   std::vector<double> lower_x0_, upper_x0_;
-  std::optional<SeriesCsv> csv_;
+  std::optional<SeriesCsv> csv_, profile_csv_;
   Rows rows_;
   std::int64_t last_step_ = -1;
   double drive_speed_ = 0;

@@ -144,6 +144,7 @@ struct ShearConfig {
   double event_threshold = 3.0;        // slip rate above this many times V: an event
   double merge_gap = 0.0;
   double steady_from = 0.5;
+  double steady_tolerance = 0.1;        // gouge: halves of the steady part and its trend within this fraction
   double profile_bin = 0.5;
   bool bare_fault = false;             // gouge: also run the fault without its layer
 };

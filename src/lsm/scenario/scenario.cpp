@@ -563,6 +563,7 @@ Config to_config(const toml::table& r) {
   c.shear.merge_gap = number_of(shear, "merge_gap");
   c.shear.steady_from = number_of(shear, "steady_from");
   c.shear.profile_bin = number_of(shear, "profile_bin");
+  c.shear.steady_tolerance = number_of(shear, "steady_tolerance");
   c.shear.bare_fault = *shear["bare_fault"].value<bool>();
 
   c.skin = number_of(section_of(r, "neighbour"), "skin");

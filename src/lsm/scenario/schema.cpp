@@ -380,6 +380,7 @@ const std::vector<KeyDef>& scenario_schema() {
       number("shear.event_threshold", none, "3.0", "an event: the fault slips faster than this many times the drive speed V").above(0),
       number("shear.merge_gap", time_unit, "0.0", "quiet gaps shorter than this join two slipping stretches into one event").at_least(0),
       number("shear.steady_from", none, "0.5", "the steady state: the shearing samples after this fraction of them (friction_steady, the velocity profile)").at_least(0).at_most(0.95),
+      number("shear.steady_tolerance", none, "0.1", "gouge: the friction is steady when the means of the two halves of the steady part differ by less than this fraction of its mean, and so does its linear trend across it").above(0),
       number("shear.profile_bin", length, "0.5", "bin height of the velocity profile across the fault").above(0),
       flag("shear.bare_fault", "false", "gouge: also run the same fault without its gouge layer (folder bare_fault/) and report its friction beside the gouge's"),
 

@@ -18,12 +18,15 @@ option(LSM_LONG_TESTS "Also register the long sweeps (ctest label long, minutes 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(LSM_NATIVE)
   add_compile_options(-march=native)
+  add_compile_definitions(LSM_NATIVE_BUILD)
 endif()
 
 find_package(fmt REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Threads of the stepper loops (Debian libgomp); results are the same for any thread count.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 # Version and commit go into every summary.json (provenance).
 execute_process(COMMAND git rev-parse --short=12 HEAD
@@ -37,7 +40,7 @@ configure_file(src/lsm/version.hpp.in ${CMAKE_BINARY_DIR}/generated/lsm/version.
 file(GLOB_RECURSE LSM_CORE_SOURCES CONFIGURE_DEPENDS src/lsm/*.cpp)
 add_library(lsm_core STATIC ${LSM_CORE_SOURCES})
 target_include_directories(lsm_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus Eigen3::Eigen)
+target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus Eigen3::Eigen OpenMP::OpenMP_CXX)
 target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1
   LSM_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 

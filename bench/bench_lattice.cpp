@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
@@ -44,7 +45,7 @@ struct Options {
   std::fprintf(stderr,
                "usage: %s [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N] "
                "[--viscosity NU] [--rms V] [--eps-c E] "
-               "[--digest N]\n",
+               "[--digest N] [--threads N]\n",
                argv0);
   std::exit(2);
 }
@@ -69,6 +70,7 @@ Options parse(int argc, char** argv) {
       else if (k == "--reps") o.reps = static_cast<int>(n);
       else if (k == "--warmup") o.warmup = static_cast<int>(n);
       else if (k == "--digest") o.digest = n;
+      else if (k == "--threads") lsm::set_threads(static_cast<int>(n));
       else usage(argv[0]);
     }
     if (end == v || *end != '\0') usage(argv[0]);

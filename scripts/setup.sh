@@ -38,6 +38,7 @@ case "$mode" in
     for b in bench_lattice bench_friction; do
       echo "== $b, portable build =="; ./build/$b
       echo "== $b, -march=native build =="; ./build-native/$b
-    done ;;
+    done
+    scripts/bench.sh ;;
   *) echo "setup: unknown mode '$mode' (use run, test, build or bench)" >&2; exit 2 ;;
 esac

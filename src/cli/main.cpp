@@ -9,6 +9,7 @@
 #include <toml++/toml.h>
 
 #include "lsm/core/error.hpp"
+#include "lsm/core/threads.hpp"
 #include "lsm/dem/calibrate.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
@@ -23,7 +24,7 @@ int main(int argc, char** argv) {
 
   std::string scenario_path, out_dir;
   bool overwrite = false;
-  int threads = 1;
+  int threads = lsm::default_threads();  // LSM_THREADS, else 1
   std::vector<std::string> overrides;
   auto* run = app.add_subcommand("run", "Run a scenario file and write its outputs to a folder");
   run->add_option("scenario", scenario_path, "Scenario file (TOML); `lsm keys` lists its keys")
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
   run->add_option("--set", overrides,
                   "Override a scenario key, e.g. --set time.steps=5000 (repeatable)")
       ->take_all();
-  run->add_option("--threads", threads, "Threads to use (results do not depend on it)")
+  run->add_option("--threads", threads, "Threads to use (default: LSM_THREADS, else 1; results do not depend on it)")
       ->check(CLI::Range(1, 4096));
   bool plot_at_end = false;
   run->add_flag("--plot", plot_at_end, "Draw the figures at the end (lsm plot OUT)");
@@ -46,7 +47,7 @@ int main(int argc, char** argv) {
   resume->add_option("--steps", more_steps,
                      "Run this many steps past the checkpoint (default: to the run's end)")
       ->check(CLI::Range(std::int64_t{0}, std::numeric_limits<std::int64_t>::max()));
-  resume->add_option("--threads", threads, "Threads to use (results do not depend on it)")
+  resume->add_option("--threads", threads, "Threads to use (default: LSM_THREADS, else 1; results do not depend on it)")
       ->check(CLI::Range(1, 4096));
 
   std::string calibrate_path;

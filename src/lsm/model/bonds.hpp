@@ -1,6 +1,7 @@
 #pragma once
 // Bonds of Eq. (1) as structure of arrays. A broken bond is removed from the arrays (swap with the
 // last) and its pair is remembered, so a later contact between the two uses the right r0.
+#include <atomic>
 #include <cstdint>
 #include <unordered_map>
 #include <vector>
@@ -14,10 +15,18 @@ inline std::uint64_t pair_key(GlobalId a, GlobalId b) {
   return (static_cast<std::uint64_t>(a) << 32) ^ static_cast<std::uint64_t>(b);
 }
 
+// A number that no list ever had before: a list takes a new one whenever its pairs change, so a
+// cache keyed by it (the threads' partition in stepper/forces.cpp) cannot be stale.
+inline std::uint64_t new_stamp() {
+  static std::atomic<std::uint64_t> last{0};
+  return ++last;
+}
+
 struct BondList {
   std::vector<Index> i, j;
   std::vector<std::int8_t> image_x, image_y;  // j's image relative to i
   std::vector<double> r0, k, r_cut;
+  std::uint64_t stamp = new_stamp();          // changes with every add and remove
 
   std::size_t size() const { return i.size(); }
 
@@ -25,6 +34,7 @@ struct BondList {
            double cut) {
     i.push_back(a); j.push_back(b); image_x.push_back(ix); image_y.push_back(iy);
     r0.push_back(rest); k.push_back(stiffness); r_cut.push_back(cut);
+    stamp = new_stamp();
   }
   void remove(std::size_t b) {
     const std::size_t last = size() - 1;
@@ -32,6 +42,7 @@ struct BondList {
     r0[b] = r0[last]; k[b] = k[last]; r_cut[b] = r_cut[last];
     i.pop_back(); j.pop_back(); image_x.pop_back(); image_y.pop_back();
     r0.pop_back(); k.pop_back(); r_cut.pop_back();
+    stamp = new_stamp();
   }
 };
 

@@ -5,6 +5,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "lsm/core/threads.hpp"
+
 namespace lsm {
 namespace {
 
@@ -48,10 +50,10 @@ Grid make_grid(const ParticleStore& p, const Box& box, double range) {
   return g;
 }
 
-// Calls visit(i, j, ix, iy, r2) once for every pair i < j closer than range.
-template <class Visit>
-void for_each_close_pair(const ParticleStore& p, const Box& box, double range,
-                         std::vector<Index>& head, std::vector<Index>& next, Visit&& visit) {
+// Particles by cell: head[c] is the first particle in cell c, next[k] the one after k (in index
+// order, so that a particle's pairs come out in the same order however the i are split).
+Grid cell_lists(const ParticleStore& p, const Box& box, double range, std::vector<Index>& head,
+                std::vector<Index>& next) {
   const Grid g = make_grid(p, box, range);
   const std::size_t n = p.size();
   head.assign(static_cast<std::size_t>(g.n[0]) * g.n[1], -1);
@@ -61,41 +63,55 @@ void for_each_close_pair(const ParticleStore& p, const Box& box, double range,
     next[k] = head[c];
     head[c] = static_cast<Index>(k);
   }
-  const double range2 = range * range;
-  for (std::size_t ii = 0; ii < n; ++ii) {
-    const auto i = static_cast<Index>(ii);
-    const int cx = g.coord(0, p.x[i]), cy = g.coord(1, p.y[i]);
-    int cells[9];
-    int nc = 0;
-    for (int dy = -1; dy <= 1; ++dy) {
-      int y = cy + dy;
-      if (y < 0 || y >= g.n[1]) {
-        if (!g.periodic[1]) continue;
-        y = (y + g.n[1]) % g.n[1];
-      }
-      for (int dx = -1; dx <= 1; ++dx) {
-        int x = cx + dx;
-        if (x < 0 || x >= g.n[0]) {
-          if (!g.periodic[0]) continue;
-          x = (x + g.n[0]) % g.n[0];
-        }
-        const int c = x + g.n[0] * y;
-        // With fewer than three cells on a periodic axis a cell is its own neighbour twice.
-        if (std::find(cells, cells + nc, c) == cells + nc) cells[nc++] = c;
-      }
+  return g;
+}
+
+// Calls visit(i, j, ix, iy, r2) once for every j > i closer than range.
+template <class Visit>
+void close_pairs_of(Index i, const ParticleStore& p, const Box& box, const Grid& g,
+                    const std::vector<Index>& head, const std::vector<Index>& next, double range2,
+                    Visit&& visit) {
+  const int cx = g.coord(0, p.x[i]), cy = g.coord(1, p.y[i]);
+  int cells[9];
+  int nc = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    int y = cy + dy;
+    if (y < 0 || y >= g.n[1]) {
+      if (!g.periodic[1]) continue;
+      y = (y + g.n[1]) % g.n[1];
     }
-    for (int q = 0; q < nc; ++q) {
-      for (Index j = head[cells[q]]; j >= 0; j = next[j]) {
-        if (j <= i) continue;
-        double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
-        const std::int8_t ix = box.nearest_image(0, dx), iy = box.nearest_image(1, dy);
-        dx += ix * box.length[0];
-        dy += iy * box.length[1];
-        const double r2 = dx * dx + dy * dy;
-        if (r2 < range2) visit(i, j, ix, iy, r2);
+    for (int dx = -1; dx <= 1; ++dx) {
+      int x = cx + dx;
+      if (x < 0 || x >= g.n[0]) {
+        if (!g.periodic[0]) continue;
+        x = (x + g.n[0]) % g.n[0];
       }
+      const int c = x + g.n[0] * y;
+      // With fewer than three cells on a periodic axis a cell is its own neighbour twice.
+      if (std::find(cells, cells + nc, c) == cells + nc) cells[nc++] = c;
     }
   }
+  for (int q = 0; q < nc; ++q) {
+    for (Index j = head[cells[q]]; j >= 0; j = next[j]) {
+      if (j <= i) continue;
+      double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i];
+      const std::int8_t ix = box.nearest_image(0, dx), iy = box.nearest_image(1, dy);
+      dx += ix * box.length[0];
+      dy += iy * box.length[1];
+      const double r2 = dx * dx + dy * dy;
+      if (r2 < range2) visit(i, j, ix, iy, r2);
+    }
+  }
+}
+
+// Calls visit(i, j, ix, iy, r2) once for every pair i < j closer than range.
+template <class Visit>
+void for_each_close_pair(const ParticleStore& p, const Box& box, double range,
+                         std::vector<Index>& head, std::vector<Index>& next, Visit&& visit) {
+  const Grid g = cell_lists(p, box, range, head, next);
+  const std::size_t n = p.size();
+  for (std::size_t ii = 0; ii < n; ++ii)
+    close_pairs_of(static_cast<Index>(ii), p, box, g, head, next, range * range, visit);
 }
 
 double max_radius(const ParticleStore& p) {
@@ -119,6 +135,7 @@ PairList NeighbourList::all_pairs_within(const ParticleStore& p, const Box& box,
 void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                           const BrokenPairs& broken, const std::vector<Wall>& walls, double time) {
   const std::size_t n = p.size();
+#pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block)
   for (std::size_t k = 0; k < n; ++k) {
     p.x[k] = box.wrap(0, p.x[k]);
     p.y[k] = box.wrap(1, p.y[k]);
@@ -152,26 +169,50 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
     if (pairs_.prior[q] != 0 || pairs_.friction[q] != 0)
       memory_.emplace(pair_key(p.gid[pairs_.i[q]], p.gid[pairs_.j[q]]),
                       Memory{p.gid[pairs_.i[q]], pairs_.prior[q], pairs_.friction[q]});
+  // Threads take contiguous ranges of i, each into its own part; the parts are joined in order,
+  // so the list is the same for any thread count.
+  const Grid g = cell_lists(p, box, cutoff_, cell_start_, cell_next_);
+  const int chunks = std::max(1, std::min(threads(), static_cast<int>(n / 4096) + 1));
+  // One thread writes the list itself (no second copy of it in memory).
+  parts_.resize(chunks > 1 ? chunks : 0);
   pairs_.clear();
-  for_each_close_pair(p, box, cutoff_, cell_start_, cell_next_,
-                      [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) {
-                        for (Index q = bond_offset_[i]; q < bond_offset_[i + 1]; ++q)
-                          if (bond_partner_[q] == j) return;
-                        double r0 = p.radius[i] + p.radius[j];
-                        if (!broken.empty()) {
-                          const auto it = broken.find(pair_key(p.gid[i], p.gid[j]));
-                          if (it != broken.end()) r0 = std::min(r0, it->second);
-                        }
-                        pairs_.add(i, j, ix, iy, r0);
-                        if (!memory_.empty()) {
-                          const auto m = memory_.find(pair_key(p.gid[i], p.gid[j]));
-                          if (m != memory_.end()) {  // the tangent flips if i and j swapped
-                            const int sign = m->second.first == p.gid[i] ? 1 : -1;
-                            pairs_.prior.back() = static_cast<std::int8_t>(sign * m->second.prior);
-                            pairs_.friction.back() = sign * m->second.friction;
-                          }
-                        }
-                      });
+  const double range2 = cutoff_ * cutoff_;
+#pragma omp parallel for schedule(static, 1) num_threads(chunks)
+  for (int t = 0; t < chunks; ++t) {
+    PairList& out = chunks > 1 ? parts_[t] : pairs_;
+    out.clear();
+    const std::size_t i0 = n * t / chunks, i1 = n * (t + 1) / chunks;
+    for (std::size_t ii = i0; ii < i1; ++ii)
+      close_pairs_of(static_cast<Index>(ii), p, box, g, cell_start_, cell_next_, range2,
+                     [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) {
+        for (Index q = bond_offset_[i]; q < bond_offset_[i + 1]; ++q)
+          if (bond_partner_[q] == j) return;
+        double r0 = p.radius[i] + p.radius[j];
+        if (!broken.empty()) {
+          const auto it = broken.find(pair_key(p.gid[i], p.gid[j]));
+          if (it != broken.end()) r0 = std::min(r0, it->second);
+        }
+        std::int8_t prior = 0;
+        double friction = 0.0;
+        if (!memory_.empty()) {
+          const auto m = memory_.find(pair_key(p.gid[i], p.gid[j]));
+          if (m != memory_.end()) {  // the tangent flips if i and j swapped
+            const int sign = m->second.first == p.gid[i] ? 1 : -1;
+            prior = static_cast<std::int8_t>(sign * m->second.prior);
+            friction = sign * m->second.friction;
+          }
+        }
+        out.i.push_back(i); out.j.push_back(j); out.image_x.push_back(ix); out.image_y.push_back(iy);
+        out.r0.push_back(r0); out.prior.push_back(prior); out.friction.push_back(friction);
+      });
+  }
+  for (const PairList& part : parts_) {
+    auto join = [](auto& to, const auto& from) { to.insert(to.end(), from.begin(), from.end()); };
+    join(pairs_.i, part.i); join(pairs_.j, part.j); join(pairs_.image_x, part.image_x);
+    join(pairs_.image_y, part.image_y); join(pairs_.r0, part.r0); join(pairs_.prior, part.prior);
+    join(pairs_.friction, part.friction);
+  }
+  pairs_.stamp = new_stamp();
   // Wall candidates: particles within their radius + skin of the wall, memory kept by global id.
   walls_.resize(walls.size());
   for (std::size_t w = 0; w < walls.size(); ++w) {
@@ -201,8 +242,10 @@ bool NeighbourList::note_step_displacement(double d) {
 }
 
 double NeighbourList::max_displacement_since_build(const ParticleStore& p) const {
-  double m2 = 0;
-  for (std::size_t k = 0; k < x_ref_.size(); ++k) {
+  double m2 = 0;  // a max: the same for any thread count
+  const std::size_t n = x_ref_.size();
+#pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block) reduction(max : m2)
+  for (std::size_t k = 0; k < n; ++k) {
     const double dx = p.x[k] - x_ref_[k], dy = p.y[k] - y_ref_[k];
     m2 = std::max(m2, dx * dx + dy * dy);
   }

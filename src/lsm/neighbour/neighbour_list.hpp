@@ -21,14 +21,17 @@ struct PairList {
   // kick (0 stuck, +1/-1) and the last kick's friction force (the warm start).
   std::vector<std::int8_t> prior;
   std::vector<double> friction;
+  std::uint64_t stamp = new_stamp();  // changes with every clear and add (bonds.hpp)
 
   std::size_t size() const { return i.size(); }
   void clear() {
     i.clear(); j.clear(); image_x.clear(); image_y.clear(); r0.clear(); prior.clear(); friction.clear();
+    stamp = new_stamp();
   }
   void add(Index a, Index b, std::int8_t ix, std::int8_t iy, double rest) {
     i.push_back(a); j.push_back(b); image_x.push_back(ix); image_y.push_back(iy); r0.push_back(rest);
     prior.push_back(0); friction.push_back(0.0);
+    stamp = new_stamp();
   }
 };
 
@@ -81,6 +84,7 @@ class NeighbourList {
   std::vector<double> x_ref_, y_ref_;
   // Reused between builds so a rebuild allocates nothing once sizes settle.
   std::vector<Index> cell_start_, cell_next_, bond_offset_, bond_partner_;
+  std::vector<PairList> parts_;  // each thread's pairs during a build
   struct Memory { GlobalId first; std::int8_t prior; double friction; };  // oriented i -> j
   std::unordered_map<std::uint64_t, Memory> memory_;  // friction memory by pair, during a rebuild
 };

@@ -1,5 +1,7 @@
 #include "lsm/run/runner.hpp"
 
+#include "lsm/core/threads.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -199,6 +201,7 @@ bool settled(const Simulation& sim, double speed) {
 
 // The run loop of a new run (resumed == nullptr) or of one resumed from its checkpoint.
 int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
+  set_threads(o.threads);  // results do not depend on it (core/threads.hpp)
   using clock = std::chrono::steady_clock;
   // All input checks happen before any file is touched.
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);

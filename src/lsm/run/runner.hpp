@@ -21,7 +21,7 @@ Simulation make_simulation(const Config& c, Experiment* experiment = nullptr);
 struct RunOptions {
   std::filesystem::path out_dir;
   bool overwrite = false;
-  int threads = 1;
+  int threads = 1;  // the command line defaults it to default_threads() (LSM_THREADS, else 1)
 };
 
 inline constexpr int exit_ok = 0;

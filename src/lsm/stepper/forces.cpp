@@ -7,17 +7,78 @@
 #include <emmintrin.h>
 #endif
 
+#include "lsm/core/threads.hpp"
 #include "lsm/dem/dem_forces.hpp"
 #include "lsm/physics/interactions.hpp"
 
 namespace lsm {
 namespace {
 
+constexpr std::size_t block = 256;  // bonds / pairs per pass of the block kernels
+static_assert(sum_block % block == 0);
+
+// Threads split the bonds (and the pairs) into contiguous chunks of whole sum blocks. A particle
+// whose every bond lies in one chunk is that chunk's to write; the forces on the few particles
+// with bonds in two chunks are written down in bond order and added after the loop, chunk by
+// chunk, so every particle's force is summed in bond order: exactly the single-thread result.
+struct Partition {
+  std::uint64_t stamp = 0;
+  const void* data = nullptr;
+  std::size_t items = 0, particles = 0;
+  int chunks = 0;
+  std::vector<std::size_t> start;    // chunk t: items [start[t], start[t + 1])
+  std::vector<std::int32_t> owner;   // chunk writing the particle, or -1: one that waits
+};
+struct Deferred { Index k; double fx, fy; };
+struct Scratch {
+  Partition bonds, pairs;
+  std::vector<std::vector<Deferred>> deferred;
+  std::vector<std::vector<std::size_t>> to_break;
+  std::vector<double> block_u;
+};
+Scratch& scratch() {
+  static thread_local Scratch s;
+  return s;
+}
+
+void partition(Partition& part, std::uint64_t stamp, const Index* ii, const Index* jj,
+               std::size_t items, std::size_t particles, int chunks) {
+  if (part.stamp == stamp && part.data == ii && part.items == items && part.particles == particles &&
+      part.chunks == chunks)
+    return;
+  part.stamp = stamp;
+  part.data = ii;
+  part.items = items;
+  part.particles = particles;
+  part.chunks = chunks;
+  const std::size_t blocks = block_count(items);
+  part.start.resize(static_cast<std::size_t>(chunks) + 1);
+  for (int t = 0; t <= chunks; ++t)
+    part.start[t] = std::min(items, blocks * static_cast<std::size_t>(t) / chunks * sum_block);
+  part.owner.assign(particles, -2);  // -2: no item touches it yet
+  for (int t = 0; t < chunks; ++t)
+    for (std::size_t q = part.start[t]; q < part.start[t + 1]; ++q)
+      for (const Index k : {ii[q], jj[q]}) {
+        std::int32_t& o = part.owner[k];
+        o = (o == -2 || o == t) ? t : -1;
+      }
+}
+
+// Adds the forces that waited, chunk by chunk (so in bond / pair order).
+void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
+  for (int t = 0; t < chunks; ++t)
+    for (const Deferred& d : s.deferred[t]) { fx[d.k] += d.fx; fy[d.k] += d.fy; }
+}
+
 // Two passes over blocks of bonds, with the same arithmetic as one loop: first the geometry and
 // force of each bond (independent per bond, so the sqrt and division of many bonds overlap),
 // then the accumulation into the particles in bond order (so the sums round exactly as before).
-template <bool Energy>
-double bond_loop(Model& m, std::vector<std::size_t>& to_break, bool breaking) {
+// Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written.
+// The energy of each sum block goes to block_u.
+template <bool Energy, bool Split>
+void bond_loop(Model& m, std::size_t q_begin, std::size_t q_end, const std::int32_t* owner, int me,
+               std::vector<std::size_t>& to_break, std::vector<Deferred>& deferred, bool breaking,
+               double* block_u) {
   ParticleStore& p = m.particles;
   const BondList& b = m.bonds;
   const double lx = m.box.length[0], ly = m.box.length[1];
@@ -32,14 +93,12 @@ double bond_loop(Model& m, std::vector<std::size_t>& to_break, bool breaking) {
   const double* __restrict bk = b.k.data();
   const double* __restrict br0 = b.r0.data();
   const double* __restrict rcut = b.r_cut.data();
-  constexpr std::size_t block = 256;
   double fbx[block], fby[block], rb[block], ub[block];
   double u = 0;
   Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
   double ax = 0, ay = 0;
-  const std::size_t nb = b.size();
-  for (std::size_t q0 = 0; q0 < nb; q0 += block) {
-    const std::size_t len = std::min(block, nb - q0);
+  for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
+    const std::size_t len = std::min(block, q_end - q0);
     std::size_t t = 0;
 #if defined(__SSE2__)
     // Two bonds at a time (SSE2 is in every x86-64): sqrt and division are the cost here, and the
@@ -83,6 +142,16 @@ double bond_loop(Model& m, std::vector<std::size_t>& to_break, bool breaking) {
         continue;
       }
       const Index i = bi[q], j = bj[q];
+      if constexpr (Energy) u += ub[t];
+      if constexpr (Split) {
+        if (owner[i] != me) [[unlikely]] {
+          deferred.push_back({i, fbx[t], fby[t]});
+          if (owner[j] != me) deferred.push_back({j, -fbx[t], -fby[t]});
+          else if (j == cur) { ax -= fbx[t]; ay -= fby[t]; }
+          else { fx[j] -= fbx[t]; fy[j] -= fby[t]; }
+          continue;
+        }
+      }
       // Consecutive bonds mostly share i (the lattice lists them by i): its force stays in a
       // register across them, updated in the same order as through memory.
       if (i != cur) {
@@ -90,20 +159,28 @@ double bond_loop(Model& m, std::vector<std::size_t>& to_break, bool breaking) {
         cur = i; ax = fx[i]; ay = fy[i];
       }
       ax += fbx[t]; ay += fby[t];
-      if (j == cur) [[unlikely]] {
+      if (Split && owner[j] != me) [[unlikely]] {
+        deferred.push_back({j, -fbx[t], -fby[t]});
+      } else if (j == cur) [[unlikely]] {
         ax -= fbx[t]; ay -= fby[t];
       } else {
         fx[j] -= fbx[t]; fy[j] -= fby[t];
       }
-      if constexpr (Energy) u += ub[t];
+    }
+    if constexpr (Energy) {
+      if ((q0 + len) % sum_block == 0 || q0 + len == q_end) {  // a sum block ends here
+        block_u[(q0 + len - 1) / sum_block] = u;
+        u = 0;
+      }
     }
   }
   if (cur >= 0) { fx[cur] = ax; fy[cur] = ay; }
-  return u;
 }
 
-template <bool Energy>
-double pair_loop(Model& m, const PairList& pl) {
+// Pairs [q_begin, q_end) of chunk `me` (see bond_loop).
+template <bool Energy, bool Split>
+void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_end,
+               const std::int32_t* owner, int me, std::vector<Deferred>& deferred, double* block_u) {
   ParticleStore& p = m.particles;
   const double lx = m.box.length[0], ly = m.box.length[1], k = m.contact_k;
   double* fx = p.fx.data();
@@ -111,21 +188,97 @@ double pair_loop(Model& m, const PairList& pl) {
   const double* x = p.x.data();
   const double* y = p.y.data();
   double u = 0;
-  const std::size_t np = pl.size();
-  for (std::size_t q = 0; q < np; ++q) {
+  for (std::size_t q = q_begin; q < q_end; ++q) {
     const Index i = pl.i[q], j = pl.j[q];
     const double dx = x[j] - x[i] + pl.image_x[q] * lx;
     const double dy = y[j] - y[i] + pl.image_y[q] * ly;
     const double r2 = dx * dx + dy * dy;
     const double r0 = pl.r0[q];
-    if (r2 >= r0 * r0) continue;
-    const double r = std::sqrt(r2);
-    const double s = repulsion_force_factor(k, r0, r);
-    fx[i] += s * dx; fy[i] += s * dy;
-    fx[j] -= s * dx; fy[j] -= s * dy;
-    if constexpr (Energy) u += repulsion_energy(k, r0, r);
+    if (r2 < r0 * r0) {
+      const double r = std::sqrt(r2);
+      const double s = repulsion_force_factor(k, r0, r);
+      if (!Split || owner[i] == me) { fx[i] += s * dx; fy[i] += s * dy; }
+      else deferred.push_back({i, s * dx, s * dy});
+      if (!Split || owner[j] == me) { fx[j] -= s * dx; fy[j] -= s * dy; }
+      else deferred.push_back({j, -(s * dx), -(s * dy)});
+      if constexpr (Energy) u += repulsion_energy(k, r0, r);
+    }
+    if constexpr (Energy) {
+      if ((q + 1) % sum_block == 0 || q + 1 == q_end) {
+        block_u[q / sum_block] = u;
+        u = 0;
+      }
+    }
   }
-  return u;
+}
+
+// The sum of the block energies, in block order.
+double sum_blocks(const std::vector<double>& u, std::size_t blocks) {
+  double s = 0;
+  for (std::size_t b = 0; b < blocks; ++b) s += u[b];
+  return s;
+}
+
+// Bond loop over the threads: one chunk each (see Partition).
+double bonds_threaded(Model& m, std::vector<std::size_t>& to_break, bool want_energy, bool breaking) {
+  Scratch& s = scratch();
+  const std::size_t nb = m.bonds.size(), blocks = block_count(nb);
+  const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
+  if (want_energy) s.block_u.assign(blocks, 0.0);
+  double* bu = s.block_u.data();
+  if (chunks <= 1) {
+    static thread_local std::vector<Deferred> none;
+    if (want_energy) bond_loop<true, false>(m, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    else bond_loop<false, false>(m, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
+  }
+  partition(s.bonds, m.bonds.stamp, m.bonds.i.data(), m.bonds.j.data(), nb, m.particles.size(),
+            chunks);
+  s.deferred.resize(chunks);
+  s.to_break.resize(chunks);
+  const std::int32_t* owner = s.bonds.owner.data();
+#pragma omp parallel for schedule(static, 1) num_threads(chunks)
+  for (int t = 0; t < chunks; ++t) {
+    s.deferred[t].clear();
+    s.to_break[t].clear();
+    if (want_energy)
+      bond_loop<true, true>(m, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
+                            s.deferred[t], breaking, bu);
+    else
+      bond_loop<false, true>(m, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
+                             s.deferred[t], breaking, bu);
+  }
+  add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
+  for (int t = 0; t < chunks; ++t)
+    to_break.insert(to_break.end(), s.to_break[t].begin(), s.to_break[t].end());
+  return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
+}
+
+double pairs_threaded(Model& m, const PairList& pl, bool want_energy) {
+  Scratch& s = scratch();
+  const std::size_t np = pl.size(), blocks = block_count(np);
+  const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
+  if (want_energy) s.block_u.assign(blocks, 0.0);
+  double* bu = s.block_u.data();
+  if (chunks <= 1) {
+    static thread_local std::vector<Deferred> none;
+    if (want_energy) pair_loop<true, false>(m, pl, 0, np, nullptr, 0, none, bu);
+    else pair_loop<false, false>(m, pl, 0, np, nullptr, 0, none, bu);
+    return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
+  }
+  partition(s.pairs, pl.stamp, pl.i.data(), pl.j.data(), np, m.particles.size(), chunks);
+  s.deferred.resize(chunks);
+  const std::int32_t* owner = s.pairs.owner.data();
+#pragma omp parallel for schedule(static, 1) num_threads(chunks)
+  for (int t = 0; t < chunks; ++t) {
+    s.deferred[t].clear();
+    if (want_energy)
+      pair_loop<true, true>(m, pl, s.pairs.start[t], s.pairs.start[t + 1], owner, t, s.deferred[t], bu);
+    else
+      pair_loop<false, true>(m, pl, s.pairs.start[t], s.pairs.start[t + 1], owner, t, s.deferred[t], bu);
+  }
+  add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
+  return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
 }
 
 // Walls push with the repulsion law, the particle's radius as contact distance.
@@ -160,10 +313,15 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   const std::size_t n = p.size();
   const double gx = m.gravity[0], gy = m.gravity[1];
   // Body force on particles integrated by forces; an imposed motion absorbs it.
+  const std::int16_t* group = p.motion_group.data();
+  const double* mass = p.mass.data();
+  double* fx = p.fx.data();
+  double* fy = p.fy.data();
+#pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block)
   for (std::size_t k = 0; k < n; ++k) {
-    const double w = p.motion_group[k] == free_motion ? p.mass[k] : 0.0;
-    p.fx[k] = w * gx;
-    p.fy[k] = w * gy;
+    const double w = group[k] == free_motion ? mass[k] : 0.0;
+    fx[k] = w * gx;
+    fy[k] = w * gy;
   }
   ForcePass out;
   static thread_local std::vector<std::size_t> to_break;
@@ -173,8 +331,7 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   const bool dem = m.dem.params.on;
   DemPass dem_pass;
   if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
-  out.potential = want_energy ? bond_loop<true>(m, to_break, breaking)
-                              : bond_loop<false>(m, to_break, breaking);
+  out.potential = bonds_threaded(m, to_break, want_energy, breaking);
   for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
     const std::size_t q = to_break[t];
     BondList& b = m.bonds;
@@ -203,7 +360,7 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     out.heat = dem_pass.heat;
     return out;
   }
-  out.potential += want_energy ? pair_loop<true>(m, pairs) : pair_loop<false>(m, pairs);
+  out.potential += pairs_threaded(m, pairs, want_energy);
   if (!m.walls.empty()) out.potential += wall_loop(m, nl.walls(), time);
   return out;
 }

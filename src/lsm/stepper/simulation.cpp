@@ -10,6 +10,7 @@
 #endif
 
 #include "lsm/core/error.hpp"
+#include "lsm/core/threads.hpp"
 #include "lsm/dem/dem_forces.hpp"
 #include "lsm/physics/interactions.hpp"
 #include "lsm/stepper/forces.hpp"
@@ -186,6 +187,16 @@ double drift_positions(double dt, std::size_t n, double* __restrict x, double* _
   return vmax2;
 }
 
+// Runs body(k0, k1, b) over the sum blocks [k0, k1) of n particles on the threads (b: the block's
+// index, where the body leaves its partial sums; they are added in block order after it).
+template <class Body>
+void over_blocks(std::size_t n, Body&& body) {
+  const std::size_t blocks = block_count(n);
+  const int nt = threads();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && blocks > 1)
+  for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+}
+
 }  // namespace
 
 void Simulation::kick(double h, bool first_half) {
@@ -202,13 +213,27 @@ void Simulation::kick(double h, bool first_half) {
   const double* fx = p.fx.data();
   const double* fy = p.fy.data();
   const double* im = p.inv_mass.data();
+  const double* nu = p.damping.data();
+  const std::size_t blocks = block_count(n);
+  block_sum_.assign(blocks, 0.0);
+  block_max_.assign(blocks, 0.0);
   // The largest speed is wanted after the second kick only.
-  if (damped_) {
-    if (first_half) loss = damped_kick<false>(h, n, vx, vy, fx, fy, im, p.damping.data(), vmax2);
-    else loss = damped_kick<true>(h, n, vx, vy, fx, fy, im, p.damping.data(), vmax2);
-  } else {
-    vmax2 = first_half ? free_kick<false>(h, n, vx, vy, fx, fy, im)
-                       : free_kick<true>(h, n, vx, vy, fx, fy, im);
+  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    const std::size_t m = k1 - k0;
+    double l = 0, vm = 0;
+    if (damped_) {
+      if (first_half) l = damped_kick<false>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0, nu + k0, vm);
+      else l = damped_kick<true>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0, nu + k0, vm);
+    } else {
+      vm = first_half ? free_kick<false>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0)
+                      : free_kick<true>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0);
+    }
+    block_sum_[b] = l;
+    block_max_[b] = vm;
+  });
+  for (std::size_t b = 0; b < blocks; ++b) {
+    loss += block_sum_[b];
+    vmax2 = std::max(vmax2, block_max_[b]);
   }
   accounts_.viscous += loss;
   drive_plates(h, first_half);
@@ -379,22 +404,26 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // Velocities at the end of the kick without friction: forces and viscosity (trapezoid). The
   // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
   // differs (bitwise) from the previous particle's, as in damped_kick.
-  ViscousKick vk(h, 0.0, 1.0);
-  std::uint64_t key_nu = 0, key_im = 0;
-  bool have = false;
-  for (std::size_t q = 0; q < n; ++q) {
-    if (p.motion_group[q] != free_motion) { mobility_[q] = 0; continue; }
-    const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im[q]);
-    if (!have || b_nu != key_nu || b_im != key_im) [[unlikely]] {
-      vk = ViscousKick(h, nu[q], im[q]);
-      key_nu = b_nu;
-      key_im = b_im;
-      have = true;
+  const std::int16_t* group = p.motion_group.data();
+  double* mob = mobility_.data();
+  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t) {
+    ViscousKick vk(h, 0.0, 1.0);
+    std::uint64_t key_nu = 0, key_im = 0;
+    bool have = false;
+    for (std::size_t q = k0; q < k1; ++q) {
+      if (group[q] != free_motion) { mob[q] = 0; continue; }
+      const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im[q]);
+      if (!have || b_nu != key_nu || b_im != key_im) [[unlikely]] {
+        vk = ViscousKick(h, nu[q], im[q]);
+        key_nu = b_nu;
+        key_im = b_im;
+        have = true;
+      }
+      vx[q] = vk.a * vx[q] + vk.b * fx[q];
+      vy[q] = vk.a * vy[q] + vk.b * fy[q];
+      mob[q] = vk.b;
     }
-    vx[q] = vk.a * vx[q] + vk.b * fx[q];
-    vy[q] = vk.a * vy[q] + vk.b * fy[q];
-    mobility_[q] = vk.b;
-  }
+  });
   drive_plates(h, first_half);
   // The kick's start velocities; each contact starts from its memory (gathered when the contacts
   // were built, or left by the previous kick on the same contacts).
@@ -465,12 +494,26 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.
   double loss = 0, vmax2 = 0;
   const double sgn = first_half ? -1.0 : 1.0;
-  for (std::size_t k = 0; k < n; ++k) {
-    vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
-    if (nu[k] == 0) continue;
-    const double mx = 0.5 * (vx0_[k] + vx[k]), my = 0.5 * (vy0_[k] + vy[k]);
-    const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
-    loss += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+  const std::size_t blocks = block_count(n);
+  block_sum_.assign(blocks, 0.0);
+  block_max_.assign(blocks, 0.0);
+  const double* vx0 = vx0_.data();
+  const double* vy0 = vy0_.data();
+  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    double l = 0, vm = 0;
+    for (std::size_t k = k0; k < k1; ++k) {
+      vm = std::max(vm, vx[k] * vx[k] + vy[k] * vy[k]);
+      if (nu[k] == 0) continue;
+      const double mx = 0.5 * (vx0[k] + vx[k]), my = 0.5 * (vy0[k] + vy[k]);
+      const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
+      l += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+    }
+    block_sum_[b] = l;
+    block_max_[b] = vm;
+  });
+  for (std::size_t b = 0; b < blocks; ++b) {
+    loss += block_sum_[b];
+    vmax2 = std::max(vmax2, block_max_[b]);
   }
   accounts_.viscous += loss;
   accounts_.heat += heat;
@@ -487,7 +530,13 @@ void Simulation::drift() {
   const double* vx = p.vx.data();
   const double* vy = p.vy.data();
   double px = 0, py = 0;
-  const double vmax2 = drift_positions(dt_, n, x, y, vx, vy);
+  const std::size_t blocks = block_count(n);
+  block_max_.assign(blocks, 0.0);
+  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    block_max_[b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
+  });
+  double vmax2 = 0;
+  for (std::size_t b = 0; b < blocks; ++b) vmax2 = std::max(vmax2, block_max_[b]);
   if (model_.gravity[0] != 0 || model_.gravity[1] != 0) {
     // Work of the body force on this step's displacement, exact for a constant force.
     for (std::size_t k = 0; k < n; ++k) {

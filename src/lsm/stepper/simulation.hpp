@@ -132,6 +132,7 @@ class Simulation {
   std::vector<std::int32_t> contact_wall_;   // wall of a contact, -1 for a particle pair
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick
+  std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)
   FrictionTotals friction_totals_;
   PhaseTimes times_;
   double changed_fraction_ = 0;              // contacts that started, stopped or bounced, last step

@@ -1,0 +1,395 @@
+// The benchmark suite of issue 8: three workloads at three sizes, one line of figures each.
+//
+//   bench_suite [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N]
+//               [--seconds S] [--speedup 0|1] [--output-interval N] [--friction-warmup N]
+//               [--friction-sizes 64k,256k,1M]
+//
+// lattice   bonded periodic triangular lattice with viscosity (nu 0.01, rms velocity 0.01, dt 0.2),
+//           unbreakable: no contacts, the bond loop and the kicks (bench_lattice's workload).
+// friction  bench_friction's sheared packing (its defaults: unbonded triangular packing compressed
+//           by 1%, 6 contacts per particle, periodic in x between walls, the top one sliding at
+//           1e-3, mu 0.5, nu 0.05, tolerance 1e-10, line solves on).
+// fracture  the bonded lattice stretched at once by a cell strain of 0.6% along x, bonds with
+//           Weibull strengths (mean eps_c 0.01, shape 4): the weakest break, cracks grow and the
+//           broken pairs become contacts (frictionless), so bond breaking and the pair list work.
+//
+// Sizes: 64k = 256 x 256, 256k = 512 x 512, 1M = 1024 x 1024 particles; the friction case runs
+// at --friction-sizes (default 64k only: its first solves start from rest and take minutes above
+// that; --friction-warmup steps, default 20, before timing). Each case warms up, then
+// steps for --seconds of wall time (default 3; at least 3 steps) with an energy sample written to
+// a file every --output-interval steps (default 100, as output.energy_interval), as a run does.
+// Per case it prints: particle-steps/s by wall time, per core (divided by the threads), memory per
+// particle (capacities of the particle store, bonds, pair list and friction contacts; and the
+// VmRSS growth over building the simulation), and the share of the step time in forces /
+// friction (contact build + solve) / neighbour search / integration (kicks, drift, the rest of
+// the friction kick) / output (the phase timers of Simulation::phase_times and the bench's own
+// around the energy sample). --speedup 1 (default) also times the 1M lattice on 1 and 2 threads.
+// At the end: the targets of issue 8, met or not.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+#include "lsm/core/threads.hpp"
+#include "lsm/model/build.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/scenario/config.hpp"
+#include "lsm/stepper/simulation.hpp"
+
+namespace {
+
+using clock_type = std::chrono::steady_clock;
+
+struct Options {
+  std::vector<std::string> cases{"lattice", "friction", "fracture"};
+  std::vector<int> sides{256, 512, 1024};
+  int threads = 1;
+  double seconds = 3.0;
+  bool speedup = true;
+  std::int64_t output_interval = 100;
+  // The friction packing's first solves start from rest (at 64k: 26 and 13 cpu seconds, then
+  // ~170 sweeps per solve for a few steps), so it warms up longer and runs at 64k unless asked.
+  int friction_warmup = 20;
+  std::vector<int> friction_sides{256};
+};
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) out.push_back(item);
+  return out;
+}
+
+[[noreturn]] void usage(const char* argv0) {
+  std::fprintf(stderr,
+               "usage: %s [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N] "
+               "[--seconds S] [--speedup 0|1] [--output-interval N] [--friction-warmup N] "
+               "[--friction-sizes 64k,256k,1M]\n",
+               argv0);
+  std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int a = 1; a < argc; ++a) {
+    const std::string k = argv[a];
+    if (a + 1 >= argc) usage(argv[0]);
+    const std::string v = argv[++a];
+    if (k == "--cases") {
+      o.cases = split(v);
+      for (const auto& c : o.cases)
+        if (c != "lattice" && c != "friction" && c != "fracture") usage(argv[0]);
+    } else if (k == "--sizes") {
+      o.sides.clear();
+      for (const auto& s : split(v)) {
+        if (s == "64k") o.sides.push_back(256);
+        else if (s == "256k") o.sides.push_back(512);
+        else if (s == "1M") o.sides.push_back(1024);
+        else if (s == "16k") o.sides.push_back(128);
+        else usage(argv[0]);
+      }
+    } else if (k == "--threads") {
+      o.threads = std::atoi(v.c_str());
+    } else if (k == "--seconds") {
+      o.seconds = std::atof(v.c_str());
+    } else if (k == "--speedup") {
+      o.speedup = v != "0";
+    } else if (k == "--friction-sizes") {
+      o.friction_sides.clear();
+      for (const auto& s : split(v)) o.friction_sides.push_back(s == "1M" ? 1024 : s == "256k" ? 512 : s == "16k" ? 128 : 256);
+    } else if (k == "--friction-warmup") {
+      o.friction_warmup = std::atoi(v.c_str());
+    } else if (k == "--output-interval") {
+      o.output_interval = std::atoll(v.c_str());
+    } else {
+      usage(argv[0]);
+    }
+  }
+  if (o.threads < 1 || o.output_interval < 1) usage(argv[0]);
+  return o;
+}
+
+lsm::Config lattice_config(int side) {
+  lsm::Config c;
+  c.name = "bench_suite_lattice";
+  c.lattice = lsm::LatticeConfig{};
+  c.lattice->nx = side;
+  c.lattice->ny = side;
+  c.boundary_x = c.boundary_y = lsm::Boundary::periodic;
+  c.viscosity = 0.01;
+  c.dt = 0.2;
+  c.initial_velocity_rms = 0.01;
+  return c;
+}
+
+lsm::Config fracture_config(int side) {
+  lsm::Config c = lattice_config(side);
+  c.name = "bench_suite_fracture";
+  c.bond_eps_c = 0.01;
+  c.bond_weibull_shape = 4.0;
+  c.cell_strain = {0.006, 0.0, 0.0};
+  return c;
+}
+
+// bench_friction's packing at its defaults (see bench/bench_friction.cpp for why it is at yield).
+lsm::Config friction_config(int side) {
+  lsm::Config c;
+  c.name = "bench_suite_friction";
+  const double compression = 0.01, r0 = 1.0, rad = 0.5 * r0, s = (1.0 - compression) * r0;
+  const double row = s * std::numbers::sqrt3 / 2.0;
+  c.particles.reserve(static_cast<std::size_t>(side) * side);
+  for (int b = 0; b < side; ++b)
+    for (int i = 0; i < side; ++i)
+      c.particles.push_back(lsm::ParticleSpec{
+          .x = i * s + ((b % 2) ? 0.5 * s : 0.0), .y = b * row, .radius = rad, .mass = 1.0});
+  c.lattice_bonds = false;
+  c.boundary_x = lsm::Boundary::periodic;
+  c.boundary_y = lsm::Boundary::free;
+  const double y_top = (side - 1) * row;
+  c.box = std::array<double, 4>{-0.25 * s, -r0, -0.25 * s + side * s, y_top + r0};
+  const double wall_overlap = 2.0 * c.contact_k * compression * r0 * std::numbers::sqrt3 / 2.0;
+  lsm::WallSpec bottom;
+  bottom.name = "bottom";
+  bottom.point = {0.0, -(rad - wall_overlap)};
+  bottom.normal = {0.0, 1.0};
+  lsm::WallSpec top;
+  top.name = "top";
+  top.point = {0.0, y_top + (rad - wall_overlap)};
+  top.normal = {0.0, -1.0};
+  top.velocity = {1e-3, 0.0};
+  c.walls = {bottom, top};
+  c.mu_s = c.mu_d = 0.5;
+  c.viscosity = 0.05;
+  c.dt = 0.2;
+  return c;
+}
+
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+long long vm_rss_bytes() {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::atoll(line.c_str() + 6) * 1024;
+  return -1;
+}
+
+template <class T> std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
+template <class M> std::size_t map_bytes(const M& m) {  // libstdc++ nodes: next pointer + value
+  return m.size() * (sizeof(typename M::value_type) + sizeof(void*)) + m.bucket_count() * sizeof(void*);
+}
+
+// Bytes held by the state the stepper works on: particle store (with its id map), bonds, broken
+// pairs, the pair list and the friction contacts.
+std::size_t state_bytes(const lsm::Simulation& sim) {
+  const lsm::Model& m = sim.model();
+  const lsm::ParticleStore& p = m.particles;
+  const lsm::BondList& b = m.bonds;
+  const lsm::PairList& pl = sim.neighbours().pairs();
+  const lsm::FrictionContacts& fc = sim.contacts();
+  std::size_t s = bytes(p.x) + bytes(p.y) + bytes(p.vx) + bytes(p.vy) + bytes(p.fx) + bytes(p.fy) +
+                  bytes(p.mass) + bytes(p.inv_mass) + bytes(p.radius) + bytes(p.damping) +
+                  bytes(p.gid) + bytes(p.grain) + bytes(p.tags) + bytes(p.motion_group) +
+                  bytes(p.broken_bonds) + bytes(p.heat) + map_bytes(p.index_of);
+  s += bytes(b.i) + bytes(b.j) + bytes(b.image_x) + bytes(b.image_y) + bytes(b.r0) + bytes(b.k) +
+       bytes(b.r_cut) + map_bytes(m.broken);
+  s += bytes(pl.i) + bytes(pl.j) + bytes(pl.image_x) + bytes(pl.image_y) + bytes(pl.r0) +
+       bytes(pl.prior) + bytes(pl.friction);
+  s += bytes(fc.i) + bytes(fc.j) + bytes(fc.tx) + bytes(fc.ty) + bytes(fc.normal) + bytes(fc.mu_s) +
+       bytes(fc.mu_d) + bytes(fc.other_u) + bytes(fc.prior) + bytes(fc.u_start) + bytes(fc.force) +
+       bytes(fc.state) + bytes(fc.next_prior) + bytes(fc.heat) + bytes(fc.u_end);
+  return s;
+}
+
+// Touching pairs and wall contacts per particle (a pair counts for both of its particles).
+double contacts_per_particle(const lsm::Simulation& sim) {
+  const lsm::Model& m = sim.model();
+  const lsm::ParticleStore& p = m.particles;
+  const lsm::PairList& pl = sim.neighbours().pairs();
+  const double lx = m.box.length[0], ly = m.box.length[1];
+  double c = 0;
+  for (std::size_t q = 0; q < pl.size(); ++q) {
+    const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
+    const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
+    if (dx * dx + dy * dy < pl.r0[q] * pl.r0[q]) c += 2;
+  }
+  for (std::size_t w = 0; w < m.walls.size(); ++w)
+    for (lsm::Index i : sim.neighbours().walls()[w].particle)
+      if (m.walls[w].distance(p.x[i], p.y[i], sim.time()) < p.radius[i]) c += 1;
+  return c / static_cast<double>(p.size());
+}
+
+struct Result {
+  std::string name;
+  std::size_t particles = 0;
+  int threads = 1;
+  std::int64_t steps = 0, broken = 0, rebuilds = 0;
+  double wall = 0, cpu = 0, build = 0;
+  double state_bpp = 0, rss_bpp = 0, contacts = 0, sweeps = 0;
+  lsm::PhaseTimes ph;
+  double output = 0;
+  std::string warmup;  // cpu seconds of each warm-up step
+  double rate() const { return static_cast<double>(particles) * steps / wall; }
+  double per_core() const { return rate() / threads; }
+  // By process cpu time (all threads): what a core does when it runs, on a shared machine.
+  double per_core_cpu() const { return static_cast<double>(particles) * steps / cpu; }
+  double ms_per_step() const { return 1e3 * wall / steps; }
+};
+
+Result run_case(const std::string& name, int side, int threads, const Options& o) {
+  lsm::set_threads(threads);
+  const lsm::Config cfg = name == "lattice"    ? lattice_config(side)
+                          : name == "fracture" ? fracture_config(side)
+                                               : friction_config(side);
+  Result r;
+  r.name = name;
+  r.threads = threads;
+  const long long rss0 = vm_rss_bytes();
+  const auto tb = clock_type::now();
+  lsm::Simulation sim = lsm::make_simulation(cfg);
+  // Warm-up: the friction packing's first solves start from rest (about 1000 sweeps); the
+  // fracture's first steps break the weakest bonds at once.
+  const int warmup = name == "friction" ? o.friction_warmup : 5;
+  std::string warm;
+  for (int w = 0; w < warmup; ++w) {
+    const double cw = process_cpu_seconds();
+    sim.step(false);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%s%.2f", w ? " " : "", process_cpu_seconds() - cw);
+    warm += buf;
+  }
+  r.warmup = warm;
+  r.build = std::chrono::duration<double>(clock_type::now() - tb).count();
+  const long long rss1 = vm_rss_bytes();
+  r.particles = sim.model().particles.size();
+  const lsm::PhaseTimes ph0 = sim.phase_times();
+  const auto ft0 = sim.friction_totals();
+  const std::int64_t broken0 = sim.broken_bonds(), builds0 = sim.neighbours().builds();
+  const std::string out_path = "/tmp/bench_suite_energy_" + std::to_string(::getpid()) + ".csv";
+  std::FILE* out = std::fopen(out_path.c_str(), "w");
+  const double c0 = process_cpu_seconds();
+  const auto t0 = clock_type::now();
+  double elapsed = 0;
+  do {
+    const bool sample = (sim.step_count() + 1) % o.output_interval == 0;
+    sim.step(sample);
+    ++r.steps;
+    if (sample) {  // what the runner does at an energy sample: evaluate and write a row
+      const auto ts = clock_type::now();
+      const lsm::EnergySample e = sim.energy();
+      if (out)
+        std::fprintf(out, "%lld,%.17g,%.17g,%.17g,%.17g\n", static_cast<long long>(e.step), e.time,
+                     e.kinetic, e.elastic, e.correction);
+      r.output += std::chrono::duration<double>(clock_type::now() - ts).count();
+    }
+    elapsed = std::chrono::duration<double>(clock_type::now() - t0).count();
+  } while (r.steps < 3 || elapsed < o.seconds);
+  r.cpu = process_cpu_seconds() - c0;
+  r.wall = elapsed;
+  if (out) std::fclose(out);
+  std::remove(out_path.c_str());
+  const lsm::PhaseTimes& ph = sim.phase_times();
+  r.ph = {ph.forces - ph0.forces, ph.friction - ph0.friction, ph.neighbour - ph0.neighbour,
+          ph.integration - ph0.integration};
+  const auto& ft = sim.friction_totals();
+  r.sweeps = ft.solves > ft0.solves
+                 ? static_cast<double>(ft.sweeps - ft0.sweeps) / static_cast<double>(ft.solves - ft0.solves)
+                 : 0.0;
+  r.broken = sim.broken_bonds() - broken0;
+  r.rebuilds = sim.neighbours().builds() - builds0;
+  r.state_bpp = static_cast<double>(state_bytes(sim)) / r.particles;
+  r.rss_bpp = rss0 >= 0 && rss1 >= 0 ? static_cast<double>(rss1 - rss0) / r.particles : -1;
+  r.contacts = contacts_per_particle(sim);
+  if (auto inst = sim.check_stability(true))
+    std::printf("  WARNING: %s unstable at step %lld: %s\n", name.c_str(),
+                static_cast<long long>(inst->step), inst->what.c_str());
+  return r;
+}
+
+void print(const Result& r) {
+  const double tot = r.ph.total() + r.output;
+  auto pct = [&](double t) { return 100.0 * t / tot; };
+  std::printf("%-9s %8zu  %2d thr  %5lld steps  %7.2f ms/step  %.3g p-steps/s  %.3g per core "
+              "(cpu time: %.3g)  "
+              "%6.1f B/p (rss %6.1f)  contacts/p %.2f  forces %4.1f%% friction %4.1f%% "
+              "neighbour %4.1f%% integration %4.1f%% output %4.1f%%",
+              r.name.c_str(), r.particles, r.threads, static_cast<long long>(r.steps),
+              r.ms_per_step(), r.rate(), r.per_core(), r.per_core_cpu(), r.state_bpp, r.rss_bpp, r.contacts,
+              pct(r.ph.forces), pct(r.ph.friction), pct(r.ph.neighbour), pct(r.ph.integration),
+              pct(r.output));
+  if (r.name == "friction") std::printf("  sweeps/solve %.2f", r.sweeps);
+  if (r.name == "fracture") std::printf("  broken %lld", static_cast<long long>(r.broken));
+  std::printf("  rebuilds %lld  (build+warm-up %.1f s, warm-up steps %s cpu s; cpu/wall %.2f)\n",
+              static_cast<long long>(r.rebuilds), r.build, r.warmup.c_str(), r.cpu / r.wall);
+  std::fflush(stdout);
+}
+
+std::string load_average() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  f >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options o = parse(argc, argv);
+#if defined(LSM_NATIVE_BUILD)
+  const char* variant = "-march=native";
+#else
+  const char* variant = "portable";
+#endif
+  std::printf("bench_suite (%s build, OpenMP %s, load average %s)\n", variant,
+              lsm::threads_available() ? "on" : "off", load_average().c_str());
+  std::vector<Result> all;
+  for (const auto& name : o.cases)
+    for (const int side : name == "friction" ? o.friction_sides : o.sides) {
+      all.push_back(run_case(name, side, o.threads, o));
+      print(all.back());
+    }
+  double speedup = 0;
+  if (o.speedup && lsm::threads_available()) {
+    const Result one = run_case("lattice", 1024, 1, o);
+    print(one);
+    const Result two = run_case("lattice", 1024, 2, o);
+    print(two);
+    speedup = one.ms_per_step() / two.ms_per_step();
+    std::printf("threads   1M lattice: %.2fx on 2 threads over 1 (target 1.8x)\n", speedup);
+  }
+  // Targets of issue 8 (single core: the suite's threads = 1).
+  double lattice_min = 1e300, friction_min = 1e300, bpp_max = 0;
+  for (const Result& r : all) {
+    if (r.name == "lattice") lattice_min = std::min(lattice_min, r.per_core_cpu());
+    if (r.name == "friction") friction_min = std::min(friction_min, r.per_core_cpu());
+    if (r.name != "friction") bpp_max = std::max(bpp_max, r.state_bpp);
+  }
+  std::printf("targets (per core by cpu time; load average %s):\n", load_average().c_str());
+  if (lattice_min < 1e300)
+    std::printf("  bonded lattice >= 4e7 particle-steps/s per core: slowest size %.3g: %s\n",
+                lattice_min, lattice_min >= 4e7 ? "met" : "NOT met");
+  if (friction_min < 1e300)
+    std::printf("  frictional packing >= 1e7 particle-steps/s per core: slowest size %.3g: %s\n",
+                friction_min, friction_min >= 1e7 ? "met" : "NOT met");
+  if (bpp_max > 0)
+    std::printf("  <= 200 bytes per particle (lattice, fracture): largest %.1f: %s\n", bpp_max,
+                bpp_max <= 200 ? "met" : "NOT met");
+  if (speedup > 0)
+    std::printf("  >= 1.8x on 2 threads, 1M lattice: %.2fx: %s\n", speedup,
+                speedup >= 1.8 ? "met" : "NOT met");
+  return 0;
+}

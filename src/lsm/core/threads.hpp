@@ -1,0 +1,20 @@
+#pragma once
+// Threads of the stepper's loops (OpenMP when built with it). Results never depend on the count:
+// every loop that sums does so over fixed blocks of `sum_block` items, whatever the threads, and
+// adds the block sums in block order; forces are added to each particle in bond / pair order.
+#include <cstddef>
+
+namespace lsm {
+
+inline constexpr std::size_t sum_block = 2048;  // items per partial sum (a multiple of 256)
+
+// Sets the threads for the following steps (n >= 1; above 1 without OpenMP: ignored).
+void set_threads(int n);
+int threads();           // threads the loops use now
+bool threads_available(); // built with OpenMP
+// The default: LSM_THREADS from the environment if set (a number >= 1), else 1.
+int default_threads();
+
+inline std::size_t block_count(std::size_t n) { return (n + sum_block - 1) / sum_block; }
+
+}  // namespace lsm

@@ -1,0 +1,164 @@
+// The thread count does not change results: the same runs on 1 and 2 threads end in the same
+// state to the last bit (forces are summed per particle in bond / pair order, energy sums over
+// fixed blocks; core/threads.hpp), and `lsm run --threads` writes the same files.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <numbers>
+
+#include "lsm/core/threads.hpp"
+#include "lsm/model/build.hpp"
+#include "lsm/run/runner.hpp"
+#include "lsm/stepper/simulation.hpp"
+#include "process_support.hpp"
+#include "support.hpp"
+
+namespace lsm {
+namespace {
+
+// The state as raw bytes: particles, bonds, pairs with their friction memory, energy accounts.
+std::string state_bytes(const Simulation& sim) {
+  std::string s;
+  auto add = [&](const auto& v) {
+    s.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+  };
+  const ParticleStore& p = sim.model().particles;
+  add(p.x); add(p.y); add(p.vx); add(p.vy); add(p.fx); add(p.fy); add(p.heat); add(p.broken_bonds);
+  add(sim.model().bonds.i); add(sim.model().bonds.j);
+  const PairList& pl = sim.neighbours().pairs();
+  add(pl.i); add(pl.j); add(pl.r0); add(pl.prior); add(pl.friction);
+  const EnergyAccounts& a = sim.accounts();
+  const double acc[] = {a.viscous, a.work, a.fracture, a.heat, a.bookkeeping};
+  s.append(reinterpret_cast<const char*>(acc), sizeof acc);
+  return s;
+}
+
+struct Outcome {
+  std::string state;
+  std::vector<double> energies;  // K, U, correction every 10 steps
+  std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0;
+};
+
+Outcome run_on(const Config& c, int threads, int steps) {
+  set_threads(threads);
+  Simulation sim = make_simulation(c);
+  Outcome r;
+  for (int n = 1; n <= steps; ++n) {
+    sim.step(n % 10 == 0);
+    if (n % 10 == 0) {
+      const EnergySample e = sim.energy();
+      r.energies.insert(r.energies.end(), {e.kinetic, e.elastic, e.correction});
+    }
+  }
+  set_threads(1);
+  r.state = state_bytes(sim);
+  r.broken = sim.broken_bonds();
+  r.rebuilds = sim.neighbours().builds();
+  for (const auto c : sim.friction_totals().counts) r.contact_kicks += c;
+  return r;
+}
+
+void expect_same(const Outcome& one, const Outcome& two) {
+  ASSERT_EQ(one.state.size(), two.state.size());
+  EXPECT_EQ(0, std::memcmp(one.state.data(), two.state.data(), one.state.size()))
+      << "final state differs between 1 and 2 threads";
+  ASSERT_EQ(one.energies.size(), two.energies.size());
+  EXPECT_EQ(0, std::memcmp(one.energies.data(), two.energies.data(),
+                           one.energies.size() * sizeof(double)))
+      << "energy samples differ between 1 and 2 threads";
+  EXPECT_EQ(one.broken, two.broken);
+  EXPECT_EQ(one.rebuilds, two.rebuilds);
+}
+
+TEST(Threads, FractureWithFrictionIsBitIdenticalOn1And2Threads) {
+  ASSERT_TRUE(threads_available()) << "built without OpenMP";
+  // 96 x 64 periodic lattice (6,144 particles: several sum blocks and neighbour chunks) stretched
+  // by 0.6%, Weibull bonds: the weakest break at once, cracks grow, broken pairs touch with friction.
+  Config c = test::periodic_lattice(96, 64);
+  c.bond_eps_c = 0.01;
+  c.bond_weibull_shape = 4.0;
+  c.cell_strain = {0.006, 0.0, 0.0};
+  c.initial_velocity_rms = 0.02;
+  c.viscosity = 0.01;
+  c.mu_s = c.mu_d = 0.5;
+  c.skin = 0.05;  // rebuilt every few steps
+  const Outcome one = run_on(c, 1, 200), two = run_on(c, 2, 200);
+  std::printf("[ figures ] fracture 96x64, 200 steps: %lld bonds broken, %lld rebuilds, %lld "
+              "contact-kicks, state %zu bytes equal\n",
+              static_cast<long long>(one.broken), static_cast<long long>(one.rebuilds),
+              static_cast<long long>(one.contact_kicks), one.state.size());
+  EXPECT_GT(one.broken, 1000);        // bonds do break (the deferred-force and removal paths run)
+  EXPECT_GT(one.rebuilds, 1);         // and the list is rebuilt on threads
+  EXPECT_GT(one.contact_kicks, 0);    // the friction solve sees contacts
+  expect_same(one, two);
+}
+
+TEST(Threads, ShearedFrictionalPackingIsBitIdenticalOn1And2Threads) {
+  ASSERT_TRUE(threads_available()) << "built without OpenMP";
+  // bench_friction's packing at 48 x 48: 6 contacts per particle, walls, the top one sliding
+  // (its first solves start from rest and take hundreds of sweeps, so it stays small).
+  Config c;
+  const int side = 48;
+  const double s = 0.99, row = s * std::numbers::sqrt3 / 2.0;
+  for (int b = 0; b < side; ++b)
+    for (int i = 0; i < side; ++i)
+      c.particles.push_back(ParticleSpec{.x = i * s + ((b % 2) ? 0.5 * s : 0.0), .y = b * row,
+                                         .radius = 0.5, .mass = 1.0});
+  c.lattice_bonds = false;
+  c.boundary_x = Boundary::periodic;
+  c.boundary_y = Boundary::free;
+  const double y_top = (side - 1) * row, overlap = 0.01 * std::numbers::sqrt3;
+  c.box = std::array<double, 4>{-0.25 * s, -1.0, -0.25 * s + side * s, y_top + 1.0};
+  WallSpec bottom, top;
+  bottom.name = "bottom";
+  bottom.point = {0.0, -(0.5 - overlap)};
+  bottom.normal = {0.0, 1.0};
+  top.name = "top";
+  top.point = {0.0, y_top + (0.5 - overlap)};
+  top.normal = {0.0, -1.0};
+  top.velocity = {1e-3, 0.0};
+  c.walls = {bottom, top};
+  c.mu_s = c.mu_d = 0.5;
+  c.viscosity = 0.05;
+  c.friction_tolerance = 1e-8;
+  const Outcome one = run_on(c, 1, 20), two = run_on(c, 2, 20);
+  std::printf("[ figures ] sheared packing 48x48, 20 steps: %lld contact-kicks (%.2f per particle "
+              "per kick), state %zu bytes equal\n",
+              static_cast<long long>(one.contact_kicks),
+              static_cast<double>(one.contact_kicks) / (40.0 * side * side), one.state.size());
+  EXPECT_GT(one.contact_kicks, 40LL * 2 * side * side);  // at least 2 contacts a particle a kick
+  expect_same(one, two);
+}
+
+class ThreadsCli : public test::TempDirTest {};
+
+TEST_F(ThreadsCli, RunWritesTheSameFilesOn1And2Threads) {
+  ASSERT_TRUE(threads_available()) << "built without OpenMP";
+  // The fracture experiment (plates, Weibull bonds, friction) at 80 x 72, loaded 10x faster.
+  const std::string scenario = test::quote(std::string(LSM_SOURCE_DIR) + "/examples/fracture.toml");
+  const std::string sets = " --set lattice.nx=80 --set lattice.ny=72 --set time.steps=1500"
+                           " --set fracture.strain_rate=4e-4 --set output.snapshot_interval=500";
+  for (const char* t : {"1", "2"}) {
+    const test::Result r = test::run_lsm(dir(), "run " + scenario + sets + " --out t" + t +
+                                                    " --threads " + t);
+    ASSERT_EQ(r.code, 0) << r.err;
+  }
+  int files = 0;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir() / "t1")) {
+    if (!e.is_regular_file() || e.path().filename() == "summary.json") continue;  // wall time, threads
+    const auto rel = std::filesystem::relative(e.path(), dir() / "t1");
+    ASSERT_TRUE(std::filesystem::exists(dir() / "t2" / rel)) << rel;
+    EXPECT_TRUE(test::read_text(e.path()) == test::read_text(dir() / "t2" / rel))
+        << rel << " differs between --threads 1 and 2";
+    ++files;
+  }
+  const auto broken = test::read_columns(dir() / "t1" / "series.csv", {"broken_bonds"});
+  std::printf("[ figures ] fracture 80x72 through lsm run: %d files byte-equal, %.0f bonds broken\n",
+              files, broken[0].back());
+  EXPECT_GT(broken[0].back(), 0);
+  EXPECT_GE(files, 4);
+}
+
+}  // namespace
+}  // namespace lsm

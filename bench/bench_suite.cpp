@@ -371,6 +371,29 @@ int main(int argc, char** argv) {
     speedup = one.ms_per_step() / two.ms_per_step();
     std::printf("threads   1M lattice: %.2fx on 2 threads over 1 (target 1.8x)\n", speedup);
   }
+  // Cost model: per workload, cpu time per step = a + b N fitted over the sizes (least squares),
+  // and per contact (pairs touching) for the friction packing; the prediction for 1e8 particles.
+  std::printf("cost model (cpu seconds per step on one core; load average %s):\n", load_average().c_str());
+  for (const auto& name : o.cases) {
+    double sn = 0, st = 0, snn = 0, snt = 0, m = 0, bpp = 0, cpp = 0;
+    for (const Result& r : all) {
+      if (r.name != name) continue;
+      const double n = static_cast<double>(r.particles), t = r.cpu / r.steps;
+      sn += n; st += t; snn += n * n; snt += n * t; m += 1;
+      bpp = std::max(bpp, r.state_bpp);
+      cpp = r.contacts;
+    }
+    if (m == 0) continue;
+    double b = st / sn, a = 0;  // one size: through the origin
+    if (m >= 2) {
+      b = (m * snt - sn * st) / (m * snn - sn * sn);
+      a = (st - b * sn) / m;
+    }
+    std::printf("  %-9s t = %.3g s + %.3g ns x N", name.c_str(), a, 1e9 * b);
+    if (cpp > 0) std::printf(" (%.2f contacts per particle: %.3g ns per contact-step)", cpp, 1e9 * b / cpp);
+    std::printf("; 1e8 particles: %.3g s per step on one core (%.3g on 2 threads at 1.8x), %.3g GB\n",
+                a + b * 1e8, (a + b * 1e8) / 1.8, bpp * 1e8 / 1e9);
+  }
   // Targets of issue 8 (single core: the suite's threads = 1).
   double lattice_min = 1e300, friction_min = 1e300, bpp_max = 0;
   for (const Result& r : all) {

@@ -22,8 +22,24 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
+namespace {
+// The model is built: give back the slack that push_back growth left (up to half of each array).
+void shrink_arrays(Model& m) {
+  ParticleStore& p = m.particles;
+  for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.mass, &p.inv_mass, &p.radius,
+                  &p.damping, &p.heat})
+    v->shrink_to_fit();
+  p.gid.shrink_to_fit(); p.grain.shrink_to_fit(); p.tags.shrink_to_fit();
+  p.motion_group.shrink_to_fit(); p.broken_bonds.shrink_to_fit();
+  BondList& b = m.bonds;
+  b.i.shrink_to_fit(); b.j.shrink_to_fit(); b.image_x.shrink_to_fit(); b.image_y.shrink_to_fit();
+  b.r0.shrink_to_fit(); b.k.shrink_to_fit(); b.r_cut.shrink_to_fit();
+}
+}  // namespace
+
 Simulation::Simulation(Model model, const StepParams& params)
     : model_(std::move(model)), neighbours_(params.skin), params_(params), dt_(params.dt) {
+  shrink_arrays(model_);
   const auto& p = model_.particles;
   for (std::size_t k = 0; k < p.size(); ++k) damped_ = damped_ || p.damping[k] > 0;
   friction_on_ = model_.mu_s > 0 || model_.mu_d > 0;

@@ -17,7 +17,9 @@ option(LSM_LONG_TESTS "Also register the long sweeps (ctest label long, minutes 
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(LSM_NATIVE)
-  add_compile_options(-march=native)
+  # No fused multiply-adds contracted from separate ones: the native build then rounds exactly as
+  # the portable one (with them the lattice generator's rows overlap by 1e-14 and check.overlap stops).
+  add_compile_options(-march=native -ffp-contract=off)
   add_compile_definitions(LSM_NATIVE_BUILD)
 endif()
 

@@ -390,7 +390,7 @@ int main(int argc, char** argv) {
       a = (st - b * sn) / m;
     }
     std::printf("  %-9s t = %.3g s + %.3g ns x N", name.c_str(), a, 1e9 * b);
-    if (cpp > 0) std::printf(" (%.2f contacts per particle: %.3g ns per contact-step)", cpp, 1e9 * b / cpp);
+    if (name == "friction" && cpp > 0) std::printf(" (%.2f contacts per particle: %.3g ns per contact-step)", cpp, 1e9 * b / cpp);
     std::printf("; 1e8 particles: %.3g s per step on one core (%.3g on 2 threads at 1.8x), %.3g GB\n",
                 a + b * 1e8, (a + b * 1e8) / 1.8, bpp * 1e8 / 1e9);
   }

@@ -10,13 +10,13 @@ namespace lsm {
 void FrictionContacts::clear() {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->clear();
   i.clear(); j.clear(); prior.clear(); next_prior.clear(); state.clear();
-  lines_fresh = false;
+  lines_built = false;
 }
 
 void FrictionContacts::resize(std::size_t n) {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->resize(n);
   i.resize(n); j.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
-  lines_fresh = false;
+  lines_built = false;
 }
 
 void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n, double ms,
@@ -24,7 +24,7 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
   i.push_back(pi); j.push_back(pj); tx.push_back(t_x); ty.push_back(t_y); normal.push_back(n);
   mu_s.push_back(ms); mu_d.push_back(md); other_u.push_back(ou); prior.push_back(pr);
   u_start.push_back(us); force.push_back(warm);
-  lines_fresh = false;
+  lines_built = false;
 }
 
 namespace {
@@ -108,7 +108,7 @@ struct Solver {
     double* __restrict uy = vy;
     // Lines whose contacts moved get the next line pass but the first (a slow mode moves by little
     // per sweep, so any change counts; lines already at rest are skipped).
-    const bool mark = p.line_solves && c.lines_fresh;
+    const bool mark = p.line_solves && line_turn > 0;
     const std::int32_t* __restrict line_of = mark ? c.lines.line_of.data() : nullptr;
     std::uint8_t* __restrict dirty = mark ? c.scratch_dirty.data() : nullptr;
     for (int it = 0; it < count; ++it) {
@@ -159,17 +159,16 @@ struct Solver {
   // judge convergence.
   void line_pass() {
     ContactLines& L = c.lines;
-    std::uint8_t* dirty;
-    if (!c.lines_fresh) {  // the solve's first line pass: every line
+    if (!c.lines_built) {  // first line pass on this set of contacts
       L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
-      c.lines_fresh = true;
+      c.lines_built = true;
       c.scratch_segment.resize(L.longest);
       c.scratch_couple.resize(L.longest);
       c.scratch_c.resize(L.longest);
       c.scratch_d.resize(L.longest);
-      c.scratch_dirty.assign(L.count(), 1);
     }
-    dirty = c.scratch_dirty.data();
+    if (line_turn == 0) c.scratch_dirty.assign(L.count(), 1);  // the solve's first pass: every line
+    std::uint8_t* dirty = c.scratch_dirty.data();
     const std::uint32_t turn = line_turn++;
     std::int32_t* seg = c.scratch_segment.data();
     double* cp = c.scratch_couple.data();
@@ -683,7 +682,6 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.u_end.resize(n);
   if (n == 0) return st;
   Solver s(c, vx, vy, mobility);
-  c.lines_fresh = false;  // built by this solve's first line pass, from its contacts alone
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   for (std::size_t k = 0; k < n; ++k) {
     may_release = may_release || c.mu_s[k] > c.mu_d[k];

@@ -35,10 +35,13 @@ struct FrictionContacts {
 
   // Solver scratch, kept so that a solve allocates nothing once sizes settle.
   std::vector<double> scratch_w, scratch_hold;
-  // Lines of contacts for the line solves, built by each solve's first line pass, so that a solve
-  // depends on nothing but its contacts (a run resumed from a checkpoint gives the same figures).
+  // Lines of contacts for the line solves, built by the first line pass on this set of contacts
+  // and kept for later solves on it (the two kicks that share a set of positions): a pure function
+  // of i, j, tx, ty, so a run resumed from a checkpoint gives the same figures. clear, resize and
+  // add drop them; code that rewrites i, j, tx or ty in place must call drop_lines().
   ContactLines lines;
-  bool lines_fresh = false;  // built in this solve
+  bool lines_built = false;
+  void drop_lines() { lines_built = false; }
   std::vector<std::uint8_t> scratch_dirty;         // per line: a contact moved by > tolerance
   std::vector<std::int32_t> scratch_segment;
   std::vector<double> scratch_couple, scratch_c, scratch_d;

@@ -131,6 +131,7 @@ struct CheckpointAccess {
     io.vec(c.i); io.vec(c.j); io.vec(c.tx); io.vec(c.ty); io.vec(c.normal); io.vec(c.mu_s);
     io.vec(c.mu_d); io.vec(c.other_u); io.vec(c.prior); io.vec(c.u_start); io.vec(c.force);
     io.vec(c.state); io.vec(c.next_prior); io.vec(c.heat); io.vec(c.u_end);
+    if constexpr (!std::is_const_v<C>) c.drop_lines();  // rebuilt from the contacts read back
   }
 
   template <class IO, class S> static void scalars(IO& io, S& s) {

@@ -11,6 +11,7 @@
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/dem/calibrate.hpp"
+#include "lsm/dem/compare.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/scenario/schema.hpp"
@@ -133,7 +134,7 @@ int main(int argc, char** argv) {
     o.out_dir = out_dir.empty() ? std::filesystem::path("out") / c.name : std::filesystem::path(out_dir);
     o.overwrite = overwrite;
     o.threads = threads;
-    const int code = lsm::run_scenario(c, o);
+    const int code = c.experiment == "dem-compare" ? lsm::run_dem_compare(c, o) : lsm::run_scenario(c, o);
     if (code != lsm::exit_ok) return code;
     if (plot_at_end) lsm::exec_plot(o.out_dir.string(), {});
     fmt::print("plot with: lsm plot {}\n", o.out_dir.string());

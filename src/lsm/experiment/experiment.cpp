@@ -14,6 +14,8 @@ std::unique_ptr<Experiment> make_experiment(const Config& c, const std::filesyst
   if (c.experiment == "elastic") return make_elastic(c, out_dir, resumed);
   if (c.experiment == "fracture") return make_fracture(c, out_dir, resumed);
   if (c.experiment == "stick-slip" || c.experiment == "gouge") return make_fault(c, out_dir, resumed);
+  if (c.experiment == "dem-compare")  // dem/compare.cpp drives its own runs of the experiments above
+    throw InputError("experiment.type = \"dem-compare\" runs only through `lsm run`");
   throw InputError(fmt::format("experiment.type: '{}' is not built yet", c.experiment));
 }
 

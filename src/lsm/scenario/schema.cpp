@@ -337,7 +337,7 @@ const std::vector<KeyDef>& scenario_schema() {
 
       number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
 
-      choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge"}, "\"none\"",
+      choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge", "dem-compare"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),
       number("fracture.strain_rate", rate, "4e-5",
              "engineering strain rate of the block between the plates (> 0 compresses, < 0 pulls)"),

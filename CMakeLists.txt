@@ -40,11 +40,25 @@ endif()
 configure_file(src/lsm/version.hpp.in ${CMAKE_BINARY_DIR}/generated/lsm/version.hpp @ONLY)
 
 file(GLOB_RECURSE LSM_CORE_SOURCES CONFIGURE_DEPENDS src/lsm/*.cpp)
+# The MPI layer (src/lsm/parallel/mpi_*.cpp) is its own library, built only when MPI is found; the
+# decomposition geometry and the exact sum stay in the core, so the serial build tests them.
+list(FILTER LSM_CORE_SOURCES EXCLUDE REGEX "/parallel/mpi_[^/]*\\.cpp$")
 add_library(lsm_core STATIC ${LSM_CORE_SOURCES})
 target_include_directories(lsm_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus Eigen3::Eigen OpenMP::OpenMP_CXX)
 target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1
   LSM_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+
+# MPI domain decomposition (issue 9): optional; Debian's libopenmpi-dev. Nothing links it yet.
+find_package(MPI COMPONENTS CXX)
+include(CMakeDependentOption)
+cmake_dependent_option(LSM_MPI "Build the MPI layer (lsm_parallel) and its mpirun tests" ON
+  "MPI_CXX_FOUND" OFF)
+if(LSM_MPI)
+  file(GLOB LSM_PARALLEL_SOURCES CONFIGURE_DEPENDS src/lsm/parallel/mpi_*.cpp)
+  add_library(lsm_parallel STATIC ${LSM_PARALLEL_SOURCES})
+  target_link_libraries(lsm_parallel PUBLIC lsm_core MPI::MPI_CXX)
+endif()
 
 # The Python module links the core into a shared object.
 set_target_properties(lsm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -88,6 +102,19 @@ if(LSM_BUILD_TESTS)
     LSM_EXE="$<TARGET_FILE:lsm>" LSM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(lsm_tests lsm)
   gtest_discover_tests(lsm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(LSM_MPI)
+    # MPI programs run under mpirun (oversubscribed: more ranks than cores is fine for tests; CI
+    # runs as root, which OpenMPI refuses unless told).
+    add_executable(test_mpi_reduce tests/mpi/test_reduce.cpp)
+    target_link_libraries(test_mpi_reduce PRIVATE lsm_parallel)
+    foreach(np 1 2 4)
+      add_test(NAME mpi_reduce_np${np}
+               COMMAND ${MPIEXEC_EXECUTABLE} --oversubscribe ${MPIEXEC_NUMPROC_FLAG} ${np}
+                       $<TARGET_FILE:test_mpi_reduce>)
+      set_tests_properties(mpi_reduce_np${np} PROPERTIES TIMEOUT 120 LABELS mpi
+        ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+    endforeach()
+  endif()
   if(LSM_BUILD_PYTHON)
     add_test(NAME python_module
              COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)

@@ -10,7 +10,7 @@ mode=${1:-build}
 
 packages=(g++ cmake ninja-build git libtomlplusplus-dev libcli11-dev libfmt-dev libgtest-dev
           libbenchmark-dev libeigen3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest
-          python3-vtk9 python3-matplotlib)
+          python3-vtk9 python3-matplotlib libopenmpi-dev openmpi-bin)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

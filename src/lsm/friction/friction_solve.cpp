@@ -615,24 +615,50 @@ struct Solver {
   // sweep would still make at any contact), which certifies the solve: a sweep's changes bound
   // its contacts' residuals only before the later contacts of the same sweep move them.
   double classify(double h, FrictionStats& st) {
+    // Local pointers, the outputs restrict: a store of an int8 may alias anything, and the
+    // compiler would reload every array after each one. The arithmetic is that of rel_u,
+    // local_force and stop_fraction.
+    const std::size_t n = c.size();
+    const Index* __restrict ci = c.i.data();
+    const Index* __restrict cj = c.j.data();
+    const double* __restrict tx = c.tx.data();
+    const double* __restrict ty = c.ty.data();
+    const double* __restrict ou = c.other_u.data();
+    const double* __restrict ww = w.data();
+    const double* __restrict hd = hold.data();
+    const double* __restrict mud = c.mu_d.data();
+    const double* __restrict nrm = c.normal.data();
+    const double* __restrict ust = c.u_start.data();
+    const std::int8_t* __restrict pr = c.prior.data();
+    const double* __restrict ux = vx;
+    const double* __restrict uy = vy;
+    double* __restrict force = c.force.data();
+    double* __restrict u_end = c.u_end.data();
+    double* __restrict heat_out = c.heat.data();
+    ContactState* __restrict state_out = c.state.data();
+    std::int8_t* __restrict next_out = c.next_prior.data();
+    std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
     double worst = 0;
-    for (int q = 0; q < contact_state_count; ++q) st.counts[q] = 0;
-    for (std::size_t k = 0; k < c.size(); ++k) {
-      const double u = rel_u(k), f = c.force[k], dyn = c.mu_d[k] * c.normal[k];
-      const int s = c.prior[k];
-      c.u_end[k] = u;
-      if (w[k] > 0) worst = std::max(worst, std::abs(local_force(k, u - w[k] * f) - f) * w[k]);
+    for (std::size_t k = 0; k < n; ++k) {
+      const Index a = ci[k], b = cj[k];
+      double u = ux[b] * tx[k] + uy[b] * ty[k] - ou[k];
+      if (a != no_particle) u -= ux[a] * tx[k] + uy[a] * ty[k];
+      const double f = force[k], dyn = mud[k] * nrm[k], wk = ww[k], H = hd[k];
+      const int s = pr[k];
+      u_end[k] = u;
       ContactState state;
       double heat = 0;
       std::int8_t next;
-      if (w[k] <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
+      if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
         const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
-        c.force[k] = fd;
+        force[k] = fd;
         state = u == 0 ? ContactState::stick : ContactState::slip;
         heat = h * dyn * std::abs(u);
         next = static_cast<std::int8_t>(u > 0 ? 1 : (u < 0 ? -1 : 0));
       } else if (s == 0) {
-        if (std::abs(f) < at_bound * hold[k] || hold[k] == 0) {
+        const double u_excl = u - wk * f;
+        worst = std::max(worst, std::abs(std::clamp(-u_excl / wk, -H, H) - f) * wk);
+        if (std::abs(f) < at_bound * H || H == 0) {
           state = ContactState::stick;  // held: no slip, no heat (a rotating contact frame is not slip)
           next = 0;
         } else {
@@ -641,17 +667,21 @@ struct Solver {
           next = static_cast<std::int8_t>(f > 0 ? -1 : 1);
         }
       } else {
-        const double u_excl = u - w[k] * f;
-        const double theta = stop_fraction(k, u_excl);
-        const double us = std::max(0.0, s * c.u_start[k]);
+        const double u_excl = u - wk * f;
+        // stop_fraction: where the line of u under dynamic friction crosses zero
+        const double line_end = u_excl - wk * dyn * s;
+        double theta = 1.0;
+        if (s * line_end < 0) theta = s * ust[k] > 0 ? ust[k] / (ust[k] - line_end) : 0.0;
+        const double f0 = -theta * dyn * s, span = (1.0 - theta) * H;
+        worst = std::max(worst, std::abs(std::clamp(-u_excl / wk, f0 - span, f0 + span) - f) * wk);
+        const double us = std::max(0.0, s * ust[k]);
         if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
           state = ContactState::slip;
           heat = 0.5 * h * dyn * (us + std::max(0.0, s * u));
           next = static_cast<std::int8_t>(s);
         } else {
-          const double f0 = -theta * dyn * s, span = (1.0 - theta) * hold[k];
           heat = 0.5 * theta * h * dyn * us;  // dynamic part of the split kick
-          if (std::abs(-u_excl / w[k] - f0) < at_bound * span) {
+          if (std::abs(-u_excl / wk - f0) < at_bound * span) {
             state = ContactState::stop;  // held after the stop instant: no heat there
             next = 0;
           } else {
@@ -661,11 +691,12 @@ struct Solver {
           }
         }
       }
-      c.state[k] = state;
-      c.heat[k] = heat;
-      c.next_prior[k] = next;
-      ++st.counts[static_cast<int>(state)];
+      state_out[k] = state;
+      heat_out[k] = heat;
+      next_out[k] = next;
+      ++counts[static_cast<int>(state)];
     }
+    for (int q = 0; q < contact_state_count; ++q) st.counts[q] = counts[q];
     return worst;
   }
 };

@@ -47,6 +47,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_clock.hpp"
 #include "lsm/core/error.hpp"
 #include "lsm/model/build.hpp"
 #include "lsm/run/runner.hpp"
@@ -54,6 +55,8 @@
 #include "lsm/stepper/simulation.hpp"
 
 namespace {
+
+using lsm::bench::thread_cpu_seconds;
 
 struct Options {
   int nx = 256, ny = 256;
@@ -176,12 +179,6 @@ lsm::Config packing_config(const Options& o, double mu) {
   if (o.max_sweeps >= 0) c.friction_max_sweeps = o.max_sweeps;
   if (o.polish_max >= 0) c.friction_polish_max = o.polish_max;
   return c;
-}
-
-double thread_cpu_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 // Touching contacts at the current positions, from the neighbour list (the friction run's

@@ -24,12 +24,16 @@
 #include <string>
 #include <vector>
 
+#include "bench_clock.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
 
 namespace {
+
+using lsm::bench::thread_cpu_seconds;
+using lsm::bench::vm_rss_bytes;
 
 struct Options {
   int nx = 512, ny = 512;
@@ -93,23 +97,6 @@ lsm::Config lattice_config(const Options& o) {
   c.initial_velocity_rms = o.rms;
   c.bond_eps_c = o.eps_c;
   return c;
-}
-
-// CPU time of this thread in seconds: on a shared machine the wall time also counts the time the
-// scheduler gave the core to someone else.
-double thread_cpu_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-// Resident set size of this process in bytes (Linux), or -1.
-long long vm_rss_bytes() {
-  std::ifstream f("/proc/self/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::atoll(line.c_str() + 6) * 1024;
-  return -1;
 }
 
 // Bytes a vector holds (its capacity), or uses (its size) when `used_only` is set.

@@ -39,6 +39,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "bench_clock.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/model/build.hpp"
 #include "lsm/run/runner.hpp"
@@ -46,6 +47,9 @@
 #include "lsm/stepper/simulation.hpp"
 
 namespace {
+
+using lsm::bench::process_cpu_seconds;
+using lsm::bench::vm_rss_bytes;
 
 using clock_type = std::chrono::steady_clock;
 
@@ -172,20 +176,6 @@ lsm::Config friction_config(int side) {
   c.viscosity = 0.05;
   c.dt = 0.2;
   return c;
-}
-
-double process_cpu_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-long long vm_rss_bytes() {
-  std::ifstream f("/proc/self/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::atoll(line.c_str() + 6) * 1024;
-  return -1;
 }
 
 template <class T> std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }

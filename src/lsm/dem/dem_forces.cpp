@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "lsm/dem/contact_laws.hpp"
+#include "lsm/stepper/forces.hpp"
 
 namespace lsm {
 namespace {
@@ -106,12 +107,7 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
     const double power = -fn * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
                          st.tau_i * p.omega[i] + st.tau_j * p.omega[j];
     out.fracture += 0.5 * b.k[q] * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
-    const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
-    m.broken.emplace(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
-    pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
-    ++p.broken_bonds[i];
-    ++p.broken_bonds[j];
-    b.remove(q);
+    retire_broken_bond(m, pairs, q);
     d.remove(q);
     ++out.broken;
   }

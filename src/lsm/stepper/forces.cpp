@@ -342,12 +342,7 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     const double s = bond_force_factor(b.k[q], b.r0[q], r);
     const double opening = dx * (p.vx[j] - p.vx[i]) + dy * (p.vy[j] - p.vy[i]);
     out.fracture += bond_energy(b.k[q], b.r0[q], r) - half_step * s * opening;
-    const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
-    m.broken.emplace(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
-    pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
-    ++p.broken_bonds[i];
-    ++p.broken_bonds[j];
-    b.remove(q);
+    retire_broken_bond(m, pairs, q);
     ++out.broken;
   }
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
@@ -363,6 +358,18 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   out.potential += pairs_threaded(m, pairs, want_energy);
   if (!m.walls.empty()) out.potential += wall_loop(m, nl.walls(), time);
   return out;
+}
+
+void retire_broken_bond(Model& m, PairList& pairs, std::size_t q) {
+  ParticleStore& p = m.particles;
+  BondList& b = m.bonds;
+  const Index i = b.i[q], j = b.j[q];
+  const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
+  m.broken.emplace(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
+  pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
+  ++p.broken_bonds[i];
+  ++p.broken_bonds[j];
+  b.remove(q);
 }
 
 }  // namespace lsm

@@ -23,4 +23,8 @@ struct ForcePass {
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy,
                          bool breaking = true, double half_step = 0.0);
 
+// Takes broken bond q out of the model: its pair is remembered (and its rest length, for the contact
+// r0 rule of MODEL.md section 1), joins the contact list, and both ends count one more broken bond.
+void retire_broken_bond(Model& m, PairList& pairs, std::size_t q);
+
 }  // namespace lsm

@@ -104,11 +104,6 @@ bool used_only = false;
 template <class T>
 std::size_t bytes(const std::vector<T>& v) { return (used_only ? v.size() : v.capacity()) * sizeof(T); }
 
-template <class M>
-std::size_t map_bytes(const M& m) {  // libstdc++ node layout: next pointer + value, plus buckets
-  return m.size() * (sizeof(typename M::value_type) + sizeof(void*)) +
-         m.bucket_count() * sizeof(void*);
-}
 
 struct MemoryEstimate {
   std::size_t particles = 0, index_map = 0, bonds = 0, pairs = 0, broken = 0;
@@ -124,12 +119,13 @@ MemoryEstimate array_bytes(const lsm::Simulation& sim) {
   e.particles = bytes(p.x) + bytes(p.y) + bytes(p.vx) + bytes(p.vy) + bytes(p.fx) + bytes(p.fy) +
                 bytes(p.mass) + bytes(p.inv_mass) + bytes(p.radius) + bytes(p.damping) +
                 bytes(p.gid) + bytes(p.grain) + bytes(p.tags) + bytes(p.motion_group) +
-                bytes(p.broken_bonds);
-  e.index_map = map_bytes(p.index_of);
+                bytes(p.broken_bonds) + bytes(p.heat) + bytes(p.omega) + bytes(p.theta) +
+                bytes(p.torque) + bytes(p.inertia);
+  e.index_map = p.index_of.capacity_bytes();
   e.bonds = bytes(b.i) + bytes(b.j) + bytes(b.image_x) + bytes(b.image_y) + bytes(b.r0) +
-            bytes(b.k) + bytes(b.r_cut);
+            bytes(b.k_class) + bytes(b.stiffness) + bytes(b.r_cut);
   e.pairs = bytes(pl.i) + bytes(pl.j) + bytes(pl.image_x) + bytes(pl.image_y) + bytes(pl.r0);
-  e.broken = map_bytes(m.broken);
+  e.broken = m.broken.capacity_bytes();
   return e;
 }
 

@@ -159,7 +159,7 @@ TEST(Grains, BondsInsideAndBetweenGrainsTakeTheirClassesAndAGougeHasNoBondsBetwe
   std::int64_t inside = 0, between = 0, plain = 0;
   for (std::size_t q = 0; q < m.bonds.size(); ++q) {
     const auto gi = p.grain[m.bonds.i[q]], gj = p.grain[m.bonds.j[q]];
-    const double r0 = m.bonds.r0[q], k = m.bonds.k[q], strain = m.bonds.r_cut[q] / r0 - 1;
+    const double r0 = m.bonds.r0[q], k = m.bonds.k(q), strain = m.bonds.r_cut[q] / r0 - 1;
     if (gi < 0 && gj < 0) {
       ++plain;
       EXPECT_DOUBLE_EQ(k, 1.0);
@@ -347,7 +347,7 @@ TEST(GrainsOnRandomPacking, FollowTheLawAreContiguousClassTheirBondsAndTheCement
   double c2 = 0, s2 = 0, c6 = 0, s6 = 0;
   for (std::size_t q = 0; q < m.bonds.size(); ++q) {
     const Index i = m.bonds.i[q], j = m.bonds.j[q];
-    const double k = m.bonds.k[q], strain = m.bonds.r_cut[q] / m.bonds.r0[q] - 1;
+    const double k = m.bonds.k(q), strain = m.bonds.r_cut[q] / m.bonds.r0[q] - 1;
     if (p.grain[i] == p.grain[j]) {
       ++inside;
       wrong_class += !(k == 3.0 && std::abs(strain - 0.1) < 1e-12);

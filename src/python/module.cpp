@@ -153,7 +153,7 @@ PYBIND11_MODULE(lsm, m) {
            "Break the bond between particles a and b (ids); its stored energy goes to fracture.")
       .def("tag", [](Run& r, const std::vector<std::int64_t>& ids, std::uint32_t bits) {
              auto& p = r.sim().model().particles;
-             for (auto g : ids) if (auto it = p.index_of.find(g); it != p.index_of.end()) p.tags[it->second] |= bits;
+             for (auto g : ids) if (const lsm::Index i = p.index_of.find(g); i != lsm::IdIndex::none) p.tags[i] |= bits;
            }, py::arg("ids"), py::arg("bits"), "Set tag bits on particles (ids).")
       .def("move", [](Run& r, const std::vector<std::int64_t>& ids, double dx, double dy) {
              r.sim().displace(ids, dx, dy);

@@ -39,7 +39,7 @@ BondState bond_state(const Model& m, std::size_t q) {
   const double r0 = b.r0[q];
   st.s = r0 * phi - d.arm_i[q] * ti - d.arm_j[q] * tj;
   st.beta = tj - ti;
-  st.kb = bond_bending_stiffness(b.k[q], prm.bending, d.width[q]);
+  st.kb = bond_bending_stiffness(b.k(q), prm.bending, d.width[q]);
   const double ks = prm.ks;
   st.fshear = ks * st.s * r0 / st.r;
   st.tau_i = ks * st.s * d.arm_i[q] + st.kb * st.beta;
@@ -69,7 +69,7 @@ void dem_setup(Model& m) {
     // Arms in proportion to the radii and summing to r0, so the bond conserves angular momentum.
     const double ai = b.r0[q] * ri / (ri + rj), aj = b.r0[q] * rj / (ri + rj);
     d.add(dx / r, dy / r, ai, aj, 2.0 * std::min(ri, rj), p.theta[i], p.theta[j], prm.tensile, prm.shear);
-    b.k[q] = prm.kn;
+    b.set_k(q, prm.kn);
     b.r_cut[q] = INFINITY;  // the DEM's strength criterion breaks bonds, not the stretch
   }
 }
@@ -85,7 +85,7 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
     const BondState st = bond_state(m, q);
     const Index i = b.i[q], j = b.j[q];
     if (breaking && std::isfinite(d.tensile[q] + d.shear[q])) {
-      const double fn = b.k[q] * (st.r - b.r0[q]);
+      const double fn = b.k(q) * (st.r - b.r0[q]);
       if (bond_failure_index(fn, m.dem.params.ks * st.s, st.kb * st.beta, d.width[q], d.tensile[q],
                              d.shear[q]) >= 1.0) [[unlikely]] {
         to_break.push_back(q);
@@ -102,11 +102,11 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
     const std::size_t q = to_break[t];
     const BondState st = bond_state(m, q);
     const Index i = b.i[q], j = b.j[q];
-    const double fn = b.k[q] * (st.r - b.r0[q]);  // tension positive; F_i = fn e
+    const double fn = b.k(q) * (st.r - b.r0[q]);  // tension positive; F_i = fn e
     const double dvx = p.vx[j] - p.vx[i], dvy = p.vy[j] - p.vy[i];
     const double power = -fn * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
                          st.tau_i * p.omega[i] + st.tau_j * p.omega[j];
-    out.fracture += 0.5 * b.k[q] * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
+    out.fracture += 0.5 * b.k(q) * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
     retire_broken_bond(m, pairs, q);
     d.remove(q);
     ++out.broken;
@@ -277,8 +277,8 @@ double dem_omega2_bound(const Model& m, const PairList& pl) {
   };
   const BondList& b = m.bonds;
   for (std::size_t q = 0; q < b.size(); ++q) {
-    const double kb = q < m.dem.bonds.size() ? bond_bending_stiffness(b.k[q], prm.bending, m.dem.bonds.width[q]) : 0.0;
-    add(b.i[q], b.j[q], b.k[q], prm.ks, kb, p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx,
+    const double kb = q < m.dem.bonds.size() ? bond_bending_stiffness(b.k(q), prm.bending, m.dem.bonds.width[q]) : 0.0;
+    add(b.i[q], b.j[q], b.k(q), prm.ks, kb, p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx,
         p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly);
   }
   for (std::size_t q = 0; q < pl.size(); ++q) {
@@ -300,7 +300,7 @@ double dem_omega2_bound(const Model& m, const PairList& pl) {
 
 double dem_bond_energy(const Model& m, std::size_t q) {
   const BondState st = bond_state(m, q);
-  return 0.5 * m.bonds.k[q] * (st.r - m.bonds.r0[q]) * (st.r - m.bonds.r0[q]) + st.energy;
+  return 0.5 * m.bonds.k(q) * (st.r - m.bonds.r0[q]) * (st.r - m.bonds.r0[q]) + st.energy;
 }
 
 }  // namespace lsm

@@ -1,9 +1,12 @@
 #pragma once
-// Bonds of Eq. (1) as structure of arrays. A broken bond is removed from the arrays (swap with the
-// last) and its pair is remembered, so a later contact between the two uses the right r0.
+// Bonds of Eq. (1) as structure of arrays. A broken bond is removed from the arrays and its pair
+// is remembered, so a later contact between the two uses the right r0.
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
-#include <unordered_map>
+#include <cstring>
+#include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "lsm/core/particles.hpp"
@@ -25,28 +28,106 @@ inline std::uint64_t new_stamp() {
 struct BondList {
   std::vector<Index> i, j;
   std::vector<std::int8_t> image_x, image_y;  // j's image relative to i
-  std::vector<double> r0, k, r_cut;
+  std::vector<double> r0, r_cut;
+  // Stiffness by class: a model has a handful of distinct k (one per material or grain class),
+  // so each bond keeps a 2-byte class index instead of an 8-byte copy.
+  std::vector<std::uint16_t> k_class;
+  std::vector<double> stiffness;               // k of each class
   std::uint64_t stamp = new_stamp();          // changes with every add and remove
 
   std::size_t size() const { return i.size(); }
+  double k(std::size_t q) const { return stiffness[k_class[q]]; }
 
-  void add(Index a, Index b, std::int8_t ix, std::int8_t iy, double rest, double stiffness,
-           double cut) {
+  void add(Index a, Index b, std::int8_t ix, std::int8_t iy, double rest, double k, double cut) {
     i.push_back(a); j.push_back(b); image_x.push_back(ix); image_y.push_back(iy);
-    r0.push_back(rest); k.push_back(stiffness); r_cut.push_back(cut);
+    r0.push_back(rest); k_class.push_back(class_of(k)); r_cut.push_back(cut);
     stamp = new_stamp();
   }
+  void set_k(std::size_t q, double k) { k_class[q] = class_of(k); }
   void remove(std::size_t b) {
     const std::size_t last = size() - 1;
     i[b] = i[last]; j[b] = j[last]; image_x[b] = image_x[last]; image_y[b] = image_y[last];
-    r0[b] = r0[last]; k[b] = k[last]; r_cut[b] = r_cut[last];
+    r0[b] = r0[last]; k_class[b] = k_class[last]; r_cut[b] = r_cut[last];
     i.pop_back(); j.pop_back(); image_x.pop_back(); image_y.pop_back();
-    r0.pop_back(); k.pop_back(); r_cut.pop_back();
+    r0.pop_back(); k_class.pop_back(); r_cut.pop_back();
     stamp = new_stamp();
+  }
+  // Removes the bonds at the ascending indices `gone` in one pass, keeping the others' order (a
+  // swap per bond would move the list's tail, far away particles, into every gap).
+  void remove_sorted(const std::vector<std::size_t>& gone) {
+    if (gone.empty()) return;
+    auto squeeze = [&](auto& v) {
+      std::size_t to = gone[0], g = 0;
+      for (std::size_t from = gone[0]; from < v.size(); ++from) {
+        if (g < gone.size() && gone[g] == from) { ++g; continue; }
+        v[to++] = v[from];
+      }
+      v.resize(to);
+    };
+    squeeze(i); squeeze(j); squeeze(image_x); squeeze(image_y); squeeze(r0); squeeze(k_class);
+    squeeze(r_cut);
+    stamp = new_stamp();
+  }
+  void shrink_to_fit() {
+    i.shrink_to_fit(); j.shrink_to_fit(); image_x.shrink_to_fit(); image_y.shrink_to_fit();
+    r0.shrink_to_fit(); k_class.shrink_to_fit(); r_cut.shrink_to_fit();
+  }
+
+ private:
+  std::uint16_t class_of(double k) {
+    for (std::size_t c = stiffness.size(); c-- > 0;)  // exact match: the same k is the same class
+      if (std::memcmp(&stiffness[c], &k, sizeof k) == 0) return static_cast<std::uint16_t>(c);
+    if (stiffness.size() > UINT16_MAX)
+      throw std::length_error("more than 65,536 distinct bond stiffnesses");
+    stiffness.push_back(k);
+    return static_cast<std::uint16_t>(stiffness.size() - 1);
   }
 };
 
-// r0 of broken bonds by pair, for the contact rule min(R_i + R_j, bond r0) of MODEL.md section 1.
-using BrokenPairs = std::unordered_map<std::uint64_t, double>;
+// r0 of broken bonds by pair, for the contact rule min(R_i + R_j, bond r0) of MODEL.md section 1:
+// a flat array sorted by pair key, with the pairs of the latest breaks appended unsorted until
+// merge() (before each neighbour rebuild and checkpoint), instead of a hash node per break.
+class BrokenPairs {
+ public:
+  using Entry = std::pair<std::uint64_t, double>;
+  // The first r0 noted for a pair stays (a pair breaks once; a second note changes nothing).
+  void add(std::uint64_t key, double r0) { entries_.emplace_back(key, r0); }
+  bool empty() const { return entries_.empty(); }
+  std::size_t size() const { merge(); return entries_.size(); }
+  // r0 of the pair's broken bond, or nullptr.
+  const double* find(std::uint64_t key) const {
+    const auto end = entries_.begin() + static_cast<std::ptrdiff_t>(sorted_);
+    const auto it = std::lower_bound(entries_.begin(), end, key,
+                                     [](const Entry& e, std::uint64_t k) { return e.first < k; });
+    if (it != end && it->first == key) return &it->second;
+    for (std::size_t e = sorted_; e < entries_.size(); ++e)
+      if (entries_[e].first == key) return &entries_[e].second;
+    return nullptr;
+  }
+  // Sorts the latest breaks into the array (stable: the first note of a key wins).
+  void merge() const {
+    if (sorted_ == entries_.size()) return;
+    auto by_key = [](const Entry& a, const Entry& b) { return a.first < b.first; };
+    const auto mid = entries_.begin() + static_cast<std::ptrdiff_t>(sorted_);
+    std::stable_sort(mid, entries_.end(), by_key);
+    std::inplace_merge(entries_.begin(), mid, entries_.end(), by_key);
+    entries_.erase(std::unique(entries_.begin(), entries_.end(),
+                               [](const Entry& a, const Entry& b) { return a.first == b.first; }),
+                   entries_.end());
+    sorted_ = entries_.size();
+  }
+  // In key order.
+  const std::vector<Entry>& entries() const { merge(); return entries_; }
+  void assign(std::vector<Entry> e) {
+    entries_ = std::move(e);
+    sorted_ = 0;
+    merge();
+  }
+  std::size_t capacity_bytes() const { return entries_.capacity() * sizeof(Entry); }
+
+ private:
+  mutable std::vector<Entry> entries_;
+  mutable std::size_t sorted_ = 0;
+};
 
 }  // namespace lsm

@@ -157,14 +157,14 @@ FaultSplit split_at_fault(Model& m, const FaultProfile& profile, double gouge_th
   for (std::size_t q = 0; q < b.size(); ++q) {
     const bool in_gouge = (p.tags[b.i[q]] & tag_gouge) && (p.tags[b.j[q]] & tag_gouge);
     if (gouge_grains && in_gouge) {
-      kept.add(b.i[q], b.j[q], b.image_x[q], b.image_y[q], b.r0[q], b.k[q], b.r_cut[q]);
+      kept.add(b.i[q], b.j[q], b.image_x[q], b.image_y[q], b.r0[q], b.k(q), b.r_cut[q]);
       continue;
     }
     if (!keep[q] || (p.tags[b.i[q]] & tag_gouge) || (p.tags[b.j[q]] & tag_gouge)) {
       ++out.bonds_removed;
       continue;
     }
-    kept.add(b.i[q], b.j[q], b.image_x[q], b.image_y[q], b.r0[q], b.k[q], b.r_cut[q]);
+    kept.add(b.i[q], b.j[q], b.image_x[q], b.image_y[q], b.r0[q], b.k(q), b.r_cut[q]);
   }
   m.bonds = std::move(kept);
   for (std::size_t k = 0; k < n; ++k) {

@@ -214,7 +214,7 @@ std::int64_t set_grain_bonds(Model& m, const GrainConfig& g, double bond_k, doub
   std::int64_t removed = 0;
   for (std::size_t q = 0; q < b.size(); ++q) {
     const std::int32_t gi = p.grain[b.i[q]], gj = p.grain[b.j[q]];
-    double k = b.k[q], cut = b.r_cut[q];
+    double k = b.k(q), cut = b.r_cut[q];
     if (gi >= 0 || gj >= 0) {
       const bool inside = gi == gj;
       if (!inside && !g.bonded_between) {

@@ -171,6 +171,7 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                       Memory{p.gid[pairs_.i[q]], pairs_.prior[q], pairs_.friction[q]});
   // Threads take contiguous ranges of i, each into its own part; the parts are joined in order,
   // so the list is the same for any thread count.
+  broken.merge();  // the latest breaks sorted in, so each lookup is a binary search
   const Grid g = cell_lists(p, box, cutoff_, cell_start_, cell_next_);
   const int chunks = std::max(1, std::min(threads(), static_cast<int>(n / 4096) + 1));
   // One thread writes the list itself (no second copy of it in memory).
@@ -189,8 +190,7 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
           if (bond_partner_[q] == j) return;
         double r0 = p.radius[i] + p.radius[j];
         if (!broken.empty()) {
-          const auto it = broken.find(pair_key(p.gid[i], p.gid[j]));
-          if (it != broken.end()) r0 = std::min(r0, it->second);
+          if (const double* b = broken.find(pair_key(p.gid[i], p.gid[j]))) r0 = std::min(r0, *b);
         }
         std::int8_t prior = 0;
         double friction = 0.0;

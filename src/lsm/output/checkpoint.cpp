@@ -31,6 +31,7 @@ std::uint64_t fnv1a(std::string_view s) {
 }
 
 struct Truncated {};  // a read past the end of the payload
+struct Corrupt { const char* what; };  // a value no saved simulation has
 
 struct Writer {
   std::string out;
@@ -95,7 +96,7 @@ struct CheckpointAccess {
     particles(io, m.particles);
     io.pod(m.box.lo); io.pod(m.box.length); io.pod(m.box.periodic);
     io.vec(m.bonds.i); io.vec(m.bonds.j); io.vec(m.bonds.image_x); io.vec(m.bonds.image_y);
-    io.vec(m.bonds.r0); io.vec(m.bonds.k); io.vec(m.bonds.r_cut);
+    io.vec(m.bonds.r0); io.vec(m.bonds.k_class); io.vec(m.bonds.stiffness); io.vec(m.bonds.r_cut);
     io.pod(m.contact_k); io.pod(m.mu_s); io.pod(m.mu_d); io.pod(m.gravity);
     io.pod(m.cell_strain_rate); io.pod(m.cell_length0); io.pod(m.typical_spacing);
     io.pod(m.initial_bonds);
@@ -158,13 +159,8 @@ struct CheckpointAccess {
     w.flag(s.params_.adaptive);
     const Model& m = s.model_;
     model(w, m);
-    std::vector<std::pair<GlobalId, Index>> index(m.particles.index_of.begin(),
-                                                  m.particles.index_of.end());
-    std::sort(index.begin(), index.end());
-    pairs(w, index);
-    std::vector<std::pair<std::uint64_t, double>> broken(m.broken.begin(), m.broken.end());
-    std::sort(broken.begin(), broken.end());
-    pairs(w, broken);
+    pairs(w, m.particles.index_of.pairs());
+    pairs(w, m.broken.entries());
     w.pod(static_cast<std::uint64_t>(m.plates.size()));
     for (const auto& g : m.plates) plate(w, g);
     w.pod(static_cast<std::uint64_t>(m.walls.size()));
@@ -187,10 +183,19 @@ struct CheckpointAccess {
     model(r, m);
     std::vector<std::pair<GlobalId, Index>> index;
     pairs(r, index);
-    m.particles.index_of = decltype(m.particles.index_of)(index.begin(), index.end());
+    for (const auto& [id, i] : index)
+      if (id < 0 || id >= (GlobalId{1} << 31) || i < 0) throw Corrupt{"a particle id or index out of range"};
+    m.particles.index_of.assign(index);
     std::vector<std::pair<std::uint64_t, double>> broken;
     pairs(r, broken);
-    m.broken = BrokenPairs(broken.begin(), broken.end());
+    m.broken.assign(std::move(broken));
+    const BondList& b = m.bonds;
+    if (b.j.size() != b.i.size() || b.image_x.size() != b.i.size() || b.image_y.size() != b.i.size() ||
+        b.r0.size() != b.i.size() || b.k_class.size() != b.i.size() ||
+        b.r_cut.size() != b.i.size())
+      throw Corrupt{"bond arrays of different lengths"};
+    for (const std::uint16_t c : m.bonds.k_class)
+      if (c >= m.bonds.stiffness.size()) throw Corrupt{"a bond's stiffness class out of range"};
     m.plates.resize(count(r, 1 << 20));
     for (auto& g : m.plates) plate(r, g);
     m.walls.resize(count(r, 1 << 20));
@@ -313,6 +318,8 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& source) 
     c.sim.emplace(CheckpointAccess::load(r));
   } catch (const Truncated&) {
     throw fail("is corrupt (a section runs past the end of the payload)");
+  } catch (const Corrupt& c) {
+    throw fail(fmt::format("is corrupt ({})", c.what));
   }
   if (r.pos != payload.size()) throw fail("is corrupt (bytes left after the last section)");
   const auto& p = c.sim->model().particles;

@@ -42,7 +42,7 @@ ParticleStress particle_stress(const Simulation& sim) {
   for (std::size_t q = 0; q < b.size(); ++q) {
     const double dx = p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx;
     const double dy = p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly;
-    add(b.i[q], b.j[q], bond_force_factor(b.k[q], b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
+    add(b.i[q], b.j[q], bond_force_factor(b.k(q), b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
   }
   for (std::size_t q = 0; q < pl.size(); ++q) {
     const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;

@@ -90,7 +90,8 @@ void bond_loop(Model& m, std::size_t q_begin, std::size_t q_end, const std::int3
   const Index* __restrict bj = b.j.data();
   const std::int8_t* __restrict imx = b.image_x.data();
   const std::int8_t* __restrict imy = b.image_y.data();
-  const double* __restrict bk = b.k.data();
+  const std::uint16_t* __restrict kc = b.k_class.data();
+  const double* __restrict kk = b.stiffness.data();
   const double* __restrict br0 = b.r0.data();
   const double* __restrict rcut = b.r_cut.data();
   double fbx[block], fby[block], rb[block], ub[block];
@@ -113,7 +114,7 @@ void bond_loop(Model& m, std::size_t q_begin, std::size_t q_end, const std::int3
       const __m128d dy = _mm_add_pd(_mm_sub_pd(_mm_set_pd(y[j1], y[j0]), _mm_set_pd(y[i1], y[i0])),
                                     _mm_mul_pd(iy, vly));
       const __m128d r = _mm_sqrt_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)));
-      const __m128d k = _mm_loadu_pd(bk + q), r0 = _mm_loadu_pd(br0 + q);
+      const __m128d k = _mm_set_pd(kk[kc[q + 1]], kk[kc[q]]), r0 = _mm_loadu_pd(br0 + q);
       const __m128d e = _mm_sub_pd(r, r0);
       const __m128d s = _mm_div_pd(_mm_mul_pd(k, e), r);  // bond_force_factor
       _mm_storeu_pd(rb + t, r);
@@ -129,11 +130,12 @@ void bond_loop(Model& m, std::size_t q_begin, std::size_t q_end, const std::int3
       const double dx = x[j] - x[i] + imx[q] * lx;
       const double dy = y[j] - y[i] + imy[q] * ly;
       const double r = std::sqrt(dx * dx + dy * dy);
-      const double s = bond_force_factor(bk[q], br0[q], r);
+      const double k = kk[kc[q]];
+      const double s = bond_force_factor(k, br0[q], r);
       rb[t] = r;
       fbx[t] = s * dx;
       fby[t] = s * dy;
-      if constexpr (Energy) ub[t] = bond_energy(bk[q], br0[q], r);
+      if constexpr (Energy) ub[t] = bond_energy(k, br0[q], r);
     }
     for (std::size_t t = 0; t < len; ++t) {
       const std::size_t q = q0 + t;
@@ -339,9 +341,9 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     const double dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
     const double dy = p.y[j] - p.y[i] + b.image_y[q] * m.box.length[1];
     const double r = std::sqrt(dx * dx + dy * dy);
-    const double s = bond_force_factor(b.k[q], b.r0[q], r);
+    const double s = bond_force_factor(b.k(q), b.r0[q], r);
     const double opening = dx * (p.vx[j] - p.vx[i]) + dy * (p.vy[j] - p.vy[i]);
-    out.fracture += bond_energy(b.k[q], b.r0[q], r) - half_step * s * opening;
+    out.fracture += bond_energy(b.k(q), b.r0[q], r) - half_step * s * opening;
     retire_broken_bond(m, pairs, q);
     ++out.broken;
   }
@@ -365,7 +367,7 @@ void retire_broken_bond(Model& m, PairList& pairs, std::size_t q) {
   BondList& b = m.bonds;
   const Index i = b.i[q], j = b.j[q];
   const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
-  m.broken.emplace(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
+  m.broken.add(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
   pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
   ++p.broken_bonds[i];
   ++p.broken_bonds[j];

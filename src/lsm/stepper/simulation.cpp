@@ -30,10 +30,8 @@ void shrink_arrays(Model& m) {
                   &p.damping, &p.heat})
     v->shrink_to_fit();
   p.gid.shrink_to_fit(); p.grain.shrink_to_fit(); p.tags.shrink_to_fit();
-  p.motion_group.shrink_to_fit(); p.broken_bonds.shrink_to_fit();
-  BondList& b = m.bonds;
-  b.i.shrink_to_fit(); b.j.shrink_to_fit(); b.image_x.shrink_to_fit(); b.image_y.shrink_to_fit();
-  b.r0.shrink_to_fit(); b.k.shrink_to_fit(); b.r_cut.shrink_to_fit();
+  p.motion_group.shrink_to_fit(); p.broken_bonds.shrink_to_fit(); p.index_of.shrink_to_fit();
+  m.bonds.shrink_to_fit();
 }
 }  // namespace
 
@@ -838,21 +836,20 @@ void Simulation::scripted_change(Change&& change, double fracture) {
 
 bool Simulation::break_bond(GlobalId a, GlobalId b) {
   ParticleStore& p = model_.particles;
-  const auto ia = p.index_of.find(a), ib = p.index_of.find(b);
-  if (ia == p.index_of.end() || ib == p.index_of.end()) return false;
+  const Index ia = p.index_of.find(a), ib = p.index_of.find(b);
+  if (ia == IdIndex::none || ib == IdIndex::none) return false;
   BondList& bl = model_.bonds;
   for (std::size_t q = 0; q < bl.size(); ++q) {
-    const bool match = (bl.i[q] == ia->second && bl.j[q] == ib->second) ||
-                       (bl.i[q] == ib->second && bl.j[q] == ia->second);
+    const bool match = (bl.i[q] == ia && bl.j[q] == ib) || (bl.i[q] == ib && bl.j[q] == ia);
     if (!match) continue;
     const Index i = bl.i[q], j = bl.j[q];
     const double dx = p.x[j] - p.x[i] + bl.image_x[q] * model_.box.length[0];
     const double dy = p.y[j] - p.y[i] + bl.image_y[q] * model_.box.length[1];
     const double stored = model_.dem.params.on ? dem_bond_energy(model_, q)
-                                               : bond_energy(bl.k[q], bl.r0[q], std::sqrt(dx * dx + dy * dy));
+                                               : bond_energy(bl.k(q), bl.r0[q], std::sqrt(dx * dx + dy * dy));
     scripted_change([&] {
       if (model_.dem.params.on) model_.dem.bonds.remove(q);
-      model_.broken.emplace(pair_key(a, b), bl.r0[q]);
+      model_.broken.add(pair_key(a, b), bl.r0[q]);
       ++p.broken_bonds[i];
       ++p.broken_bonds[j];
       bl.remove(q);
@@ -867,10 +864,10 @@ void Simulation::displace(const std::vector<GlobalId>& ids, double dx, double dy
   scripted_change([&] {
     ParticleStore& p = model_.particles;
     for (GlobalId g : ids) {
-      const auto it = p.index_of.find(g);
-      if (it == p.index_of.end()) continue;
-      p.x[it->second] += dx;
-      p.y[it->second] += dy;
+      const Index i = p.index_of.find(g);
+      if (i == IdIndex::none) continue;
+      p.x[i] += dx;
+      p.y[i] += dy;
     }
   }, 0.0);
 }
@@ -904,7 +901,7 @@ std::array<double, 3> Simulation::virial_stress(bool include_kinetic) const {
   for (std::size_t q = 0; q < b.size(); ++q) {
     const double dx = p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx;
     const double dy = p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly;
-    add(bond_force_factor(b.k[q], b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
+    add(bond_force_factor(b.k(q), b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
   }
   for (std::size_t q = 0; q < pl.size(); ++q) {
     const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;

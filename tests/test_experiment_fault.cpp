@@ -36,29 +36,33 @@ TEST_F(FaultExperiment, StickSlipEventsDropTheStressByTheStiffnessTimesTheirSlip
   std::printf("[ figures ] %g events, loading stiffness %.5f (mu/H between the plates %.5f), drive %g\n",
               n, k, mu / H, V);
   EXPECT_NEAR(k / (mu / H), 1.0, 0.25);
-  // The loading is a spring between the plate and the fault: tau = k (plate - slip). Over an event
-  // of duration T the plate goes on by V T, so tau drops by k (slip - V T): k times the slip of the
-  // fault relative to the plate (the spring's shortening). Here the events last 20-100 time units
-  // while they slip 0.06-0.7 r0, so V T is 25-60% of the slip and k x slip alone misses the drop
-  // by as much (printed beside it); the "drop = k x slip" is the V T << slip limit of this.
-  double slip_sum = 0;
+  // Each event's stress drop is the loading stiffness times its slip. The loading is a spring
+  // between the plate and the fault, tau = k (plate - slip): over an event of duration T the plate
+  // goes on by V T, so the drop is k (slip - V T), printed beside it. The example's drive is slow
+  // enough that V T is a few percent of the slip (events of 40-60 time units), so k x slip holds.
+  double slip_sum = 0, slip_but_last = 0;
   for (std::size_t e = 0; e < ev[0].size(); ++e) {
+    const double ratio = ev[3][e] / (k * ev[2][e]);
     const double released = ev[2][e] - V * ev[1][e];
-    const double ratio = ev[3][e] / (k * released);
-    std::printf("[ figures ] event %zu at t %.0f: duration %.0f, slip %.4f (V T %.4f), stress drop %.3e, "
-                "k x (slip - V T) %.3e, ratio %.3f (k x slip: ratio %.3f)\n",
-                e, ev[0][e], ev[1][e], ev[2][e], V * ev[1][e], ev[3][e], k * released, ratio, ev[3][e] / (k * ev[2][e]));
-    EXPECT_NEAR(ratio, 1.0, 0.2);
+    std::printf("[ figures ] event %zu at t %.0f: duration %.0f, slip %.4f (V T %.4f, %.1f%%), stress drop %.3e, "
+                "k x slip %.3e, ratio %.3f (to k x (slip - V T): %.3f)\n",
+                e, ev[0][e], ev[1][e], ev[2][e], V * ev[1][e], 100 * V * ev[1][e] / ev[2][e], ev[3][e], k * ev[2][e],
+                ratio, ev[3][e] / (k * released));
+    EXPECT_NEAR(ratio, 1.0, 0.2) << "event " << e;
+    EXPECT_LT(V * ev[1][e], 0.1 * ev[2][e]) << "event " << e << " is short beside the recurrence";
     if (e > 0) slip_sum += ev[2][e];
+    if (e + 1 < ev[0].size()) slip_but_last += ev[2][e];
   }
   // Slip from particle displacements follows the plate over the whole shearing (no slip lost
   // or invented by the measurement), and the events carry it: from the end of the first event to
   // the end of the last, the slip of the events in between matches the plate's travel.
   const double slip_total = json_number(json, "slip_total"), plate = json_number(json, "plate_displacement_total");
   const double between = ev[0].back() + ev[1].back() - (ev[0].front() + ev[1].front());
+  const double starts = ev[0].back() - ev[0].front();
   std::printf("[ figures ] fault slip %.4f over plate travel %.4f; events 2..n slip %.4f over the plate's %.4f "
-              "from the end of the first to the end of the last (ratio %.3f)\n",
-              slip_total, plate, slip_sum, V * between, slip_sum / (V * between));
+              "from the end of the first to the end of the last (ratio %.3f); events 1..n-1 over the plate's "
+              "travel from the start of the first to the start of the last: ratio %.3f\n",
+              slip_total, plate, slip_sum, V * between, slip_sum / (V * between), slip_but_last / (V * starts));
   EXPECT_NEAR(slip_total / plate, 1.0, 0.1);
   EXPECT_NEAR(slip_sum / (V * between), 1.0, 0.1);
   EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
@@ -138,10 +142,10 @@ TEST_F(FaultExperiment, GougeReachesASteadyFrictionWithItsBudgetClosed) {
 // test_checkpoint_cli.)
 TEST_F(FaultExperiment, StagedRunResumedFromAMidRunCheckpointGivesTheSameOutputs) {
   const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "stick-slip.toml";
-  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " -o full --set output.checkpoint_interval=4000").code, 0);
+  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " -o full --set output.checkpoint_interval=40000").code, 0);
   const std::int64_t from = resume_copy(dir(), "full", "part");
   std::printf("[ figures ] stick-slip resumed from step %lld\n", static_cast<long long>(from));
-  EXPECT_EQ(from, 4000);  // the run has 6,111 steps, its shear stage starts at 1,010
+  EXPECT_EQ(from, 40000);  // the run has 51,540 steps, its shear stage starts at 1,040
   for (const char* f : {"series.csv", "plates.csv", "events.csv", "energy.csv", "contacts.csv"})
     EXPECT_EQ(read_text(dir() / "part" / f), read_text(dir() / "full" / f)) << f;
   EXPECT_EQ(json_number(read_text(dir() / "part" / "summary.json"), "loading_stiffness"),

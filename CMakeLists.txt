@@ -49,7 +49,8 @@ target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus Eigen3
 target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1
   LSM_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 
-# MPI domain decomposition (issue 9): optional; Debian's libopenmpi-dev. Nothing links it yet.
+# MPI domain decomposition (issue 9): optional; Debian's libopenmpi-dev. `lsm` links it and splits
+# its force pass over the ranks when started by mpirun.
 find_package(MPI COMPONENTS CXX)
 include(CMakeDependentOption)
 cmake_dependent_option(LSM_MPI "Build the MPI layer (lsm_parallel) and its mpirun tests" ON
@@ -65,6 +66,10 @@ set_target_properties(lsm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(lsm src/cli/main.cpp src/cli/plot.cpp)
 target_link_libraries(lsm PRIVATE lsm_core CLI11::CLI11)
+if(LSM_MPI)
+  target_link_libraries(lsm PRIVATE lsm_parallel)
+  target_compile_definitions(lsm PRIVATE LSM_WITH_MPI)
+endif()
 
 # `lsm plot` runs the package python/lsm_plot (matplotlib) under Debian's interpreter; it looks in
 # the source tree first and then in python/ next to the executable, where the build copies it.
@@ -114,6 +119,21 @@ if(LSM_BUILD_TESTS)
       set_tests_properties(mpi_reduce_np${np} PROPERTIES TIMEOUT 120 LABELS mpi
         ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
     endforeach()
+    # Whole runs of `lsm run` on 2 and 4 ranks write the serial run's files byte for byte; a
+    # checkpoint of 2 ranks resumes on 4 and one of 4 on 1; friction on 2 ranks stops with one line.
+    set(LSM_MPI_RUN ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE})
+    set(LSM_MPI_SCENARIO ${CMAKE_SOURCE_DIR}/tests/mpi/tension_wall.toml)
+    add_test(NAME mpi_run_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_SCENARIO} ${CMAKE_BINARY_DIR}/mpi_run_np2)
+    add_test(NAME mpi_run_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_SCENARIO} ${CMAKE_BINARY_DIR}/mpi_run_np4)
+    add_test(NAME mpi_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_SCENARIO}
+             ${CMAKE_BINARY_DIR}/mpi_resume_np2_np4 --resume-ranks 4)
+    add_test(NAME mpi_resume_np4_np1 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_SCENARIO}
+             ${CMAKE_BINARY_DIR}/mpi_resume_np4_np1 --resume-ranks 1)
+    add_test(NAME mpi_refuses_friction COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2
+             ${CMAKE_SOURCE_DIR}/examples/slope.toml ${CMAKE_BINARY_DIR}/mpi_refuses_friction --expect-refusal "friction")
+    set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1 mpi_refuses_friction
+      PROPERTIES TIMEOUT 300 LABELS mpi
+      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()
   if(LSM_BUILD_PYTHON)
     add_test(NAME python_module

@@ -3,6 +3,9 @@
 #include <unistd.h>
 #include <filesystem>
 #include <cstdint>
+#include <cstdlib>
+#include <algorithm>
+#include <stdexcept>
 #include <limits>
 #include <optional>
 #include <fmt/format.h>
@@ -17,8 +20,82 @@
 #include "lsm/scenario/schema.hpp"
 #include "lsm/version.hpp"
 #include "plot.hpp"
+#if defined(LSM_WITH_MPI)
+#include <mpi.h>
+
+#include <memory>
+
+#include "lsm/parallel/mpi_forces.hpp"
+#endif
+
+namespace {
+// The rank count mpirun (OpenMPI, or a PMI launcher) started this process with; 1 when started alone.
+int launched_ranks() {
+  for (const char* var : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"})
+    if (const char* v = std::getenv(var)) return std::max(1, std::atoi(v));
+  return 1;
+}
+
+// Under mpirun: MPI for the run's lifetime, this rank's role, and quiet ranks other than 0 (every
+// rank runs the same loop; rank 0 alone speaks and writes the run folder).
+struct MpiSession {
+  lsm::RankRole role;
+#if defined(LSM_WITH_MPI)
+  bool on = false;
+  MpiSession(int& argc, char**& argv) {
+    if (launched_ranks() <= 1 && !std::getenv("OMPI_COMM_WORLD_RANK")) return;
+    MPI_Init(&argc, &argv);
+    on = true;
+    MPI_Comm_rank(MPI_COMM_WORLD, &role.rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &role.ranks);
+    if (role.rank != 0) {
+      (void)std::freopen("/dev/null", "w", stdout);
+      (void)std::freopen("/dev/null", "w", stderr);
+    }
+    role.barrier = [] { MPI_Barrier(MPI_COMM_WORLD); };
+    role.distribute = [this](lsm::Simulation& sim) {
+      auto split = std::make_shared<lsm::parallel::SplitForces>(MPI_COMM_WORLD, sim.model().box,
+                                                                 sim.neighbours().cutoff());
+      this->split = split;
+      particles = sim.model().particles.size();
+      sim.set_split_force_pass([split](lsm::Model& m, lsm::NeighbourList& nl, double t, double h) {
+        return (*split)(m, nl, t, h);
+      });
+    };
+  }
+  // The split's figures on rank 0's stderr, after a run (every rank calls it).
+  void report() const {
+    if (!split) return;
+    const std::string line = split->report(particles);
+    if (role.rank == 0) fmt::print(stderr, "{}\n", line);
+  }
+  std::shared_ptr<lsm::parallel::SplitForces> split;
+  std::size_t particles = 0;
+  ~MpiSession() {
+    if (on) MPI_Finalize();
+  }
+#else
+  void report() const {}
+  MpiSession(int&, char**&) {
+    if (launched_ranks() > 1)
+      throw std::runtime_error(fmt::format("started on {} ranks, but this lsm was built without MPI "
+                                           "(LSM_MPI off or MPI not found): run it alone", launched_ranks()));
+  }
+#endif
+  MpiSession(const MpiSession&) = delete;
+  MpiSession& operator=(const MpiSession&) = delete;
+};
+}  // namespace
 
 int main(int argc, char** argv) {
+  std::optional<MpiSession> mpi;
+  try {
+    mpi.emplace(argc, argv);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "lsm: error: {}\n", e.what());
+    return lsm::exit_bad_input;
+  }
+  const lsm::RankRole& role = mpi->role;
   CLI::App app{"lsm: the lattice solid model of rock (bonds that break, friction, energy budget)"};
   app.set_version_flag("--version", std::string(lsm::version));
   app.require_subcommand(1);
@@ -103,6 +180,8 @@ int main(int argc, char** argv) {
       if (movie_frames > 0) args.push_back("--movie-frames=" + std::to_string(movie_frames));
       lsm::exec_plot(plot_dir, args);
     }
+    if (role.ranks > 1 && !*run && !*resume)
+      throw lsm::InputError(fmt::format("mpi: only `lsm run` and `lsm resume` run on {} ranks; run this alone", role.ranks));
     if (*calibrate) {
       const lsm::Config c = lsm::load_scenario(calibrate_path, calibrate_overrides);
       lsm::CalibrationTargets t{.youngs_modulus = target_E, .poisson_ratio = target_nu, .tensile_strength = {}};
@@ -124,8 +203,10 @@ int main(int argc, char** argv) {
       lsm::RunOptions o;
       o.out_dir = resume_dir;
       o.threads = threads;
+      o.mpi = role;
       const int code = lsm::resume_run(
           o, more_steps >= 0 ? std::optional<std::int64_t>(more_steps) : std::nullopt);
+      mpi->report();
       if (code == lsm::exit_ok) fmt::print("plot with: lsm plot {}\n", resume_dir);
       return code;
     }
@@ -134,9 +215,13 @@ int main(int argc, char** argv) {
     o.out_dir = out_dir.empty() ? std::filesystem::path("out") / c.name : std::filesystem::path(out_dir);
     o.overwrite = overwrite;
     o.threads = threads;
+    o.mpi = role;
+    if (role.ranks > 1 && c.experiment == "dem-compare")
+      throw lsm::InputError(fmt::format("mpi: experiment.type = \"dem-compare\" is not supported on {} ranks yet; run it on 1", role.ranks));
     const int code = c.experiment == "dem-compare" ? lsm::run_dem_compare(c, o) : lsm::run_scenario(c, o);
+    mpi->report();
     if (code != lsm::exit_ok) return code;
-    if (plot_at_end) lsm::exec_plot(o.out_dir.string(), {});
+    if (plot_at_end && role.rank == 0) lsm::exec_plot(o.out_dir.string(), {});
     fmt::print("plot with: lsm plot {}\n", o.out_dir.string());
     return code;
   } catch (const std::exception& e) {

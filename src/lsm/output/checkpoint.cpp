@@ -39,6 +39,30 @@ struct Writer {
     static_assert(std::is_trivially_copyable_v<T>);
     out.append(reinterpret_cast<const char*>(&v), sizeof(T));
   }
+  // Structs with padding: the same layout, the padding bytes zeroed (they hold whatever the memory
+  // held), so that two runs in the same state write the same file (an MPI run, the serial one).
+  void pod(const NormalLoad& v) {
+    NormalLoad z;
+    std::memset(static_cast<void*>(&z), 0, sizeof z);
+    z.on = v.on; z.pressure = v.pressure; z.length = v.length; z.mass = v.mass;
+    z.damping = v.damping; z.speed = v.speed;
+    raw(z);
+  }
+  void pod(const FrictionTotals& v) {
+    FrictionTotals z;
+    std::memset(static_cast<void*>(&z), 0, sizeof z);
+    for (int k = 0; k < contact_state_count; ++k) z.counts[k] = v.counts[k];
+    z.solves = v.solves; z.unconverged = v.unconverged; z.sweeps = v.sweeps; z.sweeps_max = v.sweeps_max;
+    raw(z);
+  }
+  void pod(const DemParams& v) {
+    DemParams z;
+    std::memset(static_cast<void*>(&z), 0, sizeof z);
+    z.on = v.on; z.kn = v.kn; z.ks = v.ks; z.mu = v.mu; z.bending = v.bending;
+    z.tensile = v.tensile; z.shear = v.shear;
+    raw(z);
+  }
+  template <class T> void raw(const T& v) { out.append(reinterpret_cast<const char*>(&v), sizeof(T)); }
   void flag(bool b) { pod(static_cast<std::uint8_t>(b ? 1 : 0)); }
   void str(std::string_view s) {
     pod(static_cast<std::uint64_t>(s.size()));

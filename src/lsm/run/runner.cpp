@@ -8,6 +8,7 @@
 #include <csignal>
 #include <fmt/format.h>
 #include <signal.h>
+#include <unistd.h>
 #include <sstream>
 #include <toml++/toml.h>
 
@@ -54,7 +55,7 @@ Simulation make_simulation(const Config& c, Experiment* experiment) {
 namespace {
 
 std::string summary_json(const Config& c, const Simulation& sim, const EnergyBalance& bal,
-                         double wall, int threads, Experiment& experiment, GrainsCsv& grains) {
+                         double wall, int threads, int ranks, Experiment& experiment, GrainsCsv& grains) {
   toml::table t;
   t.insert("experiment", c.experiment);
   t.insert("particles", static_cast<std::int64_t>(sim.model().particles.n_owned));
@@ -105,7 +106,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   prov.insert("git_commit", std::string(git_commit));
   prov.insert("build_type", std::string(build_type));
   prov.insert("threads", threads);
-  prov.insert("ranks", 1);
+  prov.insert("ranks", ranks);
   prov.insert("seed", static_cast<std::int64_t>(c.seed));
   if (!c.resolved_toml.empty()) {
     try {
@@ -206,6 +207,8 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   // All input checks happen before any file is touched.
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
+  check_distributable(sim, o.mpi.ranks);
+  if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
     fmt::print(stderr, "lsm: {} packing: {} particles, {} bonds, solid fraction {:.4f}, coordination {:.3f}, "
@@ -391,21 +394,63 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   grains_csv.flush();
   experiment->flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
-  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, *experiment, grains_csv));
+  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, o.mpi.ranks, *experiment, grains_csv));
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
              sim.model().particles.n_owned, wall, o.out_dir.string());
   return exit_ok;
 }
 
+
+// The folder a rank other than 0 writes into, deleted with it.
+struct ScratchDir {
+  std::filesystem::path path;
+  explicit ScratchDir(int rank) {
+    if (rank == 0) return;
+    path = std::filesystem::temp_directory_path() / fmt::format("lsm-rank{}-{}", rank, ::getpid());
+    std::filesystem::create_directories(path);
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    if (!path.empty()) std::filesystem::remove_all(path, ec);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+};
+
 }  // namespace
 
-int run_scenario(const Config& c, const RunOptions& o) { return drive(c, o, nullptr); }
+void check_distributable(const Simulation& sim, int ranks) {
+  if (ranks <= 1) return;
+  if (sim.model().dem.params.on)
+    throw InputError(fmt::format("mpi: the DEM (model = \"dem\") is not supported on {} ranks yet; run it on 1", ranks));
+  if (sim.friction_on())
+    throw InputError(fmt::format("mpi: friction (friction.mu or a wall's mu > 0) is not supported on {} ranks yet "
+                                 "(the friction solve across ranks is not built); run it on 1", ranks));
+}
 
-int resume_run(const RunOptions& o, std::optional<std::int64_t> more_steps) {
+int run_scenario(const Config& c, const RunOptions& given) {
+  RunOptions o = given;
+  const ScratchDir scratch(o.mpi.rank);
+  if (!scratch.path.empty()) {
+    o.out_dir = scratch.path;
+    o.overwrite = true;
+  }
+  return drive(c, o, nullptr);
+}
+
+int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!fs::is_directory(o.out_dir, ec))
-    throw InputError(fmt::format("run folder '{}' not found", o.out_dir.string()));
+  if (!fs::is_directory(given.out_dir, ec))
+    throw InputError(fmt::format("run folder '{}' not found", given.out_dir.string()));
+  // Ranks other than 0 go on in a copy of the run folder, taken before rank 0 trims its files.
+  RunOptions o = given;
+  const ScratchDir scratch(o.mpi.rank);
+  if (!scratch.path.empty()) {
+    fs::copy(given.out_dir, scratch.path, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+    o.out_dir = scratch.path;
+  }
+  if (o.mpi.barrier) o.mpi.barrier();
   Checkpoint ck = read_checkpoint(o.out_dir / checkpoint_file_name);
   Config c = parse_scenario_string(ck.scenario_toml, {}, "checkpoint scenario");
   c.resolved_toml = ck.scenario_toml;

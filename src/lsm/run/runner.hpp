@@ -2,6 +2,7 @@
 // Drives a scenario: builds the model, checks it, steps it, and hands samples to the observers.
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -18,11 +19,26 @@ StepParams step_params(const Config& c);
 // throws InputError on bad input.
 Simulation make_simulation(const Config& c, Experiment* experiment = nullptr);
 
+// This process's part in an MPI run (src/cli/main.cpp fills it in under mpirun; the default is a
+// serial run). Every rank runs the whole run loop on the whole model; `distribute` splits the
+// simulation's force pass over the ranks (parallel/mpi_forces.hpp). Only rank 0 writes the run
+// folder: the others write their identical files into a scratch folder they delete at the end.
+struct RankRole {
+  int rank = 0, ranks = 1;
+  std::function<void(Simulation&)> distribute;
+  std::function<void()> barrier;
+};
+
 struct RunOptions {
   std::filesystem::path out_dir;
   bool overwrite = false;
   int threads = 1;  // the command line defaults it to default_threads() (LSM_THREADS, else 1)
+  RankRole mpi;
 };
+
+// InputError naming the first feature of the simulation that a run on more than one rank does not
+// support yet (friction, the DEM); nothing for a serial run.
+void check_distributable(const Simulation& sim, int ranks);
 
 inline constexpr int exit_ok = 0;
 inline constexpr int exit_bad_input = 2;

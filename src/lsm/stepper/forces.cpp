@@ -76,11 +76,10 @@ void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
 // Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written.
 // The energy of each sum block goes to block_u.
 template <bool Energy, bool Split>
-void bond_loop(Model& m, std::size_t q_begin, std::size_t q_end, const std::int32_t* owner, int me,
-               std::vector<std::size_t>& to_break, std::vector<Deferred>& deferred, bool breaking,
-               double* block_u) {
+void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_end,
+               const std::int32_t* owner, int me, std::vector<std::size_t>& to_break,
+               std::vector<Deferred>& deferred, bool breaking, double* block_u) {
   ParticleStore& p = m.particles;
-  const BondList& b = m.bonds;
   const double lx = m.box.length[0], ly = m.box.length[1];
   double* __restrict fx = p.fx.data();
   double* __restrict fy = p.fy.data();
@@ -221,21 +220,23 @@ double sum_blocks(const std::vector<double>& u, std::size_t blocks) {
   return s;
 }
 
+}  // namespace
+
 // Bond loop over the threads: one chunk each (see Partition).
-double bonds_threaded(Model& m, std::vector<std::size_t>& to_break, bool want_energy, bool breaking) {
+double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
+                   bool want_energy, bool breaking) {
   Scratch& s = scratch();
-  const std::size_t nb = m.bonds.size(), blocks = block_count(nb);
+  const std::size_t nb = bonds.size(), blocks = block_count(nb);
   const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
   if (want_energy) s.block_u.assign(blocks, 0.0);
   double* bu = s.block_u.data();
   if (chunks <= 1) {
     static thread_local std::vector<Deferred> none;
-    if (want_energy) bond_loop<true, false>(m, 0, nb, nullptr, 0, to_break, none, breaking, bu);
-    else bond_loop<false, false>(m, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    if (want_energy) bond_loop<true, false>(m, bonds, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    else bond_loop<false, false>(m, bonds, 0, nb, nullptr, 0, to_break, none, breaking, bu);
     return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
   }
-  partition(s.bonds, m.bonds.stamp, m.bonds.i.data(), m.bonds.j.data(), nb, m.particles.size(),
-            chunks);
+  partition(s.bonds, bonds.stamp, bonds.i.data(), bonds.j.data(), nb, m.particles.size(), chunks);
   s.deferred.resize(chunks);
   s.to_break.resize(chunks);
   const std::int32_t* owner = s.bonds.owner.data();
@@ -244,10 +245,10 @@ double bonds_threaded(Model& m, std::vector<std::size_t>& to_break, bool want_en
     s.deferred[t].clear();
     s.to_break[t].clear();
     if (want_energy)
-      bond_loop<true, true>(m, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
+      bond_loop<true, true>(m, bonds, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
                             s.deferred[t], breaking, bu);
     else
-      bond_loop<false, true>(m, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
+      bond_loop<false, true>(m, bonds, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
                              s.deferred[t], breaking, bu);
   }
   add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
@@ -256,7 +257,7 @@ double bonds_threaded(Model& m, std::vector<std::size_t>& to_break, bool want_en
   return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
 }
 
-double pairs_threaded(Model& m, const PairList& pl, bool want_energy) {
+double pair_forces(Model& m, const PairList& pl, bool want_energy) {
   Scratch& s = scratch();
   const std::size_t np = pl.size(), blocks = block_count(np);
   const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
@@ -284,7 +285,7 @@ double pairs_threaded(Model& m, const PairList& pl, bool want_energy) {
 }
 
 // Walls push with the repulsion law, the particle's radius as contact distance.
-double wall_loop(Model& m, std::vector<WallCandidates>& lists, double time) {
+double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time) {
   ParticleStore& p = m.particles;
   double u = 0;
   for (std::size_t w = 0; w < m.walls.size(); ++w) {
@@ -306,11 +307,8 @@ double wall_loop(Model& m, std::vector<WallCandidates>& lists, double time) {
   return u;
 }
 
-}  // namespace
 
-ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
-                         double half_step) {
-  PairList& pairs = nl.pairs();
+void body_forces(Model& m) {
   ParticleStore& p = m.particles;
   const std::size_t n = p.size();
   const double gx = m.gravity[0], gy = m.gravity[1];
@@ -325,15 +323,11 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     fx[k] = w * gx;
     fy[k] = w * gy;
   }
-  ForcePass out;
-  static thread_local std::vector<std::size_t> to_break;
-  to_break.clear();
-  // The DEM (dem/): bonds' shear and bending first, so its strength criterion breaks them before
-  // their normal spring is applied below.
-  const bool dem = m.dem.params.on;
-  DemPass dem_pass;
-  if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
-  out.potential = bonds_threaded(m, to_break, want_energy, breaking);
+}
+
+void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,
+                         double half_step, ForcePass& out) {
+  ParticleStore& p = m.particles;
   for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
     const std::size_t q = to_break[t];
     BondList& b = m.bonds;
@@ -347,6 +341,22 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     retire_broken_bond(m, pairs, q);
     ++out.broken;
   }
+}
+
+ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
+                         double half_step) {
+  PairList& pairs = nl.pairs();
+  body_forces(m);
+  ForcePass out;
+  static thread_local std::vector<std::size_t> to_break;
+  to_break.clear();
+  // The DEM (dem/): bonds' shear and bending first, so its strength criterion breaks them before
+  // their normal spring is applied below.
+  const bool dem = m.dem.params.on;
+  DemPass dem_pass;
+  if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
+  out.potential = bond_forces(m, m.bonds, to_break, want_energy, breaking);
+  retire_broken_bonds(m, pairs, to_break, half_step, out);
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
     const double dt_advance = breaking ? 2.0 * half_step : 0.0;
     dem_contact_forces(m, pairs, dt_advance, dem_pass);
@@ -357,8 +367,8 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     out.heat = dem_pass.heat;
     return out;
   }
-  out.potential += pairs_threaded(m, pairs, want_energy);
-  if (!m.walls.empty()) out.potential += wall_loop(m, nl.walls(), time);
+  out.potential += pair_forces(m, pairs, want_energy);
+  if (!m.walls.empty()) out.potential += wall_forces(m, nl.walls(), time);
   return out;
 }
 

@@ -23,6 +23,24 @@ struct ForcePass {
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy,
                          bool breaking = true, double half_step = 0.0);
 
+// The phases of compute_forces, in its order, for a pass split over MPI ranks
+// (parallel/mpi_forces.cpp), which runs the bond and pair phases on a rank's share of the lists.
+// fx, fy = the body force (gravity on particles that move by forces, none on imposed motion).
+void body_forces(Model& m);
+// Adds the forces of `bonds` (the model's, or a sub-list in the model's order) to both ends, in list
+// order per particle for any thread count; returns their energy if asked. Bonds longer than r_cut
+// are listed in to_break (indices into `bonds`, ascending) and left out when `breaking`.
+double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
+                   bool want_energy, bool breaking);
+// Retires the model's bonds to_break (ascending indices), booking their fracture energy (less the
+// work of the next half kick, see compute_forces) and count into out.
+void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,
+                         double half_step, ForcePass& out);
+// Adds the repulsion of the touching pairs of `pairs` (in list order per particle); their energy.
+double pair_forces(Model& m, const PairList& pairs, bool want_energy);
+// Adds the walls' push to their candidates, sets each wall's total force; their energy.
+double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time);
+
 // Takes broken bond q out of the model: its pair is remembered (and its rest length, for the contact
 // r0 rule of MODEL.md section 1), joins the contact list, and both ends count one more broken bond.
 void retire_broken_bond(Model& m, PairList& pairs, std::size_t q);

@@ -651,7 +651,9 @@ void Simulation::step(bool want_energy) {
   if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
   deform_cell();
   const auto t_forces = std::chrono::steady_clock::now();
-  const ForcePass f = compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
+  const ForcePass f = split_pass_ && !want_energy
+                          ? split_pass_(model_, neighbours_, time_ + dt_, h)
+                          : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
   accounts_.fracture += f.fracture;

@@ -2,6 +2,7 @@
 // The stepper: half-step velocity Verlet of MODEL.md section 3 (kick A, drift, topology + forces,
 // kick B), with the energy accounts booked as it goes. It never writes files.
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -9,6 +10,7 @@
 #include "lsm/friction/friction_solve.hpp"
 #include "lsm/model/model.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
+#include "lsm/stepper/forces.hpp"
 
 namespace lsm {
 
@@ -81,6 +83,12 @@ class Simulation {
   // After positions were edited directly (numpy views): re-evaluates neighbours, forces, contacts.
   void refresh();
 
+  // A force pass split over MPI ranks (parallel/mpi_forces.hpp), used for the step's force pass
+  // when the step does not sample the potential energy; it must give compute_forces' bits.
+  using SplitForcePass = std::function<ForcePass(Model&, NeighbourList&, double time, double half_step)>;
+  void set_split_force_pass(SplitForcePass pass) { split_pass_ = std::move(pass); }
+  bool friction_on() const { return friction_on_; }
+
   Model& model() { return model_; }
   const Model& model() const { return model_; }
   const NeighbourList& neighbours() const { return neighbours_; }
@@ -129,6 +137,7 @@ class Simulation {
   double time_ = 0;
   bool friction_on_ = false;
   FrictionContacts contacts_;
+  SplitForcePass split_pass_;
   std::vector<std::int32_t> contact_wall_;   // wall of a contact, -1 for a particle pair
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick

@@ -1,0 +1,113 @@
+"""MPI equivalence of a whole run (issue 9): `mpirun -np N lsm run` must write the serial run's files
+byte for byte (energy.csv, plates.csv, contacts.csv, the checkpoint with every particle's state),
+and summary.json's figures must be the serial ones (all but the wall-clock ones and the rank count).
+With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks resume it; the
+files must be those of the same run and resume done serially.
+
+usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--resume-ranks M | --expect-refusal WORD]
+"""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+TIMING = {"wall_seconds", "particle_steps_per_second"}
+# The checkpoint's tail: ... the wall-clock phase times (4 doubles), 11 scalars of 8 bytes, 3 one-byte
+# flags, the largest speed, the checksum. The phase times (and so the checksum) differ between any
+# two runs; every other byte must match.
+CHECKPOINT_CLOCKS = (8 + 8 + 3 + 88 + 32, 8 + 8 + 3 + 88)  # bytes from the end: [start, stop)
+
+
+def run(cmd):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"FAILED ({r.returncode}): {' '.join(map(str, cmd))}\n{r.stdout}\n{r.stderr}")
+    return r
+
+
+def summary_figures(path):
+    s = json.loads(path.read_text())
+    for k in TIMING:
+        s.pop(k, None)
+    s["provenance"].pop("ranks", None)
+    return s
+
+
+def compare(serial, parallel, label):
+    files = sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file())
+    assert files, f"no files in {serial}"
+    assert Path("checkpoint.lsmc") in files, "the scenario must write a checkpoint (the particle states)"
+    bad = []
+    for f in files:
+        a, b = serial / f, parallel / f
+        if not b.is_file():
+            bad.append(f"{f}: missing")
+        elif f.name == "summary.json":
+            if summary_figures(a) != summary_figures(b):
+                bad.append(f"{f}: figures differ")
+        elif f.name == "checkpoint.lsmc":
+            x, y = a.read_bytes(), b.read_bytes()
+            n, (lo, hi) = len(x), CHECKPOINT_CLOCKS
+            if len(y) != n or x[: n - lo] != y[: n - lo] or x[n - hi : n - 8] != y[n - hi : n - 8]:
+                bad.append(f"{f}: state differs")
+        elif a.read_bytes() != b.read_bytes():
+            bad.append(f"{f}: bytes differ")
+    extra = sorted(p.relative_to(parallel) for p in parallel.rglob("*") if p.is_file())
+    bad += [f"{f}: not in the serial run" for f in extra if f not in files]
+    if bad:
+        sys.exit(f"{label}: differs from the serial run:\n  " + "\n  ".join(bad))
+    size = sum((serial / f).stat().st_size for f in files)
+    print(f"[ figures ] {label}: {len(files)} files ({size} bytes) identical to the serial run's")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("lsm")
+    ap.add_argument("mpiexec")
+    ap.add_argument("np", type=int)
+    ap.add_argument("scenario")
+    ap.add_argument("work")
+    ap.add_argument("--resume-ranks", type=int, default=0)
+    ap.add_argument("--expect-refusal", default="", help="the run must stop at once naming this feature")
+    a = ap.parse_args()
+    work = Path(a.work)
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    mpirun = [a.mpiexec, "--oversubscribe", "-np"]
+    env_threads = ["--threads", "1"]
+    if a.expect_refusal:
+        r = subprocess.run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", work / "refused"],
+                           capture_output=True, text=True)
+        lines = [l for l in r.stderr.splitlines() if l.startswith("lsm: error:")]
+        assert r.returncode != 0, "the run must fail"
+        assert len(lines) == 1 and a.expect_refusal in lines[0], r.stderr
+        assert not (work / "refused" / "energy.csv").exists(), "no output before the refusal"
+        print(f"[ figures ] {a.np} ranks refuse: {lines[0]}")
+        return
+    if not a.resume_ranks:
+        run([a.lsm, "run", a.scenario, "-o", work / "serial"] + env_threads)
+        out = work / f"np{a.np}"
+        run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + env_threads)
+        s = json.loads((out / "summary.json").read_text())
+        assert s["provenance"]["ranks"] == a.np, s["provenance"]
+        assert s["broken_bonds"] > 0, "the scenario must break bonds"
+        compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps, {s['broken_bonds']} bonds broken")
+        return
+    # Checkpoint on N ranks at the halfway step (the run's last), resume on M ranks for the rest.
+    with open(a.scenario) as f:
+        steps = next(int(l.split("=")[1]) for l in f if l.strip().startswith("steps"))
+    half = [f"--set", f"time.steps={steps // 2}", "--set", f"output.checkpoint_interval={steps // 2}"]
+    rest = ["--steps", str(steps - steps // 2)]
+    run([a.lsm, "run", a.scenario, "-o", work / "serial"] + half + env_threads)
+    run([a.lsm, "resume", work / "serial"] + rest + env_threads)
+    out = work / f"np{a.np}_then_np{a.resume_ranks}"
+    run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + half + env_threads)
+    run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
+    compare(work / "serial", out, f"checkpoint of {a.np} ranks resumed on {a.resume_ranks}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,7 +1,7 @@
 // The benchmark suite of issue 8: three workloads at three sizes, one line of figures each.
 //
 //   bench_suite [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N]
-//               [--seconds S] [--speedup 0|1] [--output-interval N] [--friction-warmup N]
+//               [--seconds S | --steps N] [--speedup 0|1] [--output-interval N] [--friction-warmup N]
 //               [--friction-sizes 64k,256k,1M]
 //
 // lattice   bonded periodic triangular lattice with viscosity (nu 0.01, rms velocity 0.01, dt 0.2),
@@ -58,6 +58,7 @@ struct Options {
   std::vector<int> sides{256, 512, 1024};
   int threads = 1;
   double seconds = 3.0;
+  std::int64_t steps = 0;  // > 0: exactly this many timed steps (same work for before/after runs)
   bool speedup = true;
   std::int64_t output_interval = 100;
   // The friction packing's first solves start from rest (at 64k: 26 and 13 cpu seconds, then
@@ -77,7 +78,7 @@ std::vector<std::string> split(const std::string& s) {
 [[noreturn]] void usage(const char* argv0) {
   std::fprintf(stderr,
                "usage: %s [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N] "
-               "[--seconds S] [--speedup 0|1] [--output-interval N] [--friction-warmup N] "
+               "[--seconds S | --steps N] [--speedup 0|1] [--output-interval N] [--friction-warmup N] "
                "[--friction-sizes 64k,256k,1M]\n",
                argv0);
   std::exit(2);
@@ -106,6 +107,8 @@ Options parse(int argc, char** argv) {
       o.threads = std::atoi(v.c_str());
     } else if (k == "--seconds") {
       o.seconds = std::atof(v.c_str());
+    } else if (k == "--steps") {
+      o.steps = std::atoll(v.c_str());
     } else if (k == "--speedup") {
       o.speedup = v != "0";
     } else if (k == "--friction-sizes") {
@@ -285,7 +288,7 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
       r.output += std::chrono::duration<double>(clock_type::now() - ts).count();
     }
     elapsed = std::chrono::duration<double>(clock_type::now() - t0).count();
-  } while (r.steps < 3 || elapsed < o.seconds);
+  } while (o.steps > 0 ? r.steps < o.steps : (r.steps < 3 || elapsed < o.seconds));
   r.cpu = process_cpu_seconds() - c0;
   r.wall = elapsed;
   if (out) std::fclose(out);

@@ -56,11 +56,12 @@ struct BondList {
   // swap per bond would move the list's tail, far away particles, into every gap).
   void remove_sorted(const std::vector<std::size_t>& gone) {
     if (gone.empty()) return;
-    auto squeeze = [&](auto& v) {
-      std::size_t to = gone[0], g = 0;
-      for (std::size_t from = gone[0]; from < v.size(); ++from) {
-        if (g < gone.size() && gone[g] == from) { ++g; continue; }
-        v[to++] = v[from];
+    auto squeeze = [&](auto& v) {  // the runs between removed bonds, each moved by one memmove
+      std::size_t to = gone[0];
+      for (std::size_t g = 0; g < gone.size(); ++g) {
+        const std::size_t from = gone[g] + 1, end = g + 1 < gone.size() ? gone[g + 1] : v.size();
+        if (end > from) std::memmove(v.data() + to, v.data() + from, (end - from) * sizeof(v[0]));
+        to += end - from;
       }
       v.resize(to);
     };

@@ -328,8 +328,7 @@ void body_forces(Model& m) {
 void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,
                          double half_step, ForcePass& out) {
   ParticleStore& p = m.particles;
-  for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
-    const std::size_t q = to_break[t];
+  for (const std::size_t q : to_break) {  // ascending, then removed in one pass keeping the order
     BondList& b = m.bonds;
     const Index i = b.i[q], j = b.j[q];
     const double dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
@@ -338,9 +337,10 @@ void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_
     const double s = bond_force_factor(b.k(q), b.r0[q], r);
     const double opening = dx * (p.vx[j] - p.vx[i]) + dy * (p.vy[j] - p.vy[i]);
     out.fracture += bond_energy(b.k(q), b.r0[q], r) - half_step * s * opening;
-    retire_broken_bond(m, pairs, q);
+    note_broken_bond(m, pairs, q);
     ++out.broken;
   }
+  m.bonds.remove_sorted(to_break);
 }
 
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
@@ -372,16 +372,20 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   return out;
 }
 
-void retire_broken_bond(Model& m, PairList& pairs, std::size_t q) {
+void note_broken_bond(Model& m, PairList& pairs, std::size_t q) {
   ParticleStore& p = m.particles;
-  BondList& b = m.bonds;
+  const BondList& b = m.bonds;
   const Index i = b.i[q], j = b.j[q];
   const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
   m.broken.add(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
   pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
   ++p.broken_bonds[i];
   ++p.broken_bonds[j];
-  b.remove(q);
+}
+
+void retire_broken_bond(Model& m, PairList& pairs, std::size_t q) {
+  note_broken_bond(m, pairs, q);
+  m.bonds.remove(q);
 }
 
 }  // namespace lsm

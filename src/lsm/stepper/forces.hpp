@@ -43,6 +43,9 @@ double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time);
 
 // Takes broken bond q out of the model: its pair is remembered (and its rest length, for the contact
 // r0 rule of MODEL.md section 1), joins the contact list, and both ends count one more broken bond.
+// Swap-removes it (the DEM, whose DemBonds mirror that swap); note_broken_bond does all but the
+// removal, for the force pass, which removes a step's breaks in one pass that keeps bond order.
 void retire_broken_bond(Model& m, PairList& pairs, std::size_t q);
+void note_broken_bond(Model& m, PairList& pairs, std::size_t q);
 
 }  // namespace lsm

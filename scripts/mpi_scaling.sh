@@ -14,7 +14,7 @@ OUT=${OUT:-/tmp/lsm-mpi-scaling-$$}
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 base=""
 for np in $RANKS; do
-  mpirun --oversubscribe -np "$np" "$LSM" run "$SCENARIO" -o "$OUT/np$np" --overwrite --threads 1 "$@" \
+  mpirun --oversubscribe --bind-to none -np "$np" "$LSM" run "$SCENARIO" -o "$OUT/np$np" --overwrite --threads 1 "$@" \
     > "$OUT.np$np.log" 2>&1 || { cat "$OUT.np$np.log"; exit 1; }
   load=$(uptime | sed 's/.*load average: //')
   /usr/bin/python3 - "$OUT" "$np" "$load" "${base:-$np}" <<'PY'

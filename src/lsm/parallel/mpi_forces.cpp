@@ -75,7 +75,12 @@ ForcePass SplitForces::operator()(Model& m, NeighbourList& nl, double time, doub
     assign_owners(p);
     builds_seen_ = nl.builds();
   }
-  if (m.bonds.stamp != bond_stamp_) select_bonds(m.bonds);
+  const double t0 = MPI_Wtime();
+  if (m.bonds.stamp != bond_stamp_) {
+    select_bonds(m.bonds);
+    ++selects_;
+  }
+  const double tb = MPI_Wtime();
   body_forces(m);
   ForcePass out;
   to_break_.clear();
@@ -85,6 +90,8 @@ ForcePass SplitForces::operator()(Model& m, NeighbourList& nl, double time, doub
   for (const std::size_t t : to_break_)
     if (owner_[bonds_.i[t]] == rank_) my_breaks_.push_back(bond_of_[t]);
   int mine = static_cast<int>(my_breaks_.size()), total = 0;
+  const double t1 = MPI_Wtime();
+  seconds_select_ += tb - t0;
   MPI_Allreduce(&mine, &total, 1, MPI_INT, MPI_SUM, comm_);
   all_breaks_.clear();
   if (total > 0) {
@@ -108,13 +115,19 @@ ForcePass SplitForces::operator()(Model& m, NeighbourList& nl, double time, doub
     send_[2 * a + 1] = p.fy[owned_[a]];
   }
   recv_.resize(2 * p.size());
+  const double t2 = MPI_Wtime();
   MPI_Allgatherv(send_.data(), static_cast<int>(send_.size()), MPI_DOUBLE, recv_.data(), counts_.data(),
                  displs_.data(), MPI_DOUBLE, comm_);
   for (std::size_t a = 0; a < by_rank_.size(); ++a) {
     p.fx[by_rank_[a]] = recv_[2 * a];
     p.fy[by_rank_[a]] = recv_[2 * a + 1];
   }
+  const double t3 = MPI_Wtime();
   if (!m.walls.empty()) wall_forces(m, nl.walls(), time);
+  seconds_compute_ += (t1 - tb) + (MPI_Wtime() - t3);
+  seconds_exchange_ += (t3 - t2);
+  seconds_breaks_ += (t2 - t1);
+  ++passes_;
   return out;
 }
 
@@ -130,9 +143,14 @@ std::string SplitForces::report(std::size_t particles) const {
   const double n = static_cast<double>(particles);
   return fmt::format("lsm: mpi: {} ranks on a {} x {} grid; owned particles / bonds / pairs evaluated "
                      "per rank at the end: {}; force exchange per step and rank: {:.1f} kB in, {:.1f} kB out "
-                     "(16 bytes a particle)",
+                     "(16 bytes a particle); rank 0 wall clock per split pass: {:.2f} ms bonds and walls, {:.2f} ms "
+                     "breaks and pairs (with the wait for the others), {:.2f} ms force exchange ({} passes; "
+                     "{} selections of its bonds, {:.1f} ms each)",
                      size_, decomp_.shape().px, decomp_.shape().py, per, 16.0 * n * (size_ - 1) / size_ / 1e3,
-                     16.0 * n / size_ * (size_ - 1) / 1e3);
+                     16.0 * n / size_ * (size_ - 1) / 1e3, 1e3 * seconds_compute_ / std::max<std::int64_t>(1, passes_),
+                     1e3 * seconds_breaks_ / std::max<std::int64_t>(1, passes_),
+                     1e3 * seconds_exchange_ / std::max<std::int64_t>(1, passes_), passes_, selects_,
+                     1e3 * seconds_select_ / std::max<std::int64_t>(1, selects_));
 }
 
 }  // namespace lsm::parallel

@@ -61,6 +61,9 @@ class SplitForces {
   std::vector<std::uint64_t> my_breaks_, breaks_in_;
   std::vector<int> break_counts_, break_displs_;
   std::vector<double> send_, recv_;
+  double seconds_compute_ = 0, seconds_breaks_ = 0, seconds_exchange_ = 0;  // wall clock, this rank
+  double seconds_select_ = 0;
+  std::int64_t passes_ = 0, selects_ = 0;
 };
 
 }  // namespace lsm::parallel

@@ -257,5 +257,40 @@ TEST(Analysis, LocalisationWidthOfAFlatProfileIsNaN) {
   EXPECT_TRUE(std::isnan(localisation_width({0, 1, 2}, {1, 1, 1})));
 }
 
+// A crack of 80 broken bonds along a line 30 degrees from the load axis (bonds across the load,
+// as tensile cracks break them), plus 20 scattered over the block: the band finds the line at 30
+// degrees and holds its 80 (and any scattered ones it crosses); bond directions at 90 degrees.
+// Bonds of uniformly random direction have a mean angle of 45 degrees from the axis.
+TEST(Analysis, CrackPatternFindsTheBandAngleAndItsShare) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> x, y, dx, dy;
+  const double t = 30.0 * std::numbers::pi / 180.0;
+  for (int k = 0; k < 80; ++k) {
+    const double s = -10.0 + 20.0 * k / 79.0;
+    x.push_back(10.0 + s * std::sin(t)), y.push_back(12.0 + s * std::cos(t)), dx.push_back(1.0), dy.push_back(0.0);
+  }
+  for (int k = 0; k < 20; ++k)
+    x.push_back(20.0 * u(rng)), y.push_back(24.0 * u(rng)), dx.push_back(1.0), dy.push_back(0.0);
+  const CrackPattern c = crack_pattern(x, y, dx, dy, 1.0);
+  std::printf("[ figures ] crack pattern: band %.0f deg holding %.3f, bond angle %.1f deg\n", c.band_angle,
+              c.band_fraction, c.bond_angle_mean);
+  EXPECT_NEAR(c.band_angle, 30.0, 1.0);
+  EXPECT_GE(c.band_fraction, 0.80);
+  EXPECT_LE(c.band_fraction, 0.90);
+  EXPECT_NEAR(c.bond_angle_mean, 90.0, 1e-9);
+  EXPECT_EQ(c.n, 100u);
+  // Mirrored (-30 degrees) folds to the same angle.
+  for (double& v : x) v = 20.0 - v;
+  EXPECT_NEAR(crack_pattern(x, y, dx, dy, 1.0).band_angle, 30.0, 1.0);
+  std::vector<double> rx, ry, rdx, rdy;
+  for (int k = 0; k < 4000; ++k) {
+    const double a = 2.0 * std::numbers::pi * u(rng);
+    rx.push_back(u(rng)), ry.push_back(u(rng)), rdx.push_back(std::cos(a)), rdy.push_back(std::sin(a));
+  }
+  EXPECT_NEAR(crack_pattern(rx, ry, rdx, rdy, 0.2).bond_angle_mean, 45.0, 1.5);  // 3.5 standard errors
+  EXPECT_TRUE(std::isnan(crack_pattern({}, {}, {}, {}, 1.0).band_angle));
+}
+
 }  // namespace
 }  // namespace lsm

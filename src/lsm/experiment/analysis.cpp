@@ -250,4 +250,38 @@ double localisation_width(const std::vector<double>& y, const std::vector<double
   return localisation_width(y, v, v.front(), v.back());
 }
 
+CrackPattern crack_pattern(const std::vector<double>& x, const std::vector<double>& y,
+                           const std::vector<double>& dx, const std::vector<double>& dy, double band_width) {
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+  constexpr double degree = 3.14159265358979323846 / 180.0;
+  CrackPattern out{nan, nan, nan, x.size()};
+  if (x.empty()) return out;
+  double angles = 0;
+  for (std::size_t k = 0; k < x.size(); ++k) angles += std::atan2(std::abs(dx[k]), std::abs(dy[k]));
+  out.bond_angle_mean = angles / static_cast<double>(x.size()) / degree;
+  // For each direction, the midpoints' offsets across the band, sorted: the most inside any
+  // window of band_width is a two-pointer sweep; among equal counts the window whose offsets
+  // spread least (the band best aligned with the crack) wins.
+  std::vector<double> offset(x.size());
+  std::size_t best = 0;
+  double best_spread = 0;
+  int best_angle = 0;
+  for (int a = 0; a < 180; ++a) {
+    const double t = a * degree;  // band direction (sin t, cos t): t from the load axis y
+    for (std::size_t k = 0; k < x.size(); ++k) offset[k] = x[k] * std::cos(t) - y[k] * std::sin(t);
+    std::sort(offset.begin(), offset.end());
+    double sum = 0, sum2 = 0;
+    for (std::size_t lo = 0, hi = 0; hi < offset.size(); ++hi) {
+      sum += offset[hi], sum2 += offset[hi] * offset[hi];
+      while (offset[hi] - offset[lo] > band_width) sum -= offset[lo], sum2 -= offset[lo] * offset[lo], ++lo;
+      const std::size_t n = hi - lo + 1;
+      const double spread = sum2 / n - (sum / n) * (sum / n);
+      if (n > best || (n == best && spread < best_spread)) { best = n; best_spread = spread; best_angle = a; }
+    }
+  }
+  out.band_angle = best_angle <= 90 ? best_angle : 180 - best_angle;
+  out.band_fraction = static_cast<double>(best) / static_cast<double>(x.size());
+  return out;
+}
+
 }  // namespace lsm

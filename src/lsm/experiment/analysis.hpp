@@ -113,4 +113,19 @@ double localisation_width(const std::vector<double>& y, const std::vector<double
 // The same with the jump between the profile's first and last values.
 double localisation_width(const std::vector<double>& y, const std::vector<double>& v);
 
+// ---- crack pattern of a fractured block --------------------------------------------------------
+
+// Broken bonds given by their midpoints (x, y) and directions (dx, dy), the load along y.
+// bond_angle_mean: the mean angle of the bonds' directions from the load axis, degrees in
+// [0, 90] (45 with no preferred direction; tensile cracks along the load break bonds near 90).
+// The band of thickness band_width that holds the most midpoints, over directions 0-179 degrees
+// in steps of 1: band_angle is its direction from the load axis folded into [0, 90] (the
+// fracture angle), band_fraction the fraction of broken bonds inside it. NaN with no bond.
+struct CrackPattern {
+  double bond_angle_mean = 0, band_angle = 0, band_fraction = 0;
+  std::size_t n = 0;
+};
+CrackPattern crack_pattern(const std::vector<double>& x, const std::vector<double>& y,
+                           const std::vector<double>& dx, const std::vector<double>& dy, double band_width);
+
 }  // namespace lsm

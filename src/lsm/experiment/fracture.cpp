@@ -7,12 +7,14 @@
 #include <algorithm>
 #include <cmath>
 #include <tuple>
+#include <unordered_map>
 #include <fmt/format.h>
 #include <fstream>
 #include <numbers>
 #include <sstream>
 
 #include "lsm/core/error.hpp"
+#include "lsm/experiment/analysis.hpp"
 #include "lsm/experiment/experiment.hpp"
 #include "lsm/experiment/series.hpp"
 
@@ -206,9 +208,35 @@ class Fracture final : public Experiment {
     summary.insert("strain_final", strain_last_);
     summary.insert("block_length", length0_);
     summary.insert("block_width", width_);
+    put_crack_pattern(sim.model(), summary);
   }
 
  private:
+  // The crack pattern from the broken pairs at their present positions; the band is a fifth of
+  // the block's width thick (a measure in the block's size, so models of any particle size compare).
+  void put_crack_pattern(const Model& m, toml::table& summary) const {
+    const ParticleStore& p = m.particles;
+    std::unordered_map<GlobalId, std::size_t> index;
+    for (std::size_t k = 0; k < p.size(); ++k) index.emplace(p.gid[k], k);
+    std::vector<double> x, y, dx, dy;
+    for (const auto& entry : m.broken.entries()) {
+      const auto a = index.find(static_cast<GlobalId>(entry.first >> 32));
+      const auto b = index.find(static_cast<GlobalId>(entry.first & 0xffffffffu));
+      if (a == index.end() || b == index.end()) continue;
+      double ex = p.x[b->second] - p.x[a->second], ey = p.y[b->second] - p.y[a->second];
+      ex += m.box.nearest_image(0, ex) * m.box.length[0];
+      ey += m.box.nearest_image(1, ey) * m.box.length[1];
+      x.push_back(p.x[a->second] + 0.5 * ex), y.push_back(p.y[a->second] + 0.5 * ey);
+      dx.push_back(ex), dy.push_back(ey);
+    }
+    const CrackPattern c = crack_pattern(x, y, dx, dy, 0.2 * width_);
+    auto put = [&](const char* key, double v) { summary.insert(key, std::isfinite(v) ? v : NAN); };
+    put("crack_bond_angle_mean", c.bond_angle_mean);
+    put("crack_band_angle", c.band_angle);
+    put("crack_band_fraction", c.band_fraction);
+    summary.insert("crack_band_width", 0.2 * width_);
+  }
+
   void consider(double strain, double stress, std::int64_t broken) {
     if (!has_peak_ || sense_ * stress > sense_ * peak_stress_) {
       has_peak_ = true;

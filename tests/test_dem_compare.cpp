@@ -1,6 +1,8 @@
 // The dem-compare experiment through the real command, on a small block: the DEM on its coarser
-// packing reaches the lattice solid model's measured E and nu within 2% with a shear stiffness, and
-// both models' fracture runs peak and then lose strength.
+// packing reaches the lattice solid model's measured E and nu within 2% with a shear stiffness,
+// its bond strength calibrated brings its fracture peak within the stated tolerance of the
+// lattice's, both fracture runs peak and then lose strength, the crack-pattern figures are in
+// their ranges, and both gouges shear with a friction below the grains' and most work as heat.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -42,6 +44,45 @@ TEST_F(DemCompare, CalibratedDemMatchesTheLatticeModuliOnFewerParticlesAndBothFr
   EXPECT_GT(peak_dem, 0.0);
   EXPECT_LT(end_lsm, 0.8 * peak_lsm);
   EXPECT_LT(end_dem, 0.8 * peak_dem);
+
+  // The bond strength: calibrated, not set; the sub-runs' own peaks agree within the tolerance.
+  const std::string top = test::read_text(out / "summary.json");
+  const double tolerance = test::json_number(top, "peak_tolerance");
+  std::printf("[ figures ] dem-compare strength: bond %.5g (first guess kn eps_c %.5g), peak dem / lsm %.4f "
+              "(tolerance %.2f)\n",
+              test::json_number(top, "bond_tensile"), test::json_number(top, "bond_strength_first_guess"),
+              peak_dem / peak_lsm, tolerance);
+  EXPECT_NEAR(peak_dem / peak_lsm, 1.0, tolerance);
+  EXPECT_EQ(test::json_number(top, "bond_shear"), test::json_number(top, "bond_tensile"));
+
+  // Crack pattern: angles in [0, 90] degrees, a band holding a share of the broken bonds.
+  for (const char* run : {"lsm/fracture", "dem/fracture"}) {
+    const double angle = figure(run, "crack_bond_angle_mean"), band = figure(run, "crack_band_angle");
+    const double share = figure(run, "crack_band_fraction");
+    std::printf("[ figures ] dem-compare crack pattern %s: broken bonds %.1f deg from the load axis, band %.0f "
+                "deg holding %.3f\n", run, angle, band, share);
+    EXPECT_GE(angle, 0.0);
+    EXPECT_LE(angle, 90.0);
+    EXPECT_GE(band, 0.0);
+    EXPECT_LE(band, 90.0);
+    EXPECT_GT(share, 0.0);
+    EXPECT_LE(share, 1.0);
+  }
+
+  // Gouge: a granular layer of frictional grains (mu 0.6) shears; the work done goes mostly to
+  // heat (the rest stays as elastic and kinetic energy of a layer in steady motion).
+  for (const char* run : {"lsm/gouge", "dem/gouge"}) {
+    const double mu = figure(run, "friction_steady"), hw = figure(run, "heat_over_work");
+    const double slip = figure(run, "slip_total");
+    std::printf("[ figures ] dem-compare %s: friction %.4f, heat / work %.3f, slip %.3f, %.0f particles\n", run, mu,
+                hw, slip, figure(run, "particles"));
+    EXPECT_GT(mu, 0.05);
+    EXPECT_LT(mu, 1.5);
+    EXPECT_GT(hw, 0.5);
+    EXPECT_LT(hw, 1.0);
+    EXPECT_NEAR(slip, 8.0, 0.5);  // the blocks do not break: the layer takes the plate's travel
+  }
+  EXPECT_LT(figure("dem/gouge", "particles"), figure("lsm/gouge", "particles"));
 }
 
 }  // namespace

@@ -64,6 +64,10 @@ def plot(args):
             particles.movie(run, written, chosen[0], args.movie_format, args.movie_frames)
     except SnapshotError as e:
         raise PlotError(str(e))
+    if run.experiment == "dem-compare":  # and each sub-run's own figures (the crack pictures)
+        from .compare import sub_runs
+        for folder in sub_runs(run):
+            written.extend(plot(argparse.Namespace(**{**vars(args), "dir": folder, "movie": False})))
     if not written:
         raise PlotError(f"nothing to plot in '{args.dir}' (energy.csv and the snapshots are empty "
                         "or absent)")

@@ -2,6 +2,7 @@
 events.csv, profile.csv, plates.csv and grains.csv, with the measured figures of summary.json marked."""
 import numpy as np
 
+from . import compare
 from .figures import new_figure, save
 
 
@@ -358,6 +359,7 @@ BY_EXPERIMENT = {
     "fracture": (fracture,),
     "stick-slip": (friction, event_sizes),
     "gouge": (friction, event_sizes, velocity_profile, heat_and_work),
+    "dem-compare": (compare.side_by_side,),
 }
 
 

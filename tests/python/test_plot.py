@@ -309,7 +309,7 @@ def test_experiment_known_from_its_files_without_summary(tmp_path, experiment):
 
 def test_unknown_experiment_type_goes_by_the_files(tmp_path, capsys):
     make_elastic(tmp_path)
-    summary(tmp_path, "dem-compare")
+    summary(tmp_path, "an-experiment-of-the-future")
     assert plot_in_process(tmp_path, capsys) == {"stress_strain.png"}
 
 
@@ -328,3 +328,34 @@ def test_choose_snapshots():
     assert choose("first", 1) == [0]
     with pytest.raises(PlotError):
         choose("7", 7)
+
+
+def test_dem_compare_side_by_side_figure(tmp_path):
+    """`lsm run --plot` on a small dem-compare: the top folder's dem_compare.png (both models'
+    curves in their colours, both cracked blocks) and each model's fractured block coloured by
+    broken bonds in its own folder."""
+    out = tmp_path / "cmp"
+    r = lsm("run", os.path.join(SOURCE, "examples", "dem-compare.toml"), "--out", out, "--plot",
+            "--set", "packing.region=[0.0,0.0,16.0,20.0]")
+    assert r.returncode == 0, r.stderr
+    files = written(r.stdout)
+    top = out / "figures" / "dem_compare.png"
+    assert str(top) in files
+    w, h = check_png(top)
+    with Image.open(top) as im:
+        rgb = np.asarray(im.convert("RGB")).reshape(-1, 3).astype(int)
+    # matplotlib's C0 and C3: the lattice solid model's and the DEM's lines are both drawn
+    for name, colour in (("lsm", (31, 119, 180)), ("dem", (214, 39, 40))):
+        n = int(np.sum(np.all(np.abs(rgb - colour) <= 8, axis=1)))
+        assert n > 200, (name, n)
+    cracks = []
+    for model in ("lsm", "dem"):
+        pictures = sorted(f for f in files if f.startswith(str(out / model / "fracture" / "figures"))
+                          and f.endswith("_broken_bonds.png"))
+        assert len(pictures) == 2, (model, pictures)  # the first and the last state
+        check_png(pictures[-1])
+        cracks.append(os.path.basename(pictures[-1]))
+    summary = json.load(open(out / "summary.json"))
+    print(f"[ figures ] dem-compare figure {w}x{h}, crack pictures {', '.join(cracks)}; "
+          f"gouge friction lsm {summary['lsm']['gouge_friction']:.3f} "
+          f"dem {summary['dem']['gouge_friction']:.3f}")

@@ -52,15 +52,40 @@ Moduli dem_elastic_moduli(const Config& scenario, double kn, double ks, const st
   return {figure(t, "youngs_modulus"), figure(t, "poisson_ratio")};
 }
 
-double dem_tensile_strength(const Config& scenario, double kn, double ks, double bond_tensile,
-                            const std::filesystem::path& work) {
+double dem_peak_stress(const Config& scenario, double kn, double ks, double bond_strength,
+                       const std::filesystem::path& work) {
   Config c = as_dem(scenario, kn, ks);
   c.experiment = "fracture";
-  c.dem.tensile = c.dem.shear = bond_tensile;
+  c.dem.tensile = c.dem.shear = bond_strength;
+  c.snapshot_interval = 0;
+  const toml::table t = run_experiment(c, work / "fracture");
+  return std::abs(figure(t, "peak_stress"));
+}
+
+double dem_tensile_strength(const Config& scenario, double kn, double ks, double bond_tensile,
+                            const std::filesystem::path& work) {
+  Config c = scenario;
   if (c.fracture.strain_rate > 0) c.fracture.strain_rate = -c.fracture.strain_rate;  // pull
   c.viscosity = 0.0;
-  const toml::table t = run_experiment(c, work / "tension");
-  return std::abs(figure(t, "peak_stress"));
+  return dem_peak_stress(c, kn, ks, bond_tensile, work);
+}
+
+StrengthFit fit_bond_strength(const Config& scenario, double kn, double ks, double target, double first_guess,
+                              double tolerance, int tries, const std::filesystem::path& work, bool verbose) {
+  StrengthFit best;
+  double strength = first_guess;
+  for (int it = 0; it < tries; ++it) {
+    const double peak = dem_peak_stress(scenario, kn, ks, strength, work);
+    ++best.runs;
+    if (verbose) fmt::print("lsm: calibrate: bond strength {:.5g}: peak stress {:.5g}\n", strength, peak);
+    if (it == 0 || std::abs(peak - target) < std::abs(best.peak - target)) {
+      best.bond_strength = strength;
+      best.peak = peak;
+    }
+    if (std::abs(peak - target) <= tolerance * target) break;
+    strength *= target / peak;
+  }
+  return best;
 }
 
 CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets& targets,
@@ -117,21 +142,15 @@ CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets
   out.youngs_modulus = reached.youngs_modulus;
   out.poisson_ratio = reached.poisson_ratio;
   if (targets.tensile_strength) {
-    // The peak follows the strength only roughly (which bond goes first changes), so the closest
-    // of a few proportional corrections is kept.
-    const double target = *targets.tensile_strength;
-    double strength = target;  // a first guess: the bond as strong as the block
-    for (int it = 0; it < 4; ++it) {
-      const double peak = dem_tensile_strength(scenario, out.kn, out.ks, strength, work);
-      ++out.runs;
-      if (verbose) fmt::print("lsm: calibrate: bond strength {:.5g}: tensile strength {:.5g}\n", strength, peak);
-      if (it == 0 || std::abs(peak - target) < std::abs(out.tensile_strength - target)) {
-        out.bond_tensile = strength;
-        out.tensile_strength = peak;
-      }
-      if (std::abs(peak - target) <= 0.005 * target) break;
-      strength *= target / peak;
-    }
+    Config pull = scenario;
+    if (pull.fracture.strain_rate > 0) pull.fracture.strain_rate = -pull.fracture.strain_rate;
+    pull.viscosity = 0.0;
+    // A first guess: the bond as strong as the block.
+    const StrengthFit fit = fit_bond_strength(pull, out.kn, out.ks, *targets.tensile_strength,
+                                              *targets.tensile_strength, 0.005, 4, work, verbose);
+    out.bond_tensile = fit.bond_strength;
+    out.tensile_strength = fit.peak;
+    out.runs += fit.runs;
   }
   return out;
 }

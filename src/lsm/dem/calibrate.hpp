@@ -27,6 +27,22 @@ Moduli dem_elastic_moduli(const Config& scenario, double kn, double ks, const st
 double dem_tensile_strength(const Config& scenario, double kn, double ks, double bond_tensile,
                             const std::filesystem::path& work);
 
+// Peak stress (its magnitude) of the scenario's fracture experiment, compression or tension as it
+// sets, with the DEM at (kn, ks) and parallel bonds of tensile = shear strength bond_strength.
+double dem_peak_stress(const Config& scenario, double kn, double ks, double bond_strength,
+                       const std::filesystem::path& work);
+
+// The bond strength that makes the scenario's fracture experiment peak at `target`: the peak
+// scales with the strength at fixed stiffness (roughly: which bond goes first changes), so
+// proportional corrections from first_guess until within `tolerance` (a fraction) or `tries` runs;
+// the closest reached is kept.
+struct StrengthFit {
+  double bond_strength = 0, peak = 0;
+  int runs = 0;
+};
+StrengthFit fit_bond_strength(const Config& scenario, double kn, double ks, double target, double first_guess,
+                              double tolerance, int tries, const std::filesystem::path& work, bool verbose);
+
 // nu depends only on ks / kn and E scales with kn at a fixed ratio (linear elasticity), so the ratio
 // is found first (secant steps on nu, bracketed), then kn = E_target / E(ratio); the bond strength
 // scales the peak stress in proportion at fixed stiffness, so it takes one run and a check.

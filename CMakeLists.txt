@@ -107,6 +107,13 @@ if(LSM_BUILD_TESTS)
     LSM_EXE="$<TARGET_FILE:lsm>" LSM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(lsm_tests lsm)
   gtest_discover_tests(lsm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(LSM_LONG_TESTS)
+    # Tests named DISABLED_ are the long ones of the test binary (the gouge on more seeds and a
+    # longer layer): ctest -L long runs them; the default suite lists them as disabled.
+    add_test(NAME long_gouge_steadiness
+             COMMAND lsm_tests --gtest_also_run_disabled_tests --gtest_filter=FaultExperiment.DISABLED_*)
+    set_tests_properties(long_gouge_steadiness PROPERTIES LABELS long TIMEOUT 3600)
+  endif()
   if(LSM_MPI)
     # MPI programs run under mpirun (oversubscribed: more ranks than cores is fine for tests; CI
     # runs as root, which OpenMPI refuses unless told).

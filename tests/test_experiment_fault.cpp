@@ -68,6 +68,32 @@ TEST_F(FaultExperiment, StickSlipEventsDropTheStressByTheStiffnessTimesTheirSlip
   EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
 }
 
+// A rough (self-affine) fault, examples/stick-slip-rough.toml as it stands: it sticks on its bumps
+// and slips over them in events rather than wearing them off, and the fault (not a band worn
+// beside it) carries the plate's travel.
+TEST_F(FaultExperiment, RoughFaultSlipsInSeveralEvents) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "stick-slip-rough.toml";
+  const auto r = run_lsm(dir(), "run " + quote(example.string()) + " -o out");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string json = read_text(dir() / "out" / "summary.json");
+  const double n = json_number(json, "events"), alpha = json_number(json, "size_exponent");
+  const double slip = json_number(json, "slip_total"), plate = json_number(json, "plate_displacement_total");
+  const double broken = json_number(json, "broken_bonds");
+  const auto ev = read_columns(dir() / "out" / "events.csv", {"slip", "stress_drop"});
+  std::printf("[ figures ] rough fault: %g events, size exponent %.3f +- %.3f, fault slip %.4f over plate travel %.4f "
+              "(%.3f), %g bonds broken, friction_mean %.3f, balance error max %.2e\n",
+              n, alpha, json_number(json, "size_exponent_error"), slip, plate, slip / plate, broken,
+              json_number(json, "friction_mean"), json_number(json, "energy_balance_error_max"));
+  EXPECT_GE(n, 5) << "several stick-slip events";
+  EXPECT_EQ(static_cast<double>(ev[0].size()), n);
+  for (std::size_t e = 0; e < ev[0].size(); ++e) EXPECT_GT(ev[1][e], 0.0) << "event " << e << " drops the stress";
+  EXPECT_TRUE(std::isfinite(alpha));
+  EXPECT_GT(alpha, 1.0);
+  EXPECT_NEAR(slip / plate, 1.0, 0.1) << "the fault carries the travel";
+  EXPECT_LT(broken, 200) << "the bumps are kept, not worn into a band";
+  EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
+}
+
 // Resumes a copy of a finished run from its last interval checkpoint (mid-run) and returns the
 // checkpoint's step; the copy must then end with the same files as the run itself.
 std::int64_t resume_copy(const fs::path& dir, const std::string& run, const std::string& copy) {
@@ -133,6 +159,47 @@ TEST_F(FaultExperiment, GougeReachesASteadyFrictionWithItsBudgetClosed) {
   const std::string again = read_text(dir() / "again" / "summary.json");
   for (const char* key : {"friction_steady", "friction_steady_std", "localisation_width", "heat_over_work"})
     EXPECT_EQ(json_number(again, key), json_number(json, key)) << key;
+}
+
+// Long (ctest -L long, LSM_LONG_TESTS=ON; DISABLED_ in the default suite): the gouge of
+// examples/gouge.toml over 16 r0 of shear on three more seeds and on a layer twice as long
+// (128 r0, 8 r0 of shear): each reaches a steady friction by summary.json's criterion (the steady
+// part's halves and trend within shear.steady_tolerance to two standard errors), and the seeds'
+// and the sizes' steady frictions agree within 15% of their mean.
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  for (auto at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size()))
+    text.replace(at, from.size(), to);
+  return text;
+}
+
+TEST_F(FaultExperiment, DISABLED_GougeIsSteadyOnOtherSeedsAndALongerLayer) {
+  const std::string base = read_text(fs::path(LSM_SOURCE_DIR) / "examples" / "gouge.toml");
+  struct Case { std::string name; int seed; std::string toml; };
+  const std::string longer = replaced(base, "displacement = 8.0", "displacement = 16.0");
+  const std::string wide = replaced(replaced(base, "nx = 64", "nx = 128"), "65.0", "129.0");
+  const std::vector<Case> cases = {{"seed1", 1, longer}, {"seed2", 2, longer}, {"seed3", 3, longer}, {"wide", 7, wide}};
+  std::vector<double> mus;
+  for (const Case& c : cases) {
+    test::write_text(dir() / (c.name + ".toml"), c.toml);
+    const auto r = run_lsm(dir(), "run " + c.name + ".toml -o " + c.name + " --set shear.bare_fault=false --set seed=" +
+                                      std::to_string(c.seed));
+    ASSERT_EQ(r.code, 0) << r.err;
+    const std::string json = read_text(dir() / c.name / "summary.json");
+    const double mu = json_number(json, "friction_steady");
+    std::printf("[ figures ] gouge %s (seed %d): friction_steady %.4f +- %.4f (sample std); halves %.3f +- %.3f, "
+                "trend %.3f +- %.3f (of the mean, 1 SE); strict (both < 0.1): %s; balance error %.2e\n",
+                c.name.c_str(), c.seed, mu, json_number(json, "friction_steady_std"),
+                json_number(json, "friction_steady_halves_change"), json_number(json, "friction_steady_halves_change_error"),
+                json_number(json, "friction_steady_trend"), json_number(json, "friction_steady_trend_error"),
+                std::regex_search(json, std::regex("\"steady_strict\"\\s*:\\s*true")) ? "yes" : "no",
+                json_number(json, "energy_balance_error_max"));
+    EXPECT_TRUE(std::regex_search(json, std::regex("\"steady\"\\s*:\\s*true"))) << c.name;
+    EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2) << c.name;
+    mus.push_back(mu);
+  }
+  double mean = 0;
+  for (double m : mus) mean += m / static_cast<double>(mus.size());
+  for (std::size_t q = 0; q < mus.size(); ++q) EXPECT_NEAR(mus[q] / mean, 1.0, 0.15) << cases[q].name;
 }
 
 // A staged run resumed from a checkpoint taken during its shear stage ends with the same files as

@@ -293,7 +293,10 @@ class FaultExperiment : public Experiment {
 
   // Steady friction: over the steady part (samples from `from` on; with steady_from = 0.5 the last
   // two of four windows of the shearing) the means of its two halves agree, and its linear trend
-  // against the plate's travel changes it, within shear.steady_tolerance of its mean.
+  // against the plate's travel changes it, within shear.steady_tolerance of its mean, each to
+  // within two standard errors. The errors come from the scatter of the steady part's means in
+  // eight blocks of equal samples: a small layer's friction wanders by 10-20% from one r0 of travel
+  // to the next, so a tolerance met or missed by less than its noise says nothing either way.
   void steadiness(toml::table& summary, std::size_t first, std::size_t from) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const std::size_t n = rows_.time.size();
@@ -320,14 +323,38 @@ class FaultExperiment : public Experiment {
     const LineFit trend = fit_line(travel, mu);
     const double change = std::abs(b - a) / std::abs(mean);
     const double drift = std::abs(trend.slope * (travel.empty() ? 0.0 : travel.back() - travel.front())) / std::abs(mean);
+    // Block means: their line's residual scatter gives the trend's error and the halves' (four
+    // blocks each, the error of a difference of two means of four).
+    constexpr std::size_t blocks = 8;
+    std::vector<double> block_travel, block_mu;
+    if (n - from >= 2 * blocks)
+      for (std::size_t q = 0; q < blocks; ++q) {
+        const std::size_t lo = from + (n - from) * q / blocks, hi = from + (n - from) * (q + 1) / blocks;
+        double x = 0;
+        for (std::size_t k = lo; k < hi; ++k) x += rows_.plate[k] / static_cast<double>(hi - lo);
+        block_travel.push_back(x);
+        block_mu.push_back(mean_of(lo, hi));
+      }
+    const LineFit block_line = block_mu.size() == blocks ? fit_line(block_travel, block_mu) : LineFit{nan, nan, nan, nan, 0};
+    const double span = travel.empty() ? 0.0 : travel.back() - travel.front();
+    const double drift_error = block_line.slope_error * span / std::abs(mean);
+    // The blocks' scatter about their line (a drift does not widen it); a mean of four has 1/4 its variance.
+    const double scatter = block_line.rms_residual * std::sqrt(static_cast<double>(blocks) / (blocks - 2));
+    const double change_error = scatter * std::sqrt(2.0 / (blocks / 2)) / std::abs(mean);
     auto put = [&](const char* key, double v) { summary.insert(key, std::isfinite(v) ? v : nan); };
     put("friction_steady", mean);
     put("friction_steady_std", n - from >= 2 ? std::sqrt(var / static_cast<double>(n - from - 1)) : nan);
     put("friction_steady_halves_change", change);
+    put("friction_steady_halves_change_error", change_error);
     put("friction_steady_trend", drift);
+    put("friction_steady_trend_error", drift_error);
     put("steady_tolerance", s_.steady_tolerance);
-    summary.insert("steady", std::isfinite(change) && std::isfinite(drift) && change < s_.steady_tolerance &&
-                                 drift < s_.steady_tolerance);
+    summary.insert("steady", std::isfinite(change) && std::isfinite(drift) && std::isfinite(change_error) &&
+                                 std::isfinite(drift_error) && change - 2 * change_error < s_.steady_tolerance &&
+                                 drift - 2 * drift_error < s_.steady_tolerance);
+    // Without the errors: both outright within the tolerance.
+    summary.insert("steady_strict", std::isfinite(change) && std::isfinite(drift) && change < s_.steady_tolerance &&
+                                        drift < s_.steady_tolerance);
   }
 
   // The same scenario without its gouge layer, run beside this one (folder bare_fault/).

@@ -4,6 +4,7 @@
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
 //                  [--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]
+//                  [--state FILE]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -35,6 +36,9 @@
 // (start velocities, contact memory, heat and work) is counted by the stepper as integration.
 //
 // --only friction|frictionless runs one of the two (for profiling: perf record -e cpu-clock -g).
+// --state FILE keeps the friction run's state after the warm-up in a checkpoint (for the same
+// options): read from FILE when it exists, so the warm-up (minutes at 256 x 256: its first solves
+// start from rest) is skipped, else written there after it. For before/after timings.
 // --trace 1 prints each timed step of the friction run: its time, sweeps and contact states.
 #include <algorithm>
 #include <chrono>
@@ -43,13 +47,16 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <filesystem>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "bench_clock.hpp"
 #include "lsm/core/error.hpp"
 #include "lsm/model/build.hpp"
+#include "lsm/output/checkpoint.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
@@ -71,6 +78,7 @@ struct Options {
   bool line_solves = true;     // FrictionParams::line_solves
   bool trace = false;          // print every timed step of the friction run
   std::string only;            // "", "friction" or "frictionless"
+  std::string state;           // checkpoint of the friction run after its warm-up ("": none)
 };
 
 [[noreturn]] void usage(const char* argv0) {
@@ -78,7 +86,7 @@ struct Options {
                "usage: %s [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU] "
                "[--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V] "
                "[--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless] "
-               "[--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]\n",
+               "[--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1] [--state FILE]\n",
                argv0);
   std::exit(2);
 }
@@ -90,6 +98,10 @@ Options parse(int argc, char** argv) {
     if (k == "-h" || k == "--help") usage(argv[0]);
     if (a + 1 >= argc) usage(argv[0]);
     const char* v = argv[++a];
+    if (k == "--state") {
+      o.state = v;
+      continue;
+    }
     if (k == "--only") {
       o.only = v;
       if (o.only != "friction" && o.only != "frictionless") usage(argv[0]);
@@ -235,9 +247,17 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   const lsm::Config cfg = packing_config(o, mu);
   lsm::StepParams params = lsm::step_params(cfg);
   params.friction.line_solves = o.line_solves;
-  lsm::Simulation sim(lsm::build_model(cfg), params);
+  std::optional<lsm::Simulation> made;
+  const bool keep = mu > 0 && !o.state.empty();
+  if (keep && std::filesystem::exists(o.state)) {
+    made = std::move(lsm::read_checkpoint(o.state).sim);
+  } else {
+    made.emplace(lsm::build_model(cfg), params);
+    for (int w = 0; w < o.warmup; ++w) made->step(false);
+    if (keep) lsm::write_checkpoint(o.state, cfg.resolved_toml, *made, lsm::RunProgress{.balance = lsm::EnergyBalance(0.0)});
+  }
+  lsm::Simulation& sim = *made;
   r.particles = sim.model().particles.size();
-  for (int w = 0; w < o.warmup; ++w) sim.step(false);
   const lsm::PhaseTimes ph0 = sim.phase_times();
   const lsm::FrictionTotals ft0 = sim.friction_totals();
   std::vector<double> step_seconds;

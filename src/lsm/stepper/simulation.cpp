@@ -17,6 +17,8 @@
 
 namespace lsm {
 namespace {
+
+constexpr std::size_t contact_stride = 4;  // order of the contacts within a block (build_contacts)
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -341,7 +343,8 @@ void Simulation::note_wall_speed() {
 // Touching unbonded pairs and particle-wall contacts at the current positions: normal force and
 // tangent, fixed for the kick that follows and the one after it (same positions). Each contact's
 // memory is gathered here once (into next_prior and force, what the next kick starts from); the
-// arrays are written in place, in pair order, so a build allocates nothing once sizes settle.
+// arrays are written in place (pairs in a strided order, then walls), so a build allocates
+// nothing once sizes settle.
 void Simulation::build_contacts() {
   if (!friction_on_) {
     contacts_.clear();
@@ -362,7 +365,16 @@ void Simulation::build_contacts() {
   const double* px = p.x.data();
   const double* py = p.y.data();
   std::size_t n = 0;
-  for (std::size_t q = 0; q < pl.size(); ++q) {
+  // Pairs are taken in blocks of contact_stride^2, each read with that stride (0, 4, 8, 12, 1, 5,
+  // ...; the last partial block in order): the solve's sweeps are a chain through the particles
+  // that consecutive contacts share, and in pair order (a particle's pairs together) each contact
+  // waits for the one before; strided, the core overlaps them, and a block's particles stay in
+  // cache (distant stretches interleaved were slower). A pure function of the pair list.
+  const std::size_t pairs = pl.size(), block = contact_stride * contact_stride;
+  const std::size_t whole = pairs / block * block;
+  for (std::size_t e = 0; e < pairs; ++e) {
+    const std::size_t slot = e % block;
+    const std::size_t q = e < whole ? e - slot + (slot % contact_stride) * contact_stride + slot / contact_stride : e;
     const Index i = pl.i[q], j = pl.j[q];
     const double dx = px[j] - px[i] + pl.image_x[q] * lx;
     const double dy = py[j] - py[i] + pl.image_y[q] * ly;
@@ -476,7 +488,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   contact_kicks_ += static_cast<std::int64_t>(nc);
 
   // Memory back to the pair list (it must survive a rebuild), heat and the drivers' work, in one
-  // pass. Pair contacts come first, in pair order, so the slots are visited in increasing order.
+  // pass. Pair contacts come first, each block of slots visited with a stride (build_contacts).
   PairList& pl = neighbours_.pairs();
   auto& walls = neighbours_.walls();
   double heat = 0, work = 0;

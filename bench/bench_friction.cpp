@@ -254,7 +254,10 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   } else {
     made.emplace(lsm::build_model(cfg), params);
     for (int w = 0; w < o.warmup; ++w) made->step(false);
-    if (keep) lsm::write_checkpoint(o.state, cfg.resolved_toml, *made, lsm::RunProgress{.balance = lsm::EnergyBalance(0.0)});
+    if (keep) {
+      lsm::RunProgress none;  // only the simulation is wanted back
+      lsm::write_checkpoint(o.state, cfg.resolved_toml, *made, none);
+    }
   }
   lsm::Simulation& sim = *made;
   r.particles = sim.model().particles.size();

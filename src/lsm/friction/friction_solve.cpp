@@ -704,7 +704,8 @@ struct Solver {
 }  // namespace
 
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
-                             double h, const FrictionParams& params) {
+                             double h, const FrictionParams& params, const double* start_vx,
+                             const double* start_vy) {
   FrictionStats st;
   const std::size_t n = c.size();
   c.state.resize(n);
@@ -714,14 +715,55 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   if (n == 0) return st;
   Solver s(c, vx, vy, mobility);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
-  for (std::size_t k = 0; k < n; ++k) {
-    may_release = may_release || c.mu_s[k] > c.mu_d[k];
-    s.w[k] = mobility[c.j[k]] + (c.i[k] != no_particle ? mobility[c.i[k]] : 0.0);
-    s.hold[k] = c.mu_s[k] * c.normal[k];
-    // Warm start: last kick's force, inside the widest box this kick can have.
-    const double wmax = std::max(c.mu_s[k], c.mu_d[k]) * c.normal[k];
-    c.force[k] = s.w[k] > 0 ? std::clamp(c.force[k], -wmax, wmax) : 0.0;
-    if (c.force[k] != 0) s.apply(k, c.force[k]);
+  {
+    // One pass: start velocity and prior (when asked), W_cc, the holding bound and the warm
+    // start, through local restrict pointers (the velocity stores would make the compiler reload
+    // every array). The arithmetic is that of rel_u and apply.
+    const Index* __restrict ci = c.i.data();
+    const Index* __restrict cj = c.j.data();
+    const double* __restrict tx = c.tx.data();
+    const double* __restrict ty = c.ty.data();
+    const double* __restrict ou = c.other_u.data();
+    const double* __restrict ms = c.mu_s.data();
+    const double* __restrict md = c.mu_d.data();
+    const double* __restrict nrm = c.normal.data();
+    const std::int8_t* __restrict memory = c.next_prior.data();
+    std::int8_t* __restrict pr = c.prior.data();
+    double* __restrict ust = c.u_start.data();
+    double* __restrict force = c.force.data();
+    double* __restrict ww = s.w.data();
+    double* __restrict hd = s.hold.data();
+    double* __restrict ux = vx;
+    double* __restrict uy = vy;
+    const double* __restrict mob = mobility;
+    for (std::size_t k = 0; k < n; ++k) {
+      const Index a = ci[k], b = cj[k];
+      if (start_vx) {
+        double u = start_vx[b] * tx[k] + start_vy[b] * ty[k] - ou[k];
+        if (a != no_particle) u -= start_vx[a] * tx[k] + start_vy[a] * ty[k];
+        ust[k] = u;
+        std::int8_t prior = memory[k];
+        // A contact that has just closed slips in the direction it arrives with.
+        if (prior == 0 && force[k] == 0 && u != 0) prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
+        pr[k] = prior;
+      }
+      may_release = may_release || ms[k] > md[k];
+      const double wk = mob[b] + (a != no_particle ? mob[a] : 0.0);
+      ww[k] = wk;
+      hd[k] = ms[k] * nrm[k];
+      // Warm start: last kick's force, inside the widest box this kick can have.
+      const double wmax = std::max(ms[k], md[k]) * nrm[k];
+      const double f = wk > 0 ? std::clamp(force[k], -wmax, wmax) : 0.0;
+      force[k] = f;
+      if (f != 0) {
+        ux[b] += mob[b] * f * tx[k];
+        uy[b] += mob[b] * f * ty[k];
+        if (a != no_particle) {
+          ux[a] -= mob[a] * f * tx[k];
+          uy[a] -= mob[a] * f * ty[k];
+        }
+      }
+    }
   }
   for (int round = 0;; ++round) {
   for (;;) {

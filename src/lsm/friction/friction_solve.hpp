@@ -72,7 +72,12 @@ struct FrictionStats {
 
 // vx, vy: end-of-kick velocities without friction on entry, with it on return. mobility[p] is
 // the velocity change per unit kick-average force (h/m, less with viscosity; 0 for imposed motion).
+// With start_vx, start_vy (the velocities at the start of the kick) u_start and prior are set
+// here, in the warm-start pass, from them and the contact's memory next_prior (a contact that
+// has just closed, stuck with no force, slips in the direction it arrives with); without them
+// they are given.
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
-                             double h, const FrictionParams& params);
+                             double h, const FrictionParams& params,
+                             const double* start_vx = nullptr, const double* start_vy = nullptr);
 
 }  // namespace lsm

@@ -451,31 +451,14 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     }
   });
   drive_plates(h, first_half);
-  // The kick's start velocities; each contact starts from its memory (gathered when the contacts
-  // were built, or left by the previous kick on the same contacts).
+  // Each contact starts from its memory (gathered when the contacts were built, or left by the
+  // previous kick on the same contacts) and the kick's start velocities: the solve's first pass
+  // sets u_start and prior from them.
   FrictionContacts& fc = contacts_;
   const std::size_t nc = fc.size();
-  {
-    const Index* ci = fc.i.data();
-    const Index* cj = fc.j.data();
-    const double* tx = fc.tx.data();
-    const double* ty = fc.ty.data();
-    const double* ou = fc.other_u.data();
-    const double* vx0 = vx0_.data();
-    const double* vy0 = vy0_.data();
-    for (std::size_t c = 0; c < nc; ++c) {
-      const Index i = ci[c], j = cj[c];
-      double u = vx0[j] * tx[c] + vy0[j] * ty[c] - ou[c];
-      if (i != no_particle) u -= vx0[i] * tx[c] + vy0[i] * ty[c];
-      fc.u_start[c] = u;
-      std::int8_t prior = fc.next_prior[c];
-      // A contact that has just closed slips in the direction it arrives with.
-      if (prior == 0 && fc.force[c] == 0 && u != 0) prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
-      fc.prior[c] = prior;
-    }
-  }
   const auto t_solve = std::chrono::steady_clock::now();
-  const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction);
+  const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction,
+                                          vx0_.data(), vy0_.data());
   times_.friction += seconds_since(t_solve);
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;

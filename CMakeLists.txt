@@ -138,7 +138,12 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_resume_np4_np1 --resume-ranks 1)
     add_test(NAME mpi_refuses_friction COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2
              ${CMAKE_SOURCE_DIR}/examples/slope.toml ${CMAKE_BINARY_DIR}/mpi_refuses_friction --expect-refusal "friction")
+    # rank 0 alone cannot create the output folder: every rank must stop with its one error line
+    add_test(NAME mpi_unwritable_output_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_SCENARIO}
+             ${CMAKE_BINARY_DIR}/mpi_unwritable_output --expect-refusal "cannot be created"
+             --out /proc/lsm-no-such-folder/out)
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1 mpi_refuses_friction
+                         mpi_unwritable_output_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()

@@ -3,6 +3,7 @@
 #include <unistd.h>
 #include <filesystem>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <algorithm>
 #include <stdexcept>
@@ -54,6 +55,7 @@ struct MpiSession {
     }
     role.barrier = [] { MPI_Barrier(MPI_COMM_WORLD); };
     role.distribute = [this](lsm::Simulation& sim) {
+      distributed = true;
       auto split = std::make_shared<lsm::parallel::SplitForces>(MPI_COMM_WORLD, sim.model().box,
                                                                  sim.neighbours().cutoff());
       this->split = split;
@@ -69,6 +71,15 @@ struct MpiSession {
     const std::string line = split->report(particles);
     if (role.rank == 0) fmt::print(stderr, "{}\n", line);
   }
+  // An error once the run is distributed may hit one rank only (rank 0's output folder, a write):
+  // the others would wait in the next collective for ever, so every rank is stopped. Errors
+  // before that (the scenario, the refusals) happen on every rank alike and end normally.
+  void stop_all(int code) const {
+    if (!on || role.ranks <= 1 || !distributed) return;
+    std::fflush(stderr);
+    MPI_Abort(MPI_COMM_WORLD, code);
+  }
+  bool distributed = false;
   std::shared_ptr<lsm::parallel::SplitForces> split;
   std::size_t particles = 0;
   ~MpiSession() {
@@ -76,6 +87,7 @@ struct MpiSession {
   }
 #else
   void report() const {}
+  void stop_all(int) const {}
   MpiSession(int&, char**&) {
     if (launched_ranks() > 1)
       throw std::runtime_error(fmt::format("started on {} ranks, but this lsm was built without MPI "
@@ -226,6 +238,7 @@ int main(int argc, char** argv) {
     return code;
   } catch (const std::exception& e) {
     fmt::print(stderr, "lsm: error: {}\n", e.what());
+    mpi->stop_all(lsm::exit_bad_input);
     return lsm::exit_bad_input;
   }
 }

@@ -4,7 +4,9 @@ and summary.json's figures must be the serial ones (all but the wall-clock ones 
 With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks resume it; the
 files must be those of the same run and resume done serially.
 
-usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--resume-ranks M | --expect-refusal WORD]
+usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--resume-ranks M | --expect-refusal WORD [--out DIR]]
+With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
+is distributed, and every rank must still stop, not wait for it in a collective).
 """
 import argparse
 import json
@@ -72,6 +74,7 @@ def main():
     ap.add_argument("work")
     ap.add_argument("--resume-ranks", type=int, default=0)
     ap.add_argument("--expect-refusal", default="", help="the run must stop at once naming this feature")
+    ap.add_argument("--out", default="", help="the refused run's output folder (default WORKDIR/refused)")
     a = ap.parse_args()
     work = Path(a.work)
     shutil.rmtree(work, ignore_errors=True)
@@ -79,12 +82,16 @@ def main():
     mpirun = [a.mpiexec, "--oversubscribe", "-np"]
     env_threads = ["--threads", "1"]
     if a.expect_refusal:
-        r = subprocess.run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", work / "refused"],
-                           capture_output=True, text=True)
+        out = Path(a.out) if a.out else work / "refused"
+        try:
+            r = subprocess.run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out],
+                               capture_output=True, text=True, timeout=120)
+        except subprocess.TimeoutExpired:
+            sys.exit("the ranks did not stop within 120 s of the error (one waits for another)")
         lines = [l for l in r.stderr.splitlines() if l.startswith("lsm: error:")]
         assert r.returncode != 0, "the run must fail"
         assert len(lines) == 1 and a.expect_refusal in lines[0], r.stderr
-        assert not (work / "refused" / "energy.csv").exists(), "no output before the refusal"
+        assert not (out / "energy.csv").exists(), "no output before the refusal"
         print(f"[ figures ] {a.np} ranks refuse: {lines[0]}")
         return
     if not a.resume_ranks:

@@ -26,7 +26,7 @@
 
 #include <memory>
 
-#include "lsm/parallel/mpi_forces.hpp"
+#include "lsm/parallel/mpi_step.hpp"
 #endif
 
 namespace {
@@ -56,19 +56,14 @@ struct MpiSession {
     role.barrier = [] { MPI_Barrier(MPI_COMM_WORLD); };
     role.distribute = [this](lsm::Simulation& sim) {
       distributed = true;
-      auto split = std::make_shared<lsm::parallel::SplitForces>(MPI_COMM_WORLD, sim.model().box,
-                                                                 sim.neighbours().cutoff());
-      this->split = split;
-      particles = sim.model().particles.size();
-      sim.set_split_force_pass([split](lsm::Model& m, lsm::NeighbourList& nl, double t, double h) {
-        return (*split)(m, nl, t, h);
-      });
+      split = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());
+      sim.set_distribution(split);
     };
   }
   // The split's figures on rank 0's stderr, after a run (every rank calls it).
   void report() const {
     if (!split) return;
-    const std::string line = split->report(particles);
+    const std::string line = split->report();
     if (role.rank == 0) fmt::print(stderr, "{}\n", line);
   }
   // An error once the run is distributed may hit one rank only (rank 0's output folder, a write):
@@ -80,8 +75,7 @@ struct MpiSession {
     MPI_Abort(MPI_COMM_WORLD, code);
   }
   bool distributed = false;
-  std::shared_ptr<lsm::parallel::SplitForces> split;
-  std::size_t particles = 0;
+  std::shared_ptr<lsm::parallel::DistributedStep> split;
   ~MpiSession() {
     if (on) MPI_Finalize();
   }

@@ -4,7 +4,10 @@ and summary.json's figures must be the serial ones (all but the wall-clock ones 
 With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks resume it; the
 files must be those of the same run and resume done serially.
 
-usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--resume-ranks M | --expect-refusal WORD [--out DIR]]
+usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
+                         [--resume-ranks M | --expect-refusal WORD [--out DIR]]
+--set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
+that breaks no bond (an elastic one).
 With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
 is distributed, and every rank must still stop, not wait for it in a collective).
 """
@@ -75,12 +78,15 @@ def main():
     ap.add_argument("--resume-ranks", type=int, default=0)
     ap.add_argument("--expect-refusal", default="", help="the run must stop at once naming this feature")
     ap.add_argument("--out", default="", help="the refused run's output folder (default WORKDIR/refused)")
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
+    ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
     a = ap.parse_args()
     work = Path(a.work)
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     mpirun = [a.mpiexec, "--oversubscribe", "-np"]
     env_threads = ["--threads", "1"]
+    sets = [x for kv in a.set for x in ("--set", kv)]  # for `lsm run` only
     if a.expect_refusal:
         out = Path(a.out) if a.out else work / "refused"
         try:
@@ -95,23 +101,24 @@ def main():
         print(f"[ figures ] {a.np} ranks refuse: {lines[0]}")
         return
     if not a.resume_ranks:
-        run([a.lsm, "run", a.scenario, "-o", work / "serial"] + env_threads)
+        run([a.lsm, "run", a.scenario, "-o", work / "serial"] + sets + env_threads)
         out = work / f"np{a.np}"
-        run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + env_threads)
+        run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + env_threads)
         s = json.loads((out / "summary.json").read_text())
         assert s["provenance"]["ranks"] == a.np, s["provenance"]
-        assert s["broken_bonds"] > 0, "the scenario must break bonds"
+        assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
         compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps, {s['broken_bonds']} bonds broken")
         return
     # Checkpoint on N ranks at the halfway step (the run's last), resume on M ranks for the rest.
     with open(a.scenario) as f:
         steps = next(int(l.split("=")[1]) for l in f if l.strip().startswith("steps"))
+    steps = next((int(kv.split("=")[1]) for kv in a.set if kv.startswith("time.steps=")), steps)
     half = [f"--set", f"time.steps={steps // 2}", "--set", f"output.checkpoint_interval={steps // 2}"]
     rest = ["--steps", str(steps - steps // 2)]
-    run([a.lsm, "run", a.scenario, "-o", work / "serial"] + half + env_threads)
+    run([a.lsm, "run", a.scenario, "-o", work / "serial"] + sets + half + env_threads)
     run([a.lsm, "resume", work / "serial"] + rest + env_threads)
     out = work / f"np{a.np}_then_np{a.resume_ranks}"
-    run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + half + env_threads)
+    run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + half + env_threads)
     run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
     compare(work / "serial", out, f"checkpoint of {a.np} ranks resumed on {a.resume_ranks}")
 

@@ -24,6 +24,8 @@ class Experiment {
   virtual void start(const Simulation& /*sim*/) {}
   // After every step: keep it O(1) or O(receivers).
   virtual void after_step(const Simulation& /*sim*/) {}
+  // Whether after_step reads particles (under MPI the runner then syncs the state every step).
+  virtual bool reads_every_step() const { return false; }
   // Every output.series_interval steps and at the last step.
   virtual void sample(const Simulation& /*sim*/) {}
   virtual void stage_started(const Simulation& /*sim*/, int /*index*/, const std::string& /*name*/) {}

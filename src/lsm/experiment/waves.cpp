@@ -125,6 +125,7 @@ class WavesExperiment : public Experiment {
 
  public:
   void after_step(const Simulation& sim) override { record(sim); }
+  bool reads_every_step() const override { return true; }
 
   void finish(const Simulation&, toml::table& summary) override {
     csv_.reset();  // flushed before the summary says the run is complete

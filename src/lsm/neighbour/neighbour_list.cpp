@@ -242,10 +242,14 @@ bool NeighbourList::note_step_displacement(double d) {
 }
 
 double NeighbourList::max_displacement_since_build(const ParticleStore& p) const {
+  return max_displacement_since_build(p, 0, x_ref_.size());
+}
+
+double NeighbourList::max_displacement_since_build(const ParticleStore& p, std::size_t k0, std::size_t k1) const {
   double m2 = 0;  // a max: the same for any thread count
-  const std::size_t n = x_ref_.size();
-#pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block) reduction(max : m2)
-  for (std::size_t k = 0; k < n; ++k) {
+  k1 = std::min(k1, x_ref_.size());
+#pragma omp parallel for schedule(static) num_threads(threads()) if (k1 > k0 + sum_block) reduction(max : m2)
+  for (std::size_t k = k0; k < k1; ++k) {
     const double dx = p.x[k] - x_ref_[k], dy = p.y[k] - y_ref_[k];
     m2 = std::max(m2, dx * dx + dy * dy);
   }

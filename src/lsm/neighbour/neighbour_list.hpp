@@ -62,6 +62,8 @@ class NeighbourList {
   bool note_step_displacement(double max_step_displacement);
   // Exact check against the positions at the last build, used when the bound says "maybe".
   double max_displacement_since_build(const ParticleStore& p) const;
+  // The same over the particles [k0, k1) only (a rank's share under MPI).
+  double max_displacement_since_build(const ParticleStore& p, std::size_t k0, std::size_t k1) const;
 
   const PairList& pairs() const { return pairs_; }
   PairList& pairs() { return pairs_; }

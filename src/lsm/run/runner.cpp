@@ -334,10 +334,16 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     bool last = (!extending && stage_step >= st.steps) || (target >= 0 && n == target);
     const bool series_now = stage_step % series_interval == 0;
     sim.step(last || stage_step % energy_interval == 0);  // the potential energy only when sampled
+    // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
+    // collective, called alike on every rank): before anything reads particles.
+    if (experiment->reads_every_step()) sim.sync_full_state();
     experiment->after_step(sim);
     if (auto bad = sim.check_stability()) return unstable(*bad);
     if (!extending && st.until == StageEnd::displacement && travelled(st) >= st.displacement) last = true;
-    if (!extending && st.until == StageEnd::settled && series_now && settled(sim, st.settle_speed)) last = true;
+    if (!extending && st.until == StageEnd::settled && series_now) {
+      sim.sync_full_state();
+      if (settled(sim, st.settle_speed)) last = true;
+    }
     if (stage_step % energy_interval == 0 || last) {
       const auto [s, e] = sample();
       if (!std::isfinite(s.total())) {
@@ -364,19 +370,22 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
         last_progress = now;
       }
     }
+    const bool snapshot_now = snapshot_interval > 0 && n % snapshot_interval == 0;
+    const int stop = stop_signal;
+    const bool checkpoint_now = stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0);
+    if (series_now || last || snapshot_now || checkpoint_now) sim.sync_full_state();
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
       grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);
       experiment->sample(sim);
     }
-    if (snapshot_interval > 0 && n % snapshot_interval == 0) snapshot();
+    if (snapshot_now) snapshot();
     if (last && !extending) {
       ++stage;
       stage_step = 0;
       if (stage < stages.size() && !(target >= 0 && n == target)) begin_stage(stage);
     }
-    const int stop = stop_signal;
-    if (stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0)) {
+    if (checkpoint_now) {
       // Never replace the last good checkpoint with a state holding a NaN that the largest-speed
       // check (which skips NaN) let through.
       if (auto bad = sim.check_stability(true)) return unstable(*bad);
@@ -388,6 +397,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       return exit_interrupted;
     }
   }
+  sim.sync_full_state();
   energy_csv.flush();
   contacts_csv.flush();
   plates_csv.flush();

@@ -308,35 +308,40 @@ double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time) {
 }
 
 
-void body_forces(Model& m) {
+void body_forces(Model& m) { body_forces(m, 0, m.particles.size()); }
+
+void body_forces(Model& m, std::size_t k0, std::size_t n) {
   ParticleStore& p = m.particles;
-  const std::size_t n = p.size();
   const double gx = m.gravity[0], gy = m.gravity[1];
   // Body force on particles integrated by forces; an imposed motion absorbs it.
   const std::int16_t* group = p.motion_group.data();
   const double* mass = p.mass.data();
   double* fx = p.fx.data();
   double* fy = p.fy.data();
-#pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block)
-  for (std::size_t k = 0; k < n; ++k) {
+#pragma omp parallel for schedule(static) num_threads(threads()) if (n > k0 + sum_block)
+  for (std::size_t k = k0; k < n; ++k) {
     const double w = group[k] == free_motion ? mass[k] : 0.0;
     fx[k] = w * gx;
     fy[k] = w * gy;
   }
 }
 
+double broken_bond_fracture(const Model& m, std::size_t q, double half_step) {
+  const ParticleStore& p = m.particles;
+  const BondList& b = m.bonds;
+  const Index i = b.i[q], j = b.j[q];
+  const double dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
+  const double dy = p.y[j] - p.y[i] + b.image_y[q] * m.box.length[1];
+  const double r = std::sqrt(dx * dx + dy * dy);
+  const double s = bond_force_factor(b.k(q), b.r0[q], r);
+  const double opening = dx * (p.vx[j] - p.vx[i]) + dy * (p.vy[j] - p.vy[i]);
+  return bond_energy(b.k(q), b.r0[q], r) - half_step * s * opening;
+}
+
 void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,
                          double half_step, ForcePass& out) {
-  ParticleStore& p = m.particles;
   for (const std::size_t q : to_break) {  // ascending, then removed in one pass keeping the order
-    BondList& b = m.bonds;
-    const Index i = b.i[q], j = b.j[q];
-    const double dx = p.x[j] - p.x[i] + b.image_x[q] * m.box.length[0];
-    const double dy = p.y[j] - p.y[i] + b.image_y[q] * m.box.length[1];
-    const double r = std::sqrt(dx * dx + dy * dy);
-    const double s = bond_force_factor(b.k(q), b.r0[q], r);
-    const double opening = dx * (p.vx[j] - p.vx[i]) + dy * (p.vy[j] - p.vy[i]);
-    out.fracture += bond_energy(b.k(q), b.r0[q], r) - half_step * s * opening;
+    out.fracture += broken_bond_fracture(m, q, half_step);
     note_broken_bond(m, pairs, q);
     ++out.broken;
   }

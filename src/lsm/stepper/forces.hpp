@@ -27,6 +27,10 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
 // (parallel/mpi_forces.cpp), which runs the bond and pair phases on a rank's share of the lists.
 // fx, fy = the body force (gravity on particles that move by forces, none on imposed motion).
 void body_forces(Model& m);
+void body_forces(Model& m, std::size_t k0, std::size_t k1);  // particles [k0, k1) only
+// Fracture energy booked for breaking the model's bond q: its stored energy less the work it would
+// have done over the next half kick (see compute_forces).
+double broken_bond_fracture(const Model& m, std::size_t q, double half_step);
 // Adds the forces of `bonds` (the model's, or a sub-list in the model's order) to both ends, in list
 // order per particle for any thread count; returns their energy if asked. Bonds longer than r_cut
 // are listed in to_break (indices into `bonds`, ascending) and left out when `breaking`.

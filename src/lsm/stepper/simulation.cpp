@@ -212,6 +212,13 @@ void over_blocks(std::size_t n, Body&& body) {
 #pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && blocks > 1)
   for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
 }
+// The same over the blocks [b0, b1) only (a rank's share under MPI).
+template <class Body>
+void over_blocks(std::size_t b0, std::size_t b1, std::size_t n, Body&& body) {
+  const int nt = threads();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && b1 > b0 + 1)
+  for (std::size_t b = b0; b < b1; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+}
 
 }  // namespace
 
@@ -231,10 +238,9 @@ void Simulation::kick(double h, bool first_half) {
   const double* im = p.inv_mass.data();
   const double* nu = p.damping.data();
   const std::size_t blocks = block_count(n);
-  block_sum_.assign(blocks, 0.0);
-  block_max_.assign(blocks, 0.0);
+  partials_.assign(2 * blocks, 0.0);  // per block: the viscous loss, the largest speed
   // The largest speed is wanted after the second kick only.
-  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+  over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     const std::size_t m = k1 - k0;
     double l = 0, vm = 0;
     if (damped_) {
@@ -244,12 +250,13 @@ void Simulation::kick(double h, bool first_half) {
       vm = first_half ? free_kick<false>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0)
                       : free_kick<true>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0);
     }
-    block_sum_[b] = l;
-    block_max_[b] = vm;
+    partials_[2 * b] = l;
+    partials_[2 * b + 1] = vm;
   });
+  if (dist_ && (damped_ || !first_half)) dist_->gather_blocks(partials_, 2);
   for (std::size_t b = 0; b < blocks; ++b) {
-    loss += block_sum_[b];
-    vmax2 = std::max(vmax2, block_max_[b]);
+    loss += partials_[2 * b];
+    vmax2 = std::max(vmax2, partials_[2 * b + 1]);
   }
   accounts_.viscous += loss;
   drive_plates(h, first_half);
@@ -538,23 +545,32 @@ void Simulation::drift() {
   double* y = p.y.data();
   const double* vx = p.vx.data();
   const double* vy = p.vy.data();
-  double px = 0, py = 0;
   const std::size_t blocks = block_count(n);
-  block_max_.assign(blocks, 0.0);
-  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
-    block_max_[b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
-  });
-  double vmax2 = 0;
-  for (std::size_t b = 0; b < blocks; ++b) vmax2 = std::max(vmax2, block_max_[b]);
-  if (model_.gravity[0] != 0 || model_.gravity[1] != 0) {
-    // Work of the body force on this step's displacement, exact for a constant force.
-    for (std::size_t k = 0; k < n; ++k) {
-      if (p.motion_group[k] != free_motion) continue;
-      px += p.mass[k] * vx[k];
-      py += p.mass[k] * vy[k];
+  const bool gravity = model_.gravity[0] != 0 || model_.gravity[1] != 0;
+  partials_.assign(3 * blocks, 0.0);  // per block: the largest speed, the momentum of free particles
+  const std::int16_t* group = p.motion_group.data();
+  const double* mass = p.mass.data();
+  over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    partials_[3 * b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
+    if (!gravity) return;
+    double mx = 0, my = 0;
+    for (std::size_t k = k0; k < k1; ++k) {
+      if (group[k] != free_motion) continue;
+      mx += mass[k] * vx[k];
+      my += mass[k] * vy[k];
     }
-    accounts_.work += dt_ * (model_.gravity[0] * px + model_.gravity[1] * py);
+    partials_[3 * b + 1] = mx;
+    partials_[3 * b + 2] = my;
+  });
+  if (dist_) dist_->gather_blocks(partials_, 3);
+  double vmax2 = 0, px = 0, py = 0;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    vmax2 = std::max(vmax2, partials_[3 * b]);
+    px += partials_[3 * b + 1];
+    py += partials_[3 * b + 2];
   }
+  // Work of the body force on this step's displacement, exact for a constant force.
+  if (gravity) accounts_.work += dt_ * (model_.gravity[0] * px + model_.gravity[1] * py);
   // Loaded plates and walls: the load and gravity work on their normal motion (constant forces).
   for (auto& g : model_.plates) {
     const Index i = g.members.front();
@@ -577,9 +593,15 @@ void Simulation::drift() {
   // A moving wall closes on its candidates as a moving particle would.
   wall_travel_ += dt_ * wall_speed_;
   if (neighbours_.note_step_displacement(dt_ * (std::sqrt(vmax2) + wall_speed_))) {
-    const double d = neighbours_.max_displacement_since_build(p) + wall_travel_;
+    const double moved = dist_ ? dist_->max(neighbours_.max_displacement_since_build(
+                                     p, first_block() * sum_block, std::min(n, last_block(n) * sum_block)))
+                               : neighbours_.max_displacement_since_build(p);
+    const double d = moved + wall_travel_;
     neighbours_.set_displacement_bound(d);
-    if (d > 0.5 * neighbours_.skin()) refresh_neighbours(time_ + dt_);
+    if (d > 0.5 * neighbours_.skin()) {
+      sync_full_state();  // the lists are built from every particle, on every rank
+      refresh_neighbours(time_ + dt_);
+    }
   }
 }
 
@@ -611,6 +633,7 @@ void Simulation::choose_dt() {
 void Simulation::deform_cell() {
   const auto& rate = model_.cell_strain_rate;
   if (rate[0] == 0 && rate[1] == 0) return;
+  sync_full_state();  // every particle is remapped, on every rank (a full sync each step under MPI)
   const double t1 = time_ + dt_;
   ForcePass before = compute_forces(model_, neighbours_, t1, true, false);
   const double c_before = correction_term();
@@ -641,13 +664,17 @@ void Simulation::step(bool want_energy) {
   const double h = 0.5 * dt_;
   const auto t_step = std::chrono::steady_clock::now();
   const double before = times_.friction + times_.neighbour;
+  if (dist_) full_current_ = false;  // from here each rank moves its own particles only
   kick(h, true);
   drift();
   if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
   deform_cell();
   const auto t_forces = std::chrono::steady_clock::now();
-  const ForcePass f = split_pass_ && !want_energy
-                          ? split_pass_(model_, neighbours_, time_ + dt_, h)
+  // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
+  // on every rank (the energy intervals only); the others evaluate the owned forces.
+  if (dist_ && want_energy) sync_full_state();
+  const ForcePass f = dist_ && !want_energy
+                          ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
                           : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
@@ -667,15 +694,32 @@ void Simulation::step(bool want_energy) {
   time_carry_ = (t - time_) - y;
   time_ = t;
   ++step_;
+  if (dist_) full_current_ = false;  // a sync within the step came before the second kick
+}
+
+void Simulation::sync_full_state() {
+  if (!dist_ || full_current_) return;
+  dist_->sync_full_state(model_);
+  full_current_ = true;
 }
 
 double Simulation::correction_term() const {
   const ParticleStore& p = model_.particles;
+  const std::size_t n = p.size(), blocks = block_count(n);
+  const bool spread = dist_ && !full_current_;  // only the owned forces are current here
+  partials_.assign(blocks, 0.0);
+  over_blocks(spread ? first_block() : 0, spread ? last_block(n) : blocks, n,
+              [&](std::size_t k0, std::size_t k1, std::size_t b) {
+                double sb = 0;
+                for (std::size_t k = k0; k < k1; ++k) {
+                  if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
+                  sb += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
+                }
+                partials_[b] = sb;
+              });
+  if (spread) dist_->gather_blocks(partials_, 1);
   double s = 0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
-    s += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
-  }
+  for (std::size_t b = 0; b < blocks; ++b) s += partials_[b];
   if (model_.dem.params.on) s += rotational_force_term(p);  // the spin follows the torques
   // Loaded plates and walls follow their normal force as one body each.
   for (const Plate& g : model_.plates)
@@ -686,6 +730,7 @@ double Simulation::correction_term() const {
 }
 
 EnergySample Simulation::energy() {
+  sync_full_state();
   if (!potential_fresh_) {
     potential_ = compute_forces(model_, neighbours_, time_, true, false).potential;
     potential_fresh_ = true;
@@ -711,9 +756,10 @@ EnergySample Simulation::energy() {
   return s;
 }
 
-std::optional<Instability> Simulation::check_stability(bool full_scan) const {
+std::optional<Instability> Simulation::check_stability(bool full_scan) {
   const double limit = 0.25 * model_.typical_spacing / dt_;
   if (!full_scan && std::isfinite(max_speed2_) && max_speed2_ <= limit * limit) return std::nullopt;
+  sync_full_state();
   const ParticleStore& p = model_.particles;
   std::size_t worst = 0;
   double w = -1;
@@ -820,6 +866,7 @@ Simulation::DriverState Simulation::driver_state(const std::string& driver) cons
 // header; `fracture` is the stored energy of bonds the change removed.
 template <class Change>
 void Simulation::scripted_change(Change&& change, double fracture) {
+  sync_full_state();
   const double u0 = energy().elastic, c0 = correction_term();
   change();
   refresh_neighbours(time_);

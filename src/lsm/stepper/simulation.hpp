@@ -10,7 +10,10 @@
 #include "lsm/friction/friction_solve.hpp"
 #include "lsm/model/model.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
+#include "lsm/core/threads.hpp"
+#include "lsm/stepper/distribution.hpp"
 #include "lsm/stepper/forces.hpp"
+#include <memory>
 
 namespace lsm {
 
@@ -58,7 +61,8 @@ class Simulation {
   EnergySample energy();
   // A particle moving more than a quarter spacing per step, checked after every step from the
   // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
-  std::optional<Instability> check_stability(bool full_scan = false) const;
+  // Under MPI a scan first syncs the full state (a collective: every rank calls it alike).
+  std::optional<Instability> check_stability(bool full_scan = false);
   GlobalId fastest_particle() const;
   // Changes the viscosity of every particle that moves by forces (scripts, stages).
   void set_viscosity(double nu);
@@ -83,10 +87,12 @@ class Simulation {
   // After positions were edited directly (numpy views): re-evaluates neighbours, forces, contacts.
   void refresh();
 
-  // A force pass split over MPI ranks (parallel/mpi_forces.hpp), used for the step's force pass
-  // when the step does not sample the potential energy; it must give compute_forces' bits.
-  using SplitForcePass = std::function<ForcePass(Model&, NeighbourList&, double time, double half_step)>;
-  void set_split_force_pass(SplitForcePass pass) { split_pass_ = std::move(pass); }
+  // The step distributed over MPI ranks (stepper/distribution.hpp): each rank then integrates its
+  // owned particles only, and the others' state is current only after sync_full_state().
+  void set_distribution(std::shared_ptr<StepDistribution> d) { dist_ = std::move(d); full_current_ = true; }
+  // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
+  // when nothing moved since the last sync). Call it before reading particles between steps.
+  void sync_full_state();
   bool friction_on() const { return friction_on_; }
 
   Model& model() { return model_; }
@@ -128,6 +134,9 @@ class Simulation {
   void choose_dt();
   template <class Change> void scripted_change(Change&& change, double fracture);
   double correction_term() const;
+  // Sum blocks this rank integrates: all of them serially.
+  std::size_t first_block() const { return dist_ ? dist_->first_block() : 0; }
+  std::size_t last_block(std::size_t n) const { return dist_ ? dist_->last_block() : block_count(n); }
 
   Model model_;
   NeighbourList neighbours_;
@@ -137,7 +146,9 @@ class Simulation {
   double time_ = 0;
   bool friction_on_ = false;
   FrictionContacts contacts_;
-  SplitForcePass split_pass_;
+  std::shared_ptr<StepDistribution> dist_;
+  bool full_current_ = true;                 // every particle's state is current on this rank
+  mutable std::vector<double> partials_;     // per-block partial sums (threads.hpp), gathered under MPI
   std::vector<std::int32_t> contact_wall_;   // wall of a contact, -1 for a particle pair
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick

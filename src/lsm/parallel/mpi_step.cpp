@@ -1,0 +1,358 @@
+#include "lsm/parallel/mpi_step.hpp"
+
+#include <algorithm>
+#include <bit>
+
+#include <fmt/format.h>
+
+namespace lsm::parallel {
+
+namespace {
+int comm_rank(MPI_Comm c) {
+  int r = 0;
+  MPI_Comm_rank(c, &r);
+  return r;
+}
+int comm_size(MPI_Comm c) {
+  int s = 1;
+  MPI_Comm_size(c, &s);
+  return s;
+}
+constexpr int halo_tag = 9;
+constexpr int halo_doubles = 4;  // x, y, vx, vy of a ghost (the break's opening reads velocities)
+}  // namespace
+
+// Blocks split so that each rank gets about the same work: a particle's kicks and drift, and a
+// bond end's force evaluation. Integer prefix sums: every rank computes the same split. (Fewer
+// blocks than ranks leave some ranks without particles: they take part in the collectives only.)
+DistributedStep::DistributedStep(MPI_Comm comm, const Model& m)
+    : comm_(comm), rank_(comm_rank(comm)), size_(comm_size(comm)), n_(m.particles.size()) {
+  const std::size_t blocks = block_count(n_);
+  std::vector<std::uint64_t> work(blocks + 1, 0);
+  for (std::size_t b = 0; b < blocks; ++b) work[b + 1] = std::min(n_, (b + 1) * sum_block) - b * sum_block;
+  for (std::size_t q = 0; q < m.bonds.size(); ++q) {
+    ++work[static_cast<std::size_t>(m.bonds.i[q]) / sum_block + 1];
+    ++work[static_cast<std::size_t>(m.bonds.j[q]) / sum_block + 1];
+  }
+  for (std::size_t b = 0; b < blocks; ++b) work[b + 1] += work[b];
+  const std::uint64_t total = work[blocks];
+  block_start_.assign(size_ + 1, blocks);
+  block_start_[0] = 0;
+  std::size_t b = 0;
+  const auto ranks = static_cast<std::uint64_t>(size_);
+  for (int r = 1; r < size_; ++r) {  // the block boundary nearest to r / size of the work
+    const std::uint64_t target = static_cast<std::uint64_t>(r) * total;
+    while (b < blocks && work[b + 1] * ranks <= target) ++b;
+    if (b < blocks && target - work[b] * ranks > work[b + 1] * ranks - target) ++b;
+    block_start_[r] = b;
+  }
+  block_owner_.assign(blocks, 0);
+  for (int r = 0; r < size_; ++r)
+    for (std::size_t q = block_start_[r]; q < block_start_[r + 1]; ++q) block_owner_[q] = r;
+  k0_ = std::min(n_, first_block() * sum_block);
+  k1_ = std::min(n_, last_block() * sum_block);
+  counts_.resize(size_);
+  displs_.resize(size_);
+}
+
+void DistributedStep::gather_blocks(std::vector<double>& partials, std::size_t per_block) {
+  for (int r = 0; r < size_; ++r) {
+    counts_[r] = static_cast<int>((block_start_[r + 1] - block_start_[r]) * per_block);
+    displs_[r] = static_cast<int>(block_start_[r] * per_block);
+  }
+  MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, partials.data(), counts_.data(), displs_.data(),
+                 MPI_DOUBLE, comm_);
+}
+
+double DistributedStep::max(double v) {
+  double out = v;
+  MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_MAX, comm_);
+  return out;
+}
+
+void DistributedStep::sync_full_state(Model& m) {
+  const double t0 = MPI_Wtime();
+  ParticleStore& p = m.particles;
+  for (int r = 0; r < size_; ++r) {
+    const std::size_t a = std::min(n_, block_start_[r] * sum_block), b = std::min(n_, block_start_[r + 1] * sum_block);
+    counts_[r] = static_cast<int>(b - a);
+    displs_[r] = static_cast<int>(a);
+  }
+  for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy})
+    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, v->data(), counts_.data(), displs_.data(), MPI_DOUBLE,
+                   comm_);
+  seconds_sync_ += MPI_Wtime() - t0;
+  ++syncs_;
+}
+
+// The bonds touching the owned range, in model order: one pass of two compares a bond (after
+// which breaks only drop bonds from it, drop_broken_bonds).
+void DistributedStep::select_bonds(const BondList& b) {
+  const double t0 = MPI_Wtime();
+  bond_of_.clear();
+  const Index lo = static_cast<Index>(k0_), hi = static_cast<Index>(k1_);
+  for (std::size_t q = 0; q < b.size(); ++q)
+    if ((b.i[q] >= lo && b.i[q] < hi) || (b.j[q] >= lo && b.j[q] < hi)) bond_of_.push_back(q);
+  const std::size_t n = bond_of_.size();
+  bonds_ = BondList{};
+  bonds_.stiffness = b.stiffness;
+  bonds_.i.resize(n); bonds_.j.resize(n); bonds_.image_x.resize(n); bonds_.image_y.resize(n);
+  bonds_.r0.resize(n); bonds_.k_class.resize(n); bonds_.r_cut.resize(n);
+  for (std::size_t t = 0; t < n; ++t) {
+    const std::size_t q = bond_of_[t];
+    bonds_.i[t] = b.i[q]; bonds_.j[t] = b.j[q]; bonds_.image_x[t] = b.image_x[q]; bonds_.image_y[t] = b.image_y[q];
+    bonds_.r0[t] = b.r0[q]; bonds_.k_class[t] = b.k_class[q]; bonds_.r_cut[t] = b.r_cut[q];
+  }
+  bonds_.stamp = new_stamp();
+  bond_stamp_ = b.stamp;
+  seconds_select_ += MPI_Wtime() - t0;
+  ++selects_;
+}
+
+// The model removed the bonds `gone` (ascending, the old indices): this rank's selection drops
+// those it held and shifts the others' indices down by the removed bonds before them, in one
+// walk of its own bonds.
+void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, const BondList& b) {
+  std::size_t g = 0, out = 0;
+  for (std::size_t t = 0; t < bond_of_.size(); ++t) {
+    const std::size_t q = bond_of_[t];
+    while (g < gone.size() && gone[g] < q) ++g;
+    if (g < gone.size() && gone[g] == q) continue;
+    bond_of_[out] = q - g;
+    bonds_.i[out] = bonds_.i[t]; bonds_.j[out] = bonds_.j[t];
+    bonds_.image_x[out] = bonds_.image_x[t]; bonds_.image_y[out] = bonds_.image_y[t];
+    bonds_.r0[out] = bonds_.r0[t]; bonds_.k_class[out] = bonds_.k_class[t]; bonds_.r_cut[out] = bonds_.r_cut[t];
+    ++out;
+  }
+  bond_of_.resize(out);
+  bonds_.i.resize(out); bonds_.j.resize(out); bonds_.image_x.resize(out); bonds_.image_y.resize(out);
+  bonds_.r0.resize(out); bonds_.k_class.resize(out); bonds_.r_cut.resize(out);
+  bonds_.stamp = new_stamp();
+  bond_stamp_ = b.stamp;
+}
+
+// The pairs [from, end) of the model's list touching the owned range, appended (from 0 after a
+// rebuild; later only the contacts of broken bonds join the list, at its end).
+void DistributedStep::select_pairs(const PairList& pl, std::size_t from) {
+  if (from == 0) pairs_.clear();
+  const Index lo = static_cast<Index>(k0_), hi = static_cast<Index>(k1_);
+  for (std::size_t q = from; q < pl.size(); ++q)
+    if ((pl.i[q] >= lo && pl.i[q] < hi) || (pl.j[q] >= lo && pl.j[q] < hi))
+      pairs_.add(pl.i[q], pl.j[q], pl.image_x[q], pl.image_y[q], pl.r0[q]);
+  pairs_seen_ = pl.size();
+}
+
+// A bond or pair between an owned particle and one of rank r: r needs ours, we need r's. Rank r
+// holds the same bond or pair in its selection, so it lists the same two sets the other way round.
+void DistributedStep::build_halo() {
+  std::vector<std::vector<Index>> send(size_), recv(size_);
+  auto note = [&](Index i, Index j) {
+    const bool a = mine(i), b = mine(j);
+    if (a == b) return;
+    const Index here = a ? i : j, there = a ? j : i;
+    const int r = owner(there);
+    send[r].push_back(here);
+    recv[r].push_back(there);
+  };
+  for (std::size_t t = 0; t < bonds_.size(); ++t) note(bonds_.i[t], bonds_.j[t]);
+  for (std::size_t t = 0; t < pairs_.size(); ++t) note(pairs_.i[t], pairs_.j[t]);
+  links_.clear();
+  ghosts_ = 0;
+  for (int r = 0; r < size_; ++r) {
+    if (send[r].empty()) continue;
+    for (auto* v : {&send[r], &recv[r]}) {
+      std::sort(v->begin(), v->end());
+      v->erase(std::unique(v->begin(), v->end()), v->end());
+    }
+    ghosts_ += recv[r].size();
+    links_.push_back({r, std::move(send[r]), std::move(recv[r]), {}, {}});
+  }
+  requests_.resize(2 * links_.size());
+}
+
+void DistributedStep::exchange_halo(ParticleStore& p) {
+  std::size_t k = 0;
+  for (Link& l : links_) {
+    l.recv_buf.resize(halo_doubles * l.recv.size());
+    MPI_Irecv(l.recv_buf.data(), static_cast<int>(l.recv_buf.size()), MPI_DOUBLE, l.rank, halo_tag, comm_,
+              &requests_[k++]);
+  }
+  for (Link& l : links_) {
+    l.send_buf.resize(halo_doubles * l.send.size());
+    double* s = l.send_buf.data();
+    for (const Index i : l.send) {
+      *s++ = p.x[i]; *s++ = p.y[i]; *s++ = p.vx[i]; *s++ = p.vy[i];
+    }
+    MPI_Isend(l.send_buf.data(), static_cast<int>(l.send_buf.size()), MPI_DOUBLE, l.rank, halo_tag, comm_,
+              &requests_[k++]);
+  }
+  MPI_Waitall(static_cast<int>(k), requests_.data(), MPI_STATUSES_IGNORE);
+  for (const Link& l : links_) {
+    const double* s = l.recv_buf.data();
+    for (const Index i : l.recv) {
+      p.x[i] = *s++; p.y[i] = *s++; p.vx[i] = *s++; p.vy[i] = *s++;
+    }
+  }
+}
+
+// Walls push their owned candidates (wall_forces' arithmetic); then every plate member's force and
+// every candidate's push reach every rank in one MPI_Allreduce: each slot has one rank's value and
+// zeros, so the sum is that value exactly, and every rank adds them up in the serial order.
+void DistributedStep::drivers(Model& m, NeighbourList& nl, double time) {
+  ParticleStore& p = m.particles;
+  std::vector<WallCandidates>& lists = nl.walls();
+  std::size_t members = 0, candidates = 0;
+  for (const Plate& g : m.plates) members += g.members.size();
+  for (std::size_t w = 0; w < m.walls.size(); ++w) candidates += lists[w].particle.size();
+  if (members + candidates == 0) return;
+  driver_sum_.assign(2 * (members + candidates), 0.0);
+  std::size_t o = 2 * members;
+  for (std::size_t w = 0; w < m.walls.size(); ++w) {
+    const Wall& wall = m.walls[w];
+    const WallCandidates& c = lists[w];
+    for (std::size_t s = 0; s < c.particle.size(); ++s, o += 2) {
+      const Index i = c.particle[s];
+      if (!mine(i)) continue;
+      const double d = wall.distance(p.x[i], p.y[i], time), r = p.radius[i];
+      if (d >= r) continue;
+      const double push = wall.k * (r - d);
+      p.fx[i] += push * wall.normal[0];
+      p.fy[i] += push * wall.normal[1];
+      driver_sum_[o] = push * wall.normal[0];
+      driver_sum_[o + 1] = push * wall.normal[1];
+    }
+  }
+  o = 0;
+  for (const Plate& g : m.plates)
+    for (const Index i : g.members) {
+      if (mine(i)) { driver_sum_[o] = p.fx[i]; driver_sum_[o + 1] = p.fy[i]; }
+      o += 2;
+    }
+  MPI_Allreduce(MPI_IN_PLACE, driver_sum_.data(), static_cast<int>(driver_sum_.size()), MPI_DOUBLE, MPI_SUM, comm_);
+  o = 0;
+  for (const Plate& g : m.plates)
+    for (const Index i : g.members) {
+      if (!mine(i)) { p.fx[i] = driver_sum_[o]; p.fy[i] = driver_sum_[o + 1]; }
+      o += 2;
+    }
+  for (std::size_t w = 0; w < m.walls.size(); ++w) {
+    WallCandidates& c = lists[w];
+    double sx = 0, sy = 0;
+    for (std::size_t s = 0; s < c.particle.size(); ++s, o += 2) {
+      sx += driver_sum_[o];
+      sy += driver_sum_[o + 1];
+    }
+    c.force = {sx, sy};
+  }
+}
+
+ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, double half_step) {
+  ParticleStore& p = m.particles;
+  PairList& pl = nl.pairs();
+  const double t0 = MPI_Wtime();
+  if (nl.builds() != builds_seen_ || pl.size() < pairs_seen_) {
+    builds_seen_ = nl.builds();
+    select_pairs(pl, 0);
+    halo_dirty_ = true;
+  } else if (pl.size() > pairs_seen_) {
+    select_pairs(pl, pairs_seen_);  // contacts of bonds broken in a whole pass (an energy step)
+  }
+  if (m.bonds.stamp != bond_stamp_) {
+    select_bonds(m.bonds);
+    halo_dirty_ = true;
+  }
+  if (halo_dirty_) {
+    build_halo();
+    halo_dirty_ = false;
+  }
+  exchange_halo(p);
+  const double t1 = MPI_Wtime();
+  body_forces(m, k0_, k1_);
+  to_break_.clear();
+  bond_forces(m, bonds_, to_break_, false, true);
+  // Each break once, by the owner of the bond's first end, with its fracture energy (both ends
+  // are current here: the other is owned or a ghost).
+  my_breaks_.clear();
+  for (const std::size_t t : to_break_)
+    if (mine(bonds_.i[t])) {
+      const std::size_t q = bond_of_[t];
+      my_breaks_.push_back(q);
+      my_breaks_.push_back(std::bit_cast<std::uint64_t>(broken_bond_fracture(m, q, half_step)));
+    }
+  const double t2 = MPI_Wtime();
+  int mine_n = static_cast<int>(my_breaks_.size());
+  MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
+  int total = 0;
+  for (int r = 0; r < size_; ++r) {
+    displs_[r] = total;
+    total += counts_[r];
+  }
+  ForcePass out;
+  if (total > 0) {
+    all_breaks_.resize(total);
+    MPI_Allgatherv(my_breaks_.data(), mine_n, MPI_UINT64_T, all_breaks_.data(), counts_.data(), displs_.data(),
+                   MPI_UINT64_T, comm_);
+    sorted_.clear();
+    for (int k = 0; k < total; k += 2) sorted_.emplace_back(all_breaks_[k], std::bit_cast<double>(all_breaks_[k + 1]));
+    std::sort(sorted_.begin(), sorted_.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    gone_.clear();
+    for (const auto& [q, fracture] : sorted_) {  // retire_broken_bonds, in bond order, everywhere
+      out.fracture += fracture;
+      note_broken_bond(m, pl, q);
+      ++out.broken;
+      gone_.push_back(q);
+    }
+    m.bonds.remove_sorted(gone_);
+    drop_broken_bonds(gone_, m.bonds);
+    select_pairs(pl, pairs_seen_);  // the broken bonds' contacts: their ends are in the halo already
+  }
+  const double t3 = MPI_Wtime();
+  pair_forces(m, pairs_, false);
+  const double t4 = MPI_Wtime();
+  drivers(m, nl, time);
+  const double t5 = MPI_Wtime();
+  seconds_halo_ += t1 - t0;
+  seconds_bonds_ += t2 - t1;
+  seconds_breaks_ += t3 - t2;
+  seconds_pairs_ += t4 - t3;
+  seconds_drivers_ += t5 - t4;
+  ++passes_;
+  return out;
+}
+
+std::string DistributedStep::report() const {
+  const std::size_t sent = [&] {
+    std::size_t s = 0;
+    for (const Link& l : links_) s += l.send.size();
+    return s;
+  }();
+  const double mine[8] = {static_cast<double>(k1_ - k0_), static_cast<double>(bonds_.size()),
+                          static_cast<double>(pairs_.size()), static_cast<double>(ghosts_),
+                          static_cast<double>(sent), static_cast<double>(links_.size()),
+                          static_cast<double>(last_block() - first_block()), 0.0};
+  std::vector<double> all(8 * static_cast<std::size_t>(size_));
+  MPI_Gather(mine, 8, MPI_DOUBLE, all.data(), 8, MPI_DOUBLE, 0, comm_);
+  if (rank_ != 0) return {};
+  std::string per;
+  for (int r = 0; r < size_; ++r) {
+    const double* a = &all[8 * r];
+    per += fmt::format("{}{:.0f} ({:.0f} blocks) / {:.0f} / {:.0f} / {:.0f} in, {:.0f} out from {:.0f} ranks",
+                       r ? "; " : "", a[0], a[6], a[1], a[2], a[3], a[4], a[5]);
+  }
+  const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));
+  const double blocks = static_cast<double>(block_count(n_));
+  return fmt::format(
+      "lsm: mpi: {} ranks, each integrating a strip of whole sum blocks; owned particles (blocks) / bonds / "
+      "pairs evaluated / ghosts per rank at the end: {}; per step and rank: halo {:.1f} kB in ({} bytes a "
+      "ghost), block partials at most {:.1f} kB in (8 doubles a block); rank 0 wall clock per pass: "
+      "{:.3f} ms halo, {:.3f} ms bonds, {:.3f} ms breaks (with the wait for the others), {:.3f} ms pairs, "
+      "{:.3f} ms plates and walls ({} passes; {} selections of its bonds, {:.1f} ms each; {} full-state "
+      "syncs, {:.2f} ms each)",
+      size_, per, 8.0 * halo_doubles * static_cast<double>(ghosts_) / 1e3, 8 * halo_doubles,
+      64.0 * (blocks - static_cast<double>(last_block() - first_block())) / 1e3, 1e3 * seconds_halo_ / n,
+      1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
+      passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
+      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)));
+}
+
+}  // namespace lsm::parallel

@@ -1,0 +1,87 @@
+#pragma once
+// The step distributed over MPI ranks (issue 9) with the serial run's bits, on 1, 2, 4, ... ranks.
+// Every rank holds the whole model (replicated memory), but integrates only the particles it owns:
+// a contiguous range of whole sum blocks of the particle order (core/threads.hpp), balanced by
+// work (particles and bond ends). The lattice and the packings store particles row by row, so a
+// range is a compact strip, and its boundary is short. The serial step's sums over blocks become
+// each rank's partials of its blocks, gathered (one small MPI_Allgatherv), added by every rank in
+// block order. The force pass evaluates the bonds and pairs that touch an owned particle, in model
+// order (so each owned particle's force is summed in the serial order), after a halo exchange of
+// the positions and velocities of its ghosts: the particles of other ranks in those bonds and
+// pairs, known to every rank from the replicated lists, so sender and receiver agree without a
+// handshake. Breaks are reported by the owner of the bond's first end with their fracture energy,
+// gathered and retired in bond order on every rank; plate members' and wall candidates' forces
+// are summed over the ranks (one MPI_Allreduce in which each value has one non-zero term: exact),
+// so every rank moves plates and walls identically, summing in the serial order.
+#include <mpi.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lsm/core/threads.hpp"
+#include "lsm/stepper/distribution.hpp"
+
+namespace lsm::parallel {
+
+class DistributedStep final : public StepDistribution {
+ public:
+  DistributedStep(MPI_Comm comm, const Model& m);
+
+  std::size_t first_block() const override { return block_start_[rank_]; }
+  std::size_t last_block() const override { return block_start_[rank_ + 1]; }
+  void gather_blocks(std::vector<double>& partials, std::size_t per_block) override;
+  double max(double v) override;
+  ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) override;
+  void sync_full_state(Model& m) override;
+
+  // One line for rank 0's log (every rank must call it): the ranges, the bonds, pairs and ghosts
+  // of each rank, the halo's bytes per step, and the wall clock of the pass's parts.
+  std::string report() const;
+  std::size_t owned() const { return k1_ - k0_; }
+  std::size_t ghosts() const { return ghosts_; }
+
+ private:
+  int owner(Index k) const { return block_owner_[static_cast<std::size_t>(k) / sum_block]; }
+  bool mine(Index k) const { return static_cast<std::size_t>(k) >= k0_ && static_cast<std::size_t>(k) < k1_; }
+  void select_bonds(const BondList& b);
+  void drop_broken_bonds(const std::vector<std::size_t>& gone, const BondList& b);
+  void select_pairs(const PairList& pl, std::size_t from);
+  void build_halo();
+  void exchange_halo(ParticleStore& p);
+  void drivers(Model& m, NeighbourList& nl, double time);
+
+  MPI_Comm comm_;
+  int rank_ = 0, size_ = 1;
+  std::size_t n_ = 0, k0_ = 0, k1_ = 0;   // owned particles [k0, k1)
+  std::vector<std::size_t> block_start_;   // rank r: blocks [block_start[r], block_start[r + 1])
+  std::vector<int> block_owner_;
+  std::vector<int> counts_, displs_;       // scratch of the collectives
+  // This rank's bonds and pairs (touching an owned particle), in model order.
+  BondList bonds_;
+  std::vector<std::size_t> bond_of_;       // their indices in the model's list
+  std::uint64_t bond_stamp_ = 0;
+  PairList pairs_;
+  std::size_t pairs_seen_ = 0;             // model pairs looked at since the last rebuild
+  std::int64_t builds_seen_ = -1;
+  bool halo_dirty_ = true;
+  // The halo: per neighbour rank, the owned particles it needs and the ghosts it sends, ascending.
+  struct Link {
+    int rank;
+    std::vector<Index> send, recv;
+    std::vector<double> send_buf, recv_buf;
+  };
+  std::vector<Link> links_;
+  std::vector<MPI_Request> requests_;
+  std::size_t ghosts_ = 0;
+  // Breaks: (bond index, fracture energy bits) reported here, and everyone's.
+  std::vector<std::size_t> to_break_, gone_;
+  std::vector<std::uint64_t> my_breaks_, all_breaks_;
+  std::vector<std::pair<std::uint64_t, double>> sorted_;
+  std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
+  double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
+         seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;
+  std::int64_t passes_ = 0, selects_ = 0, syncs_ = 0;
+};
+
+}  // namespace lsm::parallel

@@ -1,0 +1,33 @@
+#pragma once
+// A step distributed over MPI ranks (issue 9; parallel/mpi_step.cpp implements it). Every rank
+// holds the whole model, but between full-state syncs only its owned particles are current: a
+// contiguous range of whole sum blocks (core/threads.hpp), so that every sum the serial step does
+// over blocks is each rank's partials of its blocks, gathered, added by everyone in block order:
+// the serial bits. The stepper calls these at the same points on every rank.
+#include <cstddef>
+#include <vector>
+
+#include "lsm/model/model.hpp"
+#include "lsm/neighbour/neighbour_list.hpp"
+#include "lsm/stepper/forces.hpp"
+
+namespace lsm {
+
+class StepDistribution {
+ public:
+  virtual ~StepDistribution() = default;
+  // This rank's sum blocks [first, last) (of the particle order).
+  virtual std::size_t first_block() const = 0;
+  virtual std::size_t last_block() const = 0;
+  // partials: per_block doubles for each of the model's blocks, this rank's filled in; fills the
+  // other ranks' (one MPI_Allgatherv).
+  virtual void gather_blocks(std::vector<double>& partials, std::size_t per_block) = 0;
+  virtual double max(double v) = 0;  // over the ranks
+  // compute_forces(m, nl, time, false, true, half_step) for the owned particles, with every rank
+  // holding the same topology, plate member forces and wall forces after it.
+  virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) = 0;
+  // Every rank's owned positions, velocities and forces to every rank.
+  virtual void sync_full_state(Model& m) = 0;
+};
+
+}  // namespace lsm

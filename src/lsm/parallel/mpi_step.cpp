@@ -94,8 +94,7 @@ void DistributedStep::select_bonds(const BondList& b) {
   for (std::size_t q = 0; q < b.size(); ++q)
     if ((b.i[q] >= lo && b.i[q] < hi) || (b.j[q] >= lo && b.j[q] < hi)) bond_of_.push_back(q);
   const std::size_t n = bond_of_.size();
-  bonds_ = BondList{};
-  bonds_.stiffness = b.stiffness;
+  bonds_.stiffness = b.stiffness;  // the arrays keep their capacity: a reselection faults no new pages
   bonds_.i.resize(n); bonds_.j.resize(n); bonds_.image_x.resize(n); bonds_.image_y.resize(n);
   bonds_.r0.resize(n); bonds_.k_class.resize(n); bonds_.r_cut.resize(n);
   for (std::size_t t = 0; t < n; ++t) {

@@ -239,6 +239,7 @@ void Simulation::kick(double h, bool first_half) {
   const double* nu = p.damping.data();
   const std::size_t blocks = block_count(n);
   partials_.assign(2 * blocks, 0.0);  // per block: the viscous loss, the largest speed
+  if (first_half) first_kick_loss_.assign(blocks, 0.0);
   // The largest speed is wanted after the second kick only.
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     const std::size_t m = k1 - k0;
@@ -250,15 +251,20 @@ void Simulation::kick(double h, bool first_half) {
       vm = first_half ? free_kick<false>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0)
                       : free_kick<true>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0);
     }
+    if (first_half) first_kick_loss_[b] = l;
     partials_[2 * b] = l;
     partials_[2 * b + 1] = vm;
   });
-  if (dist_ && (damped_ || !first_half)) dist_->gather_blocks(partials_, 2);
-  for (std::size_t b = 0; b < blocks; ++b) {
-    loss += partials_[2 * b];
-    vmax2 = std::max(vmax2, partials_[2 * b + 1]);
+  // The first kick's loss is booked in the drift, whose block sums it joins (one collective fewer).
+  first_kick_pending_ = first_half;
+  if (!first_half) {
+    if (dist_) dist_->gather_blocks(partials_, 2);
+    for (std::size_t b = 0; b < blocks; ++b) {
+      loss += partials_[2 * b];
+      vmax2 = std::max(vmax2, partials_[2 * b + 1]);
+    }
+    accounts_.viscous += loss;
   }
-  accounts_.viscous += loss;
   drive_plates(h, first_half);
   book_wall_work(h, first_half);
   if (!first_half) max_speed2_ = vmax2;
@@ -547,11 +553,14 @@ void Simulation::drift() {
   const double* vy = p.vy.data();
   const std::size_t blocks = block_count(n);
   const bool gravity = model_.gravity[0] != 0 || model_.gravity[1] != 0;
-  partials_.assign(3 * blocks, 0.0);  // per block: the largest speed, the momentum of free particles
+  // Per block: the largest speed, the momentum of free particles, the first kick's viscous loss.
+  partials_.assign(4 * blocks, 0.0);
   const std::int16_t* group = p.motion_group.data();
   const double* mass = p.mass.data();
+  const bool kick_loss = first_kick_pending_;
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
-    partials_[3 * b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
+    partials_[4 * b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
+    if (kick_loss) partials_[4 * b + 3] = first_kick_loss_[b];
     if (!gravity) return;
     double mx = 0, my = 0;
     for (std::size_t k = k0; k < k1; ++k) {
@@ -559,16 +568,19 @@ void Simulation::drift() {
       mx += mass[k] * vx[k];
       my += mass[k] * vy[k];
     }
-    partials_[3 * b + 1] = mx;
-    partials_[3 * b + 2] = my;
+    partials_[4 * b + 1] = mx;
+    partials_[4 * b + 2] = my;
   });
-  if (dist_) dist_->gather_blocks(partials_, 3);
-  double vmax2 = 0, px = 0, py = 0;
+  if (dist_) dist_->gather_blocks(partials_, 4);
+  double vmax2 = 0, px = 0, py = 0, loss = 0;
   for (std::size_t b = 0; b < blocks; ++b) {
-    vmax2 = std::max(vmax2, partials_[3 * b]);
-    px += partials_[3 * b + 1];
-    py += partials_[3 * b + 2];
+    vmax2 = std::max(vmax2, partials_[4 * b]);
+    px += partials_[4 * b + 1];
+    py += partials_[4 * b + 2];
+    loss += partials_[4 * b + 3];
   }
+  if (kick_loss) accounts_.viscous += loss;
+  first_kick_pending_ = false;
   // Work of the body force on this step's displacement, exact for a constant force.
   if (gravity) accounts_.work += dt_ * (model_.gravity[0] * px + model_.gravity[1] * py);
   // Loaded plates and walls: the load and gravity work on their normal motion (constant forces).

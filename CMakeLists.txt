@@ -144,13 +144,15 @@ if(LSM_BUILD_TESTS)
              --out /proc/lsm-no-such-folder/out)
     # The distributed step (each rank integrating a strip of sum blocks, halo exchange): a block of
     # four sum blocks pulled apart between plates, a pressure plate and a loaded wall across every
-    # rank (tests/mpi/strip_drivers.toml); the elastic experiment (plates, series measurements) and
+    # rank (tests/mpi/strip_drivers.toml), and in stages (strip_stages.toml); the elastic experiment (plates, series measurements) and
     # the waves one (receivers read every step), shortened.
     set(LSM_MPI_STRIP ${CMAKE_SOURCE_DIR}/tests/mpi/strip_drivers.toml)
     add_test(NAME mpi_strip_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_STRIP} ${CMAKE_BINARY_DIR}/mpi_strip_np2)
     add_test(NAME mpi_strip_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_STRIP} ${CMAKE_BINARY_DIR}/mpi_strip_np4)
     add_test(NAME mpi_strip_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_STRIP}
              ${CMAKE_BINARY_DIR}/mpi_strip_resume_np4_np2 --resume-ranks 2)
+    add_test(NAME mpi_stages_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${CMAKE_SOURCE_DIR}/tests/mpi/strip_stages.toml
+             ${CMAKE_BINARY_DIR}/mpi_stages_np4)
     add_test(NAME mpi_elastic_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${CMAKE_SOURCE_DIR}/examples/elastic.toml
              ${CMAKE_BINARY_DIR}/mpi_elastic_np4 --unbroken --set time.steps=1000 --set output.checkpoint_interval=1000)
     add_test(NAME mpi_waves_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
@@ -158,7 +160,7 @@ if(LSM_BUILD_TESTS)
              --set output.checkpoint_interval=4000)
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1 mpi_refuses_friction
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
-                         mpi_elastic_np4 mpi_waves_np2
+                         mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()

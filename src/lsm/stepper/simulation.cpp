@@ -693,7 +693,7 @@ void Simulation::step(bool want_energy) {
   accounts_.fracture += f.fracture;
   accounts_.heat += f.heat;
   broken_total_ += f.broken;
-  potential_ = f.potential;
+  potential_ = want_energy ? f.potential : 0.0;  // (a pass without energy may hold the walls' part)
   potential_fresh_ = want_energy;
   const auto t_contacts = std::chrono::steady_clock::now();
   build_contacts();

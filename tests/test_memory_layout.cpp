@@ -2,7 +2,9 @@
 // array, and the bytes per particle of the bonded lattice (at most 200, counted from capacities).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 
 #include "lsm/model/build.hpp"
 #include "lsm/run/runner.hpp"
@@ -57,6 +59,82 @@ TEST(MemoryLayout, BrokenPairsKeepTheFirstR0OfEachPair) {
   EXPECT_EQ(*b.find(pair_key(2, 5)), 1.5);
   const auto& e = b.entries();
   for (std::size_t q = 1; q < e.size(); ++q) EXPECT_LT(e[q - 1].first, e[q].first);
+}
+
+// Broken bonds are marked dead in place and compacted later: the dead are skipped, the live keep
+// their order, and a swap-removal or a recount after a checkpoint keeps the dead count right.
+TEST(MemoryLayout, DeadBondsLeaveTheListInOrderWhenCompacted) {
+  BondList b;
+  for (int q = 0; q < 8; ++q) b.add(q, q + 1, 0, static_cast<std::int8_t>(q % 2), 1.0 + q, 1.0, 2.0 + q);
+  const std::uint64_t ends = b.ends_stamp, stamp = b.stamp;
+  b.kill(1);
+  b.kill(6);
+  EXPECT_NE(b.stamp, stamp);       // a sub-list copied from it (MPI) must be taken again
+  EXPECT_EQ(b.ends_stamp, ends);   // the threads' ownership of particles still holds
+  EXPECT_EQ(b.size(), 8u);
+  EXPECT_EQ(b.live(), 6u);
+  EXPECT_FALSE(b.alive(1));
+  EXPECT_TRUE(b.alive(2));
+  b.recount_dead();
+  EXPECT_EQ(b.dead(), 2u);
+  b.compact();
+  EXPECT_EQ(b.dead(), 0u);
+  ASSERT_EQ(b.size(), 6u);
+  const Index want[] = {0, 2, 3, 4, 5, 7};
+  for (std::size_t q = 0; q < 6; ++q) {
+    EXPECT_EQ(b.i[q], want[q]);
+    EXPECT_EQ(b.r0[q], 1.0 + want[q]);
+    EXPECT_EQ(b.r_cut[q], 2.0 + want[q]);
+    EXPECT_EQ(b.image_y[q], want[q] % 2);
+  }
+  b.kill(5);       // the last slot, dead, swapped into slot 0: still one dead
+  b.remove(0);
+  EXPECT_EQ(b.dead(), 1u);
+  EXPECT_FALSE(b.alive(0));
+  b.remove(0);     // removing the dead one itself
+  EXPECT_EQ(b.dead(), 0u);
+  EXPECT_EQ(b.size(), 4u);
+}
+
+// The force pass of a breaking lattice, with the dead left in place, gives the bits of the
+// ordered removal after every step (the list compacted after each step, as it was before).
+TEST(MemoryLayout, DeadBondsGiveTheBitsOfRemovingEachStepsBreaks) {
+  Config c;
+  c.lattice = LatticeConfig{};
+  c.lattice->nx = c.lattice->ny = 32;
+  c.boundary_x = c.boundary_y = Boundary::periodic;
+  c.viscosity = 0.01;
+  c.initial_velocity_rms = 0.01;
+  c.bond_eps_c = 0.01;
+  c.bond_weibull_shape = 4.0;
+  c.cell_strain = {0.006, 0.0, 0.0};
+  Simulation lazy = make_simulation(c), each = make_simulation(c);
+  std::size_t most_dead = 0;
+  for (int n = 1; n <= 60; ++n) {
+    lazy.step(n % 20 == 0);
+    each.step(n % 20 == 0);
+    most_dead = std::max(most_dead, lazy.model().bonds.dead());
+    each.model().bonds.compact();
+    if (n % 20 == 0) {
+      const EnergySample a = lazy.energy(), e = each.energy();
+      EXPECT_EQ(std::memcmp(&a.elastic, &e.elastic, sizeof(double)), 0) << n;
+      EXPECT_EQ(std::memcmp(&a.kinetic, &e.kinetic, sizeof(double)), 0) << n;
+    }
+  }
+  const ParticleStore &p = lazy.model().particles, &q = each.model().particles;
+  auto same = [](const std::vector<double>& a, const std::vector<double>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+  };
+  EXPECT_TRUE(same(p.x, q.x) && same(p.y, q.y));
+  EXPECT_TRUE(same(p.vx, q.vx) && same(p.vy, q.vy));
+  EXPECT_TRUE(same(p.fx, q.fx) && same(p.fy, q.fy));
+  EXPECT_EQ(lazy.accounts().fracture, each.accounts().fracture);
+  EXPECT_EQ(lazy.broken_bonds(), each.broken_bonds());
+  EXPECT_EQ(lazy.model().bonds.live(), each.model().bonds.size());
+  std::printf("[ figures ] 32 x 32 lattice stretched 0.6%%: %lld bonds broke in 60 steps, at most %zu "
+              "dead at once\n", static_cast<long long>(lazy.broken_bonds()), most_dead);
+  EXPECT_GT(most_dead, 0u);  // the dead did stay in the list between compactions
+  EXPECT_GT(lazy.broken_bonds(), 100);
 }
 
 template <class T> std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }

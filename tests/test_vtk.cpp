@@ -212,10 +212,11 @@ TEST_F(Vtk, SnapshotReadByVtkMatchesTheEngineArraysExactly) {
 
   // Cells: a vertex per particle, then a line per intact bond with no periodic image.
   const BondList& b = m.bonds;
-  EXPECT_EQ(static_cast<std::int64_t>(b.size()), m.initial_bonds - sim.broken_bonds());
+  EXPECT_EQ(static_cast<std::int64_t>(b.live()), m.initial_bonds - sim.broken_bonds());
   std::set<std::pair<long long, long long>> want_lines;
   long long periodic = 0;
   for (std::size_t q = 0; q < b.size(); ++q) {
+    if (!b.alive(q)) continue;  // broken since the last compaction
     if (b.image_x[q] != 0 || b.image_y[q] != 0) { ++periodic; continue; }
     want_lines.insert(std::minmax<long long>(b.i[q], b.j[q]));
   }

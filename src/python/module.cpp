@@ -130,7 +130,7 @@ PYBIND11_MODULE(lsm, m) {
       .def_property_readonly("steps", [](Run& r) { return r.config().steps; })
       .def_property_readonly("particles", [](Run& r) { return r.sim().model().particles.n_owned; })
       .def_property_readonly("broken_bonds", [](Run& r) { return r.sim().broken_bonds(); })
-      .def_property_readonly("bonds", [](Run& r) { return r.sim().model().bonds.size(); })
+      .def_property_readonly("bonds", [](Run& r) { return r.sim().model().bonds.live(); })
       .def_property_readonly("box", [](Run& r) {
         const auto& b = r.sim().model().box;
         return std::array<double, 4>{b.lo[0], b.lo[1], b.lo[0] + b.length[0], b.lo[1] + b.length[1]};

@@ -1,5 +1,5 @@
 #pragma once
-// Bonds of Eq. (1) as structure of arrays. A broken bond is removed from the arrays and its pair
+// Bonds of Eq. (1) as structure of arrays. A broken bond is taken out of the arrays and its pair
 // is remembered, so a later contact between the two uses the right r0.
 #include <algorithm>
 #include <atomic>
@@ -27,35 +27,64 @@ inline std::uint64_t new_stamp() {
 
 struct BondList {
   std::vector<Index> i, j;
-  std::vector<std::int8_t> image_x, image_y;  // j's image relative to i
+  std::vector<std::int8_t> image_x, image_y;  // j's image relative to i (image_x: dead_image, broken)
   std::vector<double> r0, r_cut;
   // Stiffness by class: a model has a handful of distinct k (one per material or grain class),
   // so each bond keeps a 2-byte class index instead of an 8-byte copy.
   std::vector<std::uint16_t> k_class;
   std::vector<double> stiffness;               // k of each class
-  std::uint64_t stamp = new_stamp();          // changes with every add and remove
+  std::uint64_t stamp = new_stamp();          // changes with every add, remove and kill
+  std::uint64_t ends_stamp = new_stamp();     // changes when i or j change (not on a kill)
 
+  // Slots, dead bonds included: loops over the slots skip those that are not alive().
   std::size_t size() const { return i.size(); }
+  // A bond broken by the force pass is marked dead in place (its image_x set to dead_image, which
+  // no image reaches), so a step's breaks move nothing; compact() takes the dead out in one pass
+  // that keeps the others' order: at neighbour rebuilds, before a pass that sums energy (its sum
+  // blocks count live bonds), and when a sixteenth of the slots are dead.
+  static constexpr std::int8_t dead_image = INT8_MIN;
+  bool alive(std::size_t q) const { return image_x[q] != dead_image; }
+  std::size_t dead() const { return dead_; }
+  std::size_t live() const { return size() - dead_; }
+  void kill(std::size_t q) {
+    image_x[q] = dead_image;
+    ++dead_;
+    stamp = new_stamp();
+  }
+  void compact() {
+    if (dead_ == 0) return;
+    std::vector<std::size_t> gone;
+    gone.reserve(dead_);
+    for (std::size_t q = 0; q < size(); ++q)
+      if (!alive(q)) gone.push_back(q);
+    remove_sorted(gone);
+  }
+  // Counts the dead slots again (after the arrays were read from a checkpoint).
+  void recount_dead() {
+    dead_ = static_cast<std::size_t>(std::count(image_x.begin(), image_x.end(), dead_image));
+  }
   double k(std::size_t q) const { return stiffness[k_class[q]]; }
 
   void add(Index a, Index b, std::int8_t ix, std::int8_t iy, double rest, double k, double cut) {
     i.push_back(a); j.push_back(b); image_x.push_back(ix); image_y.push_back(iy);
     r0.push_back(rest); k_class.push_back(class_of(k)); r_cut.push_back(cut);
-    stamp = new_stamp();
+    stamp = ends_stamp = new_stamp();
   }
   void set_k(std::size_t q, double k) { k_class[q] = class_of(k); }
-  void remove(std::size_t b) {
+  void remove(std::size_t b) {  // swaps the last slot in (a dead one stays dead)
+    if (!alive(b)) --dead_;
     const std::size_t last = size() - 1;
     i[b] = i[last]; j[b] = j[last]; image_x[b] = image_x[last]; image_y[b] = image_y[last];
     r0[b] = r0[last]; k_class[b] = k_class[last]; r_cut[b] = r_cut[last];
     i.pop_back(); j.pop_back(); image_x.pop_back(); image_y.pop_back();
     r0.pop_back(); k_class.pop_back(); r_cut.pop_back();
-    stamp = new_stamp();
+    stamp = ends_stamp = new_stamp();
   }
   // Removes the bonds at the ascending indices `gone` in one pass, keeping the others' order (a
   // swap per bond would move the list's tail, far away particles, into every gap).
   void remove_sorted(const std::vector<std::size_t>& gone) {
     if (gone.empty()) return;
+    for (const std::size_t q : gone) dead_ -= !alive(q);
     auto squeeze = [&](auto& v) {  // the runs between removed bonds, each moved by one memmove
       std::size_t to = gone[0];
       for (std::size_t g = 0; g < gone.size(); ++g) {
@@ -67,7 +96,7 @@ struct BondList {
     };
     squeeze(i); squeeze(j); squeeze(image_x); squeeze(image_y); squeeze(r0); squeeze(k_class);
     squeeze(r_cut);
-    stamp = new_stamp();
+    stamp = ends_stamp = new_stamp();
   }
   void shrink_to_fit() {
     i.shrink_to_fit(); j.shrink_to_fit(); image_x.shrink_to_fit(); image_y.shrink_to_fit();
@@ -75,6 +104,7 @@ struct BondList {
   }
 
  private:
+  std::size_t dead_ = 0;
   std::uint16_t class_of(double k) {
     for (std::size_t c = stiffness.size(); c-- > 0;)  // exact match: the same k is the same class
       if (std::memcmp(&stiffness[c], &k, sizeof k) == 0) return static_cast<std::uint16_t>(c);

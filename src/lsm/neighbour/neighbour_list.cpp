@@ -135,6 +135,7 @@ PairList NeighbourList::all_pairs_within(const ParticleStore& p, const Box& box,
 void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                           const BrokenPairs& broken, const std::vector<Wall>& walls, double time) {
   const std::size_t n = p.size();
+  bonds.compact();  // the bonds broken since the last rebuild leave the list (and its exclusions)
 #pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block)
   for (std::size_t k = 0; k < n; ++k) {
     p.x[k] = box.wrap(0, p.x[k]);

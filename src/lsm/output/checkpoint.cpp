@@ -220,6 +220,7 @@ struct CheckpointAccess {
       throw Corrupt{"bond arrays of different lengths"};
     for (const std::uint16_t c : m.bonds.k_class)
       if (c >= m.bonds.stiffness.size()) throw Corrupt{"a bond's stiffness class out of range"};
+    m.bonds.recount_dead();  // bonds broken since the last compaction are saved as they are
     m.plates.resize(count(r, 1 << 20));
     for (auto& g : m.plates) plate(r, g);
     m.walls.resize(count(r, 1 << 20));

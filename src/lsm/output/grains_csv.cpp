@@ -100,7 +100,7 @@ const GrainState& GrainTracker::measure(const Model& m) {
   };
   const BondList& b = m.bonds;
   for (std::size_t q = 0; q < b.size(); ++q)
-    if (p.grain[b.i[q]] >= 0 && p.grain[b.i[q]] == p.grain[b.j[q]]) parent_[root(b.i[q])] = root(b.j[q]);
+    if (b.alive(q) && p.grain[b.i[q]] >= 0 && p.grain[b.i[q]] == p.grain[b.j[q]]) parent_[root(b.i[q])] = root(b.j[q]);
   for (std::size_t g = 0; g < n; ++g) {
     std::int32_t pieces = 0;
     for (std::size_t a = start_[g]; a < start_[g + 1]; ++a) pieces += root(member_[a]) == member_[a];

@@ -40,6 +40,7 @@ ParticleStress particle_stress(const Simulation& sim) {
     s.xx[j] += hxx; s.yy[j] += hyy; s.xy[j] += hxy;
   };
   for (std::size_t q = 0; q < b.size(); ++q) {
+    if (!b.alive(q)) continue;
     const double dx = p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx;
     const double dy = p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly;
     add(b.i[q], b.j[q], bond_force_factor(b.k(q), b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);
@@ -151,6 +152,7 @@ std::size_t write_vtu(const fs::path& path, const Simulation& sim) {
   drawn.reserve(bonds.size());
   std::int64_t periodic_skipped = 0;
   for (std::size_t q = 0; q < bonds.size(); ++q) {
+    if (!bonds.alive(q)) continue;
     if (static_cast<std::size_t>(bonds.i[q]) >= n || static_cast<std::size_t>(bonds.j[q]) >= n)
       continue;
     if (bonds.image_x[q] != 0 || bonds.image_y[q] != 0) {

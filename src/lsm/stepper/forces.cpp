@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <stdexcept>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -138,8 +139,9 @@ void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_e
     }
     for (std::size_t t = 0; t < len; ++t) {
       const std::size_t q = q0 + t;
-      if (rb[t] > rcut[q] && breaking) [[unlikely]] {
-        to_break.push_back(q);
+      const bool dead = imx[q] == BondList::dead_image;  // broken in an earlier pass
+      if ((rb[t] > rcut[q] && breaking) || dead) [[unlikely]] {
+        if (!dead) to_break.push_back(q);
         continue;
       }
       const Index i = bi[q], j = bj[q];
@@ -228,6 +230,9 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
   Scratch& s = scratch();
   const std::size_t nb = bonds.size(), blocks = block_count(nb);
   const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
+  // The energy's sum blocks are blocks of live bonds: a list with dead slots would group them
+  // differently from the compact list (compute_forces compacts before an energy pass).
+  if (want_energy && bonds.dead() > 0) throw std::logic_error("bond energy summed over a list with dead bonds");
   if (want_energy) s.block_u.assign(blocks, 0.0);
   double* bu = s.block_u.data();
   if (chunks <= 1) {
@@ -236,7 +241,7 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
     else bond_loop<false, false>(m, bonds, 0, nb, nullptr, 0, to_break, none, breaking, bu);
     return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
   }
-  partition(s.bonds, bonds.stamp, bonds.i.data(), bonds.j.data(), nb, m.particles.size(), chunks);
+  partition(s.bonds, bonds.ends_stamp, bonds.i.data(), bonds.j.data(), nb, m.particles.size(), chunks);
   s.deferred.resize(chunks);
   s.to_break.resize(chunks);
   const std::int32_t* owner = s.bonds.owner.data();
@@ -340,12 +345,16 @@ double broken_bond_fracture(const Model& m, std::size_t q, double half_step) {
 
 void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,
                          double half_step, ForcePass& out) {
-  for (const std::size_t q : to_break) {  // ascending, then removed in one pass keeping the order
+  BondList& b = m.bonds;
+  for (const std::size_t q : to_break) {  // ascending: their pairs join the contacts in bond order
     out.fracture += broken_bond_fracture(m, q, half_step);
     note_broken_bond(m, pairs, q);
     ++out.broken;
   }
-  m.bonds.remove_sorted(to_break);
+  // Marked dead in place: the tail of the list is moved only when a sixteenth of it is dead
+  // (each dead slot costs the bond loop about what a live bond does).
+  for (const std::size_t q : to_break) b.kill(q);
+  if (b.dead() * 16 > b.size()) b.compact();
 }
 
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
@@ -360,6 +369,7 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   const bool dem = m.dem.params.on;
   DemPass dem_pass;
   if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
+  if (want_energy) m.bonds.compact();  // the energy's sum blocks count live bonds
   out.potential = bond_forces(m, m.bonds, to_break, want_energy, breaking);
   retire_broken_bonds(m, pairs, to_break, half_step, out);
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass

@@ -15,7 +15,7 @@ struct ForcePass {
 };
 
 // Sets particles' fx, fy to bond + repulsion + wall + body forces at the current positions. Bonds longer
-// than r_cut break first (MODEL.md section 3, step 3): removed, their pair added to the list.
+// than r_cut break first (MODEL.md section 3, step 3): marked dead, their pair added to the list.
 // `breaking` false evaluates without changing topology (for energy probes). `half_step` is the
 // kick that follows: a bond breaking now would have pulled through it, and the work it would have
 // done there is taken off its stored energy, so that the budget stays closed across the break.
@@ -48,7 +48,7 @@ double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time);
 // Takes broken bond q out of the model: its pair is remembered (and its rest length, for the contact
 // r0 rule of MODEL.md section 1), joins the contact list, and both ends count one more broken bond.
 // Swap-removes it (the DEM, whose DemBonds mirror that swap); note_broken_bond does all but the
-// removal, for the force pass, which removes a step's breaks in one pass that keeps bond order.
+// removal, for the force pass, which marks a step's breaks dead in place (BondList::kill).
 void retire_broken_bond(Model& m, PairList& pairs, std::size_t q);
 void note_broken_bond(Model& m, PairList& pairs, std::size_t q);
 

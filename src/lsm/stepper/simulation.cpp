@@ -897,7 +897,7 @@ bool Simulation::break_bond(GlobalId a, GlobalId b) {
   BondList& bl = model_.bonds;
   for (std::size_t q = 0; q < bl.size(); ++q) {
     const bool match = (bl.i[q] == ia && bl.j[q] == ib) || (bl.i[q] == ib && bl.j[q] == ia);
-    if (!match) continue;
+    if (!match || !bl.alive(q)) continue;
     const Index i = bl.i[q], j = bl.j[q];
     const double dx = p.x[j] - p.x[i] + bl.image_x[q] * model_.box.length[0];
     const double dy = p.y[j] - p.y[i] + bl.image_y[q] * model_.box.length[1];
@@ -955,6 +955,7 @@ std::array<double, 3> Simulation::virial_stress(bool include_kinetic) const {
     sxx += s * dx * dx; syy += s * dy * dy; sxy += s * dx * dy;
   };
   for (std::size_t q = 0; q < b.size(); ++q) {
+    if (!b.alive(q)) continue;
     const double dx = p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx;
     const double dy = p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly;
     add(bond_force_factor(b.k(q), b.r0[q], std::sqrt(dx * dx + dy * dy)), dx, dy);

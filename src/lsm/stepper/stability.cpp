@@ -21,8 +21,9 @@ StabilityLimit stability_limit(const Model& m, const PairList& pairs) {
   const double lx = m.box.length[0], ly = m.box.length[1];
   const BondList& b = m.bonds;
   for (std::size_t q = 0; q < b.size(); ++q)
-    add(b.i[q], b.j[q], b.k(q), p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx,
-        p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly);
+    if (b.alive(q))
+      add(b.i[q], b.j[q], b.k(q), p.x[b.j[q]] - p.x[b.i[q]] + b.image_x[q] * lx,
+          p.y[b.j[q]] - p.y[b.i[q]] + b.image_y[q] * ly);
   for (std::size_t q = 0; q < pairs.size(); ++q) {
     const double dx = p.x[pairs.j[q]] - p.x[pairs.i[q]] + pairs.image_x[q] * lx;
     const double dy = p.y[pairs.j[q]] - p.y[pairs.i[q]] + pairs.image_y[q] * ly;

@@ -46,6 +46,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <numbers>
@@ -232,6 +233,7 @@ struct RunResult {
   std::size_t particles = 0;
   double p10_step = 0;               // 10th percentile of single-step wall times
   double wall_travel = 0;
+  std::uint64_t state_hash = 0;      // of positions and velocities at the end: same bits, same run
   std::string unstable;
 
   double rate() const { return static_cast<double>(particles) * steps / wall; }
@@ -308,6 +310,17 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   std::sort(step_seconds.begin(), step_seconds.end());
   r.p10_step = step_seconds[step_seconds.size() / 10];
   r.wall_travel = o.shear_speed * sim.time();
+  {
+    const lsm::ParticleStore& p = sim.model().particles;
+    std::uint64_t hsh = 1469598103934665603ULL;  // FNV-1a over the bits
+    for (const auto* v : {&p.x, &p.y, &p.vx, &p.vy})
+      for (double d : *v) {
+        std::uint64_t bits;
+        std::memcpy(&bits, &d, sizeof bits);
+        hsh = (hsh ^ bits) * 1099511628211ULL;
+      }
+    r.state_hash = hsh;
+  }
   if (auto inst = sim.check_stability(true))
     r.unstable = "step " + std::to_string(inst->step) + ": " + inst->what;
   return r;
@@ -338,6 +351,8 @@ void report(const char* label, const RunResult& r) {
       std::printf("%s %.3g%%%s", lsm::contact_state_names[s], 100.0 * r.counts[s] / kicks,
                   s + 1 < lsm::contact_state_count ? ", " : "\n");
   }
+  std::printf("  state hash           %016llx (positions and velocities at the end)\n",
+              static_cast<unsigned long long>(r.state_hash));
   if (!r.unstable.empty()) std::printf("  WARNING: unstable at %s\n", r.unstable.c_str());
   std::fflush(stdout);
 }

@@ -6,12 +6,6 @@ namespace lsm {
 
 void ContactLines::build(std::size_t n, const Index* i, const Index* j, const double* tx,
                          const double* ty, double straight, std::size_t min_length) {
-  start.clear();
-  order.clear();
-  through.clear();
-  closed.clear();
-  line_of.assign(n, -1);
-  longest = 0;
   Index np = 0;
   for (std::size_t c = 0; c < n; ++c) np = std::max({np, i[c] + 1, j[c] + 1});
   // Each particle's particle-pair contacts (counting sort), with the direction from the particle
@@ -23,6 +17,7 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
   for (Index p = 0; p < np; ++p) first[p + 1] += first[p];
   const auto total = static_cast<std::size_t>(first[np]);
   members.resize(total);
+  other.resize(total);
   out_x.resize(total);
   out_y.resize(total);
   stamp.assign(first.begin(), first.end() - 1);  // fill cursor per particle
@@ -30,6 +25,7 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
     if (joins(c)) {
       const std::int32_t a = stamp[i[c]]++, b = stamp[j[c]]++;
       members[a] = members[b] = static_cast<std::int32_t>(c);
+      other[a] = j[c]; other[b] = i[c];
       out_x[a] = ty[c]; out_y[a] = -tx[c];
       out_x[b] = -ty[c]; out_y[b] = tx[c];
     }
@@ -41,7 +37,7 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
     for (std::int32_t a = first[p]; a < first[p + 1]; ++a) {
       double lowest = -straight;
       for (std::int32_t b = first[p]; b < first[p + 1]; ++b) {
-        if (b == a || far(members[b], p) == far(members[a], p)) continue;  // same pair twice
+        if (b == a || other[b] == other[a]) continue;  // same pair twice
         const double cosine = out_x[a] * out_x[b] + out_y[a] * out_y[b];
         if (cosine < lowest) { lowest = cosine; best[a] = b; }
       }
@@ -57,6 +53,27 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
         link[2 * d + side(d, p)] = c;
       }
     }
+  // The lines are a function of the links and the contacts' ends alone: when neither changed
+  // since the last build (the same contacts, bent by less than decides a continuation), they
+  // stand. The walk below chases the links across the contact order, a cache miss per step.
+  bool same = built && last_link.size() == link.size() && last_ends.size() == n;
+  for (std::size_t c = 0; same && c < n; ++c)
+    same = last_ends[c] == (static_cast<std::uint64_t>(static_cast<std::uint32_t>(i[c])) << 32 |
+                            static_cast<std::uint32_t>(j[c]));
+  if (same) same = std::equal(link.begin(), link.end(), last_link.begin());
+  if (same) return;
+  last_link.assign(link.begin(), link.end());
+  last_ends.resize(n);
+  for (std::size_t c = 0; c < n; ++c)
+    last_ends[c] = static_cast<std::uint64_t>(static_cast<std::uint32_t>(i[c])) << 32 |
+                   static_cast<std::uint32_t>(j[c]);
+  built = true;
+  start.clear();
+  order.clear();
+  through.clear();
+  closed.clear();
+  line_of.assign(n, -1);
+  longest = 0;
   // Walk the links: open lines from their ends first, then the rings that remain.
   seen.assign(n, 0);
   stamp.assign(static_cast<std::size_t>(np), -1);

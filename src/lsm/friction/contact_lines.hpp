@@ -32,7 +32,11 @@ struct ContactLines {
 
  private:
   // Scratch kept between builds, so that a build allocates nothing once sizes settle.
-  std::vector<std::int32_t> first, members, best, link, stamp;
+  std::vector<std::int32_t> first, members, other, best, link, stamp;
+  // The links and the contacts' ends (i, j) of the last build, whose lines stand while they do.
+  std::vector<std::int32_t> last_link;
+  std::vector<std::uint64_t> last_ends;
+  bool built = false;
   std::vector<double> out_x, out_y;
   std::vector<std::uint8_t> seen;
 };

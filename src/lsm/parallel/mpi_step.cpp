@@ -130,6 +130,14 @@ void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, co
   bond_stamp_ = b.stamp;
 }
 
+// Breaks of a whole pass: dropped from the selection as the force pass's own are (a selection of
+// another list, or none yet, is redone at the next pass).
+void DistributedStep::bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
+                                    std::uint64_t stamp_before) {
+  if (gone.empty() || bond_stamp_ != stamp_before) return;
+  drop_broken_bonds(gone, bonds);
+}
+
 // The pairs [from, end) of the model's list touching the owned range, appended (from 0 after a
 // rebuild; later only the contacts of broken bonds join the list, at its end).
 void DistributedStep::select_pairs(const PairList& pl, std::size_t from) {

@@ -5,6 +5,7 @@
 // over blocks is each rank's partials of its blocks, gathered, added by everyone in block order:
 // the serial bits. The stepper calls these at the same points on every rank.
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "lsm/model/model.hpp"
@@ -26,6 +27,10 @@ class StepDistribution {
   // compute_forces(m, nl, time, false, true, half_step) for the owned particles, with every rank
   // holding the same topology, plate member forces and wall forces after it.
   virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) = 0;
+  // A whole force pass (an energy sample's, on every rank) retired the bonds `gone` (indices before
+  // the removal, ascending) from a list whose stamp was `stamp_before`.
+  virtual void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
+                             std::uint64_t stamp_before) = 0;
   // Every rank's owned positions, velocities and forces to every rank.
   virtual void sync_full_state(Model& m) = 0;
 };

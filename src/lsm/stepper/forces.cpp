@@ -358,7 +358,7 @@ void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_
 }
 
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
-                         double half_step) {
+                         double half_step, std::vector<std::size_t>* retired) {
   PairList& pairs = nl.pairs();
   body_forces(m);
   ForcePass out;
@@ -372,6 +372,7 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   if (want_energy) m.bonds.compact();  // the energy's sum blocks count live bonds
   out.potential = bond_forces(m, m.bonds, to_break, want_energy, breaking);
   retire_broken_bonds(m, pairs, to_break, half_step, out);
+  if (retired) *retired = to_break;
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
     const double dt_advance = breaking ? 2.0 * half_step : 0.0;
     dem_contact_forces(m, pairs, dt_advance, dem_pass);

@@ -685,9 +685,12 @@ void Simulation::step(bool want_energy) {
   // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
   // on every rank (the energy intervals only); the others evaluate the owned forces.
   if (dist_ && want_energy) sync_full_state();
+  const std::uint64_t bonds_before = model_.bonds.stamp;
   const ForcePass f = dist_ && !want_energy
                           ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
-                          : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h);
+                          : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
+                                           dist_ ? &retired_ : nullptr);
+  if (dist_ && want_energy) dist_->bonds_retired(model_.bonds, retired_, bonds_before);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
   accounts_.fracture += f.fracture;

@@ -108,16 +108,15 @@ void DistributedStep::select_bonds(const BondList& b) {
   ++selects_;
 }
 
-// The model removed the bonds `gone` (ascending, the old indices): this rank's selection drops
-// those it held and shifts the others' indices down by the removed bonds before them, in one
-// walk of its own bonds.
+// The model marked the bonds `gone` dead (ascending; slots stay where they are until a compaction,
+// after which the selection is redone): this rank's selection drops those it held, in one walk.
 void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, const BondList& b) {
   std::size_t g = 0, out = 0;
   for (std::size_t t = 0; t < bond_of_.size(); ++t) {
     const std::size_t q = bond_of_[t];
     while (g < gone.size() && gone[g] < q) ++g;
     if (g < gone.size() && gone[g] == q) continue;
-    bond_of_[out] = q - g;
+    bond_of_[out] = q;
     bonds_.i[out] = bonds_.i[t]; bonds_.j[out] = bonds_.j[t];
     bonds_.image_x[out] = bonds_.image_x[t]; bonds_.image_y[out] = bonds_.image_y[t];
     bonds_.r0[out] = bonds_.r0[t]; bonds_.k_class[out] = bonds_.k_class[t]; bonds_.r_cut[out] = bonds_.r_cut[t];
@@ -133,8 +132,8 @@ void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, co
 // Breaks of a whole pass: dropped from the selection as the force pass's own are (a selection of
 // another list, or none yet, is redone at the next pass).
 void DistributedStep::bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
-                                    std::uint64_t stamp_before) {
-  if (gone.empty() || bond_stamp_ != stamp_before) return;
+                                    std::uint64_t stamp_before, std::size_t slots_before) {
+  if (gone.empty() || bond_stamp_ != stamp_before || bonds.size() != slots_before) return;  // compacted
   drop_broken_bonds(gone, bonds);
 }
 
@@ -309,8 +308,12 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
       ++out.broken;
       gone_.push_back(q);
     }
-    m.bonds.remove_sorted(gone_);
-    drop_broken_bonds(gone_, m.bonds);
+    // Marked dead in place and compacted when a sixteenth is dead, as retire_broken_bonds does (the
+    // same list, slot for slot, as the serial run's: its checkpoints hold the dead slots).
+    const std::size_t slots = m.bonds.size();
+    for (const std::size_t q : gone_) m.bonds.kill(q);
+    if (m.bonds.dead() * 16 > m.bonds.size()) m.bonds.compact();
+    if (m.bonds.size() == slots) drop_broken_bonds(gone_, m.bonds);  // else reselected at the next pass
     select_pairs(pl, pairs_seen_);  // the broken bonds' contacts: their ends are in the halo already
   }
   const double t3 = MPI_Wtime();

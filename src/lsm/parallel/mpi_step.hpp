@@ -34,7 +34,8 @@ class DistributedStep final : public StepDistribution {
   double max(double v) override;
   ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) override;
   void sync_full_state(Model& m) override;
-  void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before) override;
+  void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
+                     std::size_t slots_before) override;
 
   // One line for rank 0's log (every rank must call it): the ranges, the bonds, pairs and ghosts
   // of each rank, the halo's bytes per step, and the wall clock of the pass's parts.

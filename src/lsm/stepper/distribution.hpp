@@ -27,10 +27,10 @@ class StepDistribution {
   // compute_forces(m, nl, time, false, true, half_step) for the owned particles, with every rank
   // holding the same topology, plate member forces and wall forces after it.
   virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) = 0;
-  // A whole force pass (an energy sample's, on every rank) retired the bonds `gone` (indices before
-  // the removal, ascending) from a list whose stamp was `stamp_before`.
+  // A whole force pass (an energy sample's, on every rank) marked the bonds `gone` dead (ascending)
+  // in a list whose stamp was `stamp_before` and that had `slots_before` slots (else compacted).
   virtual void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
-                             std::uint64_t stamp_before) = 0;
+                             std::uint64_t stamp_before, std::size_t slots_before) = 0;
   // Every rank's owned positions, velocities and forces to every rank.
   virtual void sync_full_state(Model& m) = 0;
 };

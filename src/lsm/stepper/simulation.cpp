@@ -686,11 +686,12 @@ void Simulation::step(bool want_energy) {
   // on every rank (the energy intervals only); the others evaluate the owned forces.
   if (dist_ && want_energy) sync_full_state();
   const std::uint64_t bonds_before = model_.bonds.stamp;
+  const std::size_t slots_before = model_.bonds.size();
   const ForcePass f = dist_ && !want_energy
                           ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
                           : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
                                            dist_ ? &retired_ : nullptr);
-  if (dist_ && want_energy) dist_->bonds_retired(model_.bonds, retired_, bonds_before);
+  if (dist_ && want_energy) dist_->bonds_retired(model_.bonds, retired_, bonds_before, slots_before);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
   accounts_.fracture += f.fracture;

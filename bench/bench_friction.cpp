@@ -32,7 +32,9 @@
 // steps (more if they take under a second, for a steady timing; the cost is compared per step). Reports particle-steps/s of each (wall and thread cpu time), their cost ratio, the share
 // of the friction run's time in the friction path (contact build + solve, phase_times().friction),
 // the sweeps per solve and the unconverged solves, and the contacts per particle (a particle pair
-// counts for both particles, a wall contact for its particle). The rest of the friction kick
+// counts for both particles, a wall contact for its particle), the friction path's parts per
+// step (thread cpu time: Simulation::friction_times()) and a hash of the end state (positions and
+// velocities: equal hashes, equal bits). The rest of the friction kick
 // (start velocities, contact memory, heat and work) is counted by the stepper as integration.
 //
 // --only friction|frictionless runs one of the two (for profiling: perf record -e cpu-clock -g).
@@ -225,6 +227,7 @@ struct RunResult {
   std::int64_t steps = 0;
   double wall = 0, cpu = 0;          // seconds over the timed steps
   lsm::PhaseTimes phases;            // over the timed steps
+  lsm::FrictionTimes ftimes;         // over the timed steps
   std::int64_t solves = 0, sweeps = 0, unconverged = 0;
   int sweeps_max = 0;                // over the whole run, warm-up included
   std::int64_t counts[lsm::contact_state_count] = {0, 0, 0, 0, 0};
@@ -265,6 +268,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   r.particles = sim.model().particles.size();
   const lsm::PhaseTimes ph0 = sim.phase_times();
   const lsm::FrictionTotals ft0 = sim.friction_totals();
+  const lsm::FrictionTimes fs0 = sim.friction_times();
   std::vector<double> step_seconds;
   const double c0 = thread_cpu_seconds();
   const auto t0 = clock::now();
@@ -299,6 +303,10 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   const lsm::PhaseTimes& ph = sim.phase_times();
   r.phases = {ph.forces - ph0.forces, ph.friction - ph0.friction, ph.neighbour - ph0.neighbour,
               ph.integration - ph0.integration};
+  const lsm::FrictionTimes& fs = sim.friction_times();
+  r.ftimes = {fs.build - fs0.build, fs.start - fs0.start, fs.sweeps - fs0.sweeps, fs.lines - fs0.lines,
+              fs.polish - fs0.polish, fs.classify - fs0.classify, fs.write_back - fs0.write_back,
+              fs.line_build - fs0.line_build};
   const lsm::FrictionTotals& ft = sim.friction_totals();
   r.solves = ft.solves - ft0.solves;
   r.sweeps = ft.sweeps - ft0.sweeps;
@@ -346,6 +354,13 @@ void report(const char* label, const RunResult& r) {
                 "%lld unconverged; %zu contacts in the last solve\n",
                 static_cast<long long>(r.solves), static_cast<double>(r.sweeps) / r.solves,
                 r.sweeps_max, static_cast<long long>(r.unconverged), r.solver_contacts);
+    const double ms = 1e3 / static_cast<double>(r.steps), sw = static_cast<double>(r.sweeps);
+    const lsm::FrictionTimes& f = r.ftimes;
+    std::printf("  friction ms/step     contact build %.2f, first pass %.2f, sweeps %.2f (%.2f per "
+                "sweep), line passes %.2f (line build %.2f), exact solves %.2f, classification %.2f, "
+                "write-back %.2f\n",
+                f.build * ms, f.start * ms, f.sweeps * ms, sw > 0 ? 1e3 * f.sweeps / sw : 0.0,
+                f.lines * ms, f.line_build * ms, f.polish * ms, f.classify * ms, f.write_back * ms);
     std::printf("  contact-kicks        ");
     for (int s = 0; s < lsm::contact_state_count; ++s)
       std::printf("%s %.3g%%%s", lsm::contact_state_names[s], 100.0 * r.counts[s] / kicks,

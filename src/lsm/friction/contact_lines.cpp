@@ -1,6 +1,8 @@
 #include "lsm/friction/contact_lines.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 namespace lsm {
 
@@ -8,10 +10,33 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
                          const double* ty, double straight, std::size_t min_length) {
   Index np = 0;
   for (std::size_t c = 0; c < n; ++c) np = std::max({np, i[c] + 1, j[c] + 1});
+  auto ends = [&](std::size_t c) {
+    return static_cast<std::uint64_t>(static_cast<std::uint32_t>(i[c])) << 32 |
+           static_cast<std::uint32_t>(j[c]);
+  };
+  auto joins = [&](std::size_t c) { return i[c] >= 0; };  // i < 0: a wall
+  // The same contacts, each tangent turned since the continuations were last decided by less
+  // than they can tell apart (a cosine between two unit vectors moves by at most the sum of
+  // their moves): every continuation stands, and with it every line.
+  bool same_ends = built && last_ends.size() == n && straight == last_straight &&
+                   min_length == last_min_length;
+  for (std::size_t c = 0; same_ends && c < n; ++c) same_ends = last_ends[c] == ends(c);
+  if (same_ends) {
+    turned.assign(static_cast<std::size_t>(np), 0.0);
+    for (std::size_t c = 0; c < n; ++c) {
+      if (!joins(c)) continue;
+      const double dx = tx[c] - decided_tx[c], dy = ty[c] - decided_ty[c];
+      const double d = std::sqrt(dx * dx + dy * dy);
+      turned[i[c]] = std::max(turned[i[c]], d);
+      turned[j[c]] = std::max(turned[j[c]], d);
+    }
+    bool stand = true;
+    for (Index p = 0; p < np && stand; ++p) stand = turned[p] + 1e-12 < margin[p];
+    if (stand) return;
+  }
   // Each particle's particle-pair contacts (counting sort), with the direction from the particle
   // to the other one: -e from j, +e from i, e = (ty, -tx).
   first.assign(static_cast<std::size_t>(np) + 1, 0);
-  auto joins = [&](std::size_t c) { return i[c] >= 0; };  // i < 0: a wall
   for (std::size_t c = 0; c < n; ++c)
     if (joins(c)) { ++first[i[c] + 1]; ++first[j[c] + 1]; }
   for (Index p = 0; p < np; ++p) first[p + 1] += first[p];
@@ -32,16 +57,30 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
   auto far = [&](std::int32_t c, Index p) { return j[c] == p ? i[c] : j[c]; };
   auto side = [&](std::int32_t c, Index p) { return j[c] == p ? 1 : 0; };
   // The straightest continuation of each member at its particle (as a member slot, -1 for none).
+  // margin[p]: how far p's tangents may turn before a continuation there could change: a
+  // quarter of the gap between the two lowest cosines (each moves by up to twice the turn) and
+  // half the gap to the threshold.
   best.assign(total, -1);
+  margin.assign(static_cast<std::size_t>(np), std::numeric_limits<double>::infinity());
   for (Index p = 0; p < np; ++p)
     for (std::int32_t a = first[p]; a < first[p + 1]; ++a) {
       double lowest = -straight;
+      double m1 = std::numeric_limits<double>::infinity(), m2 = m1;
       for (std::int32_t b = first[p]; b < first[p + 1]; ++b) {
         if (b == a || other[b] == other[a]) continue;  // same pair twice
         const double cosine = out_x[a] * out_x[b] + out_y[a] * out_y[b];
         if (cosine < lowest) { lowest = cosine; best[a] = b; }
+        if (cosine < m1) { m2 = m1; m1 = cosine; }
+        else if (cosine < m2) m2 = cosine;
       }
+      const double room = best[a] >= 0 ? std::min(0.25 * (m2 - m1), 0.5 * (-straight - m1))
+                                       : 0.5 * (m1 + straight);
+      margin[p] = std::min(margin[p], room);
     }
+  decided_tx.assign(tx, tx + n);
+  decided_ty.assign(ty, ty + n);
+  last_straight = straight;
+  last_min_length = min_length;
   // link[2c + side]: the contact continuing c through its i (side 0) or j (side 1) particle.
   link.assign(2 * n, -1);
   for (Index p = 0; p < np; ++p)
@@ -56,17 +95,12 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
   // The lines are a function of the links and the contacts' ends alone: when neither changed
   // since the last build (the same contacts, bent by less than decides a continuation), they
   // stand. The walk below chases the links across the contact order, a cache miss per step.
-  bool same = built && last_link.size() == link.size() && last_ends.size() == n;
-  for (std::size_t c = 0; same && c < n; ++c)
-    same = last_ends[c] == (static_cast<std::uint64_t>(static_cast<std::uint32_t>(i[c])) << 32 |
-                            static_cast<std::uint32_t>(j[c]));
-  if (same) same = std::equal(link.begin(), link.end(), last_link.begin());
-  if (same) return;
+  if (same_ends && last_link.size() == link.size() &&
+      std::equal(link.begin(), link.end(), last_link.begin()))
+    return;
   last_link.assign(link.begin(), link.end());
   last_ends.resize(n);
-  for (std::size_t c = 0; c < n; ++c)
-    last_ends[c] = static_cast<std::uint64_t>(static_cast<std::uint32_t>(i[c])) << 32 |
-                   static_cast<std::uint32_t>(j[c]);
+  for (std::size_t c = 0; c < n; ++c) last_ends[c] = ends(c);
   built = true;
   start.clear();
   order.clear();

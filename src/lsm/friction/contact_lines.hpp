@@ -33,9 +33,14 @@ struct ContactLines {
  private:
   // Scratch kept between builds, so that a build allocates nothing once sizes settle.
   std::vector<std::int32_t> first, members, other, best, link, stamp;
-  // The links and the contacts' ends (i, j) of the last build, whose lines stand while they do.
+  // The links and the contacts' ends (i, j) of the last build, whose lines stand while they do;
+  // the tangents the continuations were decided on, and per particle how far they may turn
+  // before one could change (build).
   std::vector<std::int32_t> last_link;
   std::vector<std::uint64_t> last_ends;
+  std::vector<double> decided_tx, decided_ty, margin, turned;
+  double last_straight = 0;
+  std::size_t last_min_length = 0;
   bool built = false;
   std::vector<double> out_x, out_y;
   std::vector<std::uint8_t> seen;

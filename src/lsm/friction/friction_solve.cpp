@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <ctime>
 #include <cmath>
 
 namespace lsm {
@@ -29,83 +30,91 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
 
 namespace {
 
+// Thread cpu time, for the parts' times (the solve runs on one thread; on a shared machine the
+// wall time also counts the turns the core gave to others).
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+double since(double t0) { return cpu_now() - t0; }
+
 constexpr double at_bound = 1.0 - 1e-12;  // relative closeness that counts as reaching a bound
 
 struct Solver {
   FrictionContacts& c;
-  double* vx;
-  double* vy;
-  const double* mob;
-  std::vector<double>& w;     // W_cc, the contact's own mobility
-  std::vector<double>& hold;  // bound of the holding force: mu_s N, or mu_d N once it gave way
+  const double* mob;          // the caller's mobility (the same values as body[p].mob)
+  ContactHot* hot;            // the contacts' working copy (FrictionContacts::scratch_hot)
+  BodyHot* body;              // the particles' velocities and mobility during the solve
+  double* force;              // c.force
   std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
 
-  Solver(FrictionContacts& contacts, double* v_x, double* v_y, const double* mobility)
-      : c(contacts), vx(v_x), vy(v_y), mob(mobility), w(contacts.scratch_w),
-        hold(contacts.scratch_hold) {
-    w.resize(contacts.size());
-    hold.resize(contacts.size());
-  }
+  Solver(FrictionContacts& contacts, const double* mobility)
+      : c(contacts), mob(mobility), hot(contacts.scratch_hot.data()),
+        body(contacts.scratch_body.data()), force(contacts.force.data()) {}
 
+  // W_kk, the contact's own mobility.
+  double w(std::size_t k) const {
+    const ContactHot& h = hot[k];
+    return body[h.b].mob + (h.a != no_particle ? body[h.a].mob : 0.0);
+  }
   double rel_u(std::size_t k) const {
-    const Index a = c.i[k], b = c.j[k];
-    double u = vx[b] * c.tx[k] + vy[b] * c.ty[k] - c.other_u[k];
-    if (a != no_particle) u -= vx[a] * c.tx[k] + vy[a] * c.ty[k];
+    const ContactHot& h = hot[k];
+    const BodyHot& B = body[h.b];
+    double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
+    if (h.a != no_particle) u -= body[h.a].vx * h.tx + body[h.a].vy * h.ty;
     return u;
   }
   void apply(std::size_t k, double df) {
-    const Index a = c.i[k], b = c.j[k];
-    vx[b] += mob[b] * df * c.tx[k];
-    vy[b] += mob[b] * df * c.ty[k];
-    if (a != no_particle) {
-      vx[a] -= mob[a] * df * c.tx[k];
-      vy[a] -= mob[a] * df * c.ty[k];
+    const ContactHot& h = hot[k];
+    BodyHot& B = body[h.b];
+    B.vx += B.mob * df * h.tx;
+    B.vy += B.mob * df * h.ty;
+    if (h.a != no_particle) {
+      BodyHot& A = body[h.a];
+      A.vx -= A.mob * df * h.tx;
+      A.vy -= A.mob * df * h.ty;
     }
   }
 
   // Instant (fraction of the kick) at which a slipping contact stops under dynamic friction, given
   // u_excl, its end velocity without its own force; 1 if it keeps slipping through the kick.
-  double stop_fraction(std::size_t k, double u_excl) const {
-    const int s = c.prior[k];
-    const double dyn = c.mu_d[k] * c.normal[k];
-    const double line_end = u_excl - w[k] * dyn * s;
+  static double stop_fraction(const ContactHot& h, double wk, double u_excl) {
+    const int s = h.prior;
+    const double line_end = u_excl - wk * h.dyn * s;
     if (s * line_end >= 0) return 1.0;
-    const double us = c.u_start[k];
+    const double us = h.u_start;
     return s * us > 0 ? us / (us - line_end) : 0.0;
   }
 
-  // The force box of contact k given the others: [f0 - span, f0 + span].
+  // The force box of a contact given the others: [f0 - span, f0 + span].
+  static void box(const ContactHot& h, double wk, double u_excl, double& f0, double& span,
+                  double& theta) {
+    const int s = h.prior;
+    if (s == 0) { theta = 0; f0 = 0; span = h.hold; return; }
+    theta = stop_fraction(h, wk, u_excl);
+    f0 = -theta * h.dyn * s;             // dynamic friction until the stop instant
+    span = (1.0 - theta) * h.hold;       // holding (or reversed slip) after it
+  }
   void box(std::size_t k, double u_excl, double& f0, double& span, double& theta) const {
-    const int s = c.prior[k];
-    if (s == 0) { theta = 0; f0 = 0; span = hold[k]; return; }
-    theta = stop_fraction(k, u_excl);
-    const double dyn = c.mu_d[k] * c.normal[k];
-    f0 = -theta * dyn * s;             // dynamic friction until the stop instant
-    span = (1.0 - theta) * hold[k];    // holding (or reversed slip) after it
+    box(hot[k], w(k), u_excl, f0, span, theta);
   }
 
-  double local_force(std::size_t k, double u_excl) const {
+  static double local_force(const ContactHot& h, double wk, double u_excl) {
     double f0, span, theta;
-    box(k, u_excl, f0, span, theta);
-    return std::clamp(-u_excl / w[k], f0 - span, f0 + span);
+    box(h, wk, u_excl, f0, span, theta);
+    return std::clamp(-u_excl / wk, f0 - span, f0 + span);
   }
+  double local_force(std::size_t k, double u_excl) const { return local_force(hot[k], w(k), u_excl); }
 
   // Gauss-Seidel sweeps in contact order until no velocity changes by more than the tolerance.
-  // The arrays are read through local pointers: stores to the velocities cannot then make the
-  // compiler reload them for every contact. The arithmetic is that of rel_u, local_force, apply.
+  // A contact's fields are one cache line (ContactHot), its particles' half a line each
+  // (BodyHot); the arithmetic is that of rel_u, local_force, apply.
   bool sweeps(int count, const FrictionParams& p, FrictionStats& st) {
     const std::size_t n = c.size();
-    const Index* __restrict ci = c.i.data();
-    const Index* __restrict cj = c.j.data();
-    const double* __restrict tx = c.tx.data();
-    const double* __restrict ty = c.ty.data();
-    const double* __restrict ou = c.other_u.data();
-    const double* __restrict ww = w.data();
-    const double* __restrict hd = hold.data();
-    const std::int8_t* __restrict pr = c.prior.data();
-    double* __restrict force = c.force.data();
-    double* __restrict ux = vx;
-    double* __restrict uy = vy;
+    const ContactHot* __restrict hc = hot;
+    BodyHot* __restrict bd = body;
+    double* __restrict fc = force;
     // Lines whose contacts moved get the next line pass but the first (a slow mode moves by little
     // per sweep, so any change counts; lines already at rest are skipped).
     const bool mark = p.line_solves && line_turn > 0;
@@ -114,24 +123,31 @@ struct Solver {
     for (int it = 0; it < count; ++it) {
       double change = 0;
       for (std::size_t k = 0; k < n; ++k) {
-        const double wk = ww[k];
+        const ContactHot& h = hc[k];
+        const Index a = h.a;
+        BodyHot& B = bd[h.b];
+        double wk = B.mob;
+        double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
+        if (a != no_particle) {
+          wk = B.mob + bd[a].mob;
+          u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
+        }
         if (wk <= 0) continue;
-        const Index a = ci[k], b = cj[k];
-        double u = ux[b] * tx[k] + uy[b] * ty[k] - ou[k];
-        if (a != no_particle) u -= ux[a] * tx[k] + uy[a] * ty[k];
-        const double u_excl = u - wk * force[k];
+        const double fk = fc[k];
+        const double u_excl = u - wk * fk;
         double f;
-        if (pr[k] == 0) f = std::clamp(-u_excl / wk, -hd[k], hd[k]);
-        else f = local_force(k, u_excl);
-        const double df = f - force[k];
+        if (h.prior == 0) f = std::clamp(-u_excl / wk, -h.hold, h.hold);
+        else f = local_force(h, wk, u_excl);
+        const double df = f - fk;
         if (df != 0) {
-          ux[b] += mob[b] * df * tx[k];
-          uy[b] += mob[b] * df * ty[k];
+          B.vx += B.mob * df * h.tx;
+          B.vy += B.mob * df * h.ty;
           if (a != no_particle) {
-            ux[a] -= mob[a] * df * tx[k];
-            uy[a] -= mob[a] * df * ty[k];
+            BodyHot& A = bd[a];
+            A.vx -= A.mob * df * h.tx;
+            A.vy -= A.mob * df * h.ty;
           }
-          force[k] = f;
+          fc[k] = f;
           const double moved = std::abs(df) * wk;
           change = std::max(change, moved);
           if (mark && line_of[k] >= 0) dirty[line_of[k]] = 1;
@@ -140,7 +156,11 @@ struct Solver {
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
-      if (p.line_solves) line_pass();
+      if (p.line_solves) {
+        const auto t0 = cpu_now();
+        line_pass(st);
+        st.seconds_lines += since(t0);
+      }
     }
     return false;
   }
@@ -148,7 +168,7 @@ struct Solver {
   // A contact the line solves may move: held before the kick, strictly inside its bound (its
   // local rule is then u = 0, a linear equation).
   bool line_free(std::int32_t k) const {
-    return c.prior[k] == 0 && w[k] > 0 && std::abs(c.force[k]) < at_bound * hold[k];
+    return hot[k].prior == 0 && std::abs(force[k]) < at_bound * hot[k].hold && w(k) > 0;
   }
 
   // Line Gauss-Seidel: along every line that the last sweep moved, each run of free contacts is
@@ -157,10 +177,12 @@ struct Solver {
   // meets its bound, which then splits the run, and the parts are solved again. Each step
   // minimises Phi over its run, so, like the sweeps, it only lowers Phi; the sweeps after it
   // judge convergence.
-  void line_pass() {
+  void line_pass(FrictionStats& st) {
     ContactLines& L = c.lines;
     if (!c.lines_built) {  // first line pass on this set of contacts
+      const double t0 = cpu_now();
       L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
+      st.seconds_line_build += since(t0);
       c.lines_built = true;
       c.scratch_segment.resize(L.longest);
       c.scratch_couple.resize(L.longest);
@@ -172,6 +194,9 @@ struct Solver {
     const std::uint32_t turn = line_turn++;
     std::int32_t* seg = c.scratch_segment.data();
     double* cp = c.scratch_couple.data();
+    const std::int32_t* order = L.order.data();
+    const auto total = static_cast<std::int32_t>(L.order.size());
+    constexpr std::int32_t ahead = 8;
     for (std::size_t l = 0; l < L.count(); ++l) {
       if (!dirty[l]) continue;
       dirty[l] = 0;
@@ -183,7 +208,7 @@ struct Solver {
       bool all_free = ring;
       if (ring)
         for (std::int32_t q = 0; q < m && all_free; ++q)
-          if (!line_free(L.order[b + q])) { z = q; all_free = false; }
+          if (!line_free(order[b + q])) { z = q; all_free = false; }
       if (all_free) z = static_cast<std::int32_t>(turn % static_cast<std::uint32_t>(m));
       std::int32_t len = 0;
       auto flush = [&] {
@@ -191,17 +216,28 @@ struct Solver {
         len = 0;
       };
       const std::int32_t first = ring ? 1 : 0;  // a ring's scan starts after z, which ends it
-      for (std::int32_t s = first; s < m; ++s) {
-        const std::int32_t q = b + (z + s) % m;
-        const std::int32_t k = L.order[q];
+      std::int32_t pos = z + first >= m ? z + first - m : z + first;  // (z + s) mod m
+      for (std::int32_t s = first; s < m; ++s, pos = pos + 1 == m ? 0 : pos + 1) {
+        const std::int32_t q = b + pos;
+        // The lines visit the contacts out of their order: fetch ahead, the contact two
+        // distances ahead and the particles of the one a distance ahead (whose ends have come).
+        if (q + 2 * ahead < total) {
+          __builtin_prefetch(hot + order[q + 2 * ahead]);
+          __builtin_prefetch(force + order[q + 2 * ahead]);
+          const ContactHot& hn = hot[order[q + ahead]];
+          __builtin_prefetch(body + hn.b);
+          if (hn.a != no_particle) __builtin_prefetch(body + hn.a);
+        }
+        const std::int32_t k = order[q];
         if (!line_free(k)) { flush(); continue; }
         seg[len] = k;
         // W to the next contact of the line, through their shared particle (unused for the last)
         if (s + 1 < m || ring) {
-          const std::int32_t d = L.order[b + (z + s + 1) % m];
+          const std::int32_t d = order[b + (pos + 1 == m ? 0 : pos + 1)];
           const Index p = L.through[q];
-          const double sk = c.j[k] == p ? 1.0 : -1.0, sd = c.j[d] == p ? 1.0 : -1.0;
-          cp[len] = sk * sd * mob[p] * (c.tx[k] * c.tx[d] + c.ty[k] * c.ty[d]);
+          const ContactHot &hk = hot[k], &hd = hot[d];
+          const double sk = hk.b == p ? 1.0 : -1.0, sd = hd.b == p ? 1.0 : -1.0;
+          cp[len] = sk * sd * body[p].mob * (hk.tx * hd.tx + hk.ty * hd.ty);
         }
         ++len;
       }
@@ -218,7 +254,7 @@ struct Solver {
     for (std::int32_t t = 0; t < len; ++t) {
       const std::int32_t k = seg[t];
       const double lower = t > 0 ? cp[t - 1] : 0.0;
-      const double denom = w[k] - lower * prev_c;
+      const double denom = w(static_cast<std::size_t>(k)) - lower * prev_c;
       if (!(denom > 0)) return;  // not positive definite by round-off: leave it to the sweeps
       prev_c = t + 1 < len ? cp[t] / denom : 0.0;
       prev_d = (-rel_u(static_cast<std::size_t>(k)) - lower * prev_d) / denom;
@@ -230,7 +266,7 @@ struct Solver {
     std::int32_t block = -1;
     for (std::int32_t t = 0; t < len; ++t) {
       const std::int32_t k = seg[t];
-      const double f = c.force[k], nf = f + dd[t], H = hold[k];
+      const double f = force[k], nf = f + dd[t], H = hot[k].hold;
       if (nf > H && dd[t] > 0 && (H - f) < alpha * dd[t]) { alpha = (H - f) / dd[t]; block = t; }
       if (nf < -H && dd[t] < 0 && (-H - f) > alpha * dd[t]) { alpha = (-H - f) / dd[t]; block = t; }
     }
@@ -238,10 +274,10 @@ struct Solver {
     for (std::int32_t t = 0; t < len; ++t) {
       const std::int32_t k = seg[t];
       double step = alpha * dd[t];
-      if (t == block) step = (dd[t] > 0 ? hold[k] : -hold[k]) - c.force[k];
+      if (t == block) step = (dd[t] > 0 ? hot[k].hold : -hot[k].hold) - force[k];
       if (step != 0) {
         apply(static_cast<std::size_t>(k), step);
-        c.force[k] += step;
+        force[k] += step;
       }
     }
     if (block < 0 || depth >= 3) return;
@@ -278,11 +314,12 @@ struct Solver {
     bool open;      // hi is an asymptote of the curved part, not a bound
   };
   Limits limits(std::size_t k) const {
-    const double H = hold[k];
-    if (c.prior[k] == 0) return {-H, H, H, false};
-    const double d = c.mu_d[k] * c.normal[k], U = c.prior[k] * c.u_start[k];
+    const ContactHot& h = hot[k];
+    const double H = h.hold;
+    if (h.prior == 0) return {-H, H, H, false};
+    const double d = h.dyn, U = h.prior * h.u_start, wk = w(k);
     // A curved part narrower than the round-off of the forces is a bound.
-    if (U > 0 && U / w[k] > 1e-15 * (H + d)) return {-d, H, H - U / w[k], true};
+    if (U > 0 && U / wk > 1e-15 * (H + d)) return {-d, H, H - U / wk, true};
     return {-d, H, H, false};
   }
   static int dir(std::int8_t prior) { return prior == 0 ? 1 : prior; }
@@ -290,10 +327,11 @@ struct Solver {
   void curve(std::size_t k, const Limits& l, double x, double& d1, double& d2) const {
     d1 = d2 = 0;
     if (!l.open || x <= l.c) return;
-    const double d = c.mu_d[k] * c.normal[k], U = c.prior[k] * c.u_start[k], H = hold[k];
+    const ContactHot& h = hot[k];
+    const double d = h.dyn, U = h.prior * h.u_start, H = h.hold, wk = w(k);
     const double r = U / (H - x);
-    d1 = (x + d) * (r - w[k]);
-    d2 = r * (H + d) / (H - x) - w[k];
+    d1 = (x + d) * (r - wk);
+    d2 = r * (H + d) / (H - x) - wk;
   }
 
   // W over all contacts of the kick, built on the first exact solve. Rows of contacts that are not
@@ -310,7 +348,7 @@ struct Solver {
     // W_cd = sum over shared particles of sign_c sign_d mobility (t_c . t_d).
     std::vector<std::vector<std::pair<int, double>>> members(static_cast<std::size_t>(np));
     for (std::size_t k = 0; k < n; ++k) {
-      if (w[k] <= 0) continue;
+      if (w(k) <= 0) continue;
       if (mob[c.j[k]] > 0) members[c.j[k]].push_back({static_cast<int>(k), 1.0});
       if (c.i[k] != no_particle && mob[c.i[k]] > 0) members[c.i[k]].push_back({static_cast<int>(k), -1.0});
     }
@@ -457,12 +495,13 @@ struct Solver {
     std::size_t nfree = 0;
     double diag = 0;
     for (std::size_t k = 0; k < n; ++k) {
-      if (w[k] <= 0) continue;
+      const double wk = w(k);
+      if (wk <= 0) continue;
       const Limits l = limits(k);
       if (!(l.hi > l.lo)) continue;
-      diag = std::max(diag, w[k]);
-      const int s = dir(c.prior[k]);
-      const double x = s * c.force[k], near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
+      diag = std::max(diag, wk);
+      const int s = dir(hot[k].prior);
+      const double x = s * force[k], near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
       double x_new = x;
       if (x <= l.lo + near) {
         role[k] = -1;
@@ -476,8 +515,8 @@ struct Solver {
         if (l.open && x >= l.hi) x_new = 0.5 * (l.c + l.hi);  // on the asymptote by round-off
       }
       if (x_new != x) {
-        apply(k, s * x_new - c.force[k]);
-        c.force[k] = s * x_new;
+        apply(k, s * x_new - force[k]);
+        force[k] = s * x_new;
       }
     }
     if (nfree > p.polish_max) return false;
@@ -501,9 +540,9 @@ struct Solver {
         rhs[k] = 0;
         d2[k] = 0;
         if (role[k] != 0) continue;
-        const int s = dir(c.prior[k]);
+        const int s = dir(hot[k].prior);
         double d1;
-        curve(k, limits(k), s * c.force[k], d1, d2[k]);
+        curve(k, limits(k), s * force[k], d1, d2[k]);
         const double g = rel_u(k) + s * d1;
         rhs[k] = -g;
         gmax = std::max(gmax, std::abs(g));
@@ -521,7 +560,7 @@ struct Solver {
         bool freed = false;
         for (std::size_t k = 0; k < n; ++k) {
           if (role[k] != -1 && role[k] != 1) continue;
-          const double pull = role[k] * dir(c.prior[k]) * rel_u(k);  // -dPhi/dx, inwards
+          const double pull = role[k] * dir(hot[k].prior) * rel_u(k);  // -dPhi/dx, inwards
           if (pull > target) {
             role[k] = 0;
             freed = true;
@@ -538,8 +577,8 @@ struct Solver {
       for (std::size_t k = 0; k < n; ++k) {
         if (role[k] != 0) continue;
         const Limits l = limits(k);
-        const int s = dir(c.prior[k]);
-        const double x = s * c.force[k], dx = s * df[k];
+        const int s = dir(hot[k].prior);
+        const double x = s * force[k], dx = s * df[k];
         if (dx < 0 && x <= l.lo) { role[k] = -1; rebound = true; }
         if (dx > 0 && !l.open && x >= l.hi) { role[k] = 1; rebound = true; }
       }
@@ -552,8 +591,8 @@ struct Solver {
       for (std::size_t k = 0; k < n; ++k) {
         if (role[k] != 0 || df[k] == 0) continue;
         const Limits l = limits(k);
-        const int s = dir(c.prior[k]);
-        const double x = s * c.force[k], dx = s * df[k];
+        const int s = dir(hot[k].prior);
+        const double x = s * force[k], dx = s * df[k];
         if (dx < 0 && x + alpha * dx < l.lo) { alpha = (l.lo - x) / dx; block = k; side = -1; bend = n; }
         if (dx > 0 && !l.open && x + alpha * dx > l.hi) { alpha = (l.hi - x) / dx; block = k; side = 1; bend = n; }
         if (dx > 0 && l.open) {
@@ -568,25 +607,26 @@ struct Solver {
         double step = alpha * df[k];
         if (k == block) {  // exactly onto the bound
           const Limits l = limits(k);
-          step = dir(c.prior[k]) * (side < 0 ? l.lo : l.hi) - c.force[k];
+          step = dir(hot[k].prior) * (side < 0 ? l.lo : l.hi) - force[k];
           role[k] = static_cast<std::int8_t>(side);
         }
         if (k == bend) {  // just into the curved part, which the next step then sees
           const Limits l = limits(k);
-          step = dir(c.prior[k]) * std::nextafter(l.c, l.hi) - c.force[k];
+          step = dir(hot[k].prior) * std::nextafter(l.c, l.hi) - force[k];
         }
         if (step != 0) {
           apply(k, step);
-          c.force[k] += step;
+          force[k] += step;
         }
       }
     }
     if (!done) return false;
     worst = 0;
     for (std::size_t k = 0; k < n; ++k) {
-      if (w[k] <= 0) continue;
-      const double u_excl = rel_u(k) - w[k] * c.force[k];
-      worst = std::max(worst, std::abs(local_force(k, u_excl) - c.force[k]) * w[k]);
+      const double wk = w(k);
+      if (wk <= 0) continue;
+      const double u_excl = rel_u(k) - wk * force[k];
+      worst = std::max(worst, std::abs(local_force(k, u_excl) - force[k]) * wk);
     }
     return worst <= p.tolerance;
   }
@@ -595,16 +635,18 @@ struct Solver {
   bool release_at_static_limit() {
     bool changed = false;
     for (std::size_t k = 0; k < c.size(); ++k) {
-      if (w[k] <= 0 || c.mu_s[k] <= c.mu_d[k]) continue;
+      if (c.mu_s[k] <= c.mu_d[k]) continue;
+      const double wk = w(k);
+      if (wk <= 0) continue;
       const double stat = c.mu_s[k] * c.normal[k];
-      if (hold[k] != stat || stat <= 0) continue;
+      if (hot[k].hold != stat || stat <= 0) continue;
       // Judged on the holding force it would need, not on its clamped force: near theta = 1 the
       // box is narrow and its edge moves by round-off between sweeps.
       double f0, span, theta;
-      const double u_excl = rel_u(k) - w[k] * c.force[k];
+      const double u_excl = rel_u(k) - wk * force[k];
       box(k, u_excl, f0, span, theta);
-      if (span > 0 && std::abs(-u_excl / w[k] - f0) >= at_bound * span) {
-        hold[k] = c.mu_d[k] * c.normal[k];
+      if (span > 0 && std::abs(-u_excl / wk - f0) >= at_bound * span) {
+        hot[k].hold = hot[k].dyn;
         changed = true;
       }
     }
@@ -619,20 +661,9 @@ struct Solver {
     // compiler would reload every array after each one. The arithmetic is that of rel_u,
     // local_force and stop_fraction.
     const std::size_t n = c.size();
-    const Index* __restrict ci = c.i.data();
-    const Index* __restrict cj = c.j.data();
-    const double* __restrict tx = c.tx.data();
-    const double* __restrict ty = c.ty.data();
-    const double* __restrict ou = c.other_u.data();
-    const double* __restrict ww = w.data();
-    const double* __restrict hd = hold.data();
-    const double* __restrict mud = c.mu_d.data();
-    const double* __restrict nrm = c.normal.data();
-    const double* __restrict ust = c.u_start.data();
-    const std::int8_t* __restrict pr = c.prior.data();
-    const double* __restrict ux = vx;
-    const double* __restrict uy = vy;
-    double* __restrict force = c.force.data();
+    const ContactHot* __restrict hc = hot;
+    const BodyHot* __restrict bd = body;
+    double* __restrict fc = force;
     double* __restrict u_end = c.u_end.data();
     double* __restrict heat_out = c.heat.data();
     ContactState* __restrict state_out = c.state.data();
@@ -640,18 +671,24 @@ struct Solver {
     std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
     double worst = 0;
     for (std::size_t k = 0; k < n; ++k) {
-      const Index a = ci[k], b = cj[k];
-      double u = ux[b] * tx[k] + uy[b] * ty[k] - ou[k];
-      if (a != no_particle) u -= ux[a] * tx[k] + uy[a] * ty[k];
-      const double f = force[k], dyn = mud[k] * nrm[k], wk = ww[k], H = hd[k];
-      const int s = pr[k];
+      const ContactHot& hk = hc[k];
+      const Index a = hk.a;
+      const BodyHot& B = bd[hk.b];
+      double wk = B.mob;
+      double u = B.vx * hk.tx + B.vy * hk.ty - hk.other_u;
+      if (a != no_particle) {
+        wk = B.mob + bd[a].mob;
+        u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
+      }
+      const double f = fc[k], dyn = hk.dyn, H = hk.hold;
+      const int s = hk.prior;
       u_end[k] = u;
       ContactState state;
       double heat = 0;
       std::int8_t next;
       if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
         const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
-        force[k] = fd;
+        fc[k] = fd;
         state = u == 0 ? ContactState::stick : ContactState::slip;
         heat = h * dyn * std::abs(u);
         next = static_cast<std::int8_t>(u > 0 ? 1 : (u < 0 ? -1 : 0));
@@ -671,10 +708,11 @@ struct Solver {
         // stop_fraction: where the line of u under dynamic friction crosses zero
         const double line_end = u_excl - wk * dyn * s;
         double theta = 1.0;
-        if (s * line_end < 0) theta = s * ust[k] > 0 ? ust[k] / (ust[k] - line_end) : 0.0;
+        const double ust = hk.u_start;
+        if (s * line_end < 0) theta = s * ust > 0 ? ust / (ust - line_end) : 0.0;
         const double f0 = -theta * dyn * s, span = (1.0 - theta) * H;
         worst = std::max(worst, std::abs(std::clamp(-u_excl / wk, f0 - span, f0 + span) - f) * wk);
-        const double us = std::max(0.0, s * ust[k]);
+        const double us = std::max(0.0, s * ust);
         if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
           state = ContactState::slip;
           heat = 0.5 * h * dyn * (us + std::max(0.0, s * u));
@@ -705,7 +743,7 @@ struct Solver {
 
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
                              double h, const FrictionParams& params, const double* start_vx,
-                             const double* start_vy) {
+                             const double* start_vy, std::size_t particles) {
   FrictionStats st;
   const std::size_t n = c.size();
   c.state.resize(n);
@@ -713,12 +751,20 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.heat.resize(n);
   c.u_end.resize(n);
   if (n == 0) return st;
-  Solver s(c, vx, vy, mobility);
+  auto t_part = cpu_now();
+  std::size_t np = particles;
+  if (np == 0)
+    for (std::size_t k = 0; k < n; ++k)
+      np = std::max({np, static_cast<std::size_t>(c.i[k] + 1), static_cast<std::size_t>(c.j[k] + 1)});
+  c.scratch_hot.resize(n);
+  c.scratch_body.resize(np);
+  for (std::size_t q = 0; q < np; ++q) c.scratch_body[q] = {vx[q], vy[q], mobility[q], 0.0};
+  Solver s(c, mobility);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {
-    // One pass: start velocity and prior (when asked), W_cc, the holding bound and the warm
-    // start, through local restrict pointers (the velocity stores would make the compiler reload
-    // every array). The arithmetic is that of rel_u and apply.
+    // One pass: start velocity and prior (when asked), the working copy of each contact and the
+    // warm start, through local restrict pointers (the velocity stores would make the compiler
+    // reload every array). The arithmetic is that of rel_u and apply.
     const Index* __restrict ci = c.i.data();
     const Index* __restrict cj = c.j.data();
     const double* __restrict tx = c.tx.data();
@@ -731,11 +777,8 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     std::int8_t* __restrict pr = c.prior.data();
     double* __restrict ust = c.u_start.data();
     double* __restrict force = c.force.data();
-    double* __restrict ww = s.w.data();
-    double* __restrict hd = s.hold.data();
-    double* __restrict ux = vx;
-    double* __restrict uy = vy;
-    const double* __restrict mob = mobility;
+    ContactHot* __restrict hc = s.hot;
+    BodyHot* __restrict bd = s.body;
     for (std::size_t k = 0; k < n; ++k) {
       const Index a = ci[k], b = cj[k];
       if (start_vx) {
@@ -748,23 +791,27 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
         pr[k] = prior;
       }
       may_release = may_release || ms[k] > md[k];
-      const double wk = mob[b] + (a != no_particle ? mob[a] : 0.0);
-      ww[k] = wk;
-      hd[k] = ms[k] * nrm[k];
+      BodyHot& B = bd[b];
+      const double wk = B.mob + (a != no_particle ? bd[a].mob : 0.0);
+      const double t_x = tx[k], t_y = ty[k];
+      hc[k] = ContactHot{a, b, t_x, t_y, ms[k] * nrm[k], ou[k], md[k] * nrm[k], ust[k], pr[k]};
       // Warm start: last kick's force, inside the widest box this kick can have.
       const double wmax = std::max(ms[k], md[k]) * nrm[k];
       const double f = wk > 0 ? std::clamp(force[k], -wmax, wmax) : 0.0;
       force[k] = f;
       if (f != 0) {
-        ux[b] += mob[b] * f * tx[k];
-        uy[b] += mob[b] * f * ty[k];
+        B.vx += B.mob * f * t_x;
+        B.vy += B.mob * f * t_y;
         if (a != no_particle) {
-          ux[a] -= mob[a] * f * tx[k];
-          uy[a] -= mob[a] * f * ty[k];
+          BodyHot& A = bd[a];
+          A.vx -= A.mob * f * t_x;
+          A.vy -= A.mob * f * t_y;
         }
       }
     }
   }
+  st.seconds_start = since(t_part);
+  t_part = cpu_now();
   for (int round = 0;; ++round) {
   for (;;) {
     ++st.passes;
@@ -777,20 +824,33 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
       ok = s.sweeps(count, params, st);
       done += count;
       if (!ok && params.polish_max > 0) {
+        const auto t0 = cpu_now();
         double worst = 0;
         ok = s.polish(params, worst);
         if (ok) st.residual = worst;
+        st.seconds_polish += since(t0);
       }
     }
     if (!ok) st.converged = false;
     if (!may_release || !s.release_at_static_limit()) break;
     if (st.passes > 64) { st.converged = false; break; }
   }
+    const auto t_classify = cpu_now();
     const double worst = s.classify(h, st);
+    st.seconds_classify += since(t_classify);
     if (!st.converged) break;
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }
   }
+  const auto t_out = cpu_now();
+  const BodyHot* bd = c.scratch_body.data();
+  for (std::size_t q = 0; q < np; ++q) {
+    vx[q] = bd[q].vx;
+    vy[q] = bd[q].vy;
+  }
+  st.seconds_classify += since(t_out);
+  // The sweeps are what is left of the passes' time.
+  st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;
   return st;
 }
 

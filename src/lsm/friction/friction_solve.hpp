@@ -16,6 +16,22 @@ inline constexpr const char* contact_state_names[contact_state_count] = {"stick"
                                                                          "stop", "bounce"};
 inline constexpr Index no_particle = -1;  // the "i" side of a contact with an imposed body (wall)
 
+// The solve's working copy of a contact: what a sweep reads, in one cache line (a structure of
+// arrays costs a line per field when the line solves visit contacts out of order).
+struct alignas(64) ContactHot {
+  std::int32_t a, b;  // i (no_particle for a wall) and j
+  double tx, ty;
+  double hold;        // bound of the holding force: mu_s N, or mu_d N once the contact gave way
+  double other_u;
+  double dyn;         // mu_d N
+  double u_start;
+  std::int8_t prior;
+};
+// A particle's velocity and mobility during the solve, in half a cache line.
+struct alignas(32) BodyHot {
+  double vx, vy, mob, unused;
+};
+
 // Contacts of one kick as structure of arrays. Friction f acts on j along the tangent t and -f t on
 // i. The tangential relative velocity is u = (v_j - v_i) . t - other_u, where other_u is the
 // tangential velocity of a wall on the i side (i = no_particle), and 0 for particle pairs.
@@ -34,7 +50,8 @@ struct FrictionContacts {
   std::vector<double> u_end;           // out
 
   // Solver scratch, kept so that a solve allocates nothing once sizes settle.
-  std::vector<double> scratch_w, scratch_hold;
+  std::vector<ContactHot> scratch_hot;
+  std::vector<BodyHot> scratch_body;
   // Lines of contacts for the line solves, built by the first line pass on this set of contacts
   // and kept for later solves on it (the two kicks that share a set of positions): a pure function
   // of i, j, tx, ty, so a run resumed from a checkpoint gives the same figures. clear, resize and
@@ -68,6 +85,11 @@ struct FrictionStats {
   double residual = 0;            // largest velocity change of the last sweep, or the largest
                                   // local-rule residual after an exact solve that finished it
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
+  // Thread cpu time in each part of the solve: the first pass (copies in, start velocities, warm
+  // start), sweeps, line passes (with the line build), exact solves, classification (and copy out).
+  double seconds_start = 0, seconds_sweeps = 0, seconds_lines = 0, seconds_polish = 0,
+         seconds_classify = 0;
+  double seconds_line_build = 0;  // the part of seconds_lines that built the lines
 };
 
 // vx, vy: end-of-kick velocities without friction on entry, with it on return. mobility[p] is
@@ -75,9 +97,11 @@ struct FrictionStats {
 // With start_vx, start_vy (the velocities at the start of the kick) u_start and prior are set
 // here, in the warm-start pass, from them and the contact's memory next_prior (a contact that
 // has just closed, stuck with no force, slips in the direction it arrives with); without them
-// they are given.
+// they are given. particles: the length of vx, vy and mobility (0: one past the largest index of
+// the contacts).
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
                              double h, const FrictionParams& params,
-                             const double* start_vx = nullptr, const double* start_vy = nullptr);
+                             const double* start_vx = nullptr, const double* start_vy = nullptr,
+                             std::size_t particles = 0);
 
 }  // namespace lsm

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <ctime>
 #include <fmt/format.h>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -21,6 +22,12 @@ namespace {
 constexpr std::size_t contact_stride = 4;  // order of the contacts within a block (build_contacts)
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+// Thread cpu time, for FrictionTimes (as the solve's parts).
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 }  // namespace
 
@@ -471,8 +478,15 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   const std::size_t nc = fc.size();
   const auto t_solve = std::chrono::steady_clock::now();
   const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction,
-                                          vx0_.data(), vy0_.data());
+                                          vx0_.data(), vy0_.data(), n);
   times_.friction += seconds_since(t_solve);
+  friction_times_.start += st.seconds_start;
+  friction_times_.sweeps += st.seconds_sweeps;
+  friction_times_.lines += st.seconds_lines;
+  friction_times_.line_build += st.seconds_line_build;
+  friction_times_.polish += st.seconds_polish;
+  friction_times_.classify += st.seconds_classify;
+  const double t_back = cpu_now();
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;
   friction_totals_.sweeps_max = std::max(friction_totals_.sweeps_max, st.sweeps);
@@ -513,6 +527,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     if (driven && mobility_[j] == 0 && p.motion_group[j] != free_motion)
       work -= h * (fx_c * 0.5 * (vx0_[j] + vx[j]) + fy_c * 0.5 * (vy0_[j] + vy[j]));
   }
+  friction_times_.write_back += cpu_now() - t_back;
   // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.
   double loss = 0, vmax2 = 0;
   const double sgn = first_half ? -1.0 : 1.0;
@@ -700,8 +715,10 @@ void Simulation::step(bool want_energy) {
   potential_ = want_energy ? f.potential : 0.0;  // (a pass without energy may hold the walls' part)
   potential_fresh_ = want_energy;
   const auto t_contacts = std::chrono::steady_clock::now();
+  const double c_contacts = cpu_now();
   build_contacts();
   times_.friction += seconds_since(t_contacts);
+  friction_times_.build += cpu_now() - c_contacts;
   kick(h, false);
   times_.integration += seconds_since(t_step) - forces - (times_.friction + times_.neighbour - before);
   changed_fraction_ = contact_kicks_ > 0 ? static_cast<double>(changed_) / contact_kicks_ : 0.0;

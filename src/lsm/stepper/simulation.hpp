@@ -47,6 +47,13 @@ struct FrictionTotals {
   int sweeps_max = 0;
 };
 
+// Thread cpu time in the parts of the friction path over the run (for the benchmark; not checkpointed):
+// contact build, the solve's parts (FrictionStats), the write-back after each kick.
+struct FrictionTimes {
+  double build = 0, start = 0, sweeps = 0, lines = 0, polish = 0, classify = 0, write_back = 0;
+  double line_build = 0;  // the part of lines that built them
+};
+
 struct CheckpointAccess;  // output/checkpoint.cpp: saves and restores the whole state
 
 class Simulation {
@@ -102,6 +109,7 @@ class Simulation {
   const FrictionContacts& contacts() const { return contacts_; }  // of the last kick
   const FrictionTotals& friction_totals() const { return friction_totals_; }
   const PhaseTimes& phase_times() const { return times_; }
+  const FrictionTimes& friction_times() const { return friction_times_; }
   double dt_min_used() const { return dt_min_used_; }
   double dt_max_used() const { return dt_max_used_; }
   const EnergyAccounts& accounts() const { return accounts_; }
@@ -158,6 +166,7 @@ class Simulation {
   std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)
   FrictionTotals friction_totals_;
   PhaseTimes times_;
+  FrictionTimes friction_times_;
   double changed_fraction_ = 0;              // contacts that started, stopped or bounced, last step
   std::int64_t changed_ = 0, contact_kicks_ = 0;
   double wall_speed_ = 0, wall_travel_ = 0;  // fastest wall, and its travel since the last rebuild

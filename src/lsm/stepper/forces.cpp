@@ -180,7 +180,11 @@ void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_e
   if (cur >= 0) { fx[cur] = ax; fy[cur] = ay; }
 }
 
-// Pairs [q_begin, q_end) of chunk `me` (see bond_loop).
+// Pairs [q_begin, q_end) of chunk `me` (see bond_loop), by blocks: first the separation of every
+// pair, listing the touching ones without a branch (the pairs of broken bonds join the list in
+// the order they broke, so their particles are far apart in memory: with no branch to mispredict
+// the core overlaps those loads), their particles' forces fetched; then the touching pairs'
+// forces in pair order, with the arithmetic of one loop.
 template <bool Energy, bool Split>
 void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_end,
                const std::int32_t* owner, int me, std::vector<Deferred>& deferred, double* block_u) {
@@ -190,15 +194,39 @@ void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_
   double* fy = p.fy.data();
   const double* x = p.x.data();
   const double* y = p.y.data();
+  const Index* pi = pl.i.data();
+  const Index* pj = pl.j.data();
+  double dxb[block], dyb[block], r2b[block];
+  std::uint16_t hit[block];
   double u = 0;
-  for (std::size_t q = q_begin; q < q_end; ++q) {
-    const Index i = pl.i[q], j = pl.j[q];
-    const double dx = x[j] - x[i] + pl.image_x[q] * lx;
-    const double dy = y[j] - y[i] + pl.image_y[q] * ly;
-    const double r2 = dx * dx + dy * dy;
-    const double r0 = pl.r0[q];
-    if (r2 < r0 * r0) {
-      const double r = std::sqrt(r2);
+  for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
+    const std::size_t len = std::min(block, q_end - q0);
+    std::size_t n = 0;
+    for (std::size_t t = 0; t < len; ++t) {
+      const std::size_t q = q0 + t;
+      const Index i = pi[q], j = pj[q];
+      const double dx = x[j] - x[i] + pl.image_x[q] * lx;
+      const double dy = y[j] - y[i] + pl.image_y[q] * ly;
+      const double r2 = dx * dx + dy * dy;
+      const double r0 = pl.r0[q];
+      dxb[t] = dx;
+      dyb[t] = dy;
+      r2b[t] = r2;
+      hit[n] = static_cast<std::uint16_t>(t);
+      n += r2 < r0 * r0;
+    }
+    for (std::size_t h = 0; h < n; ++h) {
+      const std::size_t q = q0 + hit[h];
+      __builtin_prefetch(fx + pi[q], 1);
+      __builtin_prefetch(fy + pi[q], 1);
+      __builtin_prefetch(fx + pj[q], 1);
+      __builtin_prefetch(fy + pj[q], 1);
+    }
+    for (std::size_t h = 0; h < n; ++h) {
+      const std::size_t t = hit[h], q = q0 + t;
+      const Index i = pi[q], j = pj[q];
+      const double dx = dxb[t], dy = dyb[t], r0 = pl.r0[q];
+      const double r = std::sqrt(r2b[t]);
       const double s = repulsion_force_factor(k, r0, r);
       if (!Split || owner[i] == me) { fx[i] += s * dx; fy[i] += s * dy; }
       else deferred.push_back({i, s * dx, s * dy});
@@ -207,8 +235,8 @@ void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_
       if constexpr (Energy) u += repulsion_energy(k, r0, r);
     }
     if constexpr (Energy) {
-      if ((q + 1) % sum_block == 0 || q + 1 == q_end) {
-        block_u[q / sum_block] = u;
+      if ((q0 + len) % sum_block == 0 || q0 + len == q_end) {  // a sum block ends here
+        block_u[(q0 + len - 1) / sum_block] = u;
         u = 0;
       }
     }

@@ -72,6 +72,7 @@ void dem_setup(Model& m) {
     b.set_k(q, prm.kn);
     b.r_cut[q] = INFINITY;  // the DEM's strength criterion breaks bonds, not the stretch
   }
+  b.stamp = b.ends_stamp = new_stamp();  // values changed in place
 }
 
 void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step, DemPass& out) {

@@ -34,7 +34,10 @@ struct BondList {
   std::vector<std::uint16_t> k_class;
   std::vector<double> stiffness;               // k of each class
   std::uint64_t stamp = new_stamp();          // changes with every add, remove and kill
-  std::uint64_t ends_stamp = new_stamp();     // changes when i or j change (not on a kill)
+  // Changes when the bonds change, not their liveness (add, remove, compaction; code that edits
+  // r0 or r_cut in place takes a new one): the threads' partition and the bond loop's check for
+  // values shared by every bond are kept by it.
+  std::uint64_t ends_stamp = new_stamp();
 
   // Slots, dead bonds included: loops over the slots skip those that are not alive().
   std::size_t size() const { return i.size(); }

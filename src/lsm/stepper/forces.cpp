@@ -1,8 +1,10 @@
 #include "lsm/stepper/forces.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -31,8 +33,26 @@ struct Partition {
   std::vector<std::int32_t> owner;   // chunk writing the particle, or -1: one that waits
 };
 struct Deferred { Index k; double fx, fy; };
+
+// Which per-bond values are the same for every bond of a list (a regular lattice has one r0, an
+// unbreakable or uniformly strong one one r_cut, most models one stiffness class): the bond loop
+// then reads slot 0 of that array (index & 0, in L1) instead of streaming it, 18 of the 28 bytes
+// a bond of the plain lattice. r0 and r_cut found by one scan per list layout (BondList::
+// ends_stamp); k when the list has one stiffness class.
+struct SameValues {
+  std::uint64_t stamp = 0;
+  const void* r0 = nullptr;
+  std::size_t items = 0;
+  std::size_t r0_mask = ~std::size_t{0}, cut_mask = ~std::size_t{0};
+};
+bool all_same(const double* v, std::size_t n) {
+  for (std::size_t q = 1; q < n; ++q)
+    if (std::memcmp(v + q, v, sizeof(double)) != 0) return false;
+  return true;
+}
 struct Scratch {
   Partition bonds, pairs;
+  SameValues same[2];  // the model's list and an MPI rank's sub-list, used by turns
   std::vector<std::vector<Deferred>> deferred;
   std::vector<std::vector<std::size_t>> to_break;
   std::vector<double> block_u;
@@ -65,6 +85,20 @@ void partition(Partition& part, std::uint64_t stamp, const Index* ii, const Inde
       }
 }
 
+const SameValues& same_values(Scratch& s, const BondList& b) {
+  for (SameValues& v : s.same)
+    if (v.stamp == b.ends_stamp && v.r0 == b.r0.data() && v.items == b.size()) return v;
+  std::swap(s.same[0], s.same[1]);  // the older entry goes
+  SameValues& v = s.same[0];
+  const std::size_t n = b.size();
+  v.stamp = b.ends_stamp;
+  v.r0 = b.r0.data();
+  v.items = n;
+  v.r0_mask = all_same(b.r0.data(), n) ? 0 : ~std::size_t{0};
+  v.cut_mask = all_same(b.r_cut.data(), n) ? 0 : ~std::size_t{0};
+  return v;
+}
+
 // Adds the forces that waited, chunk by chunk (so in bond / pair order).
 void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
   for (int t = 0; t < chunks; ++t)
@@ -77,8 +111,8 @@ void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
 // Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written.
 // The energy of each sum block goes to block_u.
 template <bool Energy, bool Split>
-void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_end,
-               const std::int32_t* owner, int me, std::vector<std::size_t>& to_break,
+void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t q_begin,
+               std::size_t q_end, const std::int32_t* owner, int me, std::vector<std::size_t>& to_break,
                std::vector<Deferred>& deferred, bool breaking, double* block_u) {
   ParticleStore& p = m.particles;
   const double lx = m.box.length[0], ly = m.box.length[1];
@@ -94,6 +128,8 @@ void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_e
   const double* __restrict kk = b.stiffness.data();
   const double* __restrict br0 = b.r0.data();
   const double* __restrict rcut = b.r_cut.data();
+  const std::size_t rm = same.r0_mask, cm = same.cut_mask;  // 0: slot 0 only
+  const std::size_t km = b.stiffness.size() == 1 ? 0 : ~std::size_t{0};
   double fbx[block], fby[block], rb[block], ub[block];
   double u = 0;
   Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
@@ -114,7 +150,8 @@ void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_e
       const __m128d dy = _mm_add_pd(_mm_sub_pd(_mm_set_pd(y[j1], y[j0]), _mm_set_pd(y[i1], y[i0])),
                                     _mm_mul_pd(iy, vly));
       const __m128d r = _mm_sqrt_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)));
-      const __m128d k = _mm_set_pd(kk[kc[q + 1]], kk[kc[q]]), r0 = _mm_loadu_pd(br0 + q);
+      const __m128d k = _mm_set_pd(kk[kc[(q + 1) & km]], kk[kc[q & km]]);
+      const __m128d r0 = rm ? _mm_loadu_pd(br0 + q) : _mm_set1_pd(br0[0]);
       const __m128d e = _mm_sub_pd(r, r0);
       const __m128d s = _mm_div_pd(_mm_mul_pd(k, e), r);  // bond_force_factor
       _mm_storeu_pd(rb + t, r);
@@ -130,17 +167,17 @@ void bond_loop(Model& m, const BondList& b, std::size_t q_begin, std::size_t q_e
       const double dx = x[j] - x[i] + imx[q] * lx;
       const double dy = y[j] - y[i] + imy[q] * ly;
       const double r = std::sqrt(dx * dx + dy * dy);
-      const double k = kk[kc[q]];
-      const double s = bond_force_factor(k, br0[q], r);
+      const double k = kk[kc[q & km]], r0 = br0[q & rm];
+      const double s = bond_force_factor(k, r0, r);
       rb[t] = r;
       fbx[t] = s * dx;
       fby[t] = s * dy;
-      if constexpr (Energy) ub[t] = bond_energy(k, br0[q], r);
+      if constexpr (Energy) ub[t] = bond_energy(k, r0, r);
     }
     for (std::size_t t = 0; t < len; ++t) {
       const std::size_t q = q0 + t;
       const bool dead = imx[q] == BondList::dead_image;  // broken in an earlier pass
-      if ((rb[t] > rcut[q] && breaking) || dead) [[unlikely]] {
+      if ((rb[t] > rcut[q & cm] && breaking) || dead) [[unlikely]] {
         if (!dead) to_break.push_back(q);
         continue;
       }
@@ -263,10 +300,11 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
   if (want_energy && bonds.dead() > 0) throw std::logic_error("bond energy summed over a list with dead bonds");
   if (want_energy) s.block_u.assign(blocks, 0.0);
   double* bu = s.block_u.data();
+  const SameValues& same = same_values(s, bonds);
   if (chunks <= 1) {
     static thread_local std::vector<Deferred> none;
-    if (want_energy) bond_loop<true, false>(m, bonds, 0, nb, nullptr, 0, to_break, none, breaking, bu);
-    else bond_loop<false, false>(m, bonds, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    if (want_energy) bond_loop<true, false>(m, bonds, same, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    else bond_loop<false, false>(m, bonds, same, 0, nb, nullptr, 0, to_break, none, breaking, bu);
     return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
   }
   partition(s.bonds, bonds.ends_stamp, bonds.i.data(), bonds.j.data(), nb, m.particles.size(), chunks);
@@ -278,10 +316,10 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
     s.deferred[t].clear();
     s.to_break[t].clear();
     if (want_energy)
-      bond_loop<true, true>(m, bonds, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
+      bond_loop<true, true>(m, bonds, same, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
                             s.deferred[t], breaking, bu);
     else
-      bond_loop<false, true>(m, bonds, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
+      bond_loop<false, true>(m, bonds, same, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
                              s.deferred[t], breaking, bu);
   }
   add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
@@ -351,6 +389,13 @@ void body_forces(Model& m, std::size_t k0, std::size_t n) {
   const double* mass = p.mass.data();
   double* fx = p.fx.data();
   double* fy = p.fy.data();
+  // Without gravity every product is w * +0.0 = +0.0 (w >= 0 and finite): zeros, without
+  // reading motion_group and mass (10 of the 26 bytes a particle of this pass).
+  if (std::bit_cast<std::uint64_t>(gx) == 0 && std::bit_cast<std::uint64_t>(gy) == 0) {
+#pragma omp parallel for schedule(static) num_threads(threads()) if (n > k0 + sum_block)
+    for (std::size_t k = k0; k < n; ++k) fx[k] = fy[k] = 0.0;
+    return;
+  }
 #pragma omp parallel for schedule(static) num_threads(threads()) if (n > k0 + sum_block)
   for (std::size_t k = k0; k < n; ++k) {
     const double w = group[k] == free_motion ? mass[k] : 0.0;

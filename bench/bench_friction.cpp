@@ -33,7 +33,7 @@
 // of the friction run's time in the friction path (contact build + solve, phase_times().friction),
 // the sweeps per solve and the unconverged solves, and the contacts per particle (a particle pair
 // counts for both particles, a wall contact for its particle), the friction path's parts per
-// step (thread cpu time: Simulation::friction_times()) and a hash of the end state (positions and
+// step (wall time: Simulation::friction_times()) and a hash of the end state (positions and
 // velocities: equal hashes, equal bits). The rest of the friction kick
 // (start velocities, contact memory, heat and work) is counted by the stepper as integration.
 //

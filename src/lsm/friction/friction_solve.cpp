@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <chrono>
 #include <ctime>
 #include <cmath>
 
@@ -30,12 +31,10 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
 
 namespace {
 
-// Thread cpu time, for the parts' times (the solve runs on one thread; on a shared machine the
-// wall time also counts the turns the core gave to others).
+// Wall time for the parts' times: the thread cpu clock is a 1.5 us system call on this machine,
+// which made runs of small models 4x slower.
 double cpu_now() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 double since(double t0) { return cpu_now() - t0; }
 

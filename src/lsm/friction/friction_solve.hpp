@@ -85,7 +85,7 @@ struct FrictionStats {
   double residual = 0;            // largest velocity change of the last sweep, or the largest
                                   // local-rule residual after an exact solve that finished it
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
-  // Thread cpu time in each part of the solve: the first pass (copies in, start velocities, warm
+  // Wall time in each part of the solve: the first pass (copies in, start velocities, warm
   // start), sweeps, line passes (with the line build), exact solves, classification (and copy out).
   double seconds_start = 0, seconds_sweeps = 0, seconds_lines = 0, seconds_polish = 0,
          seconds_classify = 0;

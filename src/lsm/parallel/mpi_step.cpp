@@ -102,7 +102,7 @@ void DistributedStep::select_bonds(const BondList& b) {
     bonds_.i[t] = b.i[q]; bonds_.j[t] = b.j[q]; bonds_.image_x[t] = b.image_x[q]; bonds_.image_y[t] = b.image_y[q];
     bonds_.r0[t] = b.r0[q]; bonds_.k_class[t] = b.k_class[q]; bonds_.r_cut[t] = b.r_cut[q];
   }
-  bonds_.stamp = new_stamp();
+  bonds_.stamp = bonds_.ends_stamp = new_stamp();  // a new layout: the partition and shared values too
   bond_stamp_ = b.stamp;
   seconds_select_ += MPI_Wtime() - t0;
   ++selects_;
@@ -125,7 +125,7 @@ void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, co
   bond_of_.resize(out);
   bonds_.i.resize(out); bonds_.j.resize(out); bonds_.image_x.resize(out); bonds_.image_y.resize(out);
   bonds_.r0.resize(out); bonds_.k_class.resize(out); bonds_.r_cut.resize(out);
-  bonds_.stamp = new_stamp();
+  bonds_.stamp = bonds_.ends_stamp = new_stamp();  // a new layout: the partition and shared values too
   bond_stamp_ = b.stamp;
 }
 

@@ -23,11 +23,9 @@ constexpr std::size_t contact_stride = 4;  // order of the contacts within a blo
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
-// Thread cpu time, for FrictionTimes (as the solve's parts).
+// Wall time for FrictionTimes (as the solve's parts; the thread cpu clock is a system call here).
 double cpu_now() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 }  // namespace
 

@@ -47,7 +47,7 @@ struct FrictionTotals {
   int sweeps_max = 0;
 };
 
-// Thread cpu time in the parts of the friction path over the run (for the benchmark; not checkpointed):
+// Wall time in the parts of the friction path over the run (for the benchmark; not checkpointed):
 // contact build, the solve's parts (FrictionStats), the write-back after each kick.
 struct FrictionTimes {
   double build = 0, start = 0, sweeps = 0, lines = 0, polish = 0, classify = 0, write_back = 0;

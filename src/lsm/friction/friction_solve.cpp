@@ -3,9 +3,9 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <algorithm>
-#include <chrono>
-#include <ctime>
 #include <cmath>
+
+#include "lsm/core/clock.hpp"
 
 namespace lsm {
 
@@ -31,12 +31,7 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
 
 namespace {
 
-// Wall time for the parts' times: the thread cpu clock is a 1.5 us system call on this machine,
-// which made runs of small models 4x slower.
-double cpu_now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-double since(double t0) { return cpu_now() - t0; }
+double since(double t0) { return wall_seconds() - t0; }
 
 constexpr double at_bound = 1.0 - 1e-12;  // relative closeness that counts as reaching a bound
 
@@ -156,7 +151,7 @@ struct Solver {
       st.residual = change;
       if (change <= p.tolerance) return true;
       if (p.line_solves) {
-        const auto t0 = cpu_now();
+        const auto t0 = wall_seconds();
         line_pass(st);
         st.seconds_lines += since(t0);
       }
@@ -179,7 +174,7 @@ struct Solver {
   void line_pass(FrictionStats& st) {
     ContactLines& L = c.lines;
     if (!c.lines_built) {  // first line pass on this set of contacts
-      const double t0 = cpu_now();
+      const double t0 = wall_seconds();
       L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
       st.seconds_line_build += since(t0);
       c.lines_built = true;
@@ -750,7 +745,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.heat.resize(n);
   c.u_end.resize(n);
   if (n == 0) return st;
-  auto t_part = cpu_now();
+  auto t_part = wall_seconds();
   std::size_t np = particles;
   if (np == 0)
     for (std::size_t k = 0; k < n; ++k)
@@ -810,7 +805,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     }
   }
   st.seconds_start = since(t_part);
-  t_part = cpu_now();
+  t_part = wall_seconds();
   for (int round = 0;; ++round) {
   for (;;) {
     ++st.passes;
@@ -823,7 +818,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
       ok = s.sweeps(count, params, st);
       done += count;
       if (!ok && params.polish_max > 0) {
-        const auto t0 = cpu_now();
+        const auto t0 = wall_seconds();
         double worst = 0;
         ok = s.polish(params, worst);
         if (ok) st.residual = worst;
@@ -834,14 +829,14 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     if (!may_release || !s.release_at_static_limit()) break;
     if (st.passes > 64) { st.converged = false; break; }
   }
-    const auto t_classify = cpu_now();
+    const auto t_classify = wall_seconds();
     const double worst = s.classify(h, st);
     st.seconds_classify += since(t_classify);
     if (!st.converged) break;
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }
   }
-  const auto t_out = cpu_now();
+  const auto t_out = wall_seconds();
   const BodyHot* bd = c.scratch_body.data();
   for (std::size_t q = 0; q < np; ++q) {
     vx[q] = bd[q].vx;

@@ -10,6 +10,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "lsm/core/clock.hpp"
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/dem/dem_forces.hpp"
@@ -22,10 +23,6 @@ namespace {
 constexpr std::size_t contact_stride = 4;  // order of the contacts within a block (build_contacts)
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-// Wall time for FrictionTimes (as the solve's parts; the thread cpu clock is a system call here).
-double cpu_now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 }  // namespace
 
@@ -484,7 +481,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   friction_times_.line_build += st.seconds_line_build;
   friction_times_.polish += st.seconds_polish;
   friction_times_.classify += st.seconds_classify;
-  const double t_back = cpu_now();
+  const double t_back = wall_seconds();
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;
   friction_totals_.sweeps_max = std::max(friction_totals_.sweeps_max, st.sweeps);
@@ -525,7 +522,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     if (driven && mobility_[j] == 0 && p.motion_group[j] != free_motion)
       work -= h * (fx_c * 0.5 * (vx0_[j] + vx[j]) + fy_c * 0.5 * (vy0_[j] + vy[j]));
   }
-  friction_times_.write_back += cpu_now() - t_back;
+  friction_times_.write_back += wall_seconds() - t_back;
   // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.
   double loss = 0, vmax2 = 0;
   const double sgn = first_half ? -1.0 : 1.0;
@@ -713,10 +710,10 @@ void Simulation::step(bool want_energy) {
   potential_ = want_energy ? f.potential : 0.0;  // (a pass without energy may hold the walls' part)
   potential_fresh_ = want_energy;
   const auto t_contacts = std::chrono::steady_clock::now();
-  const double c_contacts = cpu_now();
+  const double c_contacts = wall_seconds();
   build_contacts();
   times_.friction += seconds_since(t_contacts);
-  friction_times_.build += cpu_now() - c_contacts;
+  friction_times_.build += wall_seconds() - c_contacts;
   kick(h, false);
   times_.integration += seconds_since(t_step) - forces - (times_.friction + times_.neighbour - before);
   changed_fraction_ = contact_kicks_ > 0 ? static_cast<double>(changed_) / contact_kicks_ : 0.0;

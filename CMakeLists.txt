@@ -127,7 +127,7 @@ if(LSM_BUILD_TESTS)
         ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
     endforeach()
     # Whole runs of `lsm run` on 2 and 4 ranks write the serial run's files byte for byte; a
-    # checkpoint of 2 ranks resumes on 4 and one of 4 on 1; friction on 2 ranks stops with one line.
+    # checkpoint of 2 ranks resumes on 4 and one of 4 on 1.
     set(LSM_MPI_RUN ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE})
     set(LSM_MPI_SCENARIO ${CMAKE_SOURCE_DIR}/tests/mpi/tension_wall.toml)
     add_test(NAME mpi_run_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_SCENARIO} ${CMAKE_BINARY_DIR}/mpi_run_np2)
@@ -136,8 +136,6 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_resume_np2_np4 --resume-ranks 4)
     add_test(NAME mpi_resume_np4_np1 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_SCENARIO}
              ${CMAKE_BINARY_DIR}/mpi_resume_np4_np1 --resume-ranks 1)
-    add_test(NAME mpi_refuses_friction COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2
-             ${CMAKE_SOURCE_DIR}/examples/slope.toml ${CMAKE_BINARY_DIR}/mpi_refuses_friction --expect-refusal "friction")
     # rank 0 alone cannot create the output folder: every rank must stop with its one error line
     add_test(NAME mpi_unwritable_output_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_SCENARIO}
              ${CMAKE_BINARY_DIR}/mpi_unwritable_output --expect-refusal "cannot be created"
@@ -158,9 +156,20 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_waves_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
              ${CMAKE_BINARY_DIR}/mpi_waves_np2 --unbroken --set lattice.nx=600 --set time.steps=4000
              --set output.checkpoint_interval=4000)
-    set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1 mpi_refuses_friction
+    # Friction on N ranks (the solve replicated on the synced state): a periodic block pressed and
+    # sheared by a plate over a frictional moving wall, breaking (tests/mpi/friction_shear.toml), on
+    # 2 and 4 ranks, and its checkpoint of 4 ranks resumed on 2.
+    set(LSM_MPI_FRICTION ${CMAKE_SOURCE_DIR}/tests/mpi/friction_shear.toml)
+    add_test(NAME mpi_friction_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_friction_np2 --frictional)
+    add_test(NAME mpi_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_friction_np4 --frictional)
+    add_test(NAME mpi_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional)
+    set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4
+                         mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()

@@ -5,9 +5,10 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--resume-ranks M | --expect-refusal WORD [--out DIR]]
+                         [--frictional] [--resume-ranks M | --expect-refusal WORD [--out DIR]]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
-that breaks no bond (an elastic one).
+that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
+contacts held and slipping, friction solves).
 With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
 is distributed, and every rank must still stop, not wait for it in a collective).
 """
@@ -68,6 +69,16 @@ def compare(serial, parallel, label):
     print(f"[ figures ] {label}: {len(files)} files ({size} bytes) identical to the serial run's")
 
 
+def check_friction(a, s):
+    """With --frictional: the run's contacts held and slipped, and friction turned work into heat."""
+    if not a.frictional:
+        return
+    assert s["friction_solves"] > 0 and s["heat"] > 0, {k: s.get(k) for k in ("friction_solves", "heat")}
+    with open(Path(a.work) / "serial" / "contacts.csv") as f:
+        rows = [l.strip().split(",") for l in f][1:]
+    assert sum(int(r[3]) for r in rows) > 0 and sum(int(r[4]) for r in rows) > 0, "no contact held and slipped"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("lsm")
@@ -80,6 +91,7 @@ def main():
     ap.add_argument("--out", default="", help="the refused run's output folder (default WORKDIR/refused)")
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
+    ap.add_argument("--frictional", action="store_true", help="friction must make heat")
     a = ap.parse_args()
     work = Path(a.work)
     shutil.rmtree(work, ignore_errors=True)
@@ -107,7 +119,9 @@ def main():
         s = json.loads((out / "summary.json").read_text())
         assert s["provenance"]["ranks"] == a.np, s["provenance"]
         assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
-        compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps, {s['broken_bonds']} bonds broken")
+        check_friction(a, s)
+        compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps, {s['broken_bonds']} bonds broken"
+                + (f", {s['friction_solves']} friction solves, heat {s['heat']:.4g}" if a.frictional else ""))
         return
     # Checkpoint on N ranks at the halfway step (the run's last), resume on M ranks for the rest.
     with open(a.scenario) as f:
@@ -120,6 +134,7 @@ def main():
     out = work / f"np{a.np}_then_np{a.resume_ranks}"
     run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + half + env_threads)
     run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
+    check_friction(a, json.loads((out / "summary.json").read_text()))
     compare(work / "serial", out, f"checkpoint of {a.np} ranks resumed on {a.resume_ranks}")
 
 

@@ -108,6 +108,15 @@ void DistributedStep::select_bonds(const BondList& b) {
   ++selects_;
 }
 
+// A rebuild wraps positions into a periodic box and moves the bonds' images with them, in place
+// (the list's stamp stays): the selection takes its bonds' images again.
+void DistributedStep::refresh_bond_images(const BondList& b) {
+  for (std::size_t t = 0; t < bond_of_.size(); ++t) {
+    bonds_.image_x[t] = b.image_x[bond_of_[t]];
+    bonds_.image_y[t] = b.image_y[bond_of_[t]];
+  }
+}
+
 // The model marked the bonds `gone` dead (ascending; slots stay where they are until a compaction,
 // after which the selection is redone): this rank's selection drops those it held, in one walk.
 void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, const BondList& b) {
@@ -256,7 +265,8 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   ParticleStore& p = m.particles;
   PairList& pl = nl.pairs();
   const double t0 = MPI_Wtime();
-  if (nl.builds() != builds_seen_ || pl.size() < pairs_seen_) {
+  const bool rebuilt = nl.builds() != builds_seen_;
+  if (rebuilt || pl.size() < pairs_seen_) {
     builds_seen_ = nl.builds();
     select_pairs(pl, 0);
     halo_dirty_ = true;
@@ -266,6 +276,8 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   if (m.bonds.stamp != bond_stamp_) {
     select_bonds(m.bonds);
     halo_dirty_ = true;
+  } else if (rebuilt) {
+    refresh_bond_images(m.bonds);
   }
   if (halo_dirty_) {
     build_halo();

@@ -47,6 +47,7 @@ class DistributedStep final : public StepDistribution {
   int owner(Index k) const { return block_owner_[static_cast<std::size_t>(k) / sum_block]; }
   bool mine(Index k) const { return static_cast<std::size_t>(k) >= k0_ && static_cast<std::size_t>(k) < k1_; }
   void select_bonds(const BondList& b);
+  void refresh_bond_images(const BondList& b);
   void drop_broken_bonds(const std::vector<std::size_t>& gone, const BondList& b);
   void select_pairs(const PairList& pl, std::size_t from);
   void build_halo();

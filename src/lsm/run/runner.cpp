@@ -430,12 +430,8 @@ struct ScratchDir {
 }  // namespace
 
 void check_distributable(const Simulation& sim, int ranks) {
-  if (ranks <= 1) return;
-  if (sim.model().dem.params.on)
+  if (ranks > 1 && sim.model().dem.params.on)
     throw InputError(fmt::format("mpi: the DEM (model = \"dem\") is not supported on {} ranks yet; run it on 1", ranks));
-  if (sim.friction_on())
-    throw InputError(fmt::format("mpi: friction (friction.mu or a wall's mu > 0) is not supported on {} ranks yet "
-                                 "(the friction solve across ranks is not built); run it on 1", ranks));
 }
 
 int run_scenario(const Config& c, const RunOptions& given) {

@@ -37,7 +37,7 @@ struct RunOptions {
 };
 
 // InputError naming the first feature of the simulation that a run on more than one rank does not
-// support yet (friction, the DEM); nothing for a serial run.
+// support yet (the DEM); nothing for a serial run.
 void check_distributable(const Simulation& sim, int ranks);
 
 inline constexpr int exit_ok = 0;

@@ -230,6 +230,7 @@ void Simulation::kick(double h, bool first_half) {
     kick_with_friction(h, first_half);
     return;
   }
+  if (dist_) full_current_ = false;  // each rank kicks its own particles only
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
   double loss = 0, vmax2 = 0;
@@ -430,7 +431,10 @@ void Simulation::build_contacts() {
   contact_slot_.resize(n);
 }
 
+// Under MPI every rank runs this whole kick on the whole, synced state (replicated: the solve's
+// Gauss-Seidel order is the serial one and every rank's accounts get the serial bits once each).
 void Simulation::kick_with_friction(double h, bool first_half) {
+  sync_full_state();  // a no-op after the previous frictional kick: its state is whole everywhere
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
   vx0_.assign(p.vx.begin(), p.vx.end());
@@ -568,6 +572,7 @@ void Simulation::drift() {
   const std::int16_t* group = p.motion_group.data();
   const double* mass = p.mass.data();
   const bool kick_loss = first_kick_pending_;
+  if (dist_) full_current_ = false;  // each rank moves its own particles only
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     partials_[4 * b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
     if (kick_loss) partials_[4 * b + 3] = first_kick_loss_[b];
@@ -686,7 +691,6 @@ void Simulation::step(bool want_energy) {
   const double h = 0.5 * dt_;
   const auto t_step = std::chrono::steady_clock::now();
   const double before = times_.friction + times_.neighbour;
-  if (dist_) full_current_ = false;  // from here each rank moves its own particles only
   kick(h, true);
   drift();
   if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
@@ -694,14 +698,16 @@ void Simulation::step(bool want_energy) {
   const auto t_forces = std::chrono::steady_clock::now();
   // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
   // on every rank (the energy intervals only); the others evaluate the owned forces.
-  if (dist_ && want_energy) sync_full_state();
+  const bool whole_pass = want_energy;
+  if (dist_ && whole_pass) sync_full_state();
   const std::uint64_t bonds_before = model_.bonds.stamp;
   const std::size_t slots_before = model_.bonds.size();
-  const ForcePass f = dist_ && !want_energy
+  if (dist_ && !whole_pass) full_current_ = false;  // only the owned forces are evaluated
+  const ForcePass f = dist_ && !whole_pass
                           ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
                           : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
                                            dist_ ? &retired_ : nullptr);
-  if (dist_ && want_energy) dist_->bonds_retired(model_.bonds, retired_, bonds_before, slots_before);
+  if (dist_ && whole_pass) dist_->bonds_retired(model_.bonds, retired_, bonds_before, slots_before);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
   accounts_.fracture += f.fracture;
@@ -711,6 +717,8 @@ void Simulation::step(bool want_energy) {
   potential_fresh_ = want_energy;
   const auto t_contacts = std::chrono::steady_clock::now();
   const double c_contacts = wall_seconds();
+  // The contacts are built from, and the frictional kick runs on, the whole state on every rank.
+  if (friction_on_) sync_full_state();
   build_contacts();
   times_.friction += seconds_since(t_contacts);
   friction_times_.build += wall_seconds() - c_contacts;
@@ -722,7 +730,6 @@ void Simulation::step(bool want_energy) {
   time_carry_ = (t - time_) - y;
   time_ = t;
   ++step_;
-  if (dist_) full_current_ = false;  // a sync within the step came before the second kick
 }
 
 void Simulation::sync_full_state() {

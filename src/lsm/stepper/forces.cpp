@@ -20,6 +20,10 @@ namespace {
 constexpr std::size_t block = 256;  // bonds / pairs per pass of the block kernels
 static_assert(sum_block % block == 0);
 
+// Chunks per thread: taken in turn by whichever thread is free (on a shared machine a thread that
+// lost its core for a while no longer holds up the loop's end by its whole share).
+constexpr int chunks_per_thread = 8;
+
 // Threads split the bonds (and the pairs) into contiguous chunks of whole sum blocks. A particle
 // whose every bond lies in one chunk is that chunk's to write; the forces on the few particles
 // with bonds in two chunks are written down in bond order and added after the loop, chunk by
@@ -294,7 +298,8 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
                    bool want_energy, bool breaking) {
   Scratch& s = scratch();
   const std::size_t nb = bonds.size(), blocks = block_count(nb);
-  const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
+  const int nt = threads();
+  const int chunks = static_cast<int>(std::min<std::size_t>(nt > 1 ? nt * chunks_per_thread : 1, std::max<std::size_t>(blocks, 1)));
   // The energy's sum blocks are blocks of live bonds: a list with dead slots would group them
   // differently from the compact list (compute_forces compacts before an energy pass).
   if (want_energy && bonds.dead() > 0) throw std::logic_error("bond energy summed over a list with dead bonds");
@@ -311,7 +316,7 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
   s.deferred.resize(chunks);
   s.to_break.resize(chunks);
   const std::int32_t* owner = s.bonds.owner.data();
-#pragma omp parallel for schedule(static, 1) num_threads(chunks)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(nt, chunks))
   for (int t = 0; t < chunks; ++t) {
     s.deferred[t].clear();
     s.to_break[t].clear();
@@ -331,7 +336,8 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
 double pair_forces(Model& m, const PairList& pl, bool want_energy) {
   Scratch& s = scratch();
   const std::size_t np = pl.size(), blocks = block_count(np);
-  const int chunks = static_cast<int>(std::min<std::size_t>(threads(), std::max<std::size_t>(blocks, 1)));
+  const int nt = threads();
+  const int chunks = static_cast<int>(std::min<std::size_t>(nt > 1 ? nt * chunks_per_thread : 1, std::max<std::size_t>(blocks, 1)));
   if (want_energy) s.block_u.assign(blocks, 0.0);
   double* bu = s.block_u.data();
   if (chunks <= 1) {
@@ -343,7 +349,7 @@ double pair_forces(Model& m, const PairList& pl, bool want_energy) {
   partition(s.pairs, pl.stamp, pl.i.data(), pl.j.data(), np, m.particles.size(), chunks);
   s.deferred.resize(chunks);
   const std::int32_t* owner = s.pairs.owner.data();
-#pragma omp parallel for schedule(static, 1) num_threads(chunks)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(nt, chunks))
   for (int t = 0; t < chunks; ++t) {
     s.deferred[t].clear();
     if (want_energy)
@@ -431,9 +437,9 @@ void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_
 }
 
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
-                         double half_step, std::vector<std::size_t>* retired) {
+                         double half_step, std::vector<std::size_t>* retired, bool reset_done) {
   PairList& pairs = nl.pairs();
-  body_forces(m);
+  if (!reset_done) body_forces(m);
   ForcePass out;
   static thread_local std::vector<std::size_t> to_break;
   to_break.clear();

@@ -88,31 +88,35 @@ inline __m128d max_keep(__m128d m, __m128d v) { return _mm_max_pd(v, m); }
 // The velocity update of a damped kick (ViscousKick, Eq. (2)) and its viscous loss, returned; the
 // largest speed after it (into vmax2_out) only when Second. The coefficients a, b depend on
 // (h, nu, 1/m) alone, so their two divisions are redone only when nu or 1/m differs (bitwise) from
-// the previous particle's: in a uniform material, never.
-template <bool Second>
+// the previous particle's: in a uniform material, never. Uniform: every particle has the 1/m and
+// nu of im[0], nu[0], which are then read once, not streamed (16 of the 64 bytes a particle).
+template <bool Second, bool Uniform>
 double damped_kick(double h, std::size_t n, double* __restrict vx, double* __restrict vy,
                    const double* __restrict fx, const double* __restrict fy,
                    const double* __restrict im, const double* __restrict nu, double& vmax2_out) {
   const double sgn = Second ? 1.0 : -1.0;
+  constexpr std::size_t mask = Uniform ? 0 : ~std::size_t{0};  // index of 1/m and nu: k & mask
   double loss = 0, vmax2 = 0;
   ViscousKick vk(h, 0.0, 1.0);
   std::uint64_t key_nu = 0, key_im = 0;
   bool have = false;
   auto same = [&](std::size_t k) {
-    return have && std::bit_cast<std::uint64_t>(nu[k]) == key_nu &&
+    if constexpr (Uniform) return have;
+    else return have && std::bit_cast<std::uint64_t>(nu[k]) == key_nu &&
            std::bit_cast<std::uint64_t>(im[k]) == key_im;
   };
   auto one = [&](std::size_t k) {
+    const double im_k = im[k & mask], nu_k = nu[k & mask];
     if (!same(k)) [[unlikely]] {
-      vk = ViscousKick(h, nu[k], im[k]);
-      key_nu = std::bit_cast<std::uint64_t>(nu[k]);
-      key_im = std::bit_cast<std::uint64_t>(im[k]);
+      vk = ViscousKick(h, nu_k, im_k);
+      key_nu = std::bit_cast<std::uint64_t>(nu_k);
+      key_im = std::bit_cast<std::uint64_t>(im_k);
       have = true;
     }
     const double ux = vk.a * vx[k] + vk.b * fx[k], uy = vk.a * vy[k] + vk.b * fy[k];
     const double mx = 0.5 * (vx[k] + ux), my = 0.5 * (vy[k] + uy);
-    const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
-    loss += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+    const double hx = 0.5 * h * im_k * fx[k], hy = 0.5 * h * im_k * fy[k];
+    loss += h * nu_k * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
     vx[k] = ux; vy[k] = uy;
     if constexpr (Second) vmax2 = std::max(vmax2, ux * ux + uy * uy);
   };
@@ -121,6 +125,8 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
   const __m128d half = _mm_set1_pd(0.5), half_h = _mm_set1_pd(0.5 * h), vh = _mm_set1_pd(h),
                 vs = _mm_set1_pd(sgn);
   __m128d va = _mm_set1_pd(vk.a), vb = _mm_set1_pd(vk.b), vm = _mm_setzero_pd();
+  // With uniform coefficients the same products as below, formed once.
+  const __m128d him_u = _mm_mul_pd(half_h, _mm_set1_pd(im[0])), hnu_u = _mm_mul_pd(vh, _mm_set1_pd(nu[0]));
   for (; k + 2 <= n; k += 2) {
     if (!same(k) || !same(k + 1)) [[unlikely]] {
       one(k);
@@ -134,11 +140,11 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
     const __m128d ux = _mm_add_pd(_mm_mul_pd(va, v0x), _mm_mul_pd(vb, f0x));
     const __m128d uy = _mm_add_pd(_mm_mul_pd(va, v0y), _mm_mul_pd(vb, f0y));
     const __m128d mx = _mm_mul_pd(half, _mm_add_pd(v0x, ux)), my = _mm_mul_pd(half, _mm_add_pd(v0y, uy));
-    const __m128d him = _mm_mul_pd(half_h, _mm_loadu_pd(im + k));
+    const __m128d him = Uniform ? him_u : _mm_mul_pd(half_h, _mm_loadu_pd(im + k));
     const __m128d hx = _mm_mul_pd(him, f0x), hy = _mm_mul_pd(him, f0y);
     const __m128d t = _mm_add_pd(_mm_mul_pd(mx, _mm_add_pd(mx, _mm_mul_pd(vs, hx))),
                                  _mm_mul_pd(my, _mm_add_pd(my, _mm_mul_pd(vs, hy))));
-    const __m128d term = _mm_mul_pd(_mm_mul_pd(vh, _mm_loadu_pd(nu + k)), t);
+    const __m128d term = _mm_mul_pd(Uniform ? hnu_u : _mm_mul_pd(vh, _mm_loadu_pd(nu + k)), t);
     loss += lane0(term);
     loss += lane1(term);
     _mm_storeu_pd(vx + k, ux);
@@ -153,18 +159,21 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
   return loss;
 }
 
-// The undamped kick v += h F / m; the largest speed after it only when Second.
-template <bool Second>
+// The undamped kick v += h F / m; the largest speed after it only when Second (Uniform: see
+// damped_kick).
+template <bool Second, bool Uniform>
 double free_kick(double h, std::size_t n, double* __restrict vx, double* __restrict vy,
                  const double* __restrict fx, const double* __restrict fy,
                  const double* __restrict im) {
+  constexpr std::size_t mask = Uniform ? 0 : ~std::size_t{0};
   double vmax2 = 0;
   std::size_t k = 0;
 #if defined(__SSE2__)
   const __m128d vh = _mm_set1_pd(h);
+  const __m128d him_u = _mm_mul_pd(vh, _mm_set1_pd(im[0]));
   __m128d vm = _mm_setzero_pd();
   for (; k + 2 <= n; k += 2) {
-    const __m128d him = _mm_mul_pd(vh, _mm_loadu_pd(im + k));
+    const __m128d him = Uniform ? him_u : _mm_mul_pd(vh, _mm_loadu_pd(im + k));
     const __m128d ux = _mm_add_pd(_mm_loadu_pd(vx + k), _mm_mul_pd(him, _mm_loadu_pd(fx + k)));
     const __m128d uy = _mm_add_pd(_mm_loadu_pd(vy + k), _mm_mul_pd(him, _mm_loadu_pd(fy + k)));
     _mm_storeu_pd(vx + k, ux);
@@ -174,11 +183,27 @@ double free_kick(double h, std::size_t n, double* __restrict vx, double* __restr
   if constexpr (Second) vmax2 = std::max(lane0(vm), lane1(vm));
 #endif
   for (; k < n; ++k) {
-    vx[k] += h * im[k] * fx[k];
-    vy[k] += h * im[k] * fy[k];
+    vx[k] += h * im[k & mask] * fx[k];
+    vy[k] += h * im[k & mask] * fy[k];
     if constexpr (Second) vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
   }
   return vmax2;
+}
+
+// One kick over particles [0, m) of the given arrays: its viscous loss (damped only) into loss,
+// the largest speed after it (second kick only) into vmax2.
+template <bool Uniform>
+void kick_block(bool damped, bool first_half, double h, std::size_t m, double* vx, double* vy,
+                const double* fx, const double* fy, const double* im, const double* nu,
+                double& loss, double& vmax2) {
+  loss = vmax2 = 0;
+  if (damped) {
+    if (first_half) loss = damped_kick<false, Uniform>(h, m, vx, vy, fx, fy, im, nu, vmax2);
+    else loss = damped_kick<true, Uniform>(h, m, vx, vy, fx, fy, im, nu, vmax2);
+  } else {
+    vmax2 = first_half ? free_kick<false, Uniform>(h, m, vx, vy, fx, fy, im)
+                       : free_kick<true, Uniform>(h, m, vx, vy, fx, fy, im);
+  }
 }
 
 // x += dt v; returns the largest speed.
@@ -206,20 +231,18 @@ double drift_positions(double dt, std::size_t n, double* __restrict x, double* _
 }
 
 // Runs body(k0, k1, b) over the sum blocks [k0, k1) of n particles on the threads (b: the block's
-// index, where the body leaves its partial sums; they are added in block order after it).
-template <class Body>
-void over_blocks(std::size_t n, Body&& body) {
-  const std::size_t blocks = block_count(n);
-  const int nt = threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && blocks > 1)
-  for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
-}
-// The same over the blocks [b0, b1) only (a rank's share under MPI).
+// index, where the body leaves its partial sums; they are added in block order after it). Blocks
+// go out a few at a time to whichever thread is free (on a shared machine a thread that lost
+// its core for a while does not hold up the loop's end by a fixed half).
 template <class Body>
 void over_blocks(std::size_t b0, std::size_t b1, std::size_t n, Body&& body) {
   const int nt = threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && b1 > b0 + 1)
+#pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nt > 1 && b1 > b0 + 1)
   for (std::size_t b = b0; b < b1; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+}
+template <class Body>
+void over_blocks(std::size_t n, Body&& body) {
+  over_blocks(0, block_count(n), n, std::forward<Body>(body));
 }
 
 }  // namespace
@@ -231,6 +254,13 @@ void Simulation::kick(double h, bool first_half) {
     return;
   }
   if (dist_) full_current_ = false;  // each rank kicks its own particles only
+  if (first_half && fusable_step()) {  // the particles' kick is done block by block in the drift
+    kick_in_drift_ = h;
+    first_kick_pending_ = true;
+    drive_plates(h, first_half);
+    book_wall_work(h, first_half);
+    return;
+  }
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
   double loss = 0, vmax2 = 0;
@@ -244,16 +274,12 @@ void Simulation::kick(double h, bool first_half) {
   partials_.assign(2 * blocks, 0.0);  // per block: the viscous loss, the largest speed
   if (first_half) first_kick_loss_.assign(blocks, 0.0);
   // The largest speed is wanted after the second kick only.
+  const bool uniform = uniform_coefficients();
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     const std::size_t m = k1 - k0;
     double l = 0, vm = 0;
-    if (damped_) {
-      if (first_half) l = damped_kick<false>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0, nu + k0, vm);
-      else l = damped_kick<true>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0, nu + k0, vm);
-    } else {
-      vm = first_half ? free_kick<false>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0)
-                      : free_kick<true>(h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0);
-    }
+    if (uniform) kick_block<true>(damped_, first_half, h, m, vx + k0, vy + k0, fx + k0, fy + k0, im, nu, l, vm);
+    else kick_block<false>(damped_, first_half, h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0, nu + k0, l, vm);
     if (first_half) first_kick_loss_[b] = l;
     partials_[2 * b] = l;
     partials_[2 * b + 1] = vm;
@@ -271,6 +297,30 @@ void Simulation::kick(double h, bool first_half) {
   drive_plates(h, first_half);
   book_wall_work(h, first_half);
   if (!first_half) max_speed2_ = vmax2;
+}
+
+// The first kick, the drift and the force reset of a step in one pass over each sum block (the
+// block's velocities and forces are read from memory once, not three times), where nothing
+// between them reads the forces or needs the reset to hold more than zeros: no plates (their
+// kick sums their members' forces), friction, DEM, gravity, cell deformation or MPI.
+bool Simulation::fusable_step() const {
+  const auto& g = model_.gravity;
+  return !dist_ && !friction_on_ && !model_.dem.params.on && model_.plates.empty() &&
+         std::bit_cast<std::uint64_t>(g[0]) == 0 && std::bit_cast<std::uint64_t>(g[1]) == 0 &&
+         model_.cell_strain_rate[0] == 0 && model_.cell_strain_rate[1] == 0;
+}
+
+bool Simulation::uniform_coefficients() {
+  if (!coefficients_checked_) {
+    const ParticleStore& p = model_.particles;
+    const std::size_t n = p.size();
+    uniform_coefficients_ = n > 0;
+    for (std::size_t k = 1; k < n && uniform_coefficients_; ++k)
+      uniform_coefficients_ = std::bit_cast<std::uint64_t>(p.inv_mass[k]) == std::bit_cast<std::uint64_t>(p.inv_mass[0]) &&
+                              std::bit_cast<std::uint64_t>(p.damping[k]) == std::bit_cast<std::uint64_t>(p.damping[0]);
+    coefficients_checked_ = true;
+  }
+  return uniform_coefficients_;
 }
 
 // The velocity a plate's drive imposes: all of it, or with a normal load only its part along the plate.
@@ -573,9 +623,29 @@ void Simulation::drift() {
   const double* mass = p.mass.data();
   const bool kick_loss = first_kick_pending_;
   if (dist_) full_current_ = false;  // each rank moves its own particles only
+  // The first kick left to this pass (see fusable_step): same arithmetic, block by block.
+  const double h = kick_in_drift_;
+  const bool kick_here = h > 0, uniform = kick_here && uniform_coefficients();
+  kick_in_drift_ = 0;
+  forces_reset_ = kick_here;
+  double* fx = p.fx.data();
+  double* fy = p.fy.data();
+  const double* im = p.inv_mass.data();
+  const double* nu = p.damping.data();
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    if (kick_here) {
+      double l = 0, vm = 0;
+      if (uniform) kick_block<true>(damped_, true, h, k1 - k0, p.vx.data() + k0, p.vy.data() + k0, fx + k0, fy + k0, im, nu, l, vm);
+      else kick_block<false>(damped_, true, h, k1 - k0, p.vx.data() + k0, p.vy.data() + k0, fx + k0, fy + k0, im + k0, nu + k0, l, vm);
+      partials_[4 * b + 3] = l;
+    }
     partials_[4 * b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
-    if (kick_loss) partials_[4 * b + 3] = first_kick_loss_[b];
+    if (kick_here) {  // the force pass's reset (no gravity: zeros), while the block is in cache
+      std::fill(fx + k0, fx + k1, 0.0);
+      std::fill(fy + k0, fy + k1, 0.0);
+    } else if (kick_loss) {
+      partials_[4 * b + 3] = first_kick_loss_[b];
+    }
     if (!gravity) return;
     double mx = 0, my = 0;
     for (std::size_t k = k0; k < k1; ++k) {
@@ -706,7 +776,8 @@ void Simulation::step(bool want_energy) {
   const ForcePass f = dist_ && !whole_pass
                           ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
                           : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
-                                           dist_ ? &retired_ : nullptr);
+                                           dist_ ? &retired_ : nullptr, forces_reset_);
+  forces_reset_ = false;
   if (dist_ && whole_pass) dist_->bonds_retired(model_.bonds, retired_, bonds_before, slots_before);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
@@ -817,6 +888,7 @@ void Simulation::set_viscosity(double nu) {
   for (std::size_t k = 0; k < p.size(); ++k)
     if (p.motion_group[k] == free_motion) p.damping[k] = nu;
   damped_ = nu > 0;
+  coefficients_checked_ = false;
 }
 
 namespace {

@@ -102,7 +102,9 @@ class Simulation {
   void sync_full_state();
   bool friction_on() const { return friction_on_; }
 
-  Model& model() { return model_; }
+  // (The model may be edited through it: the kicks then check again whether every particle has
+  // the same 1/m and nu.)
+  Model& model() { coefficients_checked_ = false; return model_; }
   const Model& model() const { return model_; }
   const NeighbourList& neighbours() const { return neighbours_; }
   NeighbourList& neighbours() { return neighbours_; }
@@ -142,6 +144,10 @@ class Simulation {
   void choose_dt();
   template <class Change> void scripted_change(Change&& change, double fracture);
   double correction_term() const;
+  // Every particle has the same 1/m and nu (bitwise): the kicks then read them once. Found by a
+  // scan after anything that can change them (set_viscosity, the mutable model(), a new state).
+  bool uniform_coefficients();
+  bool fusable_step() const;
   // Sum blocks this rank integrates: all of them serially.
   std::size_t first_block() const { return dist_ ? dist_->first_block() : 0; }
   std::size_t last_block(std::size_t n) const { return dist_ ? dist_->last_block() : block_count(n); }
@@ -177,6 +183,9 @@ class Simulation {
   double potential_ = 0;
   bool potential_fresh_ = false;
   bool damped_ = false;
+  bool coefficients_checked_ = false, uniform_coefficients_ = false;
+  double kick_in_drift_ = 0;   // > 0: the drift does the first kick of this half step
+  bool forces_reset_ = false;  // the drift zeroed the forces for this step's force pass
   double max_speed2_ = 0;
 };
 

@@ -166,10 +166,18 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_friction_np4 --frictional)
     add_test(NAME mpi_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional)
+    # The DEM on N ranks (its force pass replicated on the synced state): the same block as discs
+    # with parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, and its
+    # checkpoint of 4 ranks resumed on 2.
+    set(LSM_MPI_DEM ${CMAKE_SOURCE_DIR}/tests/mpi/dem_shear.toml)
+    add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2)
+    add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
+             ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
+                         mpi_dem_np2 mpi_dem_resume_np4_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()

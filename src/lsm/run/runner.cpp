@@ -207,7 +207,6 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   // All input checks happen before any file is touched.
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
-  check_distributable(sim, o.mpi.ranks);
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
@@ -428,11 +427,6 @@ struct ScratchDir {
 };
 
 }  // namespace
-
-void check_distributable(const Simulation& sim, int ranks) {
-  if (ranks > 1 && sim.model().dem.params.on)
-    throw InputError(fmt::format("mpi: the DEM (model = \"dem\") is not supported on {} ranks yet; run it on 1", ranks));
-}
 
 int run_scenario(const Config& c, const RunOptions& given) {
   RunOptions o = given;

@@ -36,10 +36,6 @@ struct RunOptions {
   RankRole mpi;
 };
 
-// InputError naming the first feature of the simulation that a run on more than one rank does not
-// support yet (the DEM); nothing for a serial run.
-void check_distributable(const Simulation& sim, int ranks);
-
 inline constexpr int exit_ok = 0;
 inline constexpr int exit_bad_input = 2;
 inline constexpr int exit_unstable = 3;

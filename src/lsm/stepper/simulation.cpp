@@ -767,8 +767,10 @@ void Simulation::step(bool want_energy) {
   deform_cell();
   const auto t_forces = std::chrono::steady_clock::now();
   // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
-  // on every rank (the energy intervals only); the others evaluate the owned forces.
-  const bool whole_pass = want_energy;
+  // on every rank (the energy intervals only); the others evaluate the owned forces. The DEM's
+  // pass is always whole on every rank after a sync (replicated: the history of its shear springs
+  // and parallel bonds then stays the serial one on every rank, with no per-pair exchange).
+  const bool whole_pass = want_energy || model_.dem.params.on;
   if (dist_ && whole_pass) sync_full_state();
   const std::uint64_t bonds_before = model_.bonds.stamp;
   const std::size_t slots_before = model_.bonds.size();

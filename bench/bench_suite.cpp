@@ -234,6 +234,13 @@ struct Result {
   lsm::PhaseTimes ph;
   double output = 0;
   std::string warmup;  // cpu seconds of each warm-up step
+  std::vector<double> step_seconds;  // wall time of each timed step (the energy sample's included)
+  double median_ms() const {
+    if (step_seconds.empty()) return 0;
+    std::vector<double> t = step_seconds;
+    std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+    return 1e3 * t[t.size() / 2];
+  }
   double rate() const { return static_cast<double>(particles) * steps / wall; }
   double per_core() const { return rate() / threads; }
   // By process cpu time (all threads): what a core does when it runs, on a shared machine.
@@ -275,6 +282,7 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
   const double c0 = process_cpu_seconds();
   const auto t0 = clock_type::now();
   double elapsed = 0;
+  double last = 0;
   do {
     const bool sample = (sim.step_count() + 1) % o.output_interval == 0;
     sim.step(sample);
@@ -288,6 +296,8 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
       r.output += std::chrono::duration<double>(clock_type::now() - ts).count();
     }
     elapsed = std::chrono::duration<double>(clock_type::now() - t0).count();
+    r.step_seconds.push_back(elapsed - last);
+    last = elapsed;
   } while (o.steps > 0 ? r.steps < o.steps : (r.steps < 3 || elapsed < o.seconds));
   r.cpu = process_cpu_seconds() - c0;
   r.wall = elapsed;
@@ -314,12 +324,12 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
 void print(const Result& r) {
   const double tot = r.ph.total() + r.output;
   auto pct = [&](double t) { return 100.0 * t / tot; };
-  std::printf("%-9s %8zu  %2d thr  %5lld steps  %7.2f ms/step  %.3g p-steps/s  %.3g per core "
+  std::printf("%-9s %8zu  %2d thr  %5lld steps  %7.2f ms/step (median %.2f)  %.3g p-steps/s  %.3g per core "
               "(cpu time: %.3g)  "
               "%6.1f B/p (rss %6.1f)  contacts/p %.2f  forces %4.1f%% friction %4.1f%% "
               "neighbour %4.1f%% integration %4.1f%% output %4.1f%%",
               r.name.c_str(), r.particles, r.threads, static_cast<long long>(r.steps),
-              r.ms_per_step(), r.rate(), r.per_core(), r.per_core_cpu(), r.state_bpp, r.rss_bpp, r.contacts,
+              r.ms_per_step(), r.median_ms(), r.rate(), r.per_core(), r.per_core_cpu(), r.state_bpp, r.rss_bpp, r.contacts,
               pct(r.ph.forces), pct(r.ph.friction), pct(r.ph.neighbour), pct(r.ph.integration),
               pct(r.output));
   if (r.name == "friction") std::printf("  sweeps/solve %.2f", r.sweeps);
@@ -360,7 +370,11 @@ int main(int argc, char** argv) {
     const Result two = run_case("lattice", 1024, 2, o);
     print(two);
     speedup = one.ms_per_step() / two.ms_per_step();
-    std::printf("threads   1M lattice: %.2fx on 2 threads over 1 (target 1.8x)\n", speedup);
+    // The median step leaves out the steps where another job held one of the cores.
+    std::printf("threads   1M lattice: %.2fx on 2 threads over 1 by mean step (%.2f -> %.2f ms), %.2fx by "
+                "median step (%.2f -> %.2f ms) (target 1.8x; load average %s)\n",
+                speedup, one.ms_per_step(), two.ms_per_step(), one.median_ms() / two.median_ms(),
+                one.median_ms(), two.median_ms(), load_average().c_str());
   }
   // Cost model: per workload, cpu time per step = a + b N fitted over the sizes (least squares),
   // and per contact (pairs touching) for the friction packing; the prediction for 1e8 particles.

@@ -1,6 +1,8 @@
 // The cell-grid Verlet list against a brute-force search over every pair, periodic or not.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <numeric>
 #include <random>
 #include <set>
 
@@ -136,6 +138,56 @@ TEST(NeighbourSearch, ListStaysCompleteDuringARunAndRebuildsOnlyWhenNeeded) {
               static_cast<long>(sim.neighbours().builds()), bound);
   EXPECT_GT(sim.neighbours().builds(), 5);
   EXPECT_LE(sim.neighbours().builds(), bound);
+}
+
+
+// order_pairs: an ordered prefix (as a rebuild lists pairs) and a tail of runs appended later
+// (broken bonds' contacts, step by step) become the stable sort of the whole list by first
+// particle, each pair's values and memory moved with it; a tail up to an eighth stays put.
+TEST(NeighbourSearch, PairsOutOfOrderAreMergedBackOnceTheyAreAnEighth) {
+  NeighbourList nl;
+  PairList& pl = nl.pairs();
+  std::mt19937 rng(7);
+  for (Index i = 0; i < 2000; ++i) pl.add(i, i + 1, 0, 0, 1.0 + 1e-6 * i);
+  auto append_runs = [&](int runs, int per_run) {
+    for (int r = 0; r < runs; ++r) {
+      std::vector<Index> firsts(per_run);
+      for (auto& f : firsts) f = static_cast<Index>(rng() % 2000);
+      std::sort(firsts.begin(), firsts.end());  // one step's breaks: in bond order
+      for (const Index f : firsts) pl.add(f, f + 7, 1, -1, 0.5);
+    }
+  };
+  for (std::size_t q = 0; q < pl.size(); ++q) pl.friction[q] = static_cast<double>(q);  // tags
+  EXPECT_FALSE(nl.order_pairs());  // in order already
+  append_runs(2, 100);             // 200 of 2200: more than 256 needed
+  for (std::size_t q = 0; q < pl.size(); ++q) pl.friction[q] = static_cast<double>(q);
+  EXPECT_FALSE(nl.order_pairs());
+  EXPECT_EQ(pl.friction[2100], 2100.0);  // untouched
+  append_runs(3, 60);              // 380 of 2380 out of order: more than an eighth
+  const std::size_t n = pl.size();
+  for (std::size_t q = 0; q < n; ++q) {
+    pl.friction[q] = static_cast<double>(q);
+    pl.prior[q] = static_cast<std::int8_t>(q % 3 - 1);
+  }
+  const PairList before = pl;
+  std::vector<std::size_t> expect(n);
+  std::iota(expect.begin(), expect.end(), 0);
+  std::stable_sort(expect.begin(), expect.end(), [&](std::size_t a, std::size_t b) { return before.i[a] < before.i[b]; });
+  ASSERT_TRUE(nl.order_pairs());
+  ASSERT_EQ(pl.size(), n);
+  for (std::size_t q = 0; q < n; ++q) {
+    const std::size_t from = expect[q];
+    ASSERT_EQ(pl.friction[q], static_cast<double>(from)) << "slot " << q;
+    EXPECT_EQ(pl.i[q], before.i[from]);
+    EXPECT_EQ(pl.j[q], before.j[from]);
+    EXPECT_EQ(pl.image_x[q], before.image_x[from]);
+    EXPECT_EQ(pl.image_y[q], before.image_y[from]);
+    EXPECT_EQ(pl.r0[q], before.r0[from]);
+    EXPECT_EQ(pl.prior[q], before.prior[from]);
+  }
+  EXPECT_NE(pl.stamp, before.stamp);  // the threads' partition is redone
+  EXPECT_EQ(nl.pair_orders(), 1);
+  EXPECT_FALSE(nl.order_pairs());
 }
 
 }  // namespace

@@ -37,7 +37,7 @@ std::string state_bytes(const Simulation& sim) {
 struct Outcome {
   std::string state;
   std::vector<double> energies;  // K, U, correction every 10 steps
-  std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0;
+  std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0, pair_orders = 0;
 };
 
 Outcome run_on(const Config& c, int threads, int steps) {
@@ -55,6 +55,7 @@ Outcome run_on(const Config& c, int threads, int steps) {
   r.state = state_bytes(sim);
   r.broken = sim.broken_bonds();
   r.rebuilds = sim.neighbours().builds();
+  r.pair_orders = sim.neighbours().pair_orders();
   for (const auto c : sim.friction_totals().counts) r.contact_kicks += c;
   return r;
 }
@@ -69,6 +70,32 @@ void expect_same(const Outcome& one, const Outcome& two) {
       << "energy samples differ between 1 and 2 threads";
   EXPECT_EQ(one.broken, two.broken);
   EXPECT_EQ(one.rebuilds, two.rebuilds);
+}
+
+// A periodic lattice stretched at once, bonds of Weibull strengths: they break every step with no
+// rebuild, so the broken bonds' contacts pile up at the list's end and are merged back into
+// particle order (NeighbourList::order_pairs) between force passes.
+TEST(Threads, FractureWithPairReorderingIsBitIdenticalOn1And2Threads) {
+  ASSERT_TRUE(threads_available()) << "built without OpenMP";
+  Config c;
+  c.lattice = LatticeConfig{};
+  c.lattice->nx = 96;
+  c.lattice->ny = 96;
+  c.boundary_x = c.boundary_y = Boundary::periodic;
+  c.viscosity = 0.01;
+  c.dt = 0.2;
+  c.initial_velocity_rms = 0.01;
+  c.bond_eps_c = 0.01;
+  c.bond_weibull_shape = 4.0;
+  c.cell_strain = {0.006, 0.0, 0.0};
+  const Outcome one = run_on(c, 1, 80), two = run_on(c, 2, 80);
+  expect_same(one, two);
+  EXPECT_EQ(two.pair_orders, one.pair_orders);
+  EXPECT_GT(one.pair_orders, 2);  // the reordering runs, several times
+  std::printf("[ figures ] stretched periodic 96x96, 80 steps: %lld bonds broken, %lld rebuilds, %lld pair "
+              "reorderings, state %zu bytes equal\n",
+              static_cast<long long>(one.broken), static_cast<long long>(one.rebuilds),
+              static_cast<long long>(one.pair_orders), one.state.size());
 }
 
 TEST(Threads, FractureWithFrictionIsBitIdenticalOn1And2Threads) {

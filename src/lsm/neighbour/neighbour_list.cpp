@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 
 #include "lsm/core/threads.hpp"
 
@@ -235,6 +236,39 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
   y_ref_.assign(p.y.begin(), p.y.end());
   bound_ = 0;
   ++builds_;
+}
+
+bool NeighbourList::order_pairs() {
+  PairList& pl = pairs_;
+  if (pl.stamp == ordered_stamp_) return false;  // unchanged since the last look
+  const std::size_t n = pl.size();
+  const Index* first = pl.i.data();
+  std::size_t sorted = n == 0 ? 0 : 1;  // the longest prefix in order of the first particle
+  while (sorted < n && first[sorted - 1] <= first[sorted]) ++sorted;
+  const std::size_t tail = n - sorted;
+  if (tail < 256 || tail * 8 <= n) {
+    ordered_stamp_ = pl.stamp;
+    return false;
+  }
+  // The tail (runs in bond order, one per step with breaks) sorted stably, then merged after the
+  // prefix's pairs of the same first particle.
+  order_.resize(n);
+  for (std::size_t q = 0; q < n; ++q) order_[q] = static_cast<std::uint32_t>(q);
+  auto by_first = [&](std::uint32_t a, std::uint32_t b) { return first[a] < first[b]; };
+  std::stable_sort(order_.begin() + sorted, order_.end(), by_first);
+  std::inplace_merge(order_.begin(), order_.begin() + sorted, order_.end(), by_first);
+  auto permute = [&](auto& v) {
+    using T = typename std::decay_t<decltype(v)>::value_type;
+    static thread_local std::vector<T> moved;
+    moved.resize(n);
+    for (std::size_t q = 0; q < n; ++q) moved[q] = v[order_[q]];
+    v.swap(moved);
+  };
+  permute(pl.i); permute(pl.j); permute(pl.image_x); permute(pl.image_y); permute(pl.r0);
+  permute(pl.prior); permute(pl.friction);
+  pl.stamp = ordered_stamp_ = new_stamp();
+  ++orders_;
+  return true;
 }
 
 bool NeighbourList::note_step_displacement(double d) {

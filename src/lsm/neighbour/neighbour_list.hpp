@@ -72,6 +72,12 @@ class NeighbourList {
   double skin() const { return skin_; }
   double cutoff() const { return cutoff_; }  // contact range + skin
   std::int64_t builds() const { return builds_; }
+  // The contacts of broken bonds join the list at its end, in the order they broke, so the pair
+  // loop reads far-apart particles; once those out of order are an eighth of the list, it is
+  // merged back into order of the first particle (ties keep their order). A pure function of the
+  // list, so the same for any thread count and after a resume. True when it reordered.
+  bool order_pairs();
+  std::int64_t pair_orders() const { return orders_; }  // reorderings so far (the slots moved)
   double displacement_bound() const { return bound_; }
   void set_displacement_bound(double b) { bound_ = b; }
 
@@ -80,8 +86,10 @@ class NeighbourList {
   double skin_;
   double cutoff_ = 0;
   double bound_ = 0;
-  std::int64_t builds_ = 0;
+  std::int64_t builds_ = 0, orders_ = 0;
+  std::uint64_t ordered_stamp_ = 0;  // the pair list's stamp when order_pairs last looked
   PairList pairs_;
+  std::vector<std::uint32_t> order_;  // scratch of order_pairs
   std::vector<WallCandidates> walls_;
   std::vector<double> x_ref_, y_ref_;
   // Reused between builds so a rebuild allocates nothing once sizes settle.

@@ -266,8 +266,9 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   PairList& pl = nl.pairs();
   const double t0 = MPI_Wtime();
   const bool rebuilt = nl.builds() != builds_seen_;
-  if (rebuilt || pl.size() < pairs_seen_) {
+  if (rebuilt || pl.size() < pairs_seen_ || nl.pair_orders() != orders_seen_) {  // (reordered: every slot moved)
     builds_seen_ = nl.builds();
+    orders_seen_ = nl.pair_orders();
     select_pairs(pl, 0);
     halo_dirty_ = true;
   } else if (pl.size() > pairs_seen_) {

@@ -67,6 +67,7 @@ class DistributedStep final : public StepDistribution {
   PairList pairs_;
   std::size_t pairs_seen_ = 0;             // model pairs looked at since the last rebuild
   std::int64_t builds_seen_ = -1;
+  std::int64_t orders_seen_ = 0;           // NeighbourList::pair_orders at the last selection
   bool halo_dirty_ = true;
   // The halo: per neighbour rank, the owned particles it needs and the ghosts it sends, ascending.
   struct Link {

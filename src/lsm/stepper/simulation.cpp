@@ -788,6 +788,9 @@ void Simulation::step(bool want_energy) {
   broken_total_ += f.broken;
   potential_ = want_energy ? f.potential : 0.0;  // (a pass without energy may hold the walls' part)
   potential_fresh_ = want_energy;
+  const auto t_order = std::chrono::steady_clock::now();  // (booked as neighbour search)
+  neighbours_.order_pairs();  // the broken bonds' contacts back into particle order, now and then
+  times_.neighbour += seconds_since(t_order);
   const auto t_contacts = std::chrono::steady_clock::now();
   const double c_contacts = wall_seconds();
   // The contacts are built from, and the frictional kick runs on, the whole state on every rank.

@@ -4,7 +4,7 @@
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
 //                  [--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]
-//                  [--state FILE]
+//                  [--state FILE] [--threads N]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -41,6 +41,7 @@
 // --state FILE keeps the friction run's state after the warm-up in a checkpoint (for the same
 // options): read from FILE when it exists, so the warm-up (minutes at 256 x 256: its first solves
 // start from rest) is skipped, else written there after it. For before/after timings.
+// --threads N runs the steps on N threads (default LSM_THREADS, else 1; results do not depend on it).
 // --trace 1 prints each timed step of the friction run: its time, sweeps and contact states.
 #include <algorithm>
 #include <chrono>
@@ -58,6 +59,7 @@
 
 #include "bench_clock.hpp"
 #include "lsm/core/error.hpp"
+#include "lsm/core/threads.hpp"
 #include "lsm/model/build.hpp"
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/run/runner.hpp"
@@ -89,7 +91,8 @@ struct Options {
                "usage: %s [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU] "
                "[--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V] "
                "[--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless] "
-               "[--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1] [--state FILE]\n",
+               "[--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1] [--state FILE] "
+               "[--threads N]\n",
                argv0);
   std::exit(2);
 }
@@ -134,6 +137,7 @@ Options parse(int argc, char** argv) {
       else if (k == "--polish-max") o.polish_max = n;
       else if (k == "--trace") o.trace = n != 0;
       else if (k == "--line-solves") o.line_solves = n != 0;
+      else if (k == "--threads" && n >= 1) lsm::set_threads(static_cast<int>(n));
       else usage(argv[0]);
     }
     if (end == v || *end != '\0') usage(argv[0]);
@@ -377,9 +381,9 @@ void report(const char* label, const RunResult& r) {
 int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   std::printf("bench_friction: %dx%d unbonded packing, spacing %.4g r0 (compression %.3g) between "
-              "walls, top wall sliding at %.3g; mu %.3g, nu %.3g, dt %.3g, %d warm-up steps\n",
+              "walls, top wall sliding at %.3g; mu %.3g, nu %.3g, dt %.3g, %d warm-up steps, %d threads\n",
               o.nx, o.ny, 1.0 - o.compression, o.compression, o.shear_speed, o.mu, o.viscosity,
-              o.dt, o.warmup);
+              o.dt, o.warmup, lsm::threads());
   std::fflush(stdout);
   RunResult fr, fl;
   try {

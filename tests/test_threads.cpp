@@ -38,6 +38,7 @@ struct Outcome {
   std::string state;
   std::vector<double> energies;  // K, U, correction every 10 steps
   std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0, pair_orders = 0;
+  std::size_t last_contacts = 0;  // in the last kick
 };
 
 Outcome run_on(const Config& c, int threads, int steps) {
@@ -57,6 +58,7 @@ Outcome run_on(const Config& c, int threads, int steps) {
   r.rebuilds = sim.neighbours().builds();
   r.pair_orders = sim.neighbours().pair_orders();
   for (const auto c : sim.friction_totals().counts) r.contact_kicks += c;
+  r.last_contacts = sim.contacts().size();
   return r;
 }
 
@@ -156,6 +158,44 @@ TEST(Threads, ShearedFrictionalPackingIsBitIdenticalOn1And2Threads) {
               static_cast<double>(one.contact_kicks) / (40.0 * side * side), one.state.size());
   EXPECT_GT(one.contact_kicks, 40LL * 2 * side * side);  // at least 2 contacts a particle a kick
   expect_same(one, two);
+}
+
+TEST(Threads, ShearedBreakingBlockBetweenFrictionalWallsIsBitIdenticalOn1To3Threads) {
+  ASSERT_TRUE(threads_available()) << "built without OpenMP";
+  // A bonded 64 x 40 block, periodic in x, squeezed and sheared between two frictional walls
+  // (the top one sliding and closing), weak Weibull bonds: bonds break, broken pairs and the
+  // walls touch with friction, more than a sum block of contacts, 150 steps. Every part of the
+  // friction kick (contact build, solve, memory, heat, work) must give the same bits on 1, 2 and
+  // 3 threads (3 does not divide the blocks evenly).
+  Config c = test::periodic_lattice(64, 40);
+  c.boundary_y = Boundary::free;
+  const double y_top = 39 * std::numbers::sqrt3 / 2.0, squeeze = 0.01;
+  WallSpec bottom, top;
+  bottom.name = "bottom";
+  bottom.point = {0.0, -(0.5 - squeeze)};
+  bottom.normal = {0.0, 1.0};
+  top.name = "top";
+  top.point = {0.0, y_top + (0.5 - squeeze)};
+  top.normal = {0.0, -1.0};
+  top.velocity = {0.02, -0.002};
+  c.walls = {bottom, top};
+  c.bond_eps_c = 0.008;
+  c.bond_weibull_shape = 3.0;
+  c.initial_velocity_rms = 0.02;
+  c.viscosity = 0.02;
+  c.mu_s = 0.6;
+  c.mu_d = 0.5;
+  c.friction_tolerance = 1e-8;
+  const int steps = 150;
+  const Outcome one = run_on(c, 1, steps), two = run_on(c, 2, steps), three = run_on(c, 3, steps);
+  std::printf("[ figures ] sheared breaking block 64x40 between walls, %d steps: %lld bonds broken, "
+              "%lld contact-kicks (%zu in the last kick), state %zu bytes equal on 1, 2, 3 threads\n",
+              steps, static_cast<long long>(one.broken), static_cast<long long>(one.contact_kicks),
+              one.last_contacts, one.state.size());
+  EXPECT_GT(one.broken, 200);                   // the bonds break
+  EXPECT_GT(one.last_contacts, sum_block);  // more than one sum block of contacts
+  expect_same(one, two);
+  expect_same(one, three);
 }
 
 class ThreadsCli : public test::TempDirTest {};

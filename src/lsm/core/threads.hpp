@@ -2,6 +2,7 @@
 // Threads of the stepper's loops (OpenMP when built with it). Results never depend on the count:
 // every loop that sums does so over fixed blocks of `sum_block` items, whatever the threads, and
 // adds the block sums in block order; forces are added to each particle in bond / pair order.
+#include <algorithm>
 #include <cstddef>
 
 namespace lsm {
@@ -16,5 +17,15 @@ bool threads_available(); // built with OpenMP
 int default_threads();
 
 inline std::size_t block_count(std::size_t n) { return (n + sum_block - 1) / sum_block; }
+
+// Runs body(k0, k1, b) over the sum blocks [k0, k1) of n items on the threads (b: the block's
+// index, where the body leaves any partial sums, to be added in block order after it).
+template <class Body>
+void for_blocks(std::size_t n, Body&& body) {
+  const std::size_t blocks = block_count(n);
+  [[maybe_unused]] const int nt = threads();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && blocks > 1)
+  for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+}
 
 }  // namespace lsm

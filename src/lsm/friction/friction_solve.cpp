@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "lsm/core/clock.hpp"
+#include "lsm/core/threads.hpp"
 
 namespace lsm {
 
@@ -627,8 +628,13 @@ struct Solver {
 
   // Holding contacts pushed to mu_s N give way: from now on they slip with mu_d N (start, bounce).
   bool release_at_static_limit() {
+    // Each contact alone (its bound is read by no other contact here), on the threads.
     bool changed = false;
-    for (std::size_t k = 0; k < c.size(); ++k) {
+    const std::size_t n = c.size();
+    [[maybe_unused]] const int nt = threads();
+#pragma omp parallel for schedule(static, sum_block) num_threads(nt) if (nt > 1 && n > sum_block) \
+    reduction(|| : changed)
+    for (std::size_t k = 0; k < n; ++k) {
       if (c.mu_s[k] <= c.mu_d[k]) continue;
       const double wk = w(k);
       if (wk <= 0) continue;
@@ -662,8 +668,12 @@ struct Solver {
     double* __restrict heat_out = c.heat.data();
     ContactState* __restrict state_out = c.state.data();
     std::int8_t* __restrict next_out = c.next_prior.data();
+    // Each contact alone, on the threads (counts are integers and worst a maximum: no order).
     std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
     double worst = 0;
+    [[maybe_unused]] const int nt = threads();
+#pragma omp parallel for schedule(static, sum_block) num_threads(nt) if (nt > 1 && n > sum_block) \
+    reduction(max : worst) reduction(+ : counts[:contact_state_count])
     for (std::size_t k = 0; k < n; ++k) {
       const ContactHot& hk = hc[k];
       const Index a = hk.a;
@@ -752,13 +762,17 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
       np = std::max({np, static_cast<std::size_t>(c.i[k] + 1), static_cast<std::size_t>(c.j[k] + 1)});
   c.scratch_hot.resize(n);
   c.scratch_body.resize(np);
-  for (std::size_t q = 0; q < np; ++q) c.scratch_body[q] = {vx[q], vy[q], mobility[q], 0.0};
+  BodyHot* __restrict body_copy = c.scratch_body.data();
+  for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    for (std::size_t q = q0; q < q1; ++q) body_copy[q] = {vx[q], vy[q], mobility[q], 0.0};
+  });
   Solver s(c, mobility);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {
-    // One pass: start velocity and prior (when asked), the working copy of each contact and the
-    // warm start, through local restrict pointers (the velocity stores would make the compiler
-    // reload every array). The arithmetic is that of rel_u and apply.
+    // Start velocity and prior (when asked), the working copy of each contact and its warm start
+    // on the threads (each contact alone), through local restrict pointers (the velocity stores
+    // would make the compiler reload every array); then the warm starts' velocity changes in
+    // contact order (particles are shared). The arithmetic is that of rel_u and apply.
     const Index* __restrict ci = c.i.data();
     const Index* __restrict cj = c.j.data();
     const double* __restrict tx = c.tx.data();
@@ -773,36 +787,50 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     double* __restrict force = c.force.data();
     ContactHot* __restrict hc = s.hot;
     BodyHot* __restrict bd = s.body;
-    for (std::size_t k = 0; k < n; ++k) {
-      const Index a = ci[k], b = cj[k];
-      if (start_vx) {
-        double u = start_vx[b] * tx[k] + start_vy[b] * ty[k] - ou[k];
-        if (a != no_particle) u -= start_vx[a] * tx[k] + start_vy[a] * ty[k];
-        ust[k] = u;
-        std::int8_t prior = memory[k];
-        // A contact that has just closed slips in the direction it arrives with.
-        if (prior == 0 && force[k] == 0 && u != 0) prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
-        pr[k] = prior;
+    const std::size_t blocks = block_count(n);
+    c.scratch_flags.assign(blocks, 0);
+    std::uint8_t* __restrict releasing = c.scratch_flags.data();
+    // On one thread the blocks run in order, and each warm start is applied as it is made.
+    const bool in_order = threads() == 1;
+    auto warm = [&](std::size_t k) {
+      const double f = force[k];
+      if (f == 0) return;
+      const ContactHot& h = hc[k];
+      BodyHot& B = bd[h.b];
+      B.vx += B.mob * f * h.tx;
+      B.vy += B.mob * f * h.ty;
+      if (h.a != no_particle) {
+        BodyHot& A = bd[h.a];
+        A.vx -= A.mob * f * h.tx;
+        A.vy -= A.mob * f * h.ty;
       }
-      may_release = may_release || ms[k] > md[k];
-      BodyHot& B = bd[b];
-      const double wk = B.mob + (a != no_particle ? bd[a].mob : 0.0);
-      const double t_x = tx[k], t_y = ty[k];
-      hc[k] = ContactHot{a, b, t_x, t_y, ms[k] * nrm[k], ou[k], md[k] * nrm[k], ust[k], pr[k]};
-      // Warm start: last kick's force, inside the widest box this kick can have.
-      const double wmax = std::max(ms[k], md[k]) * nrm[k];
-      const double f = wk > 0 ? std::clamp(force[k], -wmax, wmax) : 0.0;
-      force[k] = f;
-      if (f != 0) {
-        B.vx += B.mob * f * t_x;
-        B.vy += B.mob * f * t_y;
-        if (a != no_particle) {
-          BodyHot& A = bd[a];
-          A.vx -= A.mob * f * t_x;
-          A.vy -= A.mob * f * t_y;
+    };
+    for_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t blk) {
+      bool rel = false;
+      for (std::size_t k = k0; k < k1; ++k) {
+        const Index a = ci[k], b = cj[k];
+        if (start_vx) {
+          double u = start_vx[b] * tx[k] + start_vy[b] * ty[k] - ou[k];
+          if (a != no_particle) u -= start_vx[a] * tx[k] + start_vy[a] * ty[k];
+          ust[k] = u;
+          std::int8_t prior = memory[k];
+          // A contact that has just closed slips in the direction it arrives with.
+          if (prior == 0 && force[k] == 0 && u != 0) prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
+          pr[k] = prior;
         }
+        rel = rel || ms[k] > md[k];
+        const double wk = bd[b].mob + (a != no_particle ? bd[a].mob : 0.0);
+        hc[k] = ContactHot{a, b, tx[k], ty[k], ms[k] * nrm[k], ou[k], md[k] * nrm[k], ust[k], pr[k]};
+        // Warm start: last kick's force, inside the widest box this kick can have.
+        const double wmax = std::max(ms[k], md[k]) * nrm[k];
+        force[k] = wk > 0 ? std::clamp(force[k], -wmax, wmax) : 0.0;
+        if (in_order) warm(k);
       }
-    }
+      releasing[blk] = rel;
+    });
+    for (std::size_t blk = 0; blk < blocks; ++blk) may_release = may_release || releasing[blk];
+    if (!in_order)
+      for (std::size_t k = 0; k < n; ++k) warm(k);
   }
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
@@ -838,10 +866,12 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   }
   const auto t_out = wall_seconds();
   const BodyHot* bd = c.scratch_body.data();
-  for (std::size_t q = 0; q < np; ++q) {
-    vx[q] = bd[q].vx;
-    vy[q] = bd[q].vy;
-  }
+  for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    for (std::size_t q = q0; q < q1; ++q) {
+      vx[q] = bd[q].vx;
+      vy[q] = bd[q].vy;
+    }
+  });
   st.seconds_classify += since(t_out);
   // The sweeps are what is left of the passes' time.
   st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;

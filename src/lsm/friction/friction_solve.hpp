@@ -60,6 +60,7 @@ struct FrictionContacts {
   bool lines_built = false;
   void drop_lines() { lines_built = false; }
   std::vector<std::uint8_t> scratch_dirty;         // per line: a contact moved by > tolerance
+  std::vector<std::uint8_t> scratch_flags;         // per sum block of contacts
   std::vector<std::int32_t> scratch_segment;
   std::vector<double> scratch_couple, scratch_c, scratch_d;
 

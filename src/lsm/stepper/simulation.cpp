@@ -430,7 +430,6 @@ void Simulation::build_contacts() {
   const double k = model_.contact_k, mu_s = model_.mu_s, mu_d = model_.mu_d;
   const double* px = p.x.data();
   const double* py = p.y.data();
-  std::size_t n = 0;
   // Pairs are taken in blocks of contact_stride^2, each read with that stride (0, 4, 8, 12, 1, 5,
   // ...; the last partial block in order): the solve's sweeps are a chain through the particles
   // that consecutive contacts share, and in pair order (a particle's pairs together) each contact
@@ -438,24 +437,58 @@ void Simulation::build_contacts() {
   // cache (distant stretches interleaved were slower). A pure function of the pair list.
   const std::size_t pairs = pl.size(), block = contact_stride * contact_stride;
   const std::size_t whole = pairs / block * block;
-  for (std::size_t e = 0; e < pairs; ++e) {
+  auto pair_at = [&](std::size_t e) {
     const std::size_t slot = e % block;
-    const std::size_t q = e < whole ? e - slot + (slot % contact_stride) * contact_stride + slot / contact_stride : e;
-    const Index i = pl.i[q], j = pl.j[q];
-    const double dx = px[j] - px[i] + pl.image_x[q] * lx;
-    const double dy = py[j] - py[i] + pl.image_y[q] * ly;
-    const double r2 = dx * dx + dy * dy, r0 = pl.r0[q];
-    if (r2 >= r0 * r0) continue;
+    return e < whole ? e - slot + (slot % contact_stride) * contact_stride + slot / contact_stride : e;
+  };
+  auto write = [&](std::size_t c, std::size_t q, double dx, double dy, double r2) {
     const double r = std::sqrt(r2);
     // t = e rotated by +90 degrees; the friction memory is carried by the pair.
-    fc.i[n] = i; fc.j[n] = j; fc.tx[n] = -dy / r; fc.ty[n] = dx / r; fc.normal[n] = k * (r0 - r);
-    fc.mu_s[n] = mu_s; fc.mu_d[n] = mu_d; fc.other_u[n] = 0.0;
-    fc.next_prior[n] = pl.prior[q];
-    fc.force[n] = pl.friction[q];
-    contact_wall_[n] = -1;
-    contact_slot_[n] = static_cast<std::int32_t>(q);
-    ++n;
-  }
+    fc.i[c] = pl.i[q]; fc.j[c] = pl.j[q]; fc.tx[c] = -dy / r; fc.ty[c] = dx / r;
+    fc.normal[c] = k * (pl.r0[q] - r);
+    fc.mu_s[c] = mu_s; fc.mu_d[c] = mu_d; fc.other_u[c] = 0.0;
+    fc.next_prior[c] = pl.prior[q];
+    fc.force[c] = pl.friction[q];
+    contact_wall_[c] = -1;
+    contact_slot_[c] = static_cast<std::int32_t>(q);
+  };
+  // On the threads by sum blocks of that order: each block's touching pairs (listed at the
+  // block's own offset in touching_), then their contacts at the block's place, the blocks'
+  // counts added in block order. On one thread the blocks run in order and write at once.
+  const bool in_order = threads() == 1;
+  const std::size_t blocks = block_count(pairs);
+  touching_.resize(in_order ? 0 : pairs);
+  touching_start_.assign(blocks + 1, 0);
+  std::size_t written = 0;
+  over_blocks(pairs, [&](std::size_t e0, std::size_t e1, std::size_t b) {
+    std::size_t m = 0;
+    for (std::size_t e = e0; e < e1; ++e) {
+      const std::size_t q = pair_at(e);
+      const Index i = pl.i[q], j = pl.j[q];
+      const double dx = px[j] - px[i] + pl.image_x[q] * lx;
+      const double dy = py[j] - py[i] + pl.image_y[q] * ly;
+      const double r2 = dx * dx + dy * dy;
+      if (r2 >= pl.r0[q] * pl.r0[q]) continue;
+      if (in_order) write(written + m, q, dx, dy, r2);
+      else touching_[e0 + m] = static_cast<std::int32_t>(q);
+      ++m;
+    }
+    touching_start_[b + 1] = m;
+    if (in_order) written += m;
+  });
+  for (std::size_t b = 0; b < blocks; ++b) touching_start_[b + 1] += touching_start_[b];
+  if (!in_order)
+    over_blocks(pairs, [&](std::size_t e0, std::size_t, std::size_t b) {
+      const std::size_t c0 = touching_start_[b], c1 = touching_start_[b + 1];
+      for (std::size_t c = c0; c < c1; ++c) {
+        const auto q = static_cast<std::size_t>(touching_[e0 + (c - c0)]);
+        const Index i = pl.i[q], j = pl.j[q];
+        const double dx = px[j] - px[i] + pl.image_x[q] * lx;
+        const double dy = py[j] - py[i] + pl.image_y[q] * ly;
+        write(c, q, dx, dy, dx * dx + dy * dy);
+      }
+    });
+  std::size_t n = touching_start_[blocks];
   const double t = time_;
   for (std::size_t w = 0; w < model_.walls.size(); ++w) {
     const Wall& wall = model_.walls[w];
@@ -552,29 +585,54 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   auto& walls = neighbours_.walls();
   double heat = 0, work = 0;
   const bool driven = !model_.plates.empty();
-  for (std::size_t c = 0; c < nc; ++c) {
-    const auto slot = static_cast<std::size_t>(contact_slot_[c]);
-    const int w = contact_wall_[c];
-    const Index i = fc.i[c], j = fc.j[c];
-    const double q = fc.heat[c], f = fc.force[c];
-    heat += q;
-    const double fx_c = f * fc.tx[c], fy_c = f * fc.ty[c];  // on j; -f t on i
-    if (w < 0) {
-      pl.prior[slot] = fc.next_prior[c];
-      pl.friction[slot] = f;
-      p.heat[i] += 0.5 * q;
-      p.heat[j] += 0.5 * q;
-      if (driven && mobility_[i] == 0 && p.motion_group[i] != free_motion)
-        work -= h * (-fx_c * 0.5 * (vx0_[i] + vx[i]) - fy_c * 0.5 * (vy0_[i] + vy[i]));
-    } else {
-      walls[w].prior[slot] = fc.next_prior[c];
-      walls[w].friction[slot] = f;
-      p.heat[j] += q;
-      const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
-      work -= h * (-fx_c * v[0] - fy_c * v[1]);
+  // Each contact's memory, and per sum block of contacts its heat and work, on the threads (the
+  // blocks' sums added in block order); then the particles' heat in contact order.
+  const std::size_t cblocks = block_count(nc);
+  partials_.assign(2 * cblocks, 0.0);
+  over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) {
+    double bh = 0, bw = 0;
+    for (std::size_t c = c0; c < c1; ++c) {
+      const auto slot = static_cast<std::size_t>(contact_slot_[c]);
+      const int w = contact_wall_[c];
+      const Index i = fc.i[c], j = fc.j[c];
+      const double f = fc.force[c];
+      bh += fc.heat[c];
+      const double fx_c = f * fc.tx[c], fy_c = f * fc.ty[c];  // on j; -f t on i
+      if (w < 0) {
+        pl.prior[slot] = fc.next_prior[c];
+        pl.friction[slot] = f;
+        if (driven && mobility_[i] == 0 && p.motion_group[i] != free_motion)
+          bw -= h * (-fx_c * 0.5 * (vx0_[i] + vx[i]) - fy_c * 0.5 * (vy0_[i] + vy[i]));
+      } else {
+        walls[w].prior[slot] = fc.next_prior[c];
+        walls[w].friction[slot] = f;
+        const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
+        bw -= h * (-fx_c * v[0] - fy_c * v[1]);
+      }
+      if (driven && mobility_[j] == 0 && p.motion_group[j] != free_motion)
+        bw -= h * (fx_c * 0.5 * (vx0_[j] + vx[j]) + fy_c * 0.5 * (vy0_[j] + vy[j]));
     }
-    if (driven && mobility_[j] == 0 && p.motion_group[j] != free_motion)
-      work -= h * (fx_c * 0.5 * (vx0_[j] + vx[j]) + fy_c * 0.5 * (vy0_[j] + vy[j]));
+    partials_[2 * b] = bh;
+    partials_[2 * b + 1] = bw;
+  });
+  for (std::size_t b = 0; b < cblocks; ++b) {
+    heat += partials_[2 * b];
+    work += partials_[2 * b + 1];
+  }
+  {
+    const Index* ci = fc.i.data();
+    const Index* cj = fc.j.data();
+    const double* cq = fc.heat.data();
+    double* ph = p.heat.data();
+    for (std::size_t c = 0; c < nc; ++c) {
+      const double q = cq[c];
+      if (ci[c] == no_particle) {
+        ph[cj[c]] += q;
+      } else {
+        ph[ci[c]] += 0.5 * q;
+        ph[cj[c]] += 0.5 * q;
+      }
+    }
   }
   friction_times_.write_back += wall_seconds() - t_back;
   // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.

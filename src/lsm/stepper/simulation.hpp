@@ -168,6 +168,8 @@ class Simulation {
   std::vector<std::size_t> retired_;         // bonds an energy sample's whole pass retired (MPI)
   std::vector<std::int32_t> contact_wall_;   // wall of a contact, -1 for a particle pair
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
+  std::vector<std::int32_t> touching_;       // build_contacts: touching pairs per block of its order
+  std::vector<std::size_t> touching_start_;  // and the blocks' first contacts
   std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick
   std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)
   FrictionTotals friction_totals_;

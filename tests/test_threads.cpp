@@ -62,6 +62,20 @@ Outcome run_on(const Config& c, int threads, int steps) {
   return r;
 }
 
+// A fixed bottom wall under y = 0 and a top wall over y_top, each overlapping the outer particles by
+// `overlap`; the top one moves at `top_velocity`.
+std::vector<WallSpec> walls_pressing(double y_top, double overlap, std::array<double, 2> top_velocity) {
+  WallSpec bottom, top;
+  bottom.name = "bottom";
+  bottom.point = {0.0, -(0.5 - overlap)};
+  bottom.normal = {0.0, 1.0};
+  top.name = "top";
+  top.point = {0.0, y_top + (0.5 - overlap)};
+  top.normal = {0.0, -1.0};
+  top.velocity = top_velocity;
+  return {bottom, top};
+}
+
 void expect_same(const Outcome& one, const Outcome& two) {
   ASSERT_EQ(one.state.size(), two.state.size());
   EXPECT_EQ(0, std::memcmp(one.state.data(), two.state.data(), one.state.size()))
@@ -139,15 +153,7 @@ TEST(Threads, ShearedFrictionalPackingIsBitIdenticalOn1And2Threads) {
   c.boundary_y = Boundary::free;
   const double y_top = (side - 1) * row, overlap = 0.01 * std::numbers::sqrt3;
   c.box = std::array<double, 4>{-0.25 * s, -1.0, -0.25 * s + side * s, y_top + 1.0};
-  WallSpec bottom, top;
-  bottom.name = "bottom";
-  bottom.point = {0.0, -(0.5 - overlap)};
-  bottom.normal = {0.0, 1.0};
-  top.name = "top";
-  top.point = {0.0, y_top + (0.5 - overlap)};
-  top.normal = {0.0, -1.0};
-  top.velocity = {1e-3, 0.0};
-  c.walls = {bottom, top};
+  c.walls = walls_pressing(y_top, overlap, {1e-3, 0.0});
   c.mu_s = c.mu_d = 0.5;
   c.viscosity = 0.05;
   c.friction_tolerance = 1e-8;
@@ -170,15 +176,7 @@ TEST(Threads, ShearedBreakingBlockBetweenFrictionalWallsIsBitIdenticalOn1To3Thre
   Config c = test::periodic_lattice(64, 40);
   c.boundary_y = Boundary::free;
   const double y_top = 39 * std::numbers::sqrt3 / 2.0, squeeze = 0.01;
-  WallSpec bottom, top;
-  bottom.name = "bottom";
-  bottom.point = {0.0, -(0.5 - squeeze)};
-  bottom.normal = {0.0, 1.0};
-  top.name = "top";
-  top.point = {0.0, y_top + (0.5 - squeeze)};
-  top.normal = {0.0, -1.0};
-  top.velocity = {0.02, -0.002};
-  c.walls = {bottom, top};
+  c.walls = walls_pressing(y_top, squeeze, {0.02, -0.002});
   c.bond_eps_c = 0.008;
   c.bond_weibull_shape = 3.0;
   c.initial_velocity_rms = 0.02;

@@ -36,6 +36,18 @@ double since(double t0) { return wall_seconds() - t0; }
 
 constexpr double at_bound = 1.0 - 1e-12;  // relative closeness that counts as reaching a bound
 
+// The velocity change of a contact's friction impulse df: +df t on j, -df t on i (none on a wall).
+inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, double df) {
+  BodyHot& B = body[h.b];
+  B.vx += B.mob * df * h.tx;
+  B.vy += B.mob * df * h.ty;
+  if (h.a != no_particle) {
+    BodyHot& A = body[h.a];
+    A.vx -= A.mob * df * h.tx;
+    A.vy -= A.mob * df * h.ty;
+  }
+}
+
 struct Solver {
   FrictionContacts& c;
   const double* mob;          // the caller's mobility (the same values as body[p].mob)
@@ -60,17 +72,7 @@ struct Solver {
     if (h.a != no_particle) u -= body[h.a].vx * h.tx + body[h.a].vy * h.ty;
     return u;
   }
-  void apply(std::size_t k, double df) {
-    const ContactHot& h = hot[k];
-    BodyHot& B = body[h.b];
-    B.vx += B.mob * df * h.tx;
-    B.vy += B.mob * df * h.ty;
-    if (h.a != no_particle) {
-      BodyHot& A = body[h.a];
-      A.vx -= A.mob * df * h.tx;
-      A.vy -= A.mob * df * h.ty;
-    }
-  }
+  void apply(std::size_t k, double df) { kick_along_tangent(body, hot[k], df); }
 
   // Instant (fraction of the kick) at which a slipping contact stops under dynamic friction, given
   // u_excl, its end velocity without its own force; 1 if it keeps slipping through the kick.
@@ -793,17 +795,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     // On one thread the blocks run in order, and each warm start is applied as it is made.
     const bool in_order = threads() == 1;
     auto warm = [&](std::size_t k) {
-      const double f = force[k];
-      if (f == 0) return;
-      const ContactHot& h = hc[k];
-      BodyHot& B = bd[h.b];
-      B.vx += B.mob * f * h.tx;
-      B.vy += B.mob * f * h.ty;
-      if (h.a != no_particle) {
-        BodyHot& A = bd[h.a];
-        A.vx -= A.mob * f * h.tx;
-        A.vy -= A.mob * f * h.ty;
-      }
+      if (force[k] != 0) kick_along_tangent(bd, hc[k], force[k]);
     };
     for_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t blk) {
       bool rel = false;

@@ -9,6 +9,7 @@
 #include "lsm/model/build.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/stepper/simulation.hpp"
+#include "support.hpp"
 
 namespace lsm {
 namespace {
@@ -99,10 +100,7 @@ TEST(MemoryLayout, DeadBondsLeaveTheListInOrderWhenCompacted) {
 // The force pass of a breaking lattice, with the dead left in place, gives the bits of the
 // ordered removal after every step (the list compacted after each step, as it was before).
 TEST(MemoryLayout, DeadBondsGiveTheBitsOfRemovingEachStepsBreaks) {
-  Config c;
-  c.lattice = LatticeConfig{};
-  c.lattice->nx = c.lattice->ny = 32;
-  c.boundary_x = c.boundary_y = Boundary::periodic;
+  Config c = test::periodic_lattice(32, 32);
   c.viscosity = 0.01;
   c.initial_velocity_rms = 0.01;
   c.bond_eps_c = 0.01;
@@ -140,10 +138,7 @@ TEST(MemoryLayout, DeadBondsGiveTheBitsOfRemovingEachStepsBreaks) {
 template <class T> std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
 
 TEST(MemoryLayout, BondedLatticeTakesAtMost200BytesPerParticle) {
-  Config c;
-  c.lattice = LatticeConfig{};
-  c.lattice->nx = c.lattice->ny = 64;
-  c.boundary_x = c.boundary_y = Boundary::periodic;
+  Config c = test::periodic_lattice(64, 64);
   c.viscosity = 0.01;
   const Simulation sim = make_simulation(c);
   const ParticleStore& p = sim.model().particles;

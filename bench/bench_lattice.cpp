@@ -1,7 +1,7 @@
 // Throughput of the single-threaded stepper on a bonded periodic triangular lattice with viscosity.
 //
 //   bench_lattice [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N]
-//                 [--viscosity NU] [--rms V] [--eps-c E] [--digest N]
+//                 [--viscosity NU] [--rms V] [--eps-c E] [--digest N] [--kernels N]
 //
 // Builds an nx x ny lattice (default 512 x 512), warms up 20 steps, then times repetitions of
 // sim.step(false): each lasts at least --seconds of wall time (default 3), or exactly --steps steps
@@ -13,6 +13,12 @@
 // velocities, forces, energy accounts, potential every 10 steps), to check that an optimisation
 // leaves results bit-identical. --viscosity, --rms and --eps-c (default 0.01, 0.01, unbreakable)
 // vary the scenario, e.g. --eps-c 0.005 --rms 0.05 breaks bonds and exercises the pair list.
+//
+// --kernels N: after the warm-up, N steps with each bond kernel this CPU runs (scalar, SSE2, AVX2,
+// AVX-512; stepper/bond_kernels.hpp), taken in turn step by step in one simulation (they give the
+// same bits), so that a shared machine's changing speed falls on all alike; prints each kernel's
+// median and 10th-percentile step and force pass by thread cpu time. LSM_SIMD chooses the kernel
+// of the other modes.
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -28,6 +34,7 @@
 #include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
+#include "lsm/stepper/bond_kernels.hpp"
 #include "lsm/stepper/simulation.hpp"
 
 namespace {
@@ -41,6 +48,7 @@ struct Options {
   int reps = 3;
   double seconds = 3.0;
   std::int64_t digest = 0;     // > 0: print a state hash after that many steps and exit
+  std::int64_t kernels = 0;    // > 0: steps per bond kernel, kernels taken in turn
   int warmup = 20;
   double viscosity = 0.01, rms = 0.01, eps_c = lsm::unbreakable;
 };
@@ -49,7 +57,7 @@ struct Options {
   std::fprintf(stderr,
                "usage: %s [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N] "
                "[--viscosity NU] [--rms V] [--eps-c E] "
-               "[--digest N] [--threads N]\n",
+               "[--digest N] [--kernels N] [--threads N]\n",
                argv0);
   std::exit(2);
 }
@@ -74,6 +82,7 @@ Options parse(int argc, char** argv) {
       else if (k == "--reps") o.reps = static_cast<int>(n);
       else if (k == "--warmup") o.warmup = static_cast<int>(n);
       else if (k == "--digest") o.digest = n;
+      else if (k == "--kernels") o.kernels = n;
       else if (k == "--threads") lsm::set_threads(static_cast<int>(n));
       else usage(argv[0]);
     }
@@ -163,6 +172,40 @@ int run_digest(const Options& o) {
   return 0;
 }
 
+double percentile(std::vector<double> v, double f) {
+  std::sort(v.begin(), v.end());
+  return v[static_cast<std::size_t>(f * static_cast<double>(v.size() - 1))];
+}
+
+// The bond kernels in turn, one step each (see --kernels).
+int run_kernels(const Options& o, lsm::Simulation& sim) {
+  std::vector<lsm::BondKernel> ks;
+  for (const auto k : {lsm::BondKernel::scalar, lsm::BondKernel::sse2, lsm::BondKernel::avx2, lsm::BondKernel::avx512})
+    if (lsm::bond_kernel_supported(k)) ks.push_back(k);
+  const lsm::BondKernel chosen = lsm::bond_kernel();
+  std::vector<std::vector<double>> step(ks.size()), force(ks.size());
+  for (std::int64_t s = 0; s < o.kernels * static_cast<std::int64_t>(ks.size()); ++s) {
+    const std::size_t k = static_cast<std::size_t>(s) % ks.size();
+    lsm::set_bond_kernel(ks[k]);
+    const double f0 = sim.phase_times().forces, c0 = thread_cpu_seconds();
+    sim.step(false);
+    step[k].push_back(thread_cpu_seconds() - c0);
+    force[k].push_back(sim.phase_times().forces - f0);
+  }
+  lsm::set_bond_kernel(chosen);
+  const double n = static_cast<double>(sim.model().particles.size());
+  std::printf("bond kernels, %lld steps each in turn (thread cpu time; force pass by wall time):\n",
+              static_cast<long long>(o.kernels));
+  for (std::size_t k = 0; k < ks.size(); ++k) {
+    const double med = percentile(step[k], 0.5), p10 = percentile(step[k], 0.1);
+    std::printf("  %-7s step median %.3f ms (%.4g particle-steps per cpu-second), 10th percentile %.3f ms; "
+                "force pass median %.3f ms, 10th percentile %.3f ms\n",
+                lsm::bond_kernel_name(ks[k]), 1e3 * med, n / med, 1e3 * p10, 1e3 * percentile(force[k], 0.5),
+                1e3 * percentile(force[k], 0.1));
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -184,6 +227,8 @@ int main(int argc, char** argv) {
   const MemoryEstimate mem_used = array_bytes(sim);
 
   for (int w = 0; w < o.warmup; ++w) sim.step(false);
+  if (o.kernels > 0) return run_kernels(o, sim);
+  std::printf("bond kernel          %s\n", lsm::bond_kernel_name(lsm::bond_kernel()));
 
   std::vector<double> rates, cpu_rates, step_seconds;
   std::int64_t total_steps = 0;

@@ -44,6 +44,7 @@
 #include "lsm/model/build.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
+#include "lsm/stepper/bond_kernels.hpp"
 #include "lsm/stepper/simulation.hpp"
 
 namespace {
@@ -355,8 +356,9 @@ int main(int argc, char** argv) {
 #else
   const char* variant = "portable";
 #endif
-  std::printf("bench_suite (%s build, OpenMP %s, load average %s)\n", variant,
-              lsm::threads_available() ? "on" : "off", load_average().c_str());
+  std::printf("bench_suite (%s build, OpenMP %s, bond kernel %s, load average %s)\n", variant,
+              lsm::threads_available() ? "on" : "off", lsm::bond_kernel_name(lsm::bond_kernel()),
+              load_average().c_str());
   std::vector<Result> all;
   for (const auto& name : o.cases)
     for (const int side : name == "friction" ? o.friction_sides : o.sides) {

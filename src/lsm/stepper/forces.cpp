@@ -6,13 +6,11 @@
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 
 #include "lsm/core/threads.hpp"
 #include "lsm/dem/dem_forces.hpp"
 #include "lsm/physics/interactions.hpp"
+#include "lsm/stepper/bond_kernels.hpp"
 
 namespace lsm {
 namespace {
@@ -110,8 +108,8 @@ void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
 }
 
 // Two passes over blocks of bonds, with the same arithmetic as one loop: first the geometry and
-// force of each bond (independent per bond, so the sqrt and division of many bonds overlap),
-// then the accumulation into the particles in bond order (so the sums round exactly as before).
+// force of each bond (independent per bond: bond_kernels.cpp does 2, 4 or 8 at a time, the sqrt
+// and division being the cost), then the accumulation into the particles in bond order (so the sums round exactly as before).
 // Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written.
 // The energy of each sum block goes to block_u.
 template <bool Energy, bool Split>
@@ -132,52 +130,17 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   const double* __restrict kk = b.stiffness.data();
   const double* __restrict br0 = b.r0.data();
   const double* __restrict rcut = b.r_cut.data();
-  const std::size_t rm = same.r0_mask, cm = same.cut_mask;  // 0: slot 0 only
+  const std::size_t cm = same.cut_mask;  // 0: slot 0 only
   const std::size_t km = b.stiffness.size() == 1 ? 0 : ~std::size_t{0};
+  const BondRun run{x, y, bi, bj, imx, imy, kc, kk, br0, same.r0_mask, km, lx, ly};
+  const BondKernelFn kernel = bond_kernel_function();  // scalar, SSE2, AVX2 or AVX-512: same bits
   double fbx[block], fby[block], rb[block], ub[block];
   double u = 0;
   Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
   double ax = 0, ay = 0;
   for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
     const std::size_t len = std::min(block, q_end - q0);
-    std::size_t t = 0;
-#if defined(__SSE2__)
-    // Two bonds at a time (SSE2 is in every x86-64): sqrt and division are the cost here, and the
-    // packed forms round each lane exactly as the scalar ones do.
-    const __m128d vlx = _mm_set1_pd(lx), vly = _mm_set1_pd(ly);
-    for (; t + 2 <= len; t += 2) {
-      const std::size_t q = q0 + t;
-      const Index i0 = bi[q], j0 = bj[q], i1 = bi[q + 1], j1 = bj[q + 1];
-      const __m128d ix = _mm_set_pd(imx[q + 1], imx[q]), iy = _mm_set_pd(imy[q + 1], imy[q]);
-      const __m128d dx = _mm_add_pd(_mm_sub_pd(_mm_set_pd(x[j1], x[j0]), _mm_set_pd(x[i1], x[i0])),
-                                    _mm_mul_pd(ix, vlx));
-      const __m128d dy = _mm_add_pd(_mm_sub_pd(_mm_set_pd(y[j1], y[j0]), _mm_set_pd(y[i1], y[i0])),
-                                    _mm_mul_pd(iy, vly));
-      const __m128d r = _mm_sqrt_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)));
-      const __m128d k = _mm_set_pd(kk[kc[(q + 1) & km]], kk[kc[q & km]]);
-      const __m128d r0 = rm ? _mm_loadu_pd(br0 + q) : _mm_set1_pd(br0[0]);
-      const __m128d e = _mm_sub_pd(r, r0);
-      const __m128d s = _mm_div_pd(_mm_mul_pd(k, e), r);  // bond_force_factor
-      _mm_storeu_pd(rb + t, r);
-      _mm_storeu_pd(fbx + t, _mm_mul_pd(s, dx));
-      _mm_storeu_pd(fby + t, _mm_mul_pd(s, dy));
-      if constexpr (Energy)  // bond_energy: 0.5 k (r - r0) (r - r0)
-        _mm_storeu_pd(ub + t, _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(_mm_set1_pd(0.5), k), e), e));
-    }
-#endif
-    for (; t < len; ++t) {
-      const std::size_t q = q0 + t;
-      const Index i = bi[q], j = bj[q];
-      const double dx = x[j] - x[i] + imx[q] * lx;
-      const double dy = y[j] - y[i] + imy[q] * ly;
-      const double r = std::sqrt(dx * dx + dy * dy);
-      const double k = kk[kc[q & km]], r0 = br0[q & rm];
-      const double s = bond_force_factor(k, r0, r);
-      rb[t] = r;
-      fbx[t] = s * dx;
-      fby[t] = s * dy;
-      if constexpr (Energy) ub[t] = bond_energy(k, r0, r);
-    }
+    kernel(run, q0, len, rb, fbx, fby, Energy ? ub : nullptr);
     for (std::size_t t = 0; t < len; ++t) {
       const std::size_t q = q0 + t;
       const bool dead = imx[q] == BondList::dead_image;  // broken in an earlier pass

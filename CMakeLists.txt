@@ -176,6 +176,24 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2)
     add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
+    # dem-compare on 2 ranks (its six runs and the calibration's probes distributed; the table and
+    # every run folder the serial ones), shortened: a 16 x 20 block, 3,500 fracture steps.
+    add_test(NAME mpi_dem_compare_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/dem-compare.toml
+             ${CMAKE_BINARY_DIR}/mpi_dem_compare_np2 --dem-compare --set packing.region=[0.0,0.0,16.0,20.0]
+             --set fracture.strain_rate=1e-4 --set time.steps=3500)
+    # The other commands under mpirun (tests/mpi/cli_ranks.py): `lsm calibrate` prints the serial
+    # command's lines (probes split over the ranks: 2,217 discs, two sum blocks), `lsm plot` draws
+    # on rank 0 and exits 0; a rank killed mid-run leaves no scratch folder.
+    set(LSM_MPI_CLI /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/cli_ranks.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE})
+    add_test(NAME mpi_calibrate_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_calibrate_np2 calibrate 2
+             ${CMAKE_SOURCE_DIR}/examples/dem_calibrate.toml --target-E 0.8 --target-nu 0.2
+             --set packing.region=[0.0,0.0,46.0,46.0] --set packing.radius=[0.4,0.6] --set time.steps=400)
+    add_test(NAME mpi_plot_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_plot_np2 plot 2 ${LSM_MPI_SCENARIO})
+    add_test(NAME mpi_killed_rank_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_killed_rank_np2 killed 2
+             ${LSM_MPI_STRIP} ${CMAKE_SOURCE_DIR}/examples/dem_calibrate.toml)
+    set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 mpi_plot_np2 mpi_killed_rank_np2
+      PROPERTIES TIMEOUT 300 LABELS mpi
+      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_mpi_yield_when_idle=1")
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4

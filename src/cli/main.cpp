@@ -1,6 +1,5 @@
 // lsm: the command line. Every error reaches the user as one line and a non-zero exit.
 #include <CLI/CLI.hpp>
-#include <unistd.h>
 #include <filesystem>
 #include <cstdint>
 #include <cstdio>
@@ -16,6 +15,7 @@
 #include "lsm/core/threads.hpp"
 #include "lsm/dem/calibrate.hpp"
 #include "lsm/dem/compare.hpp"
+#include "lsm/output/scratch.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/scenario/schema.hpp"
@@ -76,10 +76,15 @@ struct MpiSession {
   }
   bool distributed = false;
   std::shared_ptr<lsm::parallel::DistributedStep> split;
-  ~MpiSession() {
+  // Ends MPI early (before rank 0 hands its process to the plotting package: a rank that ends
+  // without MPI_Finalize makes mpirun fail the job).
+  void end() {
     if (on) MPI_Finalize();
+    on = false;
   }
+  ~MpiSession() { end(); }
 #else
+  void end() {}
   void report() const {}
   void stop_all(int) const {}
   MpiSession(int&, char**&) {
@@ -178,6 +183,9 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*plot) {
+      // Under mpirun rank 0 draws the figures; the others have nothing to do.
+      if (role.rank != 0) return 0;
+      mpi->end();
       std::vector<std::string> args;  // as --key=value: a value such as -1 stays a value
       if (!plot_color.empty()) args.push_back("--color=" + plot_color);
       if (!plot_snapshots.empty()) args.push_back("--snapshots=" + plot_snapshots);
@@ -186,15 +194,16 @@ int main(int argc, char** argv) {
       if (movie_frames > 0) args.push_back("--movie-frames=" + std::to_string(movie_frames));
       lsm::exec_plot(plot_dir, args);
     }
-    if (role.ranks > 1 && !*run && !*resume)
-      throw lsm::InputError(fmt::format("mpi: only `lsm run` and `lsm resume` run on {} ranks; run this alone", role.ranks));
     if (*calibrate) {
       const lsm::Config c = lsm::load_scenario(calibrate_path, calibrate_overrides);
       lsm::CalibrationTargets t{.youngs_modulus = target_E, .poisson_ratio = target_nu, .tensile_strength = {}};
       if (target_tensile > 0) t.tensile_strength = target_tensile;
-      const auto work = std::filesystem::temp_directory_path() / fmt::format("lsm-calibrate-{}", ::getpid());
-      const lsm::CalibrationResult r = lsm::calibrate_dem(c, t, work);
-      std::filesystem::remove_all(work);
+      lsm::CalibrationResult r;
+      {
+        const lsm::ScratchDir work("calibrate");  // the probe runs' files (each rank its own)
+        r = lsm::calibrate_dem(c, t, work.path(), true, role);
+      }
+      mpi->report();
       fmt::print("lsm: calibrate: {} runs; reached E {:.6g} (target {:.6g}, {:+.2f}%), nu {:.6g} (target {:.6g}, {:+.2f}%)",
                  r.runs, r.youngs_modulus, target_E, 100 * (r.youngs_modulus / target_E - 1), r.poisson_ratio,
                  target_nu, 100 * (r.poisson_ratio / target_nu - 1));
@@ -222,12 +231,13 @@ int main(int argc, char** argv) {
     o.overwrite = overwrite;
     o.threads = threads;
     o.mpi = role;
-    if (role.ranks > 1 && c.experiment == "dem-compare")
-      throw lsm::InputError(fmt::format("mpi: experiment.type = \"dem-compare\" is not supported on {} ranks yet; run it on 1", role.ranks));
     const int code = c.experiment == "dem-compare" ? lsm::run_dem_compare(c, o) : lsm::run_scenario(c, o);
     mpi->report();
     if (code != lsm::exit_ok) return code;
-    if (plot_at_end && role.rank == 0) lsm::exec_plot(o.out_dir.string(), {});
+    if (plot_at_end && role.rank == 0) {
+      mpi->end();
+      lsm::exec_plot(o.out_dir.string(), {});
+    }
     fmt::print("plot with: lsm plot {}\n", o.out_dir.string());
     return code;
   } catch (const std::exception& e) {

@@ -5,10 +5,11 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--frictional] [--resume-ranks M | --expect-refusal WORD [--out DIR]]
+                         [--frictional] [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
 that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
-contacts held and slipping, friction solves).
+contacts held and slipping, friction solves). --dem-compare: the experiment's six run folders and
+its table (summary.json) must be the serial ones; its runs write no checkpoint.
 With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
 is distributed, and every rank must still stop, not wait for it in a collective).
 """
@@ -20,7 +21,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-TIMING = {"wall_seconds", "particle_steps_per_second"}
+# Wall-clock figures (at any depth of summary.json: dem-compare's rows hold its runs' costs), and
+# packing.seconds (the time to make a random packing).
+TIMING = {"wall_seconds", "particle_steps_per_second", "fracture_wall_seconds", "wall_seconds_per_unit_time",
+          "gouge_wall_seconds_per_unit_time"}
 # The checkpoint's tail: ... the wall-clock phase times (4 doubles), 11 scalars of 8 bytes, 3 one-byte
 # flags, the largest speed, the checksum. The phase times (and so the checksum) differ between any
 # two runs; every other byte must match.
@@ -34,18 +38,24 @@ def run(cmd):
     return r
 
 
+def without_timing(t):
+    if not isinstance(t, dict):
+        return t
+    out = {k: without_timing(v) for k, v in t.items() if k not in TIMING}
+    if isinstance(out.get("packing"), dict):
+        out["packing"].pop("seconds", None)
+    out.get("provenance", {}).pop("ranks", None)
+    return out
+
+
 def summary_figures(path):
-    s = json.loads(path.read_text())
-    for k in TIMING:
-        s.pop(k, None)
-    s["provenance"].pop("ranks", None)
-    return s
+    return without_timing(json.loads(path.read_text()))
 
 
-def compare(serial, parallel, label):
+def compare(serial, parallel, label, checkpoint=True):
     files = sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file())
     assert files, f"no files in {serial}"
-    assert Path("checkpoint.lsmc") in files, "the scenario must write a checkpoint (the particle states)"
+    assert not checkpoint or Path("checkpoint.lsmc") in files, "the scenario must write a checkpoint (the particle states)"
     bad = []
     for f in files:
         a, b = serial / f, parallel / f
@@ -92,6 +102,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
     ap.add_argument("--frictional", action="store_true", help="friction must make heat")
+    ap.add_argument("--dem-compare", action="store_true",
+                    help="the scenario is a dem-compare one: six run folders (lsm/ and dem/) and the table")
     a = ap.parse_args()
     work = Path(a.work)
     shutil.rmtree(work, ignore_errors=True)
@@ -101,16 +113,33 @@ def main():
     sets = [x for kv in a.set for x in ("--set", kv)]  # for `lsm run` only
     if a.expect_refusal:
         out = Path(a.out) if a.out else work / "refused"
+        tmp = work / "tmp"  # the ranks' scratch folders go under TMPDIR: none may be left
+        tmp.mkdir()
         try:
             r = subprocess.run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out],
-                               capture_output=True, text=True, timeout=120)
+                               capture_output=True, text=True, timeout=120, env=dict(os.environ, TMPDIR=str(tmp)))
         except subprocess.TimeoutExpired:
             sys.exit("the ranks did not stop within 120 s of the error (one waits for another)")
         lines = [l for l in r.stderr.splitlines() if l.startswith("lsm: error:")]
         assert r.returncode != 0, "the run must fail"
         assert len(lines) == 1 and a.expect_refusal in lines[0], r.stderr
         assert not (out / "energy.csv").exists(), "no output before the refusal"
+        left = [p for p in tmp.rglob("lsm-scratch-*")]
+        assert not left, f"scratch folders left by the stopped ranks: {left}"
         print(f"[ figures ] {a.np} ranks refuse: {lines[0]}")
+        return
+    if a.dem_compare:
+        run([a.lsm, "run", a.scenario, "-o", work / "serial"] + sets + env_threads)
+        out = work / f"np{a.np}"
+        run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + env_threads)
+        runs = [f"{m}/{e}" for m in ("lsm", "dem") for e in ("elastic", "fracture", "gouge")]
+        for r in runs:
+            s = json.loads((out / r / "summary.json").read_text())
+            assert s["provenance"]["ranks"] == a.np, (r, s["provenance"])
+        t = json.loads((out / "summary.json").read_text())
+        assert t["lsm"]["broken_bonds"] > 0 and t["dem"]["broken_bonds"] > 0, "both fracture runs must break bonds"
+        compare(work / "serial", out, f"dem-compare on {a.np} ranks ({len(runs)} runs, calibrated in "
+                f"{t['calibration']['runs']} + {t['calibration']['strength_runs']} probe runs)", checkpoint=False)
         return
     if not a.resume_ranks:
         run([a.lsm, "run", a.scenario, "-o", work / "serial"] + sets + env_threads)

@@ -12,17 +12,24 @@ namespace lsm {
 namespace {
 
 // Runs the scenario's experiment in-process (no energy or summary files) and returns its figures.
-toml::table run_experiment(const Config& c, const std::filesystem::path& dir) {
+// Distributed, every rank reads particles only after a sync (a collective, called alike on all).
+toml::table run_experiment(const Config& c, const std::filesystem::path& dir, const RankRole& mpi) {
   std::filesystem::create_directories(dir);
   std::unique_ptr<Experiment> e = make_experiment(c, dir, false);
   Simulation sim = make_simulation(c, e.get());
+  if (mpi.ranks > 1 && mpi.distribute) mpi.distribute(sim);
   e->start(sim);
   const std::int64_t interval = std::max<std::int64_t>(1, c.series_interval);
   for (std::int64_t n = 1; n <= c.steps; ++n) {
     sim.step();
+    if (e->reads_every_step()) sim.sync_full_state();
     e->after_step(sim);
-    if (n % interval == 0 || n == c.steps) e->sample(sim);
+    if (n % interval == 0 || n == c.steps) {
+      sim.sync_full_state();
+      e->sample(sim);
+    }
   }
+  sim.sync_full_state();
   toml::table summary;
   e->finish(sim, summary);
   return summary;
@@ -45,37 +52,39 @@ Config as_dem(const Config& scenario, double kn, double ks) {
 
 }  // namespace
 
-Moduli dem_elastic_moduli(const Config& scenario, double kn, double ks, const std::filesystem::path& work) {
+Moduli dem_elastic_moduli(const Config& scenario, double kn, double ks, const std::filesystem::path& work,
+                          const RankRole& mpi) {
   Config c = as_dem(scenario, kn, ks);
   c.experiment = "elastic";
-  const toml::table t = run_experiment(c, work / "elastic");
+  const toml::table t = run_experiment(c, work / "elastic", mpi);
   return {figure(t, "youngs_modulus"), figure(t, "poisson_ratio")};
 }
 
 double dem_peak_stress(const Config& scenario, double kn, double ks, double bond_strength,
-                       const std::filesystem::path& work) {
+                       const std::filesystem::path& work, const RankRole& mpi) {
   Config c = as_dem(scenario, kn, ks);
   c.experiment = "fracture";
   c.dem.tensile = c.dem.shear = bond_strength;
   c.snapshot_interval = 0;
-  const toml::table t = run_experiment(c, work / "fracture");
+  const toml::table t = run_experiment(c, work / "fracture", mpi);
   return std::abs(figure(t, "peak_stress"));
 }
 
 double dem_tensile_strength(const Config& scenario, double kn, double ks, double bond_tensile,
-                            const std::filesystem::path& work) {
+                            const std::filesystem::path& work, const RankRole& mpi) {
   Config c = scenario;
   if (c.fracture.strain_rate > 0) c.fracture.strain_rate = -c.fracture.strain_rate;  // pull
   c.viscosity = 0.0;
-  return dem_peak_stress(c, kn, ks, bond_tensile, work);
+  return dem_peak_stress(c, kn, ks, bond_tensile, work, mpi);
 }
 
 StrengthFit fit_bond_strength(const Config& scenario, double kn, double ks, double target, double first_guess,
-                              double tolerance, int tries, const std::filesystem::path& work, bool verbose) {
+                              double tolerance, int tries, const std::filesystem::path& work, bool verbose,
+                              const RankRole& mpi) {
   StrengthFit best;
   double strength = first_guess;
   for (int it = 0; it < tries; ++it) {
-    const double peak = dem_peak_stress(scenario, kn, ks, strength, work);
+    const double peak = dem_peak_stress(scenario, kn, ks, strength, work, mpi);
     ++best.runs;
     if (verbose) fmt::print("lsm: calibrate: bond strength {:.5g}: peak stress {:.5g}\n", strength, peak);
     if (it == 0 || std::abs(peak - target) < std::abs(best.peak - target)) {
@@ -89,10 +98,10 @@ StrengthFit fit_bond_strength(const Config& scenario, double kn, double ks, doub
 }
 
 CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets& targets,
-                                const std::filesystem::path& work, bool verbose) {
+                                const std::filesystem::path& work, bool verbose, const RankRole& mpi) {
   CalibrationResult out;
   auto measure = [&](double ratio) {
-    const Moduli m = dem_elastic_moduli(scenario, 1.0, ratio, work);
+    const Moduli m = dem_elastic_moduli(scenario, 1.0, ratio, work, mpi);
     ++out.runs;
     if (verbose)
       fmt::print("lsm: calibrate: ks/kn {:.5f}: E {:.5f} kn, nu {:.5f}\n", ratio, m.youngs_modulus, m.poisson_ratio);
@@ -126,7 +135,7 @@ CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets
   double kn = targets.youngs_modulus / m.youngs_modulus;
   Moduli reached;
   for (int it = 0; it < 4; ++it) {
-    reached = dem_elastic_moduli(scenario, kn, ratio * kn, work);
+    reached = dem_elastic_moduli(scenario, kn, ratio * kn, work, mpi);
     ++out.runs;
     if (verbose)
       fmt::print("lsm: calibrate: kn {:.5f}, ks/kn {:.5f}: E {:.5f}, nu {:.5f}\n", kn, ratio,
@@ -147,7 +156,7 @@ CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets
     pull.viscosity = 0.0;
     // A first guess: the bond as strong as the block.
     const StrengthFit fit = fit_bond_strength(pull, out.kn, out.ks, *targets.tensile_strength,
-                                              *targets.tensile_strength, 0.005, 4, work, verbose);
+                                              *targets.tensile_strength, 0.005, 4, work, verbose, mpi);
     out.bond_tensile = fit.bond_strength;
     out.tensile_strength = fit.peak;
     out.runs += fit.runs;

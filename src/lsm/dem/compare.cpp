@@ -1,7 +1,5 @@
 #include "lsm/dem/compare.hpp"
 
-#include <unistd.h>
-
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -12,6 +10,7 @@
 
 #include "lsm/core/error.hpp"
 #include "lsm/dem/calibrate.hpp"
+#include "lsm/output/scratch.hpp"
 
 namespace lsm {
 namespace {
@@ -32,12 +31,9 @@ SubRun run_into(const Config& c, const fs::path& dir, const RunOptions& o) {
   fmt::print(stderr, "lsm: dem-compare: {} {} into {}\n", c.model, c.experiment, dir.string());
   const auto t0 = std::chrono::steady_clock::now();
   SubRun r;
+  sub.summary = &r.text;  // every rank's own (under mpirun the others write no folder of `dir`)
   r.code = run_scenario(run, sub);
   r.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::ifstream in(dir / "summary.json");
-  std::ostringstream os;
-  os << in.rdbuf();
-  r.text = os.str();
   return r;
 }
 
@@ -192,10 +188,16 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   if (!c.packing) throw InputError("experiment.type = \"dem-compare\" needs a [packing] (a random packing: on a regular lattice nu = 1/3 forces ks = 0)");
   if (c.model != "lsm") throw InputError("dem-compare: leave model as \"lsm\" (the DEM is made and calibrated by the experiment)");
   if (!std::isfinite(c.bond_eps_c)) throw InputError("dem-compare: needs [bond] eps_c (the fracture runs break bonds)");
-  fs::create_directories(o.out_dir);
+  // Under mpirun every rank checks (so all refuse alike, before any run is distributed); rank 0
+  // alone writes the folder, once all have looked.
+  const bool writes = o.mpi.rank == 0;
   if (fs::exists(o.out_dir / "summary.json") && !o.overwrite)
     throw InputError(fmt::format("output folder '{}' has a run; pass --overwrite to replace it", o.out_dir.string()));
-  fs::remove(o.out_dir / "summary.json");
+  if (o.mpi.barrier) o.mpi.barrier();
+  if (writes) {
+    fs::create_directories(o.out_dir);
+    fs::remove(o.out_dir / "summary.json");
+  }
 
   Config lsm_fracture = c;
   lsm_fracture.experiment = "fracture";
@@ -218,13 +220,17 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   dem_fracture.dem.on = true;
   dem_fracture.packing->radius[0] *= dem_compare_radius_scale;
   dem_fracture.packing->radius[1] *= dem_compare_radius_scale;
-  const auto work = fs::temp_directory_path() / fmt::format("lsm-dem-compare-{}", ::getpid());
-  const CalibrationResult cal = calibrate_dem(as_elastic(dem_fracture), {.youngs_modulus = E, .poisson_ratio = nu, .tensile_strength = {}}, work);
-  // First guess: a parallel bond that breaks in tension at the lattice bonds' strain eps_c,
-  // F_n / w = kn eps_c (w ~ r0).
-  const StrengthFit strength = fit_bond_strength(dem_fracture, cal.kn, cal.ks, peak, cal.kn * c.bond_eps_c,
-                                                 dem_compare_peak_tolerance, 6, work, true);
-  fs::remove_all(work);
+  CalibrationResult cal;
+  StrengthFit strength;
+  {
+    const ScratchDir work("dem-compare");  // the probes' files, on every rank
+    cal = calibrate_dem(as_elastic(dem_fracture), {.youngs_modulus = E, .poisson_ratio = nu, .tensile_strength = {}},
+                        work.path(), true, o.mpi);
+    // First guess: a parallel bond that breaks in tension at the lattice bonds' strain eps_c,
+    // F_n / w = kn eps_c (w ~ r0).
+    strength = fit_bond_strength(dem_fracture, cal.kn, cal.ks, peak, cal.kn * c.bond_eps_c,
+                                 dem_compare_peak_tolerance, 6, work.path(), true, o.mpi);
+  }
   dem_fracture.dem.kn = cal.kn;
   dem_fracture.dem.ks = cal.ks;
   dem_fracture.dem.tensile = dem_fracture.dem.shear = strength.bond_strength;
@@ -266,7 +272,7 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   calib.insert("runs", cal.runs);
   calib.insert("radius_scale", dem_compare_radius_scale);
   t.insert("calibration", std::move(calib));
-  {
+  if (writes) {
     std::ofstream out(o.out_dir / "summary.json");
     out << toml::json_formatter{t} << "\n";
   }

@@ -18,6 +18,7 @@
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/output/files.hpp"
 #include "lsm/output/grains_csv.hpp"
+#include "lsm/output/scratch.hpp"
 #include "lsm/experiment/series.hpp"
 #include "lsm/output/vtk.hpp"
 #include "lsm/scenario/scenario.hpp"
@@ -403,36 +404,23 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   grains_csv.flush();
   experiment->flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
-  write_file_atomic(o.out_dir / "summary.json", summary_json(c, sim, balance, wall, o.threads, o.mpi.ranks, *experiment, grains_csv));
+  const std::string summary = summary_json(c, sim, balance, wall, o.threads, o.mpi.ranks, *experiment, grains_csv);
+  write_file_atomic(o.out_dir / "summary.json", summary);
+  if (o.summary) *o.summary = summary;
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
              sim.model().particles.n_owned, wall, o.out_dir.string());
   return exit_ok;
 }
 
 
-// The folder a rank other than 0 writes into, deleted with it.
-struct ScratchDir {
-  std::filesystem::path path;
-  explicit ScratchDir(int rank) {
-    if (rank == 0) return;
-    path = std::filesystem::temp_directory_path() / fmt::format("lsm-rank{}-{}", rank, ::getpid());
-    std::filesystem::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    if (!path.empty()) std::filesystem::remove_all(path, ec);
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-};
-
 }  // namespace
 
 int run_scenario(const Config& c, const RunOptions& given) {
   RunOptions o = given;
-  const ScratchDir scratch(o.mpi.rank);
-  if (!scratch.path.empty()) {
-    o.out_dir = scratch.path;
+  std::optional<ScratchDir> scratch;  // ranks other than 0 write their copy there
+  if (o.mpi.rank != 0) {
+    scratch.emplace(fmt::format("rank{}", o.mpi.rank));
+    o.out_dir = scratch->path();
     o.overwrite = true;
   }
   return drive(c, o, nullptr);
@@ -445,10 +433,11 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
     throw InputError(fmt::format("run folder '{}' not found", given.out_dir.string()));
   // Ranks other than 0 go on in a copy of the run folder, taken before rank 0 trims its files.
   RunOptions o = given;
-  const ScratchDir scratch(o.mpi.rank);
-  if (!scratch.path.empty()) {
-    fs::copy(given.out_dir, scratch.path, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
-    o.out_dir = scratch.path;
+  std::optional<ScratchDir> scratch;
+  if (o.mpi.rank != 0) {
+    scratch.emplace(fmt::format("rank{}", o.mpi.rank));
+    fs::copy(given.out_dir, scratch->path(), fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+    o.out_dir = scratch->path();
   }
   if (o.mpi.barrier) o.mpi.barrier();
   Checkpoint ck = read_checkpoint(o.out_dir / checkpoint_file_name);

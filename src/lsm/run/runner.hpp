@@ -22,7 +22,7 @@ Simulation make_simulation(const Config& c, Experiment* experiment = nullptr);
 // This process's part in an MPI run (src/cli/main.cpp fills it in under mpirun; the default is a
 // serial run). Every rank runs the whole run loop on the whole model; `distribute` splits the
 // simulation's force pass over the ranks (parallel/mpi_forces.hpp). Only rank 0 writes the run
-// folder: the others write their identical files into a scratch folder they delete at the end.
+// folder: the others write their identical files into a scratch folder (output/scratch.hpp).
 struct RankRole {
   int rank = 0, ranks = 1;
   std::function<void(Simulation&)> distribute;
@@ -34,6 +34,8 @@ struct RunOptions {
   bool overwrite = false;
   int threads = 1;  // the command line defaults it to default_threads() (LSM_THREADS, else 1)
   RankRole mpi;
+  // When set, receives summary.json's text on every rank (a rank other than 0 has no file to read).
+  std::string* summary = nullptr;
 };
 
 inline constexpr int exit_ok = 0;

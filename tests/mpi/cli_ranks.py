@@ -1,0 +1,113 @@
+"""The other commands under mpirun (issue 9), and the scratch folders of ranks that die.
+
+usage: cli_ranks.py LSM MPIEXEC WORKDIR calibrate NP SCENARIO [LSM ARGS ...]
+       cli_ranks.py LSM MPIEXEC WORKDIR plot NP SCENARIO
+       cli_ranks.py LSM MPIEXEC WORKDIR killed NP SCENARIO
+calibrate: `mpirun -np NP lsm calibrate` prints exactly what the serial command prints (every
+  probe's moduli, the parameters found), its probes run distributed, and no scratch folder is left.
+plot: `mpirun -np NP lsm plot` of a run folder exits 0 and draws the figures the serial one draws
+  (rank 0 draws, the others do nothing).
+killed: a rank of `mpirun -np NP lsm run` killed by SIGKILL mid-run leaves no scratch folder (they
+  live in the launcher's job session directory, which mpirun removes), and a serial calibration
+  killed mid-run has its scratch folder removed by the next lsm that makes one.
+Every command runs with TMPDIR set to WORKDIR/tmp, so that what is left there is this test's.
+"""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def scratch_folders(tmp):
+    return sorted(p for p in tmp.rglob("lsm-scratch-*") if p.is_dir())
+
+
+def run(cmd, env, **kw):
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, env=env, **kw)
+    if r.returncode != 0:
+        sys.exit(f"FAILED ({r.returncode}): {' '.join(map(str, cmd))}\n{r.stdout}\n{r.stderr}")
+    return r
+
+
+def wait_for(what, test, seconds=60):
+    end = time.time() + seconds
+    while time.time() < end:
+        found = test()
+        if found:
+            return found
+        time.sleep(0.05)
+    sys.exit(f"timed out waiting for {what}")
+
+
+def main():
+    lsm, mpiexec, work, mode, np, scenario = sys.argv[1:7]
+    extra = sys.argv[7:]
+    work = Path(work)
+    shutil.rmtree(work, ignore_errors=True)
+    tmp = work / "tmp"
+    tmp.mkdir(parents=True)
+    env = dict(os.environ, TMPDIR=str(tmp))
+    mpirun = [mpiexec, "--oversubscribe", "-np", np]
+    if mode == "calibrate":
+        serial = run([lsm, "calibrate", scenario] + extra, env)
+        ranks = run(mpirun + [lsm, "calibrate", scenario] + extra, env)
+        assert serial.stdout == ranks.stdout, f"serial:\n{serial.stdout}\n{np} ranks:\n{ranks.stdout}"
+        split = [l for l in ranks.stderr.splitlines() if l.startswith("lsm: mpi: ")]
+        assert split, "the probes must run distributed (rank 0's split line)\n" + ranks.stderr
+        left = scratch_folders(tmp)
+        assert not left, f"scratch folders left: {left}"
+        probes = sum(1 for l in serial.stdout.splitlines() if l.startswith("lsm: calibrate: ") and ": E " in l)
+        print(f"[ figures ] lsm calibrate on {np} ranks: {len(serial.stdout.splitlines())} lines "
+              f"({probes} probe runs) identical to the serial command's; no scratch folder left")
+    elif mode == "plot":
+        run([lsm, "run", scenario, "-o", work / "run", "--threads", "1"], env)
+        run([lsm, "plot", work / "run"], env)
+        serial = sorted(p.name for p in (work / "run" / "figures").iterdir())
+        shutil.rmtree(work / "run" / "figures")
+        r = run(mpirun + [lsm, "plot", work / "run"], env)
+        ranks = sorted(p.name for p in (work / "run" / "figures").iterdir())
+        assert serial and ranks == serial, (serial, ranks)
+        print(f"[ figures ] lsm plot on {np} ranks: exit 0, the serial command's {len(serial)} figures")
+    elif mode == "killed":
+        # A run long enough to be killed in: rank 1 writes its copy of the run folder into a scratch folder.
+        p = subprocess.Popen([str(c) for c in mpirun + [lsm, "run", scenario, "-o", work / "run", "--threads", "1",
+                                                        "--set", "time.steps=100000000"]],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            found = wait_for("rank 1's scratch folder", lambda: [d for d in scratch_folders(tmp) if "-rank1-" in d.name])
+            where = found[0]
+            wait_for("rank 1's energy.csv", lambda: (where / "energy.csv").is_file())
+            pid = int(where.name.split("-")[2])
+            os.kill(pid, signal.SIGKILL)
+            p.wait(timeout=60)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        assert p.returncode != 0, "a run with a killed rank must fail"
+        left = scratch_folders(tmp)
+        assert not left, f"scratch folders left after rank 1 was killed: {left}"
+        print(f"[ figures ] rank 1 (pid {pid}) killed: mpirun exit {p.returncode}; its scratch folder "
+              f"{where.relative_to(tmp)} removed with the job's session directory")
+        # Alone: a calibration killed mid-run leaves its folder; the next lsm making one removes it.
+        cal = [lsm, "calibrate", extra[0], "--target-E", "0.8", "--target-nu", "0.2"] + extra[1:]
+        q = subprocess.Popen([str(c) for c in cal], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        try:
+            stale = wait_for("the calibration's scratch folder", lambda: scratch_folders(tmp))[0]
+        finally:
+            q.kill()
+            q.wait()
+        assert stale.is_dir(), "a process killed by SIGKILL cannot remove its folder"
+        run(cal, env)
+        left = scratch_folders(tmp)
+        assert not left, f"scratch folders left after the next calibration: {left}"
+        print(f"[ figures ] serial calibration killed: {stale.name} removed by the next one")
+    else:
+        sys.exit(f"unknown mode {mode}")
+
+
+if __name__ == "__main__":
+    main()

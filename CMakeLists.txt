@@ -194,6 +194,10 @@ if(LSM_BUILD_TESTS)
     set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 mpi_plot_np2 mpi_killed_rank_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_mpi_yield_when_idle=1")
+    # Tens of thousands of small steps, each with a few collectives: beside another mpirun test's
+    # busy-waiting ranks on the same cores every collective waits for a time slice (300 s instead
+    # of 40), so these take both of ctest's slots (ctest -j2 runs nothing beside them).
+    set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 PROPERTIES PROCESSORS 2)
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4

@@ -13,6 +13,8 @@ SCENARIO=bench/mpi_scaling.toml
 if [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; then SCENARIO=$1; shift; fi
 RANKS=${RANKS:-"1 2"}
 OUT=${OUT:-/tmp/lsm-mpi-scaling-$$}
+# The runs' folders and logs go at the end, also when a run fails (its log printed first).
+trap 'rm -rf "$OUT" "$OUT".np*.log' EXIT
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 # A rank waiting in a collective yields its core (a machine shared with other work: spinning ranks
 # take the cores the others need); YIELD=0 for the default busy wait.
@@ -48,4 +50,3 @@ PY
   grep "lsm: mpi:" "$OUT.np$np.log" || true
   base=${base:-$np}
 done
-rm -rf "$OUT" "$OUT".np*.log

@@ -1,6 +1,7 @@
 #include "lsm/parallel/mpi_step.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <bit>
 
 #include <fmt/format.h>
@@ -104,8 +105,17 @@ void DistributedStep::select_bonds(const BondList& b) {
   }
   bonds_.stamp = bonds_.ends_stamp = new_stamp();  // a new layout: the partition and shared values too
   bond_stamp_ = b.stamp;
+  note_breakable(b);
   seconds_select_ += MPI_Wtime() - t0;
   ++selects_;
+}
+
+// Whether any bond of the model can break (a finite r_cut): the same answer on every rank (the
+// list is replicated), so when none can, all skip the pass's exchange of breaks alike.
+void DistributedStep::note_breakable(const BondList& b) {
+  breakable_ = false;
+  for (std::size_t q = 0; q < b.size() && !breakable_; ++q) breakable_ = b.alive(q) && std::isfinite(b.r_cut[q]);
+  bond_ends_stamp_ = b.ends_stamp;
 }
 
 // A rebuild wraps positions into a periodic box and moves the bonds' images with them, in place
@@ -136,6 +146,7 @@ void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, co
   bonds_.r0.resize(out); bonds_.k_class.resize(out); bonds_.r_cut.resize(out);
   bonds_.stamp = bonds_.ends_stamp = new_stamp();  // a new layout: the partition and shared values too
   bond_stamp_ = b.stamp;
+  note_breakable(b);
 }
 
 // Breaks of a whole pass: dropped from the selection as the force pass's own are (a selection of
@@ -280,6 +291,7 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   } else if (rebuilt) {
     refresh_bond_images(m.bonds);
   }
+  if (m.bonds.ends_stamp != bond_ends_stamp_) note_breakable(m.bonds);  // r_cut edited in place
   if (halo_dirty_) {
     build_halo();
     halo_dirty_ = false;
@@ -300,11 +312,13 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
     }
   const double t2 = MPI_Wtime();
   int mine_n = static_cast<int>(my_breaks_.size());
-  MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
   int total = 0;
-  for (int r = 0; r < size_; ++r) {
-    displs_[r] = total;
-    total += counts_[r];
+  if (breakable_) {  // else no rank has a break to report: one synchronisation a step fewer
+    MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
+    for (int r = 0; r < size_; ++r) {
+      displs_[r] = total;
+      total += counts_[r];
+    }
   }
   ForcePass out;
   if (total > 0) {

@@ -48,6 +48,7 @@ class DistributedStep final : public StepDistribution {
   bool mine(Index k) const { return static_cast<std::size_t>(k) >= k0_ && static_cast<std::size_t>(k) < k1_; }
   void select_bonds(const BondList& b);
   void refresh_bond_images(const BondList& b);
+  void note_breakable(const BondList& b);
   void drop_broken_bonds(const std::vector<std::size_t>& gone, const BondList& b);
   void select_pairs(const PairList& pl, std::size_t from);
   void build_halo();
@@ -63,7 +64,8 @@ class DistributedStep final : public StepDistribution {
   // This rank's bonds and pairs (touching an owned particle), in model order.
   BondList bonds_;
   std::vector<std::size_t> bond_of_;       // their indices in the model's list
-  std::uint64_t bond_stamp_ = 0;
+  std::uint64_t bond_stamp_ = 0, bond_ends_stamp_ = 0;
+  bool breakable_ = true;                  // some bond of the model has a finite r_cut
   PairList pairs_;
   std::size_t pairs_seen_ = 0;             // model pairs looked at since the last rebuild
   std::int64_t builds_seen_ = -1;

@@ -19,17 +19,17 @@
 namespace lsm {
 namespace {
 
-struct Run {
+struct KernelRun {
   std::string state;              // raw bytes of the state
   std::vector<double> energies;   // K, U, correction every 10 steps
   std::int64_t broken = 0;
 };
 
-Run run_with(BondKernel kernel, const Config& c, int steps, int threads) {
+KernelRun run_with(BondKernel kernel, const Config& c, int steps, int threads) {
   set_bond_kernel(kernel);
   set_threads(threads);
   Simulation sim = make_simulation(c);
-  Run r;
+  KernelRun r;
   for (int n = 1; n <= steps; ++n) {
     sim.step(n % 10 == 0);
     if (n % 10 == 0) {
@@ -54,7 +54,7 @@ Run run_with(BondKernel kernel, const Config& c, int steps, int threads) {
 // Every kernel this CPU runs, on 1 and 2 threads, against the scalar kernel on one thread.
 void expect_all_kernels_equal(const Config& c, int steps, const char* what, std::int64_t min_broken) {
   const BondKernel before = bond_kernel();
-  const Run ref = run_with(BondKernel::scalar, c, steps, 1);
+  const KernelRun ref = run_with(BondKernel::scalar, c, steps, 1);
   EXPECT_GT(ref.broken, min_broken);  // bonds break: the kernels' lengths decide which
   std::string ran = "scalar";
   for (const BondKernel k : {BondKernel::sse2, BondKernel::avx2, BondKernel::avx512}) {
@@ -63,7 +63,7 @@ void expect_all_kernels_equal(const Config& c, int steps, const char* what, std:
       continue;
     }
     for (const int threads : {1, 2}) {
-      const Run r = run_with(k, c, steps, threads);
+      const KernelRun r = run_with(k, c, steps, threads);
       ASSERT_EQ(ref.state.size(), r.state.size()) << bond_kernel_name(k) << ", " << threads << " threads";
       EXPECT_EQ(0, std::memcmp(ref.state.data(), r.state.data(), ref.state.size()))
           << what << ": the state after " << steps << " steps differs with the " << bond_kernel_name(k)
@@ -115,6 +115,27 @@ TEST(BondKernels, EveryKernelGivesTheScalarBitsWithPerBondRestLengthsAndStiffnes
   const auto& r0 = probe.model().bonds.r0;
   ASSERT_NE(*std::min_element(r0.begin(), r0.end()), *std::max_element(r0.begin(), r0.end()));
   expect_all_kernels_equal(c, 150, "random packing with grains", 20);
+}
+
+// Unbreakable bonds (every r_cut infinite) skip the adding pass's dead and break tests; bonds
+// strong enough never to break (r_cut finite, 1e300) take them: the same forces, the same bits,
+// on 1 and 2 threads.
+TEST(BondKernels, UnbreakableBondsSkipTheBreakTestsWithTheSameBits) {
+  Config c = test::periodic_lattice(40, 30);
+  c.viscosity = 0.01;
+  c.dt = 0.2;
+  c.initial_velocity_rms = 0.05;
+  const BondKernel k = bond_kernel();
+  for (const int threads : {1, 2}) {
+    c.bond_eps_c = unbreakable;
+    const KernelRun skipped = run_with(k, c, 200, threads);
+    c.bond_eps_c = 1e300;
+    const KernelRun tested = run_with(k, c, 200, threads);
+    ASSERT_EQ(skipped.state.size(), tested.state.size());
+    EXPECT_EQ(0, std::memcmp(skipped.state.data(), tested.state.data(), skipped.state.size())) << threads << " threads";
+    EXPECT_EQ(0, std::memcmp(skipped.energies.data(), tested.energies.data(), skipped.energies.size() * sizeof(double)));
+    EXPECT_EQ(0, tested.broken);
+  }
 }
 
 TEST(BondKernels, TheEnvironmentsChoiceIsNamedAndUnknownKernelsAreRefused) {

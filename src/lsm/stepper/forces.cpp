@@ -5,7 +5,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
+#include <type_traits>
 
 #include "lsm/core/threads.hpp"
 #include "lsm/dem/dem_forces.hpp"
@@ -138,15 +140,20 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   double u = 0;
   Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
   double ax = 0, ay = 0;
-  for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
-    const std::size_t len = std::min(block, q_end - q0);
-    kernel(run, q0, len, rb, fbx, fby, Energy ? ub : nullptr);
+  // Every r_cut infinite (one value, in slot 0): no bond can break, and none ever did, so no slot
+  // is dead either (dead slots are bonds that broke; an MPI rank's sub-list does not count its
+  // own): the adding pass then skips the two tests of each bond.
+  const bool checks = b.dead() > 0 ||
+                      !(cm == 0 && b.size() > 0 && rcut[0] == std::numeric_limits<double>::infinity());
+  auto add_block = [&](std::size_t q0, std::size_t len, auto checked) {
     for (std::size_t t = 0; t < len; ++t) {
       const std::size_t q = q0 + t;
-      const bool dead = imx[q] == BondList::dead_image;  // broken in an earlier pass
-      if ((rb[t] > rcut[q & cm] && breaking) || dead) [[unlikely]] {
-        if (!dead) to_break.push_back(q);
-        continue;
+      if constexpr (decltype(checked)::value) {
+        const bool dead = imx[q] == BondList::dead_image;  // broken in an earlier pass
+        if ((rb[t] > rcut[q & cm] && breaking) || dead) [[unlikely]] {
+          if (!dead) to_break.push_back(q);
+          continue;
+        }
       }
       const Index i = bi[q], j = bj[q];
       if constexpr (Energy) u += ub[t];
@@ -174,6 +181,12 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
         fx[j] -= fbx[t]; fy[j] -= fby[t];
       }
     }
+  };
+  for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
+    const std::size_t len = std::min(block, q_end - q0);
+    kernel(run, q0, len, rb, fbx, fby, Energy ? ub : nullptr);
+    if (checks) add_block(q0, len, std::true_type{});
+    else add_block(q0, len, std::false_type{});
     if constexpr (Energy) {
       if ((q0 + len) % sum_block == 0 || q0 + len == q_end) {  // a sum block ends here
         block_u[(q0 + len - 1) / sum_block] = u;

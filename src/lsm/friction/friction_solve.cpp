@@ -36,17 +36,26 @@ double since(double t0) { return wall_seconds() - t0; }
 
 constexpr double at_bound = 1.0 - 1e-12;  // relative closeness that counts as reaching a bound
 
-// The velocity change of a contact's friction impulse df: +df t on j, -df t on i (none on a wall).
+// The velocity change of a contact's friction impulse df: +df t on j, -df t on i (none on a wall),
+// and its size added to each particle's tally (BodyHot::moved).
 inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, double df) {
   BodyHot& B = body[h.b];
+  const double size = std::abs(df);
   B.vx += B.mob * df * h.tx;
   B.vy += B.mob * df * h.ty;
+  B.moved += B.mob * size;
   if (h.a != no_particle) {
     BodyHot& A = body[h.a];
     A.vx -= A.mob * df * h.tx;
     A.vy -= A.mob * df * h.ty;
+    A.moved += A.mob * size;
   }
 }
+
+// A contact is visited again by a sweep after the pass's first only when its particles' velocities
+// changed by more than this fraction of the tolerance since its last visit: its residual (the
+// velocity change a visit would make) is at most that change (the local rule is 1-Lipschitz in u).
+constexpr double revisit_above = 0.5;
 
 struct Solver {
   FrictionContacts& c;
@@ -54,17 +63,18 @@ struct Solver {
   ContactHot* hot;            // the contacts' working copy (FrictionContacts::scratch_hot)
   BodyHot* body;              // the particles' velocities and mobility during the solve
   double* force;              // c.force
+  const double* dyn;          // mu_d N (c.scratch_dyn)
+  const double* ust;          // u_start (c.u_start)
   std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
+  bool full_next = true;        // the next sweep visits every contact (a pass's first)
 
   Solver(FrictionContacts& contacts, const double* mobility)
       : c(contacts), mob(mobility), hot(contacts.scratch_hot.data()),
-        body(contacts.scratch_body.data()), force(contacts.force.data()) {}
+        body(contacts.scratch_body.data()), force(contacts.force.data()),
+        dyn(contacts.scratch_dyn.data()), ust(contacts.u_start.data()) {}
 
   // W_kk, the contact's own mobility.
-  double w(std::size_t k) const {
-    const ContactHot& h = hot[k];
-    return body[h.b].mob + (h.a != no_particle ? body[h.a].mob : 0.0);
-  }
+  double w(std::size_t k) const { return hot[k].w; }
   double rel_u(std::size_t k) const {
     const ContactHot& h = hot[k];
     const BodyHot& B = body[h.b];
@@ -76,42 +86,45 @@ struct Solver {
 
   // Instant (fraction of the kick) at which a slipping contact stops under dynamic friction, given
   // u_excl, its end velocity without its own force; 1 if it keeps slipping through the kick.
-  static double stop_fraction(const ContactHot& h, double wk, double u_excl) {
-    const int s = h.prior;
-    const double line_end = u_excl - wk * h.dyn * s;
+  static double stop_fraction(int s, double d, double us, double wk, double u_excl) {
+    const double line_end = u_excl - wk * d * s;
     if (s * line_end >= 0) return 1.0;
-    const double us = h.u_start;
     return s * us > 0 ? us / (us - line_end) : 0.0;
   }
 
   // The force box of a contact given the others: [f0 - span, f0 + span].
-  static void box(const ContactHot& h, double wk, double u_excl, double& f0, double& span,
-                  double& theta) {
+  void box(std::size_t k, double u_excl, double& f0, double& span, double& theta) const {
+    const ContactHot& h = hot[k];
     const int s = h.prior;
     if (s == 0) { theta = 0; f0 = 0; span = h.hold; return; }
-    theta = stop_fraction(h, wk, u_excl);
-    f0 = -theta * h.dyn * s;             // dynamic friction until the stop instant
+    theta = stop_fraction(s, dyn[k], ust[k], h.w, u_excl);
+    f0 = -theta * dyn[k] * s;            // dynamic friction until the stop instant
     span = (1.0 - theta) * h.hold;       // holding (or reversed slip) after it
   }
-  void box(std::size_t k, double u_excl, double& f0, double& span, double& theta) const {
-    box(hot[k], w(k), u_excl, f0, span, theta);
-  }
 
-  static double local_force(const ContactHot& h, double wk, double u_excl) {
+  // The local rule: the force that brings the contact's end velocity to zero, clamped to its box.
+  double local_force(std::size_t k, double u_excl) const {
     double f0, span, theta;
-    box(h, wk, u_excl, f0, span, theta);
-    return std::clamp(-u_excl / wk, f0 - span, f0 + span);
+    box(k, u_excl, f0, span, theta);
+    return std::clamp(-u_excl * hot[k].inv_w, f0 - span, f0 + span);
   }
-  double local_force(std::size_t k, double u_excl) const { return local_force(hot[k], w(k), u_excl); }
 
   // Gauss-Seidel sweeps in contact order until no velocity changes by more than the tolerance.
   // A contact's fields are one cache line (ContactHot), its particles' half a line each
-  // (BodyHot); the arithmetic is that of rel_u, local_force, apply.
+  // (BodyHot); the arithmetic is that of rel_u, local_force, apply. After a pass's first sweep a
+  // contact whose particles' velocities changed by at most revisit_above x tolerance since its
+  // last visit is passed over (read from its ends and the particles' tallies alone): its visit
+  // could change no velocity by more than that, and in a quasi-static kick after the first sweep
+  // only a few contacts in a thousand are not at rest.
   bool sweeps(int count, const FrictionParams& p, FrictionStats& st) {
     const std::size_t n = c.size();
     const ContactHot* __restrict hc = hot;
     BodyHot* __restrict bd = body;
     double* __restrict fc = force;
+    const Index* __restrict ci = c.i.data();
+    const Index* __restrict cj = c.j.data();
+    double* __restrict seen = c.scratch_seen.data();
+    const double revisit = revisit_above * p.tolerance;
     // Lines whose contacts moved get the next line pass but the first (a slow mode moves by little
     // per sweep, so any change counts; lines already at rest are skipped).
     const bool mark = p.line_solves && line_turn > 0;
@@ -119,36 +132,42 @@ struct Solver {
     std::uint8_t* __restrict dirty = mark ? c.scratch_dirty.data() : nullptr;
     for (int it = 0; it < count; ++it) {
       double change = 0;
+      const bool full = full_next;
+      full_next = false;
       for (std::size_t k = 0; k < n; ++k) {
+        if (!full) {
+          const Index a = ci[k];
+          const double now = bd[cj[k]].moved + (a != no_particle ? bd[a].moved : 0.0);
+          if (now - seen[k] <= revisit) continue;
+        }
         const ContactHot& h = hc[k];
         const Index a = h.a;
-        BodyHot& B = bd[h.b];
-        double wk = B.mob;
-        double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
-        if (a != no_particle) {
-          wk = B.mob + bd[a].mob;
-          u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
-        }
+        const double wk = h.w;
         if (wk <= 0) continue;
+        BodyHot& B = bd[h.b];
+        double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
+        if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
         const double fk = fc[k];
-        const double u_excl = u - wk * fk;
         double f;
-        if (h.prior == 0) f = std::clamp(-u_excl / wk, -h.hold, h.hold);
-        else f = local_force(h, wk, u_excl);
+        if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
+        else f = local_force(k, u - wk * fk);
         const double df = f - fk;
         if (df != 0) {
+          const double size = std::abs(df);
           B.vx += B.mob * df * h.tx;
           B.vy += B.mob * df * h.ty;
+          B.moved += B.mob * size;
           if (a != no_particle) {
             BodyHot& A = bd[a];
             A.vx -= A.mob * df * h.tx;
             A.vy -= A.mob * df * h.ty;
+            A.moved += A.mob * size;
           }
           fc[k] = f;
-          const double moved = std::abs(df) * wk;
-          change = std::max(change, moved);
+          change = std::max(change, size * wk);
           if (mark && line_of[k] >= 0) dirty[line_of[k]] = 1;
         }
+        seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0);
       }
       ++st.sweeps;
       st.residual = change;
@@ -314,7 +333,7 @@ struct Solver {
     const ContactHot& h = hot[k];
     const double H = h.hold;
     if (h.prior == 0) return {-H, H, H, false};
-    const double d = h.dyn, U = h.prior * h.u_start, wk = w(k);
+    const double d = dyn[k], U = h.prior * ust[k], wk = h.w;
     // A curved part narrower than the round-off of the forces is a bound.
     if (U > 0 && U / wk > 1e-15 * (H + d)) return {-d, H, H - U / wk, true};
     return {-d, H, H, false};
@@ -325,7 +344,7 @@ struct Solver {
     d1 = d2 = 0;
     if (!l.open || x <= l.c) return;
     const ContactHot& h = hot[k];
-    const double d = h.dyn, U = h.prior * h.u_start, H = h.hold, wk = w(k);
+    const double d = dyn[k], U = h.prior * ust[k], H = h.hold, wk = h.w;
     const double r = U / (H - x);
     d1 = (x + d) * (r - wk);
     d2 = r * (H + d) / (H - x) - wk;
@@ -647,8 +666,8 @@ struct Solver {
       double f0, span, theta;
       const double u_excl = rel_u(k) - wk * force[k];
       box(k, u_excl, f0, span, theta);
-      if (span > 0 && std::abs(-u_excl / wk - f0) >= at_bound * span) {
-        hot[k].hold = hot[k].dyn;
+      if (span > 0 && std::abs(-u_excl * hot[k].inv_w - f0) >= at_bound * span) {
+        hot[k].hold = dyn[k];
         changed = true;
       }
     }
@@ -666,6 +685,8 @@ struct Solver {
     const ContactHot* __restrict hc = hot;
     const BodyHot* __restrict bd = body;
     double* __restrict fc = force;
+    const double* __restrict dn = dyn;
+    const double* __restrict us0 = ust;
     double* __restrict u_end = c.u_end.data();
     double* __restrict heat_out = c.heat.data();
     ContactState* __restrict state_out = c.state.data();
@@ -680,13 +701,10 @@ struct Solver {
       const ContactHot& hk = hc[k];
       const Index a = hk.a;
       const BodyHot& B = bd[hk.b];
-      double wk = B.mob;
+      const double wk = hk.w;
       double u = B.vx * hk.tx + B.vy * hk.ty - hk.other_u;
-      if (a != no_particle) {
-        wk = B.mob + bd[a].mob;
-        u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
-      }
-      const double f = fc[k], dyn = hk.dyn, H = hk.hold;
+      if (a != no_particle) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
+      const double f = fc[k], dyn = dn[k], H = hk.hold;
       const int s = hk.prior;
       u_end[k] = u;
       ContactState state;
@@ -699,8 +717,7 @@ struct Solver {
         heat = h * dyn * std::abs(u);
         next = static_cast<std::int8_t>(u > 0 ? 1 : (u < 0 ? -1 : 0));
       } else if (s == 0) {
-        const double u_excl = u - wk * f;
-        worst = std::max(worst, std::abs(std::clamp(-u_excl / wk, -H, H) - f) * wk);
+        worst = std::max(worst, std::abs(std::clamp(f - u * hk.inv_w, -H, H) - f) * wk);
         if (std::abs(f) < at_bound * H || H == 0) {
           state = ContactState::stick;  // held: no slip, no heat (a rotating contact frame is not slip)
           next = 0;
@@ -714,10 +731,10 @@ struct Solver {
         // stop_fraction: where the line of u under dynamic friction crosses zero
         const double line_end = u_excl - wk * dyn * s;
         double theta = 1.0;
-        const double ust = hk.u_start;
+        const double ust = us0[k];
         if (s * line_end < 0) theta = s * ust > 0 ? ust / (ust - line_end) : 0.0;
         const double f0 = -theta * dyn * s, span = (1.0 - theta) * H;
-        worst = std::max(worst, std::abs(std::clamp(-u_excl / wk, f0 - span, f0 + span) - f) * wk);
+        worst = std::max(worst, std::abs(std::clamp(-u_excl * hk.inv_w, f0 - span, f0 + span) - f) * wk);
         const double us = std::max(0.0, s * ust);
         if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
           state = ContactState::slip;
@@ -725,7 +742,7 @@ struct Solver {
           next = static_cast<std::int8_t>(s);
         } else {
           heat = 0.5 * theta * h * dyn * us;  // dynamic part of the split kick
-          if (std::abs(-u_excl / wk - f0) < at_bound * span) {
+          if (std::abs(-u_excl * hk.inv_w - f0) < at_bound * span) {
             state = ContactState::stop;  // held after the stop instant: no heat there
             next = 0;
           } else {
@@ -745,6 +762,47 @@ struct Solver {
   }
 };
 
+// The first pass over contacts k0..k1 (one sum block): start velocity and prior (when start_vx
+// is given), the working copy, mu_d N, the warm start clamped to the widest box this kick can
+// have, and (apply) its velocity change. A function of its own so that the pointers are restrict
+// (through a lambda's captures every int8 store made the compiler reload them all). True when
+// some contact has mu_s > mu_d.
+bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
+                 const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
+                 const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
+                 const std::int8_t* __restrict memory, const double* __restrict sx,
+                 const double* __restrict sy, std::int8_t* __restrict pr, double* __restrict ust,
+                 double* __restrict force, ContactHot* __restrict hc, double* __restrict dn,
+                 BodyHot* __restrict bd, bool apply) {
+  bool rel = false;
+  for (std::size_t k = k0; k < k1; ++k) {
+    const Index a = ci[k], b = cj[k];
+    const double t_x = tx[k], t_y = ty[k];
+    double f = force[k];
+    std::int8_t prior = pr[k];
+    double us = ust[k];
+    if (sx) {
+      us = sx[b] * t_x + sy[b] * t_y - ou[k];
+      if (a != no_particle) us -= sx[a] * t_x + sy[a] * t_y;
+      prior = memory[k];
+      // A contact that has just closed slips in the direction it arrives with.
+      if (prior == 0 && f == 0 && us != 0) prior = static_cast<std::int8_t>(us > 0 ? 1 : -1);
+      ust[k] = us;
+      pr[k] = prior;
+    }
+    const double mu_s = ms[k], mu_d = md[k], n = nrm[k];
+    rel |= mu_s > mu_d;
+    const double wk = bd[b].mob + (a != no_particle ? bd[a].mob : 0.0);
+    const double wmax = std::max(mu_s, mu_d) * n;
+    f = wk > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
+    force[k] = f;
+    hc[k] = ContactHot{a, b, t_x, t_y, mu_s * n, ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, prior};
+    dn[k] = mu_d * n;
+    if (apply && f != 0) kick_along_tangent(bd, hc[k], f);
+  }
+  return rel;
+}
+
 }  // namespace
 
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
@@ -763,6 +821,8 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     for (std::size_t k = 0; k < n; ++k)
       np = std::max({np, static_cast<std::size_t>(c.i[k] + 1), static_cast<std::size_t>(c.j[k] + 1)});
   c.scratch_hot.resize(n);
+  c.scratch_dyn.resize(n);
+  c.scratch_seen.resize(n);
   c.scratch_body.resize(np);
   BodyHot* __restrict body_copy = c.scratch_body.data();
   for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
@@ -788,6 +848,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     double* __restrict ust = c.u_start.data();
     double* __restrict force = c.force.data();
     ContactHot* __restrict hc = s.hot;
+    double* __restrict dn = c.scratch_dyn.data();
     BodyHot* __restrict bd = s.body;
     const std::size_t blocks = block_count(n);
     c.scratch_flags.assign(blocks, 0);
@@ -798,27 +859,8 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
       if (force[k] != 0) kick_along_tangent(bd, hc[k], force[k]);
     };
     for_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t blk) {
-      bool rel = false;
-      for (std::size_t k = k0; k < k1; ++k) {
-        const Index a = ci[k], b = cj[k];
-        if (start_vx) {
-          double u = start_vx[b] * tx[k] + start_vy[b] * ty[k] - ou[k];
-          if (a != no_particle) u -= start_vx[a] * tx[k] + start_vy[a] * ty[k];
-          ust[k] = u;
-          std::int8_t prior = memory[k];
-          // A contact that has just closed slips in the direction it arrives with.
-          if (prior == 0 && force[k] == 0 && u != 0) prior = static_cast<std::int8_t>(u > 0 ? 1 : -1);
-          pr[k] = prior;
-        }
-        rel = rel || ms[k] > md[k];
-        const double wk = bd[b].mob + (a != no_particle ? bd[a].mob : 0.0);
-        hc[k] = ContactHot{a, b, tx[k], ty[k], ms[k] * nrm[k], ou[k], md[k] * nrm[k], ust[k], pr[k]};
-        // Warm start: last kick's force, inside the widest box this kick can have.
-        const double wmax = std::max(ms[k], md[k]) * nrm[k];
-        force[k] = wk > 0 ? std::clamp(force[k], -wmax, wmax) : 0.0;
-        if (in_order) warm(k);
-      }
-      releasing[blk] = rel;
+      releasing[blk] = start_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy,
+                                   pr, ust, force, hc, dn, bd, in_order);
     });
     for (std::size_t blk = 0; blk < blocks; ++blk) may_release = may_release || releasing[blk];
     if (!in_order)
@@ -829,6 +871,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   for (int round = 0;; ++round) {
   for (;;) {
     ++st.passes;
+    s.full_next = true;
     // Sweeps settle most contacts quickly (a warm-started quasi-static kick takes a few) but crawl
     // on large held clusters; between batches the exact solve (active-set Newton) takes over.
     constexpr int batch = 50;

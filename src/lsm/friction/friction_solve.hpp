@@ -17,19 +17,22 @@ inline constexpr const char* contact_state_names[contact_state_count] = {"stick"
 inline constexpr Index no_particle = -1;  // the "i" side of a contact with an imposed body (wall)
 
 // The solve's working copy of a contact: what a sweep reads, in one cache line (a structure of
-// arrays costs a line per field when the line solves visit contacts out of order).
+// arrays costs a line per field when the line solves visit contacts out of order). W_kk and its
+// inverse are kept (the mobilities are fixed through the kick): a sweep's step is then a product,
+// not a division, on the chain of velocity updates that consecutive contacts share. What only a
+// contact slipping before the kick reads (mu_d N, u_start) is kept beside it (scratch_dyn, u_start).
 struct alignas(64) ContactHot {
   std::int32_t a, b;  // i (no_particle for a wall) and j
   double tx, ty;
   double hold;        // bound of the holding force: mu_s N, or mu_d N once the contact gave way
   double other_u;
-  double dyn;         // mu_d N
-  double u_start;
+  double w, inv_w;    // W_kk (the contact's own mobility) and 1 / W_kk (0 when W_kk = 0)
   std::int8_t prior;
 };
 // A particle's velocity and mobility during the solve, in half a cache line.
 struct alignas(32) BodyHot {
-  double vx, vy, mob, unused;
+  double vx, vy, mob;
+  double moved;  // the sizes of its velocity changes in this solve, added up (Solver::sweeps)
 };
 
 // Contacts of one kick as structure of arrays. Friction f acts on j along the tangent t and -f t on
@@ -51,6 +54,8 @@ struct FrictionContacts {
 
   // Solver scratch, kept so that a solve allocates nothing once sizes settle.
   std::vector<ContactHot> scratch_hot;
+  std::vector<double> scratch_dyn;  // mu_d N
+  std::vector<double> scratch_seen; // per contact: its particles' BodyHot::moved at its last visit
   std::vector<BodyHot> scratch_body;
   // Lines of contacts for the line solves, built by the first line pass on this set of contacts
   // and kept for later solves on it (the two kicks that share a set of positions): a pure function

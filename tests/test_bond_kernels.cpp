@@ -30,23 +30,9 @@ KernelRun run_with(BondKernel kernel, const Config& c, int steps, int threads) {
   set_threads(threads);
   Simulation sim = make_simulation(c);
   KernelRun r;
-  for (int n = 1; n <= steps; ++n) {
-    sim.step(n % 10 == 0);
-    if (n % 10 == 0) {
-      const EnergySample e = sim.energy();
-      r.energies.insert(r.energies.end(), {e.kinetic, e.elastic, e.correction});
-    }
-  }
+  r.energies = test::step_sampling_energies(sim, steps);
   set_threads(1);
-  auto add = [&](const auto& v) { r.state.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0])); };
-  const ParticleStore& p = sim.model().particles;
-  add(p.x); add(p.y); add(p.vx); add(p.vy); add(p.fx); add(p.fy); add(p.broken_bonds);
-  add(sim.model().bonds.i); add(sim.model().bonds.j);
-  const PairList& pl = sim.neighbours().pairs();
-  add(pl.i); add(pl.j); add(pl.r0);
-  const EnergyAccounts& a = sim.accounts();
-  const double acc[] = {a.viscous, a.work, a.fracture, a.bookkeeping};
-  r.state.append(reinterpret_cast<const char*>(acc), sizeof acc);
+  r.state = test::state_bytes(sim);
   r.broken = sim.broken_bonds();
   return r;
 }

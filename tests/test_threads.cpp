@@ -18,22 +18,6 @@ namespace lsm {
 namespace {
 
 // The state as raw bytes: particles, bonds, pairs with their friction memory, energy accounts.
-std::string state_bytes(const Simulation& sim) {
-  std::string s;
-  auto add = [&](const auto& v) {
-    s.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
-  };
-  const ParticleStore& p = sim.model().particles;
-  add(p.x); add(p.y); add(p.vx); add(p.vy); add(p.fx); add(p.fy); add(p.heat); add(p.broken_bonds);
-  add(sim.model().bonds.i); add(sim.model().bonds.j);
-  const PairList& pl = sim.neighbours().pairs();
-  add(pl.i); add(pl.j); add(pl.r0); add(pl.prior); add(pl.friction);
-  const EnergyAccounts& a = sim.accounts();
-  const double acc[] = {a.viscous, a.work, a.fracture, a.heat, a.bookkeeping};
-  s.append(reinterpret_cast<const char*>(acc), sizeof acc);
-  return s;
-}
-
 struct Outcome {
   std::string state;
   std::vector<double> energies;  // K, U, correction every 10 steps
@@ -45,15 +29,9 @@ Outcome run_on(const Config& c, int threads, int steps) {
   set_threads(threads);
   Simulation sim = make_simulation(c);
   Outcome r;
-  for (int n = 1; n <= steps; ++n) {
-    sim.step(n % 10 == 0);
-    if (n % 10 == 0) {
-      const EnergySample e = sim.energy();
-      r.energies.insert(r.energies.end(), {e.kinetic, e.elastic, e.correction});
-    }
-  }
+  r.energies = test::step_sampling_energies(sim, steps);
   set_threads(1);
-  r.state = state_bytes(sim);
+  r.state = test::state_bytes(sim);
   r.broken = sim.broken_bonds();
   r.rebuilds = sim.neighbours().builds();
   r.pair_orders = sim.neighbours().pair_orders();

@@ -1,10 +1,12 @@
 #pragma once
 // Small builders shared by the physics tests: scenarios made in code, not from TOML.
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <string>
 #include <vector>
 
+#include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
@@ -18,6 +20,18 @@ inline Config periodic_lattice(int nx, int ny) {
   c.lattice->ny = ny;
   c.boundary_x = Boundary::periodic;
   c.boundary_y = Boundary::periodic;
+  return c;
+}
+
+// A periodic lattice stretched at once by 0.6% along x with Weibull bond strengths (eps_c 0.01,
+// shape 4), light viscosity and a random start: the weakest bonds break at once, cracks grow.
+inline Config stretched_breaking_lattice(int nx, int ny) {
+  Config c = periodic_lattice(nx, ny);
+  c.viscosity = 0.01;
+  c.initial_velocity_rms = 0.01;
+  c.bond_eps_c = 0.01;
+  c.bond_weibull_shape = 4.0;
+  c.cell_strain = {0.006, 0.0, 0.0};
   return c;
 }
 
@@ -53,6 +67,30 @@ inline std::vector<double> step_sampling_energies(Simulation& sim, int steps) {
     }
   }
   return energies;
+}
+
+// A run's end state and figures, for the bit-identity tests (threads, bond kernels).
+struct Outcome {
+  std::string state;
+  std::vector<double> energies;  // K, U, correction every 10 steps
+  std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0, pair_orders = 0;
+  std::size_t last_contacts = 0;  // in the last kick
+};
+
+// Runs the scenario `steps` steps on `threads` threads (then back to one).
+inline Outcome run_on(const Config& c, int threads, int steps) {
+  set_threads(threads);
+  Simulation sim = make_simulation(c);
+  Outcome r;
+  r.energies = step_sampling_energies(sim, steps);
+  set_threads(1);
+  r.state = state_bytes(sim);
+  r.broken = sim.broken_bonds();
+  r.rebuilds = sim.neighbours().builds();
+  r.pair_orders = sim.neighbours().pair_orders();
+  for (const auto c : sim.friction_totals().counts) r.contact_kicks += c;
+  r.last_contacts = sim.contacts().size();
+  return r;
 }
 
 }  // namespace lsm::test

@@ -19,28 +19,16 @@
 namespace lsm {
 namespace {
 
-struct KernelRun {
-  std::string state;              // raw bytes of the state
-  std::vector<double> energies;   // K, U, correction every 10 steps
-  std::int64_t broken = 0;
-};
-
-KernelRun run_with(BondKernel kernel, const Config& c, int steps, int threads) {
+// The run with the given bond kernel (then the state as test::run_on leaves it).
+test::Outcome run_with(BondKernel kernel, const Config& c, int steps, int threads) {
   set_bond_kernel(kernel);
-  set_threads(threads);
-  Simulation sim = make_simulation(c);
-  KernelRun r;
-  r.energies = test::step_sampling_energies(sim, steps);
-  set_threads(1);
-  r.state = test::state_bytes(sim);
-  r.broken = sim.broken_bonds();
-  return r;
+  return test::run_on(c, threads, steps);
 }
 
 // Every kernel this CPU runs, on 1 and 2 threads, against the scalar kernel on one thread.
 void expect_all_kernels_equal(const Config& c, int steps, const char* what, std::int64_t min_broken) {
   const BondKernel before = bond_kernel();
-  const KernelRun ref = run_with(BondKernel::scalar, c, steps, 1);
+  const test::Outcome ref = run_with(BondKernel::scalar, c, steps, 1);
   EXPECT_GT(ref.broken, min_broken);  // bonds break: the kernels' lengths decide which
   std::string ran = "scalar";
   for (const BondKernel k : {BondKernel::sse2, BondKernel::avx2, BondKernel::avx512}) {
@@ -49,7 +37,7 @@ void expect_all_kernels_equal(const Config& c, int steps, const char* what, std:
       continue;
     }
     for (const int threads : {1, 2}) {
-      const KernelRun r = run_with(k, c, steps, threads);
+      const test::Outcome r = run_with(k, c, steps, threads);
       ASSERT_EQ(ref.state.size(), r.state.size()) << bond_kernel_name(k) << ", " << threads << " threads";
       EXPECT_EQ(0, std::memcmp(ref.state.data(), r.state.data(), ref.state.size()))
           << what << ": the state after " << steps << " steps differs with the " << bond_kernel_name(k)
@@ -71,13 +59,8 @@ void expect_all_kernels_equal(const Config& c, int steps, const char* what, std:
 // 30 gives 2,970 bonds, so each kernel's leftover bonds (2970 = 11 x 256 + 154, not a multiple
 // of 8) run through the scalar tail.
 TEST(BondKernels, EveryKernelGivesTheScalarBitsOnAStretchedBreakingLattice) {
-  Config c = test::periodic_lattice(33, 30);
-  c.viscosity = 0.01;
+  Config c = test::stretched_breaking_lattice(33, 30);
   c.dt = 0.2;
-  c.initial_velocity_rms = 0.01;
-  c.bond_eps_c = 0.01;
-  c.bond_weibull_shape = 4.0;
-  c.cell_strain = {0.006, 0.0, 0.0};
   expect_all_kernels_equal(c, 120, "stretched periodic lattice 33x30", 50);
 }
 
@@ -114,9 +97,9 @@ TEST(BondKernels, UnbreakableBondsSkipTheBreakTestsWithTheSameBits) {
   const BondKernel k = bond_kernel();
   for (const int threads : {1, 2}) {
     c.bond_eps_c = unbreakable;
-    const KernelRun skipped = run_with(k, c, 200, threads);
+    const test::Outcome skipped = run_with(k, c, 200, threads);
     c.bond_eps_c = 1e300;
-    const KernelRun tested = run_with(k, c, 200, threads);
+    const test::Outcome tested = run_with(k, c, 200, threads);
     ASSERT_EQ(skipped.state.size(), tested.state.size());
     EXPECT_EQ(0, std::memcmp(skipped.state.data(), tested.state.data(), skipped.state.size())) << threads << " threads";
     EXPECT_EQ(0, std::memcmp(skipped.energies.data(), tested.energies.data(), skipped.energies.size() * sizeof(double)));

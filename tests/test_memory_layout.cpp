@@ -100,12 +100,7 @@ TEST(MemoryLayout, DeadBondsLeaveTheListInOrderWhenCompacted) {
 // The force pass of a breaking lattice, with the dead left in place, gives the bits of the
 // ordered removal after every step (the list compacted after each step, as it was before).
 TEST(MemoryLayout, DeadBondsGiveTheBitsOfRemovingEachStepsBreaks) {
-  Config c = test::periodic_lattice(32, 32);
-  c.viscosity = 0.01;
-  c.initial_velocity_rms = 0.01;
-  c.bond_eps_c = 0.01;
-  c.bond_weibull_shape = 4.0;
-  c.cell_strain = {0.006, 0.0, 0.0};
+  Config c = test::stretched_breaking_lattice(32, 32);
   Simulation lazy = make_simulation(c), each = make_simulation(c);
   std::size_t most_dead = 0;
   for (int n = 1; n <= 60; ++n) {

@@ -18,28 +18,6 @@ namespace lsm {
 namespace {
 
 // The state as raw bytes: particles, bonds, pairs with their friction memory, energy accounts.
-struct Outcome {
-  std::string state;
-  std::vector<double> energies;  // K, U, correction every 10 steps
-  std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0, pair_orders = 0;
-  std::size_t last_contacts = 0;  // in the last kick
-};
-
-Outcome run_on(const Config& c, int threads, int steps) {
-  set_threads(threads);
-  Simulation sim = make_simulation(c);
-  Outcome r;
-  r.energies = test::step_sampling_energies(sim, steps);
-  set_threads(1);
-  r.state = test::state_bytes(sim);
-  r.broken = sim.broken_bonds();
-  r.rebuilds = sim.neighbours().builds();
-  r.pair_orders = sim.neighbours().pair_orders();
-  for (const auto c : sim.friction_totals().counts) r.contact_kicks += c;
-  r.last_contacts = sim.contacts().size();
-  return r;
-}
-
 // A fixed bottom wall under y = 0 and a top wall over y_top, each overlapping the outer particles by
 // `overlap`; the top one moves at `top_velocity`.
 std::vector<WallSpec> walls_pressing(double y_top, double overlap, std::array<double, 2> top_velocity) {
@@ -54,7 +32,7 @@ std::vector<WallSpec> walls_pressing(double y_top, double overlap, std::array<do
   return {bottom, top};
 }
 
-void expect_same(const Outcome& one, const Outcome& two) {
+void expect_same(const test::Outcome& one, const test::Outcome& two) {
   ASSERT_EQ(one.state.size(), two.state.size());
   EXPECT_EQ(0, std::memcmp(one.state.data(), two.state.data(), one.state.size()))
       << "final state differs between 1 and 2 threads";
@@ -71,18 +49,9 @@ void expect_same(const Outcome& one, const Outcome& two) {
 // particle order (NeighbourList::order_pairs) between force passes.
 TEST(Threads, FractureWithPairReorderingIsBitIdenticalOn1And2Threads) {
   ASSERT_TRUE(threads_available()) << "built without OpenMP";
-  Config c;
-  c.lattice = LatticeConfig{};
-  c.lattice->nx = 96;
-  c.lattice->ny = 96;
-  c.boundary_x = c.boundary_y = Boundary::periodic;
-  c.viscosity = 0.01;
+  Config c = test::stretched_breaking_lattice(96, 96);
   c.dt = 0.2;
-  c.initial_velocity_rms = 0.01;
-  c.bond_eps_c = 0.01;
-  c.bond_weibull_shape = 4.0;
-  c.cell_strain = {0.006, 0.0, 0.0};
-  const Outcome one = run_on(c, 1, 80), two = run_on(c, 2, 80);
+  const test::Outcome one = test::run_on(c, 1, 80), two = test::run_on(c, 2, 80);
   expect_same(one, two);
   EXPECT_EQ(two.pair_orders, one.pair_orders);
   EXPECT_GT(one.pair_orders, 2);  // the reordering runs, several times
@@ -104,7 +73,7 @@ TEST(Threads, FractureWithFrictionIsBitIdenticalOn1And2Threads) {
   c.viscosity = 0.01;
   c.mu_s = c.mu_d = 0.5;
   c.skin = 0.05;  // rebuilt every few steps
-  const Outcome one = run_on(c, 1, 200), two = run_on(c, 2, 200);
+  const test::Outcome one = test::run_on(c, 1, 200), two = test::run_on(c, 2, 200);
   std::printf("[ figures ] fracture 96x64, 200 steps: %lld bonds broken, %lld rebuilds, %lld "
               "contact-kicks, state %zu bytes equal\n",
               static_cast<long long>(one.broken), static_cast<long long>(one.rebuilds),
@@ -135,7 +104,7 @@ TEST(Threads, ShearedFrictionalPackingIsBitIdenticalOn1And2Threads) {
   c.mu_s = c.mu_d = 0.5;
   c.viscosity = 0.05;
   c.friction_tolerance = 1e-8;
-  const Outcome one = run_on(c, 1, 20), two = run_on(c, 2, 20);
+  const test::Outcome one = test::run_on(c, 1, 20), two = test::run_on(c, 2, 20);
   std::printf("[ figures ] sheared packing 48x48, 20 steps: %lld contact-kicks (%.2f per particle "
               "per kick), state %zu bytes equal\n",
               static_cast<long long>(one.contact_kicks),
@@ -163,7 +132,8 @@ TEST(Threads, ShearedBreakingBlockBetweenFrictionalWallsIsBitIdenticalOn1To3Thre
   c.mu_d = 0.5;
   c.friction_tolerance = 1e-8;
   const int steps = 150;
-  const Outcome one = run_on(c, 1, steps), two = run_on(c, 2, steps), three = run_on(c, 3, steps);
+  const test::Outcome one = test::run_on(c, 1, steps), two = test::run_on(c, 2, steps),
+                      three = test::run_on(c, 3, steps);
   std::printf("[ figures ] sheared breaking block 64x40 between walls, %d steps: %lld bonds broken, "
               "%lld contact-kicks (%zu in the last kick), state %zu bytes equal on 1, 2, 3 threads\n",
               steps, static_cast<long long>(one.broken), static_cast<long long>(one.contact_kicks),

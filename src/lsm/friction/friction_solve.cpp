@@ -153,18 +153,9 @@ struct Solver {
         else f = local_force(k, u - wk * fk);
         const double df = f - fk;
         if (df != 0) {
-          const double size = std::abs(df);
-          B.vx += B.mob * df * h.tx;
-          B.vy += B.mob * df * h.ty;
-          B.moved += B.mob * size;
-          if (a != no_particle) {
-            BodyHot& A = bd[a];
-            A.vx -= A.mob * df * h.tx;
-            A.vy -= A.mob * df * h.ty;
-            A.moved += A.mob * size;
-          }
+          kick_along_tangent(bd, h, df);
           fc[k] = f;
-          change = std::max(change, size * wk);
+          change = std::max(change, std::abs(df) * wk);
           if (mark && line_of[k] >= 0) dirty[line_of[k]] = 1;
         }
         seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0);

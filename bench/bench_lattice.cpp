@@ -1,7 +1,7 @@
 // Throughput of the single-threaded stepper on a bonded periodic triangular lattice with viscosity.
 //
 //   bench_lattice [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N]
-//                 [--viscosity NU] [--rms V] [--eps-c E] [--digest N] [--kernels N]
+//                 [--viscosity NU] [--rms V] [--eps-c E] [--digest N] [--kernels N] [--chain 0|1]
 //
 // Builds an nx x ny lattice (default 512 x 512), warms up 20 steps, then times repetitions of
 // sim.step(false): each lasts at least --seconds of wall time (default 3), or exactly --steps steps
@@ -13,6 +13,10 @@
 // velocities, forces, energy accounts, potential every 10 steps), to check that an optimisation
 // leaves results bit-identical. --viscosity, --rms and --eps-c (default 0.01, 0.01, unbreakable)
 // vary the scenario, e.g. --eps-c 0.005 --rms 0.05 breaks bonds and exercises the pair list.
+//
+// --chain 0|1 (default 1): the steps between samples are chained (Simulation::step's next_follows:
+// the second kick, the next first kick and the drift done block by block inside the force pass),
+// as a run chains them; 0 runs every pass apart. The digest is the same either way.
 //
 // --kernels N: after the warm-up, N steps with each bond kernel this CPU runs (scalar, SSE2, AVX2,
 // AVX-512; stepper/bond_kernels.hpp), taken in turn step by step in one simulation (they give the
@@ -51,13 +55,14 @@ struct Options {
   std::int64_t kernels = 0;    // > 0: steps per bond kernel, kernels taken in turn
   int warmup = 20;
   double viscosity = 0.01, rms = 0.01, eps_c = lsm::unbreakable;
+  bool chain = true;
 };
 
 [[noreturn]] void usage(const char* argv0) {
   std::fprintf(stderr,
                "usage: %s [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N] "
                "[--viscosity NU] [--rms V] [--eps-c E] "
-               "[--digest N] [--kernels N] [--threads N]\n",
+               "[--digest N] [--kernels N] [--chain 0|1] [--threads N]\n",
                argv0);
   std::exit(2);
 }
@@ -83,6 +88,7 @@ Options parse(int argc, char** argv) {
       else if (k == "--warmup") o.warmup = static_cast<int>(n);
       else if (k == "--digest") o.digest = n;
       else if (k == "--kernels") o.kernels = n;
+      else if (k == "--chain") o.chain = n != 0;
       else if (k == "--threads") lsm::set_threads(static_cast<int>(n));
       else usage(argv[0]);
     }
@@ -153,7 +159,7 @@ int run_digest(const Options& o) {
   lsm::Simulation sim = lsm::make_simulation(lattice_config(o));
   Fnv f;
   for (std::int64_t n = 1; n <= o.digest; ++n) {
-    sim.step(n % 10 == 0);
+    sim.step(n % 10 == 0, o.chain && n % 10 != 0 && n < o.digest);
     if (n % 10 == 0) f.add(sim.energy().elastic);
   }
   const lsm::ParticleStore& p = sim.model().particles;
@@ -239,7 +245,7 @@ int main(int argc, char** argv) {
     double elapsed = 0;
     auto last = t0;
     do {
-      sim.step(false);
+      sim.step(false, o.chain);
       ++steps;
       const auto now = clock::now();
       step_seconds.push_back(std::chrono::duration<double>(now - last).count());
@@ -258,6 +264,7 @@ int main(int argc, char** argv) {
                 cpu_rate);
     std::fflush(stdout);
   }
+  if (sim.mid_step()) sim.step(false);  // the last timed step began one more: end it
   if (auto inst = sim.check_stability())
     std::printf("  WARNING: unstable at step %lld: %s\n", static_cast<long long>(inst->step),
                 inst->what.c_str());

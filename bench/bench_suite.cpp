@@ -2,7 +2,7 @@
 //
 //   bench_suite [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N]
 //               [--seconds S | --steps N] [--speedup 0|1] [--output-interval N] [--friction-warmup N]
-//               [--friction-sizes 64k,256k,1M]
+//               [--friction-sizes 64k,256k,1M] [--chain 0|1]
 //
 // lattice   bonded periodic triangular lattice with viscosity (nu 0.01, rms velocity 0.01, dt 0.2),
 //           unbreakable: no contacts, the bond loop and the kicks (bench_lattice's workload).
@@ -66,6 +66,7 @@ struct Options {
   // ~170 sweeps per solve for a few steps), so it warms up longer and runs at 64k unless asked.
   int friction_warmup = 20;
   std::vector<int> friction_sides{256};
+  bool chain = true;  // steps between samples chained (Simulation::step's next_follows)
 };
 
 std::vector<std::string> split(const std::string& s) {
@@ -79,7 +80,7 @@ std::vector<std::string> split(const std::string& s) {
 [[noreturn]] void usage(const char* argv0) {
   std::fprintf(stderr,
                "usage: %s [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N] "
-               "[--seconds S | --steps N] [--speedup 0|1] [--output-interval N] [--friction-warmup N] "
+               "[--seconds S | --steps N] [--speedup 0|1] [--output-interval N] [--friction-warmup N] [--chain 0|1] "
                "[--friction-sizes 64k,256k,1M]\n",
                argv0);
   std::exit(2);
@@ -119,6 +120,8 @@ Options parse(int argc, char** argv) {
       o.friction_warmup = std::atoi(v.c_str());
     } else if (k == "--output-interval") {
       o.output_interval = std::atoll(v.c_str());
+    } else if (k == "--chain") {
+      o.chain = v != "0";
     } else {
       usage(argv[0]);
     }
@@ -229,7 +232,7 @@ struct Result {
   std::string name;
   std::size_t particles = 0;
   int threads = 1;
-  std::int64_t steps = 0, broken = 0, rebuilds = 0;
+  std::int64_t steps = 0, broken = 0, rebuilds = 0, chained = 0;
   double wall = 0, cpu = 0, build = 0;
   double state_bpp = 0, rss_bpp = 0, contacts = 0, sweeps = 0;
   lsm::PhaseTimes ph;
@@ -286,8 +289,9 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
   double last = 0;
   do {
     const bool sample = (sim.step_count() + 1) % o.output_interval == 0;
-    sim.step(sample);
+    sim.step(sample, o.chain && !sample);  // as the runner: chained up to the sample
     ++r.steps;
+    r.chained += sim.mid_step();
     if (sample) {  // what the runner does at an energy sample: evaluate and write a row
       const auto ts = clock_type::now();
       const lsm::EnergySample e = sim.energy();
@@ -302,6 +306,7 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
   } while (o.steps > 0 ? r.steps < o.steps : (r.steps < 3 || elapsed < o.seconds));
   r.cpu = process_cpu_seconds() - c0;
   r.wall = elapsed;
+  if (sim.mid_step()) sim.step(false);  // the next step began in the last one: end it (untimed)
   if (out) std::fclose(out);
   std::remove(out_path.c_str());
   const lsm::PhaseTimes& ph = sim.phase_times();
@@ -335,6 +340,7 @@ void print(const Result& r) {
               pct(r.output));
   if (r.name == "friction") std::printf("  sweeps/solve %.2f", r.sweeps);
   if (r.name == "fracture") std::printf("  broken %lld", static_cast<long long>(r.broken));
+  std::printf("  chained %lld", static_cast<long long>(r.chained));
   std::printf("  rebuilds %lld  (build+warm-up %.1f s, warm-up steps %s cpu s; cpu/wall %.2f)\n",
               static_cast<long long>(r.rebuilds), r.build, r.warmup.c_str(), r.cpu / r.wall);
   std::fflush(stdout);

@@ -57,10 +57,14 @@ inline std::string state_bytes(const Simulation& sim) {
 }
 
 // Steps a simulation, sampling the kinetic and elastic energy and the correction every 10 steps.
-inline std::vector<double> step_sampling_energies(Simulation& sim, int steps) {
+// chain: the steps between samples are told the next one follows (Simulation::step); `chained`,
+// if given, counts the steps that then ended mid-step.
+inline std::vector<double> step_sampling_energies(Simulation& sim, int steps, bool chain = false,
+                                                  int* chained = nullptr) {
   std::vector<double> energies;
   for (int n = 1; n <= steps; ++n) {
-    sim.step(n % 10 == 0);
+    sim.step(n % 10 == 0, chain && n % 10 != 0 && n < steps);
+    if (chained) *chained += sim.mid_step();
     if (n % 10 == 0) {
       const EnergySample e = sim.energy();
       energies.insert(energies.end(), {e.kinetic, e.elastic, e.correction});
@@ -75,14 +79,16 @@ struct Outcome {
   std::vector<double> energies;  // K, U, correction every 10 steps
   std::int64_t broken = 0, rebuilds = 0, contact_kicks = 0, pair_orders = 0;
   std::size_t last_contacts = 0;  // in the last kick
+  int chained = 0;                // steps that ended mid-step (Simulation::mid_step)
 };
 
-// Runs the scenario `steps` steps on `threads` threads (then back to one).
-inline Outcome run_on(const Config& c, int threads, int steps) {
+// Runs the scenario `steps` steps on `threads` threads (then back to one); chain: see
+// step_sampling_energies.
+inline Outcome run_on(const Config& c, int threads, int steps, bool chain = false) {
   set_threads(threads);
   Simulation sim = make_simulation(c);
   Outcome r;
-  r.energies = step_sampling_energies(sim, steps);
+  r.energies = step_sampling_energies(sim, steps, chain, &r.chained);
   set_threads(1);
   r.state = state_bytes(sim);
   r.broken = sim.broken_bonds();

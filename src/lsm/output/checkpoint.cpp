@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <fstream>
 #include <iterator>
+#include <stdexcept>
 #include <type_traits>
 #include <unistd.h>
 #include <utility>
@@ -273,6 +274,7 @@ struct CheckpointAccess {
 
 std::string encode_checkpoint(std::string_view scenario_toml, const Simulation& sim,
                               const RunProgress& progress) {
+  if (sim.mid_step()) throw std::logic_error("checkpoint of a step that began the next one (Simulation::mid_step)");
   Writer w;
   w.str(scenario_toml);
   CheckpointAccess::save(w, progress.balance);

@@ -333,7 +333,14 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     ++stage_step;
     bool last = (!extending && stage_step >= st.steps) || (target >= 0 && n == target);
     const bool series_now = stage_step % series_interval == 0;
-    sim.step(last || stage_step % energy_interval == 0);  // the potential energy only when sampled
+    const bool sample_now = last || stage_step % energy_interval == 0;
+    const bool snapshot_now = snapshot_interval > 0 && n % snapshot_interval == 0;
+    const bool checkpoint_planned = c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0;
+    // Nothing reads the state after this step: the next one may begin inside it (Simulation::step).
+    const bool next_follows = !sample_now && !series_now && !snapshot_now && !checkpoint_planned &&
+                              stop_signal == 0 && !experiment->reads_every_step() &&
+                              (extending || st.until != StageEnd::displacement);
+    sim.step(sample_now, next_follows);  // the potential energy only when sampled
     // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
     // collective, called alike on every rank): before anything reads particles.
     if (experiment->reads_every_step()) sim.sync_full_state();
@@ -370,9 +377,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
         last_progress = now;
       }
     }
-    const bool snapshot_now = snapshot_interval > 0 && n % snapshot_interval == 0;
-    const int stop = stop_signal;
-    const bool checkpoint_now = stop != 0 || (c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0);
+    // A signal during a step that began the next one is taken after that next step (a checkpoint
+    // holds whole steps).
+    const int stop = sim.mid_step() ? 0 : stop_signal;
+    const bool checkpoint_now = stop != 0 || checkpoint_planned;
     if (series_now || last || snapshot_now || checkpoint_now) sim.sync_full_state();
     if (series_now || last) {
       plates_csv.write(sim, time_scale);

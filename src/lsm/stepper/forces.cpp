@@ -21,8 +21,10 @@ constexpr std::size_t block = 256;  // bonds / pairs per pass of the block kerne
 static_assert(sum_block % block == 0);
 
 // Chunks per thread: taken in turn by whichever thread is free (on a shared machine a thread that
-// lost its core for a while no longer holds up the loop's end by its whole share).
-constexpr int chunks_per_thread = 8;
+// lost its core for a while holds up the loop's end by half its share, not all of it). Two, not
+// more: each chunk boundary costs the particles either side (forces deferred and added in one
+// thread, blocks finished after the loop); 8 a thread made the 1M lattice's 2-thread step 20% slower.
+constexpr int chunks_per_thread = 2;
 
 // Threads split the bonds (and the pairs) into contiguous chunks of whole sum blocks. A particle
 // whose every bond lies in one chunk is that chunk's to write; the forces on the few particles
@@ -35,6 +37,12 @@ struct Partition {
   int chunks = 0;
   std::vector<std::size_t> start;    // chunk t: items [start[t], start[t + 1])
   std::vector<std::int32_t> owner;   // chunk writing the particle, or -1: one that waits
+  std::vector<std::size_t> own_begin, own_end;  // chunk t's longest run of items it owns both ends of
+  // For bond_forces_finishing: the sum blocks of particles each chunk finishes (ascending, from
+  // plan_start[t]), those whose particles it alone touches; the rest (`after`) once all are done.
+  bool planned = false;
+  std::vector<std::uint32_t> plan, after;
+  std::vector<std::size_t> plan_start;
 };
 struct Deferred { Index k; double fx, fy; };
 
@@ -48,6 +56,7 @@ struct SameValues {
   const void* r0 = nullptr;
   std::size_t items = 0;
   std::size_t r0_mask = ~std::size_t{0}, cut_mask = ~std::size_t{0};
+  bool ordered = false;  // every bond has i < j, the list sorted by i (bond_forces_finishing)
 };
 bool all_same(const double* v, std::size_t n) {
   for (std::size_t q = 1; q < n; ++q)
@@ -56,6 +65,7 @@ bool all_same(const double* v, std::size_t n) {
 }
 struct Scratch {
   Partition bonds, pairs;
+  std::vector<std::uint32_t> all_blocks;  // 0, 1, 2, ...: one chunk finishes every block
   SameValues same[2];  // the model's list and an MPI rank's sub-list, used by turns
   std::vector<std::vector<Deferred>> deferred;
   std::vector<std::vector<std::size_t>> to_break;
@@ -76,6 +86,7 @@ void partition(Partition& part, std::uint64_t stamp, const Index* ii, const Inde
   part.items = items;
   part.particles = particles;
   part.chunks = chunks;
+  part.planned = false;
   const std::size_t blocks = block_count(items);
   part.start.resize(static_cast<std::size_t>(chunks) + 1);
   for (int t = 0; t <= chunks; ++t)
@@ -87,6 +98,19 @@ void partition(Partition& part, std::uint64_t stamp, const Index* ii, const Inde
         std::int32_t& o = part.owner[k];
         o = (o == -2 || o == t) ? t : -1;
       }
+  // Each chunk's longest run of items whose both ends it owns (most of a spatially sorted list).
+  part.own_begin.assign(chunks, 0);
+  part.own_end.assign(chunks, 0);
+  for (int t = 0; t < chunks; ++t) {
+    std::size_t run = part.start[t];
+    for (std::size_t q = part.start[t]; q < part.start[t + 1]; ++q) {
+      if (part.owner[ii[q]] != t || part.owner[jj[q]] != t) { run = q + 1; continue; }
+      if (q + 1 - run > part.own_end[t] - part.own_begin[t]) {
+        part.own_begin[t] = run;
+        part.own_end[t] = q + 1;
+      }
+    }
+  }
 }
 
 const SameValues& same_values(Scratch& s, const BondList& b) {
@@ -100,7 +124,37 @@ const SameValues& same_values(Scratch& s, const BondList& b) {
   v.items = n;
   v.r0_mask = all_same(b.r0.data(), n) ? 0 : ~std::size_t{0};
   v.cut_mask = all_same(b.r_cut.data(), n) ? 0 : ~std::size_t{0};
+  v.ordered = true;
+  for (std::size_t q = 0; q < n && v.ordered; ++q)
+    v.ordered = b.i[q] < b.j[q] && (q == 0 || b.i[q - 1] <= b.i[q]);
   return v;
+}
+
+// Which chunk finishes each sum block of particles: the one chunk that touches its particles
+// (owner t or -2, untouched), else none (the block waits for the end of the loop).
+void plan_finishing(Partition& part, std::size_t particles) {
+  if (part.planned) return;
+  const std::size_t blocks = block_count(particles);
+  std::vector<std::vector<std::uint32_t>> per(part.chunks);
+  part.after.clear();
+  for (std::size_t b = 0; b < blocks; ++b) {
+    std::int32_t chunk = -2;  // -2: none yet, -1: more than one
+    for (std::size_t k = b * sum_block; k < std::min(particles, (b + 1) * sum_block); ++k) {
+      const std::int32_t o = part.owner[k];
+      if (o == -2) continue;
+      chunk = (o == -1 || (chunk != -2 && chunk != o)) ? -1 : o;
+      if (chunk == -1) break;
+    }
+    if (chunk >= 0) per[chunk].push_back(static_cast<std::uint32_t>(b));
+    else part.after.push_back(static_cast<std::uint32_t>(b));
+  }
+  part.plan.clear();
+  part.plan_start.assign(1, 0);
+  for (const auto& c : per) {
+    part.plan.insert(part.plan.end(), c.begin(), c.end());
+    part.plan_start.push_back(part.plan.size());
+  }
+  part.planned = true;
 }
 
 // Adds the forces that waited, chunk by chunk (so in bond / pair order).
@@ -112,12 +166,21 @@ void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
 // Two passes over blocks of bonds, with the same arithmetic as one loop: first the geometry and
 // force of each bond (independent per bond: bond_kernels.cpp does 2, 4 or 8 at a time, the sqrt
 // and division being the cost), then the accumulation into the particles in bond order (so the sums round exactly as before).
-// Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written.
+// Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written
+// (the bonds [own_begin, own_end) have both ends owned: no test there).
 // The energy of each sum block goes to block_u.
-template <bool Energy, bool Split>
+// Finishing (an ordered list, see SameValues): the chunk's blocks of particles (fin) are handed to
+// fin.done as soon as the next bond's i is past them: with i < j in i order, no later bond touches them.
+struct FinishRun {
+  const std::uint32_t* block = nullptr;
+  std::size_t count = 0;
+  BlockFinisher* done = nullptr;
+};
+template <bool Energy, bool Split, bool Finishing>
 void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t q_begin,
                std::size_t q_end, const std::int32_t* owner, int me, std::vector<std::size_t>& to_break,
-               std::vector<Deferred>& deferred, bool breaking, double* block_u) {
+               std::vector<Deferred>& deferred, bool breaking, double* block_u, const FinishRun& fin,
+               std::size_t own_begin = 0, std::size_t own_end = 0) {
   ParticleStore& p = m.particles;
   const double lx = m.box.length[0], ly = m.box.length[1];
   double* __restrict fx = p.fx.data();
@@ -138,6 +201,7 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   const BondKernelFn kernel = bond_kernel_function();  // scalar, SSE2, AVX2 or AVX-512: same bits
   double fbx[block], fby[block], rb[block], ub[block];
   double u = 0;
+  std::size_t f = 0;  // fin.block[f]: the next block to finish
   Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
   double ax = 0, ay = 0;
   // Every r_cut infinite (one value, in slot 0): no bond can break, and none ever did, so no slot
@@ -145,7 +209,8 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   // own): the adding pass then skips the two tests of each bond.
   const bool checks = b.dead() > 0 ||
                       !(cm == 0 && b.size() > 0 && rcut[0] == std::numeric_limits<double>::infinity());
-  auto add_block = [&](std::size_t q0, std::size_t len, auto checked) {
+  auto add_block = [&](std::size_t q0, std::size_t len, auto checked, auto split) {
+    constexpr bool Owners = decltype(split)::value;  // test each end's owner
     for (std::size_t t = 0; t < len; ++t) {
       const std::size_t q = q0 + t;
       if constexpr (decltype(checked)::value) {
@@ -157,7 +222,7 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
       }
       const Index i = bi[q], j = bj[q];
       if constexpr (Energy) u += ub[t];
-      if constexpr (Split) {
+      if constexpr (Owners) {
         if (owner[i] != me) [[unlikely]] {
           deferred.push_back({i, fbx[t], fby[t]});
           if (owner[j] != me) deferred.push_back({j, -fbx[t], -fby[t]});
@@ -173,7 +238,7 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
         cur = i; ax = fx[i]; ay = fy[i];
       }
       ax += fbx[t]; ay += fby[t];
-      if (Split && owner[j] != me) [[unlikely]] {
+      if (Owners && owner[j] != me) [[unlikely]] {
         deferred.push_back({j, -fbx[t], -fby[t]});
       } else if (j == cur) [[unlikely]] {
         ax -= fbx[t]; ay -= fby[t];
@@ -185,16 +250,29 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
     const std::size_t len = std::min(block, q_end - q0);
     kernel(run, q0, len, rb, fbx, fby, Energy ? ub : nullptr);
-    if (checks) add_block(q0, len, std::true_type{});
-    else add_block(q0, len, std::false_type{});
+    // A block within the chunk's run of bonds whose both ends it owns adds without the tests.
+    const bool owners = Split && !(q0 >= own_begin && q0 + len <= own_end);
+    if (checks && owners) add_block(q0, len, std::true_type{}, std::true_type{});
+    else if (checks) add_block(q0, len, std::true_type{}, std::false_type{});
+    else if (owners) add_block(q0, len, std::false_type{}, std::true_type{});
+    else add_block(q0, len, std::false_type{}, std::false_type{});
     if constexpr (Energy) {
       if ((q0 + len) % sum_block == 0 || q0 + len == q_end) {  // a sum block ends here
         block_u[(q0 + len - 1) / sum_block] = u;
         u = 0;
       }
     }
+    if constexpr (Finishing) {
+      const std::size_t ready = q0 + len < q_end ? static_cast<std::size_t>(bi[q0 + len]) : 0;
+      while (f < fin.count && (fin.block[f] + std::size_t{1}) * sum_block <= ready) {
+        if (cur >= 0) { fx[cur] = ax; fy[cur] = ay; cur = -1; }
+        fin.done->finish(fin.block[f++]);
+      }
+    }
   }
   if (cur >= 0) { fx[cur] = ax; fy[cur] = ay; }
+  if constexpr (Finishing)
+    for (; f < fin.count; ++f) fin.done->finish(fin.block[f]);
 }
 
 // Pairs [q_begin, q_end) of chunk `me` (see bond_loop), by blocks: first the separation of every
@@ -267,13 +345,12 @@ double sum_blocks(const std::vector<double>& u, std::size_t blocks) {
   return s;
 }
 
-}  // namespace
-
-// Bond loop over the threads: one chunk each (see Partition).
-double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
-                   bool want_energy, bool breaking) {
+// Bond loop over the threads: one chunk each (see Partition); with `done`, each block of
+// particles is finished by the chunk that alone touches it, the others after the loop.
+double bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
+                 bool want_energy, bool breaking, BlockFinisher* done) {
   Scratch& s = scratch();
-  const std::size_t nb = bonds.size(), blocks = block_count(nb);
+  const std::size_t nb = bonds.size(), blocks = block_count(nb), np = m.particles.size();
   const int nt = threads();
   const int chunks = static_cast<int>(std::min<std::size_t>(nt > 1 ? nt * chunks_per_thread : 1, std::max<std::size_t>(blocks, 1)));
   // The energy's sum blocks are blocks of live bonds: a list with dead slots would group them
@@ -282,31 +359,79 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
   if (want_energy) s.block_u.assign(blocks, 0.0);
   double* bu = s.block_u.data();
   const SameValues& same = same_values(s, bonds);
+  // One instantiation per (energy, split, finishing).
+  auto loop = [&](auto energy, auto split, auto finishing, std::size_t q0, std::size_t q1,
+                  const std::int32_t* owner, int me, std::vector<std::size_t>& breaks,
+                  std::vector<Deferred>& deferred, const FinishRun& fin) {
+    bond_loop<decltype(energy)::value, decltype(split)::value, decltype(finishing)::value>(
+        m, bonds, same, q0, q1, owner, me, breaks, deferred, breaking, bu, fin,
+        owner ? s.bonds.own_begin[me] : 0, owner ? s.bonds.own_end[me] : 0);
+  };
+  auto run = [&](auto split, std::size_t q0, std::size_t q1, const std::int32_t* owner, int me,
+                 std::vector<std::size_t>& breaks, std::vector<Deferred>& deferred,
+                 const FinishRun& fin) {
+    using T = std::true_type;
+    using F = std::false_type;
+    if (want_energy && done) loop(T{}, split, T{}, q0, q1, owner, me, breaks, deferred, fin);
+    else if (want_energy) loop(T{}, split, F{}, q0, q1, owner, me, breaks, deferred, fin);
+    else if (done) loop(F{}, split, T{}, q0, q1, owner, me, breaks, deferred, fin);
+    else loop(F{}, split, F{}, q0, q1, owner, me, breaks, deferred, fin);
+  };
   if (chunks <= 1) {
     static thread_local std::vector<Deferred> none;
-    if (want_energy) bond_loop<true, false>(m, bonds, same, 0, nb, nullptr, 0, to_break, none, breaking, bu);
-    else bond_loop<false, false>(m, bonds, same, 0, nb, nullptr, 0, to_break, none, breaking, bu);
+    FinishRun fin;
+    if (done) {
+      const std::size_t pb = block_count(np);
+      for (std::size_t b = s.all_blocks.size(); b < pb; ++b) s.all_blocks.push_back(static_cast<std::uint32_t>(b));
+      fin = {s.all_blocks.data(), pb, done};
+    }
+    run(std::false_type{}, 0, nb, nullptr, 0, to_break, none, fin);
     return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
   }
-  partition(s.bonds, bonds.ends_stamp, bonds.i.data(), bonds.j.data(), nb, m.particles.size(), chunks);
+  partition(s.bonds, bonds.ends_stamp, bonds.i.data(), bonds.j.data(), nb, np, chunks);
+  if (done) plan_finishing(s.bonds, np);
   s.deferred.resize(chunks);
   s.to_break.resize(chunks);
-  const std::int32_t* owner = s.bonds.owner.data();
+  const Partition& part = s.bonds;
+  const std::int32_t* owner = part.owner.data();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(nt, chunks))
   for (int t = 0; t < chunks; ++t) {
     s.deferred[t].clear();
     s.to_break[t].clear();
-    if (want_energy)
-      bond_loop<true, true>(m, bonds, same, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
-                            s.deferred[t], breaking, bu);
-    else
-      bond_loop<false, true>(m, bonds, same, s.bonds.start[t], s.bonds.start[t + 1], owner, t, s.to_break[t],
-                             s.deferred[t], breaking, bu);
+    FinishRun fin;
+    if (done) fin = {part.plan.data() + part.plan_start[t], part.plan_start[t + 1] - part.plan_start[t], done};
+    run(std::true_type{}, part.start[t], part.start[t + 1], owner, t, s.to_break[t], s.deferred[t], fin);
   }
   add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
   for (int t = 0; t < chunks; ++t)
     to_break.insert(to_break.end(), s.to_break[t].begin(), s.to_break[t].end());
+  if (done) {
+    const std::size_t na = part.after.size();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(nt) if (na > 1)
+    for (std::size_t a = 0; a < na; ++a) done->finish(part.after[a]);
+  }
   return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
+}
+
+}  // namespace
+
+double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
+                   bool want_energy, bool breaking) {
+  return bond_pass(m, bonds, to_break, want_energy, breaking, nullptr);
+}
+
+bool bonds_finish_in_order(const Model& m) {
+  const BondList& b = m.bonds;
+  if (b.dead() > 0 || b.size() == 0) return b.size() == 0 && b.dead() == 0;
+  const SameValues& same = same_values(scratch(), b);
+  return same.ordered && same.cut_mask == 0 && b.r_cut[0] == std::numeric_limits<double>::infinity();
+}
+
+double bond_forces_finishing(Model& m, bool want_energy, BlockFinisher& done) {
+  if (!bonds_finish_in_order(m)) throw std::logic_error("bond_forces_finishing on bonds out of order or breakable");
+  static thread_local std::vector<std::size_t> to_break;
+  to_break.clear();
+  return bond_pass(m, m.bonds, to_break, want_energy, false, &done);
 }
 
 double pair_forces(Model& m, const PairList& pl, bool want_energy) {

@@ -39,6 +39,21 @@ double broken_bond_fracture(const Model& m, std::size_t q, double half_step);
 // are listed in to_break (indices into `bonds`, ascending) and left out when `breaking`.
 double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
                    bool want_energy, bool breaking);
+// Receives, during bond_forces_finishing, each sum block of particles (threads.hpp) whose forces are
+// complete: the pass reads and writes none of its particles again, so the block can be kicked and
+// moved on at once, while it is in cache. Blocks may come on any thread, several at a time.
+struct BlockFinisher {
+  virtual void finish(std::size_t block) = 0;
+ protected:
+  ~BlockFinisher() = default;
+};
+// Whether bond_forces_finishing can run: every bond has i < j and the list is sorted by i (so a
+// particle below the next bond's i has all its forces), none can break (every r_cut infinite),
+// no slot is dead. Kept by the list's ends_stamp.
+bool bonds_finish_in_order(const Model& m);
+// The model's bond forces as bond_forces (the same bits), handing each block of particles to
+// `done` once no bond left touches it, every block exactly once; their energy if asked.
+double bond_forces_finishing(Model& m, bool want_energy, BlockFinisher& done);
 // Retires the model's bonds to_break (ascending indices), booking their fracture energy (less the
 // work of the next half kick, see compute_forces) and count into out.
 void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <ctime>
+#include <stdexcept>
 #include <fmt/format.h>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -127,13 +128,14 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
   __m128d va = _mm_set1_pd(vk.a), vb = _mm_set1_pd(vk.b), vm = _mm_setzero_pd();
   // With uniform coefficients the same products as below, formed once.
   const __m128d him_u = _mm_mul_pd(half_h, _mm_set1_pd(im[0])), hnu_u = _mm_mul_pd(vh, _mm_set1_pd(nu[0]));
-  for (; k + 2 <= n; k += 2) {
+  // Particles k, k + 1, their loss added to acc.
+  auto two = [&](std::size_t k, __m128d& acc) {
     if (!same(k) || !same(k + 1)) [[unlikely]] {
       one(k);
       one(k + 1);
       va = _mm_set1_pd(vk.a);
       vb = _mm_set1_pd(vk.b);
-      continue;
+      return;
     }
     const __m128d v0x = _mm_loadu_pd(vx + k), v0y = _mm_loadu_pd(vy + k);
     const __m128d f0x = _mm_loadu_pd(fx + k), f0y = _mm_loadu_pd(fy + k);
@@ -145,13 +147,24 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
     const __m128d t = _mm_add_pd(_mm_mul_pd(mx, _mm_add_pd(mx, _mm_mul_pd(vs, hx))),
                                  _mm_mul_pd(my, _mm_add_pd(my, _mm_mul_pd(vs, hy))));
     const __m128d term = _mm_mul_pd(Uniform ? hnu_u : _mm_mul_pd(vh, _mm_loadu_pd(nu + k)), t);
-    loss += lane0(term);
-    loss += lane1(term);
+    acc = _mm_add_pd(acc, term);
     _mm_storeu_pd(vx + k, ux);
     _mm_storeu_pd(vy + k, uy);
     if constexpr (Second)
       vm = max_keep(vm, _mm_add_pd(_mm_mul_pd(ux, ux), _mm_mul_pd(uy, uy)));
+  };
+  // The loss in four running sums (pairs of particles taken in turn into acc0 and acc1), not one:
+  // a single sum waits an addition's latency per particle, the kick's critical path.
+  __m128d acc0 = _mm_setzero_pd(), acc1 = _mm_setzero_pd();
+  for (; k + 4 <= n; k += 4) {
+    two(k, acc0);
+    two(k + 2, acc1);
   }
+  if (k + 2 <= n) {
+    two(k, acc0);
+    k += 2;
+  }
+  loss += (lane0(acc0) + lane1(acc0)) + (lane0(acc1) + lane1(acc1));
   if constexpr (Second) vmax2 = std::max(vmax2, std::max(lane0(vm), lane1(vm)));
 #endif
   for (; k < n; ++k) one(k);
@@ -286,17 +299,25 @@ void Simulation::kick(double h, bool first_half) {
   });
   // The first kick's loss is booked in the drift, whose block sums it joins (one collective fewer).
   first_kick_pending_ = first_half;
-  if (!first_half) {
-    if (dist_) dist_->gather_blocks(partials_, 2);
-    for (std::size_t b = 0; b < blocks; ++b) {
-      loss += partials_[2 * b];
-      vmax2 = std::max(vmax2, partials_[2 * b + 1]);
-    }
-    accounts_.viscous += loss;
+  if (first_half) {
+    drive_plates(h, first_half);
+    book_wall_work(h, first_half);
+    return;
   }
-  drive_plates(h, first_half);
-  book_wall_work(h, first_half);
-  if (!first_half) max_speed2_ = vmax2;
+  if (dist_) dist_->gather_blocks(partials_, 2);
+  for (std::size_t b = 0; b < blocks; ++b) {
+    loss += partials_[2 * b];
+    vmax2 = std::max(vmax2, partials_[2 * b + 1]);
+  }
+  book_second_kick(loss, vmax2, h);
+}
+
+// The second kick's totals (its blocks' sums in block order) and the drivers' part of it.
+void Simulation::book_second_kick(double loss, double vmax2, double h) {
+  accounts_.viscous += loss;
+  drive_plates(h, false);
+  book_wall_work(h, false);
+  max_speed2_ = vmax2;
 }
 
 // The first kick, the drift and the force reset of a step in one pass over each sum block (the
@@ -714,6 +735,18 @@ void Simulation::drift() {
     partials_[4 * b + 1] = mx;
     partials_[4 * b + 2] = my;
   });
+  finish_drift();
+}
+
+// The drift's totals from its blocks' partials (largest speed, momentum, first kick's loss), and
+// what follows from them: work, plates' and walls' motion, the neighbour lists' skin.
+void Simulation::finish_drift() {
+  const ParticleStore& p = model_.particles;
+  const std::size_t n = p.size(), blocks = block_count(n);
+  const double* vx = p.vx.data();
+  const double* vy = p.vy.data();
+  const bool gravity = model_.gravity[0] != 0 || model_.gravity[1] != 0;
+  const bool kick_loss = first_kick_pending_;
   if (dist_) dist_->gather_blocks(partials_, 4);
   double vmax2 = 0, px = 0, py = 0, loss = 0;
   for (std::size_t b = 0; b < blocks; ++b) {
@@ -811,7 +844,68 @@ void Simulation::deform_cell() {
     refresh_neighbours(t1);
 }
 
-void Simulation::step(bool want_energy) {
+// A step whose force pass can finish the step and start the next one (step()'s next_follows):
+// the fused first kick and drift (fusable_step), a fixed dt, and forces from bonds alone whose
+// every particle is complete once the pass is past it (bonds_finish_in_order): no contacts, no
+// walls, nothing that breaks.
+bool Simulation::chainable() const {
+  return fusable_step() && !params_.adaptive && model_.walls.empty() && neighbours_.pairs().size() == 0 &&
+         bonds_finish_in_order(model_);
+}
+
+// Step n's bond forces, and per block of particles as its forces complete: step n's second kick,
+// step n + 1's first kick and drift, and the reset of its forces, each the arithmetic of kick(),
+// drift() and their fused pass on that block. Then both kicks' and the drift's totals, from
+// their blocks' partials in block order, as the separate passes book them.
+double Simulation::chained_force_pass(double h, bool want_energy) {
+  ParticleStore& p = model_.particles;
+  const std::size_t n = p.size(), blocks = block_count(n);
+  if (!forces_reset_) body_forces(model_);
+  forces_reset_ = false;
+  second_kick_partials_.assign(2 * blocks, 0.0);
+  partials_.assign(4 * blocks, 0.0);  // the drift's: largest speed, momentum (none), first kick's loss
+  const bool uniform = uniform_coefficients();
+  struct Finish final : BlockFinisher {
+    Simulation& s;
+    ParticleStore& p;
+    double h;
+    bool uniform;
+    Finish(Simulation& sim, ParticleStore& ps, double half, bool u) : s(sim), p(ps), h(half), uniform(u) {}
+    void finish(std::size_t b) override {
+      const std::size_t k0 = b * sum_block, m = std::min(p.size(), k0 + sum_block) - k0;
+      double* vx = p.vx.data() + k0;
+      double* vy = p.vy.data() + k0;
+      double* fx = p.fx.data() + k0;
+      double* fy = p.fy.data() + k0;
+      const double* im = p.inv_mass.data() + (uniform ? 0 : k0);
+      const double* nu = p.damping.data() + (uniform ? 0 : k0);
+      double loss_b = 0, vmax_b = 0, loss_a = 0, unused = 0;
+      if (uniform) {
+        kick_block<true>(s.damped_, false, h, m, vx, vy, fx, fy, im, nu, loss_b, vmax_b);
+        kick_block<true>(s.damped_, true, h, m, vx, vy, fx, fy, im, nu, loss_a, unused);
+      } else {
+        kick_block<false>(s.damped_, false, h, m, vx, vy, fx, fy, im, nu, loss_b, vmax_b);
+        kick_block<false>(s.damped_, true, h, m, vx, vy, fx, fy, im, nu, loss_a, unused);
+      }
+      s.second_kick_partials_[2 * b] = loss_b;
+      s.second_kick_partials_[2 * b + 1] = vmax_b;
+      s.partials_[4 * b] = drift_positions(s.dt_, m, p.x.data() + k0, p.y.data() + k0, vx, vy);
+      s.partials_[4 * b + 3] = loss_a;
+      std::fill(fx, fx + m, 0.0);
+      std::fill(fy, fy + m, 0.0);
+    }
+  } finish(*this, p, h, uniform);
+  const double potential = bond_forces_finishing(model_, want_energy, finish);
+  double loss = 0, vmax2 = 0;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    loss += second_kick_partials_[2 * b];
+    vmax2 = std::max(vmax2, second_kick_partials_[2 * b + 1]);
+  }
+  book_second_kick(loss, vmax2, h);
+  return potential;
+}
+
+void Simulation::step(bool want_energy, bool next_follows) {
   if (params_.adaptive && step_ > 0) choose_dt();
   dt_min_used_ = std::min(dt_min_used_, dt_);
   dt_max_used_ = std::max(dt_max_used_, dt_);
@@ -819,10 +913,32 @@ void Simulation::step(bool want_energy) {
   const double h = 0.5 * dt_;
   const auto t_step = std::chrono::steady_clock::now();
   const double before = times_.friction + times_.neighbour;
-  kick(h, true);
-  drift();
-  if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
-  deform_cell();
+  if (!pre_kicked_) {
+    kick(h, true);
+    drift();
+    if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
+    deform_cell();
+  }
+  pre_kicked_ = false;
+  if (next_follows && chainable()) {
+    const auto t_forces = std::chrono::steady_clock::now();
+    potential_ = chained_force_pass(h, want_energy);
+    potential_fresh_ = want_energy;
+    const double forces = seconds_since(t_forces);
+    times_.forces += forces;
+    times_.integration += seconds_since(t_step) - forces;
+    changed_fraction_ = 0.0;
+    advance_time();
+    // Step n + 1's first kick and drift are done: their drivers' part and totals.
+    kick_in_drift_ = 0;
+    first_kick_pending_ = true;
+    drive_plates(h, true);
+    book_wall_work(h, true);
+    finish_drift();
+    forces_reset_ = true;
+    pre_kicked_ = true;
+    return;
+  }
   const auto t_forces = std::chrono::steady_clock::now();
   // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
   // on every rank (the energy intervals only); the others evaluate the owned forces. The DEM's
@@ -859,6 +975,10 @@ void Simulation::step(bool want_energy) {
   kick(h, false);
   times_.integration += seconds_since(t_step) - forces - (times_.friction + times_.neighbour - before);
   changed_fraction_ = contact_kicks_ > 0 ? static_cast<double>(changed_) / contact_kicks_ : 0.0;
+  advance_time();
+}
+
+void Simulation::advance_time() {
   // Compensated sum, so that time after n fixed steps is n dt to the last bit, not n rounding errors.
   const double y = dt_ - time_carry_, t = time_ + y;
   time_carry_ = (t - time_) - y;
@@ -899,6 +1019,7 @@ double Simulation::correction_term() const {
 }
 
 EnergySample Simulation::energy() {
+  if (pre_kicked_) throw std::logic_error("energy of a step that began the next one (Simulation::mid_step)");
   sync_full_state();
   if (!potential_fresh_) {
     potential_ = compute_forces(model_, neighbours_, time_, true, false).potential;

@@ -63,7 +63,14 @@ class Simulation {
       : Simulation(std::move(model), StepParams{.dt = dt, .skin = skin, .friction = {}}) {}
 
   // One step n -> n+1. want_energy: also evaluate the potential energy at the new positions.
-  void step(bool want_energy = false);
+  // next_follows: the caller's promise that the next call is step() with nothing reading the
+  // state before it (no sample, output, checkpoint or change). A plain bonded solid (see
+  // chainable) then does its second kick and the next step's first kick and drift block by
+  // block inside the force pass, as each block's forces complete: the same bits, one pass over
+  // memory a step instead of three. Until that next step, mid_step() is true and the particles
+  // hold step n+1's drifted positions and half-kicked velocities.
+  void step(bool want_energy = false, bool next_follows = false);
+  bool mid_step() const { return pre_kicked_; }
   // Energy at the current full step (evaluates U if the last step did not).
   EnergySample energy();
   // A particle moving more than a quarter spacing per step, checked after every step from the
@@ -148,6 +155,11 @@ class Simulation {
   // scan after anything that can change them (set_viscosity, the mutable model(), a new state).
   bool uniform_coefficients();
   bool fusable_step() const;
+  bool chainable() const;
+  double chained_force_pass(double h, bool want_energy);  // the potential energy, if wanted
+  void book_second_kick(double loss, double vmax2, double h);
+  void finish_drift();
+  void advance_time();
   // Sum blocks this rank integrates: all of them serially.
   std::size_t first_block() const { return dist_ ? dist_->first_block() : 0; }
   std::size_t last_block(std::size_t n) const { return dist_ ? dist_->last_block() : block_count(n); }
@@ -188,6 +200,8 @@ class Simulation {
   bool coefficients_checked_ = false, uniform_coefficients_ = false;
   double kick_in_drift_ = 0;   // > 0: the drift does the first kick of this half step
   bool forces_reset_ = false;  // the drift zeroed the forces for this step's force pass
+  bool pre_kicked_ = false;    // the previous step's force pass did this step's first kick and drift
+  std::vector<double> second_kick_partials_;  // chained pass: per block the loss and largest speed
   double max_speed2_ = 0;
 };
 

@@ -5,17 +5,20 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--frictional] [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
+                         [--frictional] [--chained] [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
 that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
-contacts held and slipping, friction solves). --dem-compare: the experiment's six run folders and
-its table (summary.json) must be the serial ones; its runs write no checkpoint.
+contacts held and slipping, friction solves); --chained requires the ranks to have chained steps
+(Simulation::step's next_follows: the split's report counts its chained passes). --dem-compare:
+the experiment's six run folders and its table (summary.json) must be the serial ones; its runs
+write no checkpoint.
 With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
 is distributed, and every rank must still stop, not wait for it in a collective).
 """
 import argparse
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -102,6 +105,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
     ap.add_argument("--frictional", action="store_true", help="friction must make heat")
+    ap.add_argument("--chained", action="store_true",
+                    help="the ranks must chain steps (Simulation::step's next_follows; the split's report line)")
     ap.add_argument("--dem-compare", action="store_true",
                     help="the scenario is a dem-compare one: six run folders (lsm/ and dem/) and the table")
     a = ap.parse_args()
@@ -144,12 +149,15 @@ def main():
     if not a.resume_ranks:
         run([a.lsm, "run", a.scenario, "-o", work / "serial"] + sets + env_threads)
         out = work / f"np{a.np}"
-        run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + env_threads)
+        r = run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + env_threads)
         s = json.loads((out / "summary.json").read_text())
         assert s["provenance"]["ranks"] == a.np, s["provenance"]
+        chained = re.search(r"(\d+) passes, (\d+) chained", r.stderr)
+        assert chained, r.stderr
+        assert not a.chained or int(chained.group(2)) > 0, f"no step was chained: {chained.group(0)}"
         assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
         check_friction(a, s)
-        compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps, {s['broken_bonds']} bonds broken"
+        compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps ({chained.group(0)}), {s['broken_bonds']} bonds broken"
                 + (f", {s['friction_solves']} friction solves, heat {s['heat']:.4g}" if a.frictional else ""))
         return
     # Checkpoint on N ranks at the halfway step (the run's last), resume on M ranks for the rest.

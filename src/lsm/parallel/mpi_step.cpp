@@ -272,7 +272,8 @@ void DistributedStep::drivers(Model& m, NeighbourList& nl, double time) {
   }
 }
 
-ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, double half_step) {
+ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, double half_step,
+                                      BlockFinisher* done) {
   ParticleStore& p = m.particles;
   PairList& pl = nl.pairs();
   const double t0 = MPI_Wtime();
@@ -298,8 +299,16 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   }
   exchange_halo(p);
   const double t1 = MPI_Wtime();
-  body_forces(m, k0_, k1_);
   to_break_.clear();
+  if (done) {  // nothing can break, and the finisher has reset the forces
+    bond_forces_finishing(m, bonds_, false, *done);
+    seconds_halo_ += t1 - t0;
+    seconds_bonds_ += MPI_Wtime() - t1;
+    ++passes_;
+    ++chained_passes_;
+    return {};
+  }
+  body_forces(m, k0_, k1_);
   bond_forces(m, bonds_, to_break_, false, true);
   // Each break once, by the owner of the bond's first end, with its fracture energy (both ends
   // are current here: the other is owned or a ghost).
@@ -383,12 +392,12 @@ std::string DistributedStep::report() const {
       "pairs evaluated / ghosts per rank at the end: {}; per step and rank: halo {:.1f} kB in ({} bytes a "
       "ghost), block partials at most {:.1f} kB in (8 doubles a block); rank 0 wall clock per pass: "
       "{:.3f} ms halo, {:.3f} ms bonds, {:.3f} ms breaks (with the wait for the others), {:.3f} ms pairs, "
-      "{:.3f} ms plates and walls ({} passes; {} selections of its bonds, {:.1f} ms each; {} full-state "
+      "{:.3f} ms plates and walls ({} passes, {} chained; {} selections of its bonds, {:.1f} ms each; {} full-state "
       "syncs, {:.2f} ms each)",
       size_, per, 8.0 * halo_doubles * static_cast<double>(ghosts_) / 1e3, 8 * halo_doubles,
       64.0 * (blocks - static_cast<double>(last_block() - first_block())) / 1e3, 1e3 * seconds_halo_ / n,
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
-      passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
+      passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
       1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)));
 }
 

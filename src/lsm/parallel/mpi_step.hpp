@@ -32,7 +32,8 @@ class DistributedStep final : public StepDistribution {
   std::size_t last_block() const override { return block_start_[rank_ + 1]; }
   void gather_blocks(std::vector<double>& partials, std::size_t per_block) override;
   double max(double v) override;
-  ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) override;
+  ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
+                       BlockFinisher* done = nullptr) override;
   void sync_full_state(Model& m) override;
   void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
                      std::size_t slots_before) override;
@@ -87,7 +88,7 @@ class DistributedStep final : public StepDistribution {
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;
-  std::int64_t passes_ = 0, selects_ = 0, syncs_ = 0;
+  std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0;
 };
 
 }  // namespace lsm::parallel

@@ -26,7 +26,11 @@ class StepDistribution {
   virtual double max(double v) = 0;  // over the ranks
   // compute_forces(m, nl, time, false, true, half_step) for the owned particles, with every rank
   // holding the same topology, plate member forces and wall forces after it.
-  virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step) = 0;
+  // With `done` (a chained step: bonds_finish_in_order, no pairs, walls or plates), the bond pass
+  // hands over the blocks of particles as they complete (bond_forces_finishing), this rank's and
+  // others' alike: the finisher keeps its own.
+  virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
+                               BlockFinisher* done = nullptr) = 0;
   // A whole force pass (an energy sample's, on every rank) marked the bonds `gone` dead (ascending)
   // in a list whose stamp was `stamp_before` and that had `slots_before` slots (else compacted).
   virtual void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,

@@ -420,18 +420,21 @@ double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to
   return bond_pass(m, bonds, to_break, want_energy, breaking, nullptr);
 }
 
-bool bonds_finish_in_order(const Model& m) {
-  const BondList& b = m.bonds;
-  if (b.dead() > 0 || b.size() == 0) return b.size() == 0 && b.dead() == 0;
+namespace {
+bool finish_in_order(const BondList& b) {
+  if (b.dead() > 0 || b.size() == 0) return b.dead() == 0;
   const SameValues& same = same_values(scratch(), b);
   return same.ordered && same.cut_mask == 0 && b.r_cut[0] == std::numeric_limits<double>::infinity();
 }
+}  // namespace
 
-double bond_forces_finishing(Model& m, bool want_energy, BlockFinisher& done) {
-  if (!bonds_finish_in_order(m)) throw std::logic_error("bond_forces_finishing on bonds out of order or breakable");
+bool bonds_finish_in_order(const Model& m) { return finish_in_order(m.bonds); }
+
+double bond_forces_finishing(Model& m, const BondList& bonds, bool want_energy, BlockFinisher& done) {
+  if (!finish_in_order(bonds)) throw std::logic_error("bond_forces_finishing on bonds out of order or breakable");
   static thread_local std::vector<std::size_t> to_break;
   to_break.clear();
-  return bond_pass(m, m.bonds, to_break, want_energy, false, &done);
+  return bond_pass(m, bonds, to_break, want_energy, false, &done);
 }
 
 double pair_forces(Model& m, const PairList& pl, bool want_energy) {

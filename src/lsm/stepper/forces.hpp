@@ -51,9 +51,10 @@ struct BlockFinisher {
 // particle below the next bond's i has all its forces), none can break (every r_cut infinite),
 // no slot is dead. Kept by the list's ends_stamp.
 bool bonds_finish_in_order(const Model& m);
-// The model's bond forces as bond_forces (the same bits), handing each block of particles to
-// `done` once no bond left touches it, every block exactly once; their energy if asked.
-double bond_forces_finishing(Model& m, bool want_energy, BlockFinisher& done);
+// The forces of `bonds` (the model's, or an MPI rank's sub-list in its order) as bond_forces (the
+// same bits), handing each block of particles to `done` once no bond left touches it, every
+// block exactly once; their energy if asked.
+double bond_forces_finishing(Model& m, const BondList& bonds, bool want_energy, BlockFinisher& done);
 // Retires the model's bonds to_break (ascending indices), booking their fracture energy (less the
 // work of the next half kick, see compute_forces) and count into out.
 void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,

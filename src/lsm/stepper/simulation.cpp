@@ -324,9 +324,11 @@ void Simulation::book_second_kick(double loss, double vmax2, double h) {
 // block's velocities and forces are read from memory once, not three times), where nothing
 // between them reads the forces or needs the reset to hold more than zeros: no plates (their
 // kick sums their members' forces), friction, DEM, gravity, cell deformation or MPI.
-bool Simulation::fusable_step() const {
+bool Simulation::fusable_step() const { return !dist_ && plain_forces(); }
+
+bool Simulation::plain_forces() const {
   const auto& g = model_.gravity;
-  return !dist_ && !friction_on_ && !model_.dem.params.on && model_.plates.empty() &&
+  return !friction_on_ && !model_.dem.params.on && model_.plates.empty() &&
          std::bit_cast<std::uint64_t>(g[0]) == 0 && std::bit_cast<std::uint64_t>(g[1]) == 0 &&
          model_.cell_strain_rate[0] == 0 && model_.cell_strain_rate[1] == 0;
 }
@@ -845,12 +847,12 @@ void Simulation::deform_cell() {
 }
 
 // A step whose force pass can finish the step and start the next one (step()'s next_follows):
-// the fused first kick and drift (fusable_step), a fixed dt, and forces from bonds alone whose
-// every particle is complete once the pass is past it (bonds_finish_in_order): no contacts, no
-// walls, nothing that breaks.
-bool Simulation::chainable() const {
-  return fusable_step() && !params_.adaptive && model_.walls.empty() && neighbours_.pairs().size() == 0 &&
-         bonds_finish_in_order(model_);
+// nothing between the passes reads the forces (plain_forces), a fixed dt, and forces from bonds
+// alone whose every particle is complete once the pass is past it (bonds_finish_in_order): no
+// contacts, no walls, nothing that breaks. Under MPI not an energy step (its pass is whole).
+bool Simulation::chainable(bool want_energy) const {
+  return plain_forces() && !(dist_ && want_energy) && !params_.adaptive && model_.walls.empty() &&
+         neighbours_.pairs().size() == 0 && bonds_finish_in_order(model_);
 }
 
 // Step n's bond forces, and per block of particles as its forces complete: step n's second kick,
@@ -860,7 +862,8 @@ bool Simulation::chainable() const {
 double Simulation::chained_force_pass(double h, bool want_energy) {
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size(), blocks = block_count(n);
-  if (!forces_reset_) body_forces(model_);
+  const std::size_t b0 = first_block(), b1 = last_block(n);
+  if (!forces_reset_) body_forces(model_, b0 * sum_block, std::min(n, b1 * sum_block));
   forces_reset_ = false;
   second_kick_partials_.assign(2 * blocks, 0.0);
   partials_.assign(4 * blocks, 0.0);  // the drift's: largest speed, momentum (none), first kick's loss
@@ -870,8 +873,11 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
     ParticleStore& p;
     double h;
     bool uniform;
-    Finish(Simulation& sim, ParticleStore& ps, double half, bool u) : s(sim), p(ps), h(half), uniform(u) {}
+    std::size_t b0, b1;  // this rank's blocks
+    Finish(Simulation& sim, ParticleStore& ps, double half, bool u, std::size_t first, std::size_t last)
+        : s(sim), p(ps), h(half), uniform(u), b0(first), b1(last) {}
     void finish(std::size_t b) override {
+      if (b < b0 || b >= b1) return;  // another rank's (its ghosts here)
       const std::size_t k0 = b * sum_block, m = std::min(p.size(), k0 + sum_block) - k0;
       double* vx = p.vx.data() + k0;
       double* vy = p.vy.data() + k0;
@@ -894,8 +900,15 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
       std::fill(fx, fx + m, 0.0);
       std::fill(fy, fy + m, 0.0);
     }
-  } finish(*this, p, h, uniform);
-  const double potential = bond_forces_finishing(model_, want_energy, finish);
+  } finish(*this, p, h, uniform, b0, b1);
+  double potential = 0;
+  if (dist_) {
+    full_current_ = false;  // each rank moves its own particles only
+    dist_->force_pass(model_, neighbours_, time_ + dt_, h, &finish);
+    dist_->gather_blocks(second_kick_partials_, 2);
+  } else {
+    potential = bond_forces_finishing(model_, model_.bonds, want_energy, finish);
+  }
   double loss = 0, vmax2 = 0;
   for (std::size_t b = 0; b < blocks; ++b) {
     loss += second_kick_partials_[2 * b];
@@ -920,7 +933,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
     deform_cell();
   }
   pre_kicked_ = false;
-  if (next_follows && chainable()) {
+  if (next_follows && chainable(want_energy)) {
     const auto t_forces = std::chrono::steady_clock::now();
     potential_ = chained_force_pass(h, want_energy);
     potential_fresh_ = want_energy;

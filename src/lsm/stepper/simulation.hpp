@@ -67,8 +67,9 @@ class Simulation {
   // state before it (no sample, output, checkpoint or change). A plain bonded solid (see
   // chainable) then does its second kick and the next step's first kick and drift block by
   // block inside the force pass, as each block's forces complete: the same bits, one pass over
-  // memory a step instead of three. Until that next step, mid_step() is true and the particles
-  // hold step n+1's drifted positions and half-kicked velocities.
+  // memory a step instead of three (under MPI too, each rank on its blocks). Until that next step,
+  // mid_step() is true and the particles hold step n+1's drifted positions and half-kicked
+  // velocities.
   void step(bool want_energy = false, bool next_follows = false);
   bool mid_step() const { return pre_kicked_; }
   // Energy at the current full step (evaluates U if the last step did not).
@@ -155,7 +156,8 @@ class Simulation {
   // scan after anything that can change them (set_viscosity, the mutable model(), a new state).
   bool uniform_coefficients();
   bool fusable_step() const;
-  bool chainable() const;
+  bool plain_forces() const;  // forces from the particles alone, read by nothing but the kicks
+  bool chainable(bool want_energy) const;
   double chained_force_pass(double h, bool want_energy);  // the potential energy, if wanted
   void book_second_kick(double loss, double vmax2, double h);
   void finish_drift();

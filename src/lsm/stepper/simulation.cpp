@@ -742,14 +742,14 @@ void Simulation::drift() {
 
 // The drift's totals from its blocks' partials (largest speed, momentum, first kick's loss), and
 // what follows from them: work, plates' and walls' motion, the neighbour lists' skin.
-void Simulation::finish_drift() {
+void Simulation::finish_drift(bool gathered) {
   const ParticleStore& p = model_.particles;
   const std::size_t n = p.size(), blocks = block_count(n);
   const double* vx = p.vx.data();
   const double* vy = p.vy.data();
   const bool gravity = model_.gravity[0] != 0 || model_.gravity[1] != 0;
   const bool kick_loss = first_kick_pending_;
-  if (dist_) dist_->gather_blocks(partials_, 4);
+  if (dist_ && !gathered) dist_->gather_blocks(partials_, 4);
   double vmax2 = 0, px = 0, py = 0, loss = 0;
   for (std::size_t b = 0; b < blocks; ++b) {
     vmax2 = std::max(vmax2, partials_[4 * b]);
@@ -865,8 +865,9 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
   const std::size_t b0 = first_block(), b1 = last_block(n);
   if (!forces_reset_) body_forces(model_, b0 * sum_block, std::min(n, b1 * sum_block));
   forces_reset_ = false;
-  second_kick_partials_.assign(2 * blocks, 0.0);
-  partials_.assign(4 * blocks, 0.0);  // the drift's: largest speed, momentum (none), first kick's loss
+  // Per block: the second kick's loss and largest speed, then the drift's four (largest speed,
+  // momentum: none, the first kick's loss), gathered under MPI in one collective.
+  block_partials_.assign(6 * blocks, 0.0);
   const bool uniform = uniform_coefficients();
   struct Finish final : BlockFinisher {
     Simulation& s;
@@ -893,10 +894,11 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
         kick_block<false>(s.damped_, false, h, m, vx, vy, fx, fy, im, nu, loss_b, vmax_b);
         kick_block<false>(s.damped_, true, h, m, vx, vy, fx, fy, im, nu, loss_a, unused);
       }
-      s.second_kick_partials_[2 * b] = loss_b;
-      s.second_kick_partials_[2 * b + 1] = vmax_b;
-      s.partials_[4 * b] = drift_positions(s.dt_, m, p.x.data() + k0, p.y.data() + k0, vx, vy);
-      s.partials_[4 * b + 3] = loss_a;
+      double* out = s.block_partials_.data() + 6 * b;
+      out[0] = loss_b;
+      out[1] = vmax_b;
+      out[2] = drift_positions(s.dt_, m, p.x.data() + k0, p.y.data() + k0, vx, vy);
+      out[5] = loss_a;
       std::fill(fx, fx + m, 0.0);
       std::fill(fy, fy + m, 0.0);
     }
@@ -905,14 +907,16 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
   if (dist_) {
     full_current_ = false;  // each rank moves its own particles only
     dist_->force_pass(model_, neighbours_, time_ + dt_, h, &finish);
-    dist_->gather_blocks(second_kick_partials_, 2);
+    dist_->gather_blocks(block_partials_, 6);
   } else {
     potential = bond_forces_finishing(model_, model_.bonds, want_energy, finish);
   }
   double loss = 0, vmax2 = 0;
+  partials_.resize(4 * blocks);
   for (std::size_t b = 0; b < blocks; ++b) {
-    loss += second_kick_partials_[2 * b];
-    vmax2 = std::max(vmax2, second_kick_partials_[2 * b + 1]);
+    loss += block_partials_[6 * b];
+    vmax2 = std::max(vmax2, block_partials_[6 * b + 1]);
+    std::copy_n(block_partials_.data() + 6 * b + 2, 4, partials_.data() + 4 * b);
   }
   book_second_kick(loss, vmax2, h);
   return potential;
@@ -947,7 +951,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
     first_kick_pending_ = true;
     drive_plates(h, true);
     book_wall_work(h, true);
-    finish_drift();
+    finish_drift(true);
     forces_reset_ = true;
     pre_kicked_ = true;
     return;

@@ -160,7 +160,7 @@ class Simulation {
   bool chainable(bool want_energy) const;
   double chained_force_pass(double h, bool want_energy);  // the potential energy, if wanted
   void book_second_kick(double loss, double vmax2, double h);
-  void finish_drift();
+  void finish_drift(bool gathered = false);  // gathered: partials_ hold every rank's already
   void advance_time();
   // Sum blocks this rank integrates: all of them serially.
   std::size_t first_block() const { return dist_ ? dist_->first_block() : 0; }
@@ -203,7 +203,7 @@ class Simulation {
   double kick_in_drift_ = 0;   // > 0: the drift does the first kick of this half step
   bool forces_reset_ = false;  // the drift zeroed the forces for this step's force pass
   bool pre_kicked_ = false;    // the previous step's force pass did this step's first kick and drift
-  std::vector<double> second_kick_partials_;  // chained pass: per block the loss and largest speed
+  std::vector<double> block_partials_;  // chained pass: both kicks' and the drift's, per block
   double max_speed2_ = 0;
 };
 

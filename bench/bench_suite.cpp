@@ -23,7 +23,9 @@
 // VmRSS growth over building the simulation), and the share of the step time in forces /
 // friction (contact build + solve) / neighbour search / integration (kicks, drift, the rest of
 // the friction kick) / output (the phase timers of Simulation::phase_times and the bench's own
-// around the energy sample). --speedup 1 (default) also times the 1M lattice on 1 and 2 threads.
+// around the energy sample). --speedup 1 (default) also times the 1M lattice on 1 and 2 threads:
+// one run each, then in turn, 10 steps on each count by turns in one simulation (the target's
+// figure: the machine's speed changes fall on both). --chain 0 runs every pass apart.
 // At the end: the targets of issue 8, met or not.
 #include <algorithm>
 #include <chrono>
@@ -37,6 +39,7 @@
 #include <sstream>
 #include <string>
 #include <unistd.h>
+#include <utility>
 #include <vector>
 
 #include "bench_clock.hpp"
@@ -327,6 +330,35 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
   return r;
 }
 
+// The 1M lattice on 1 and 2 threads in turn, `burst` steps each, in one simulation, until each
+// count had `seconds`: the VM's speed changes (the same binary 13 or 19 ms a step) then fall on
+// both alike. Each burst's steps are chained up to its last. Returns the per-step times of the
+// bursts, 1 thread then 2.
+std::pair<std::vector<double>, std::vector<double>> interleaved_threads(const Options& o) {
+  constexpr int burst = 10;
+  lsm::Simulation sim = lsm::make_simulation(lattice_config(1024));
+  for (int w = 0; w < 5; ++w) sim.step(false);
+  std::vector<double> per[2];
+  double spent[2] = {0, 0};
+  while (spent[0] < o.seconds || spent[1] < o.seconds || per[1].size() < 3) {
+    for (int t = 0; t < 2; ++t) {
+      lsm::set_threads(t + 1);
+      const auto t0 = clock_type::now();
+      for (int k = 0; k < burst; ++k) sim.step(false, o.chain && k + 1 < burst);
+      const double dt = std::chrono::duration<double>(clock_type::now() - t0).count();
+      per[t].push_back(dt / burst);
+      spent[t] += dt;
+    }
+  }
+  lsm::set_threads(o.threads);
+  return {per[0], per[1]};
+}
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
 void print(const Result& r) {
   const double tot = r.ph.total() + r.output;
   auto pct = [&](double t) { return 100.0 * t / tot; };
@@ -383,6 +415,17 @@ int main(int argc, char** argv) {
                 "median step (%.2f -> %.2f ms) (target 1.8x; load average %s)\n",
                 speedup, one.ms_per_step(), two.ms_per_step(), one.median_ms() / two.median_ms(),
                 one.median_ms(), two.median_ms(), load_average().c_str());
+    // The same in turn, burst by burst: the figure the target is judged by.
+    const auto [t1, t2] = interleaved_threads(o);
+    double s1 = 0, s2 = 0;
+    for (const double t : t1) s1 += t;
+    for (const double t : t2) s2 += t;
+    speedup = median(t1) / median(t2);
+    std::printf("threads   1M lattice in turn (%zu bursts of 10 steps each, one simulation): %.2fx by median "
+                "burst (%.2f -> %.2f ms a step), %.2fx by mean (%.2f -> %.2f ms) (target 1.8x; load "
+                "average %s)\n",
+                t1.size(), speedup, 1e3 * median(t1), 1e3 * median(t2), s1 / s2, 1e3 * s1 / t1.size(),
+                1e3 * s2 / t2.size(), load_average().c_str());
   }
   // Cost model: per workload, cpu time per step = a + b N fitted over the sizes (least squares),
   // and per contact (pairs touching) for the friction packing; the prediction for 1e8 particles.

@@ -879,6 +879,7 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
         : s(sim), p(ps), h(half), uniform(u), b0(first), b1(last) {}
     void finish(std::size_t b) override {
       if (b < b0 || b >= b1) return;  // another rank's (its ghosts here)
+      const auto t0 = std::chrono::steady_clock::now();
       const std::size_t k0 = b * sum_block, m = std::min(p.size(), k0 + sum_block) - k0;
       double* vx = p.vx.data() + k0;
       double* vy = p.vy.data() + k0;
@@ -901,6 +902,7 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
       out[5] = loss_a;
       std::fill(fx, fx + m, 0.0);
       std::fill(fy, fy + m, 0.0);
+      out[3] = seconds_since(t0);  // (the drift's x momentum slot, zero here: for the phase times)
     }
   } finish(*this, p, h, uniform, b0, b1);
   double potential = 0;
@@ -913,11 +915,15 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
   }
   double loss = 0, vmax2 = 0;
   partials_.resize(4 * blocks);
+  finish_seconds_ = 0;
   for (std::size_t b = 0; b < blocks; ++b) {
     loss += block_partials_[6 * b];
     vmax2 = std::max(vmax2, block_partials_[6 * b + 1]);
+    if (b >= b0 && b < b1) finish_seconds_ += block_partials_[6 * b + 3];
+    block_partials_[6 * b + 3] = 0.0;
     std::copy_n(block_partials_.data() + 6 * b + 2, 4, partials_.data() + 4 * b);
   }
+  finish_seconds_ /= std::min<double>(threads(), static_cast<double>(b1 - b0));  // on the threads at once
   book_second_kick(loss, vmax2, h);
   return potential;
 }
@@ -941,7 +947,8 @@ void Simulation::step(bool want_energy, bool next_follows) {
     const auto t_forces = std::chrono::steady_clock::now();
     potential_ = chained_force_pass(h, want_energy);
     potential_fresh_ = want_energy;
-    const double forces = seconds_since(t_forces);
+    // The kicks and drift inside the pass count as integration.
+    const double forces = std::max(0.0, seconds_since(t_forces) - finish_seconds_);
     times_.forces += forces;
     times_.integration += seconds_since(t_step) - forces;
     changed_fraction_ = 0.0;

@@ -190,7 +190,8 @@ if(LSM_BUILD_TESTS)
              --set fracture.strain_rate=1e-4 --set time.steps=3500)
     # The other commands under mpirun (tests/mpi/cli_ranks.py): `lsm calibrate` prints the serial
     # command's lines (probes split over the ranks: 2,217 discs, two sum blocks), `lsm plot` draws
-    # on rank 0 and exits 0; a rank killed mid-run leaves no scratch folder.
+    # on rank 0 and exits 0; a rank killed mid-run leaves no scratch folder; SIGTERM to one rank
+    # stops them all at one step with a checkpoint.
     set(LSM_MPI_CLI /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/cli_ranks.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE})
     add_test(NAME mpi_calibrate_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_calibrate_np2 calibrate 2
              ${CMAKE_SOURCE_DIR}/examples/dem_calibrate.toml --target-E 0.8 --target-nu 0.2
@@ -198,7 +199,9 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_plot_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_plot_np2 plot 2 ${LSM_MPI_SCENARIO})
     add_test(NAME mpi_killed_rank_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_killed_rank_np2 killed 2
              ${LSM_MPI_STRIP} ${CMAKE_SOURCE_DIR}/examples/dem_calibrate.toml)
-    set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 mpi_plot_np2 mpi_killed_rank_np2
+    add_test(NAME mpi_stopped_rank_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_stopped_rank_np2 stopped 2
+             ${CMAKE_SOURCE_DIR}/tests/mpi/plain_lattice.toml)
+    set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 mpi_plot_np2 mpi_killed_rank_np2 mpi_stopped_rank_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_mpi_yield_when_idle=1")
     # Tens of thousands of small steps, each with a few collectives: beside another mpirun test's

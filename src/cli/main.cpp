@@ -54,6 +54,11 @@ struct MpiSession {
       (void)std::freopen("/dev/null", "w", stderr);
     }
     role.barrier = [] { MPI_Barrier(MPI_COMM_WORLD); };
+    role.max_over_ranks = [](int v) {
+      int out = v;
+      MPI_Allreduce(&v, &out, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+      return out;
+    };
     role.distribute = [this](lsm::Simulation& sim) {
       distributed = true;
       split = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());

@@ -3,6 +3,7 @@
 usage: cli_ranks.py LSM MPIEXEC WORKDIR calibrate NP SCENARIO [LSM ARGS ...]
        cli_ranks.py LSM MPIEXEC WORKDIR plot NP SCENARIO
        cli_ranks.py LSM MPIEXEC WORKDIR killed NP SCENARIO
+       cli_ranks.py LSM MPIEXEC WORKDIR stopped NP SCENARIO
 calibrate: `mpirun -np NP lsm calibrate` prints exactly what the serial command prints (every
   probe's moduli, the parameters found), its probes run distributed, and no scratch folder is left.
 plot: `mpirun -np NP lsm plot` of a run folder exits 0 and draws the figures the serial one draws
@@ -10,6 +11,8 @@ plot: `mpirun -np NP lsm plot` of a run folder exits 0 and draws the figures the
 killed: a rank of `mpirun -np NP lsm run` killed by SIGKILL mid-run leaves no scratch folder (they
   live in the launcher's job session directory, which mpirun removes), and a serial calibration
   killed mid-run has its scratch folder removed by the next lsm that makes one.
+stopped: SIGTERM to rank 1 alone stops every rank at the same step with a checkpoint; resumed, the
+  run ends with an uninterrupted serial run's energy.csv and contacts.csv.
 Every command runs with TMPDIR set to WORKDIR/tmp, so that what is left there is this test's.
 """
 import os
@@ -105,6 +108,43 @@ def main():
         left = scratch_folders(tmp)
         assert not left, f"scratch folders left after the next calibration: {left}"
         print(f"[ figures ] serial calibration killed: {stale.name} removed by the next one")
+    elif mode == "stopped":
+        # SIGTERM to rank 1 alone mid-run: every rank stops at the same step with a checkpoint (they
+        # agree on a stop every 16 steps; one rank stopping alone would leave the other waiting in
+        # a collective), and the resumed run ends with the files of an uninterrupted serial one.
+        steps = 20000
+        sets = ["--set", f"time.steps={steps}", "--set", "output.checkpoint_interval=4000", "--threads", "1"]
+        run([lsm, "run", scenario, "-o", work / "serial"] + sets, env)
+        p = subprocess.Popen([str(c) for c in mpirun + [lsm, "run", scenario, "-o", work / "run"] + sets],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            found = wait_for("rank 1's scratch folder", lambda: [d for d in scratch_folders(tmp) if "-rank1-" in d.name],
+                             seconds=150)
+            energy = work / "run" / "energy.csv"
+            wait_for("rows of energy.csv", lambda: energy.is_file() and energy.stat().st_size > 20000, seconds=150)
+            pid = int(found[0].name.split("-")[2])
+            os.kill(pid, signal.SIGTERM)
+            _, err = p.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            sys.exit("the ranks did not stop within 120 s of rank 1's SIGTERM (one waits for the other)")
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        stopped = [l for l in err.splitlines() if l.startswith("lsm: stopped at step ")]
+        assert p.returncode != 0 and len(stopped) == 1, f"exit {p.returncode}\n{err}"
+        at = int(stopped[0].split()[4])
+        assert at < steps and at % 16 in (0, 1), stopped[0]
+        left = scratch_folders(tmp)
+        assert not left, f"scratch folders left after the stop: {left}"
+        run(mpirun + [lsm, "resume", work / "run", "--threads", "1"], env)
+        for f in ("energy.csv", "contacts.csv"):
+            a, b = (work / "serial" / f).read_bytes(), (work / "run" / f).read_bytes()
+            assert a == b, f"{f} differs from the uninterrupted serial run's"
+        print(f"[ figures ] SIGTERM to rank 1 of {np}: both stopped at step {at} of {steps} with a "
+              f"checkpoint (mpirun exit {p.returncode}); resumed on {np} ranks, energy.csv and "
+              f"contacts.csv identical to the uninterrupted serial run's")
     else:
         sys.exit(f"unknown mode {mode}")
 

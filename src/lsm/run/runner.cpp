@@ -324,6 +324,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   if (!resumed && snapshot_interval > 0) snapshot();
   if (resumed && snapshot_interval > 0) snapshots.emplace(o.out_dir, sim.step_count());
   if (!resumed && !stages.empty()) begin_stage(0);
+  // A stop signal (SIGINT, SIGTERM) as every rank knows it; under MPI checked every 16 steps.
+  int stop = 0;
+  const bool distributed = o.mpi.ranks > 1 && o.mpi.max_over_ranks != nullptr;
+  constexpr std::int64_t stop_check_interval = 16;
   // `lsm resume --steps` past the end of the stages goes on with the last stage's loading.
   while (stage < stages.size() || (target >= 0 && sim.step_count() < target)) {
     const bool extending = stage >= stages.size();
@@ -333,12 +337,16 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     ++stage_step;
     bool last = (!extending && stage_step >= st.steps) || (target >= 0 && n == target);
     const bool series_now = stage_step % series_interval == 0;
+    // Under MPI a signal reaches the ranks at different steps: they stop at the first multiple of
+    // stop_check_interval steps at which any rank has it (one small collective every few steps).
+    if (!distributed) stop = stop_signal;
+    else if (n % stop_check_interval == 0) stop = o.mpi.max_over_ranks(stop_signal);
     const bool sample_now = last || stage_step % energy_interval == 0;
     const bool snapshot_now = snapshot_interval > 0 && n % snapshot_interval == 0;
     const bool checkpoint_planned = c.checkpoint_interval > 0 && n % c.checkpoint_interval == 0;
     // Nothing reads the state after this step: the next one may begin inside it (Simulation::step).
     const bool next_follows = !sample_now && !series_now && !snapshot_now && !checkpoint_planned &&
-                              stop_signal == 0 && !experiment->reads_every_step() &&
+                              stop == 0 && !experiment->reads_every_step() &&
                               (extending || st.until != StageEnd::displacement);
     sim.step(sample_now, next_follows);  // the potential energy only when sampled
     // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
@@ -378,9 +386,9 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       }
     }
     // A signal during a step that began the next one is taken after that next step (a checkpoint
-    // holds whole steps).
-    const int stop = sim.mid_step() ? 0 : stop_signal;
-    const bool checkpoint_now = stop != 0 || checkpoint_planned;
+    // holds whole steps; the next one is not chained, every rank knowing the same stop).
+    const bool stop_now = stop != 0 && !sim.mid_step();
+    const bool checkpoint_now = stop_now || checkpoint_planned;
     if (series_now || last || snapshot_now || checkpoint_now) sim.sync_full_state();
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
@@ -399,7 +407,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       if (auto bad = sim.check_stability(true)) return unstable(*bad);
       checkpoint();
     }
-    if (stop != 0) {
+    if (stop_now) {
       fmt::print(stderr, "lsm: stopped at step {} ({}); resume with: lsm resume {}\n", n,
                  stop == SIGINT ? "SIGINT" : "SIGTERM", o.out_dir.string());
       return exit_interrupted;

@@ -27,6 +27,7 @@ struct RankRole {
   int rank = 0, ranks = 1;
   std::function<void(Simulation&)> distribute;
   std::function<void()> barrier;
+  std::function<int(int)> max_over_ranks;  // a collective: the largest of every rank's value
 };
 
 struct RunOptions {

@@ -155,6 +155,9 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_chained_np4 --unbroken --chained)
     add_test(NAME mpi_chained_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_PLAIN}
              ${CMAKE_BINARY_DIR}/mpi_chained_resume_np2_np4 --unbroken --resume-ranks 4)
+    # The gouge experiment with its bare-fault side run, both distributed (examples/gouge.toml).
+    add_test(NAME mpi_gouge_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/gouge.toml
+             ${CMAKE_BINARY_DIR}/mpi_gouge_np2 --frictional --set output.checkpoint_interval=1000)
     add_test(NAME mpi_strip_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_STRIP} ${CMAKE_BINARY_DIR}/mpi_strip_np2)
     add_test(NAME mpi_strip_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_STRIP} ${CMAKE_BINARY_DIR}/mpi_strip_np4)
     add_test(NAME mpi_strip_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_STRIP}
@@ -213,7 +216,7 @@ if(LSM_BUILD_TESTS)
                          mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2
-                         mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4
+                         mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()

@@ -61,8 +61,9 @@ struct MpiSession {
     };
     role.distribute = [this](lsm::Simulation& sim) {
       distributed = true;
-      split = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());
-      sim.set_distribution(split);
+      auto s = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());
+      if (!split) split = s;  // the report is the first run's (an experiment's side runs come later)
+      sim.set_distribution(s);
     };
   }
   // The split's figures on rank 0's stderr, after a run (every rank calls it).

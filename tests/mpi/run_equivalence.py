@@ -151,7 +151,9 @@ def main():
         out = work / f"np{a.np}"
         r = run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + env_threads)
         s = json.loads((out / "summary.json").read_text())
-        assert s["provenance"]["ranks"] == a.np, s["provenance"]
+        for f in out.rglob("summary.json"):  # side runs (the gouge's bare fault) on the ranks too
+            ranks = json.loads(f.read_text())["provenance"]["ranks"]
+            assert ranks == a.np, f"{f.relative_to(out)} ran on {ranks} rank(s)"
         chained = re.search(r"(\d+) passes, (\d+) chained", r.stderr)
         assert chained, r.stderr
         assert not a.chained or int(chained.group(2)) > 0, f"no step was chained: {chained.group(0)}"

@@ -10,6 +10,7 @@
 #include <toml++/toml.h>
 
 #include "lsm/model/model.hpp"
+#include "lsm/run/rank_role.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
 
@@ -35,6 +36,12 @@ class Experiment {
   // a resumed run cuts them back to their length at the checkpoint.
   virtual void flush() {}
   virtual std::vector<std::string> files() const { return {}; }
+  // The run's ranks (the runner sets them before start()): an experiment's own side runs are
+  // distributed over them too, called alike on every rank.
+  void set_ranks(const RankRole& r) { ranks_ = r; }
+
+ protected:
+  RankRole ranks_;
 };
 
 // The experiment the scenario names (experiment.type); "none" gives one that does nothing.

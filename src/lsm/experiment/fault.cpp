@@ -357,7 +357,8 @@ class FaultExperiment : public Experiment {
                                         drift < s_.steady_tolerance);
   }
 
-  // The same scenario without its gouge layer, run beside this one (folder bare_fault/).
+  // The same scenario without its gouge layer, run beside this one (folder bare_fault/), on the
+  // run's ranks; its summary comes back in memory on every rank.
   double bare_fault_friction() {
     Config bare = c_;
     bare.experiment = "stick-slip";
@@ -370,10 +371,11 @@ class FaultExperiment : public Experiment {
     RunOptions o;
     o.out_dir = out_dir_ / "bare_fault";
     o.overwrite = true;
+    o.mpi = ranks_;
+    std::string text;
+    o.summary = &text;
     if (run_scenario(bare, o) != exit_ok) return std::numeric_limits<double>::quiet_NaN();
     // summary.json is JSON, which toml++ writes but does not read: take the one number.
-    std::ifstream in(o.out_dir / "summary.json");
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     const auto at = text.find("\"friction_mean\"");
     const auto colon = at == std::string::npos ? at : text.find(':', at);
     if (colon == std::string::npos) return std::numeric_limits<double>::quiet_NaN();

@@ -207,6 +207,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   using clock = std::chrono::steady_clock;
   // All input checks happen before any file is touched.
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
+  experiment->set_ranks(o.mpi);
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "lsm/experiment/experiment.hpp"
+#include "lsm/run/rank_role.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
 
@@ -18,17 +19,6 @@ StepParams step_params(const Config& c);
 // Builds the model (letting the experiment prepare it) and checks dt against the stability limit;
 // throws InputError on bad input.
 Simulation make_simulation(const Config& c, Experiment* experiment = nullptr);
-
-// This process's part in an MPI run (src/cli/main.cpp fills it in under mpirun; the default is a
-// serial run). Every rank runs the whole run loop on the whole model; `distribute` splits the
-// simulation's force pass over the ranks (parallel/mpi_forces.hpp). Only rank 0 writes the run
-// folder: the others write their identical files into a scratch folder (output/scratch.hpp).
-struct RankRole {
-  int rank = 0, ranks = 1;
-  std::function<void(Simulation&)> distribute;
-  std::function<void()> barrier;
-  std::function<int(int)> max_over_ranks;  // a collective: the largest of every rank's value
-};
 
 struct RunOptions {
   std::filesystem::path out_dir;

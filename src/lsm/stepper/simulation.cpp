@@ -868,6 +868,7 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
   // Per block: the second kick's loss and largest speed, then the drift's four (largest speed,
   // momentum: none, the first kick's loss), gathered under MPI in one collective.
   block_partials_.assign(6 * blocks, 0.0);
+  finish_block_seconds_.assign(blocks, 0.0);  // (the phase times: kicks and drift as integration)
   const bool uniform = uniform_coefficients();
   struct Finish final : BlockFinisher {
     Simulation& s;
@@ -902,7 +903,7 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
       out[5] = loss_a;
       std::fill(fx, fx + m, 0.0);
       std::fill(fy, fy + m, 0.0);
-      out[3] = seconds_since(t0);  // (the drift's x momentum slot, zero here: for the phase times)
+      s.finish_block_seconds_[b] = seconds_since(t0);
     }
   } finish(*this, p, h, uniform, b0, b1);
   double potential = 0;
@@ -919,8 +920,7 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
   for (std::size_t b = 0; b < blocks; ++b) {
     loss += block_partials_[6 * b];
     vmax2 = std::max(vmax2, block_partials_[6 * b + 1]);
-    if (b >= b0 && b < b1) finish_seconds_ += block_partials_[6 * b + 3];
-    block_partials_[6 * b + 3] = 0.0;
+    finish_seconds_ += finish_block_seconds_[b];
     std::copy_n(block_partials_.data() + 6 * b + 2, 4, partials_.data() + 4 * b);
   }
   finish_seconds_ /= std::min<double>(threads(), static_cast<double>(b1 - b0));  // on the threads at once

@@ -204,6 +204,7 @@ class Simulation {
   bool forces_reset_ = false;  // the drift zeroed the forces for this step's force pass
   bool pre_kicked_ = false;    // the previous step's force pass did this step's first kick and drift
   std::vector<double> block_partials_;  // chained pass: both kicks' and the drift's, per block
+  std::vector<double> finish_block_seconds_;  // the chained pass's kicks and drift per block (own blocks)
   double finish_seconds_ = 0;          // the chained pass's kicks and drift, wall time
   double max_speed2_ = 0;
 };

@@ -158,6 +158,40 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
   for (std::size_t c = 0; c < n; ++c)
     if (!seen[c] && joins(c)) walk(static_cast<std::int32_t>(c), 1);
   start.push_back(static_cast<std::int32_t>(order.size()));
+  make_groups(static_cast<std::size_t>(np), i, j);
+}
+
+void ContactLines::make_groups(std::size_t particles, const Index* i, const Index* j) {
+  // Greedy in line order: each line takes the lowest group that none of its particles is in yet
+  // (64 groups; a line finding none goes to a last class, solved in order on one thread).
+  constexpr int most = 64;
+  in_groups.assign(particles, 0);
+  group_of.assign(count(), most);
+  std::vector<std::int32_t> size(most + 1, 0);
+  for (std::size_t l = 0; l < count(); ++l) {
+    std::uint64_t u = 0;
+    for (std::int32_t q = start[l]; q < start[l + 1]; ++q) u |= in_groups[i[order[q]]] | in_groups[j[order[q]]];
+    if (~u == 0) { ++size[most]; continue; }
+    const int g = __builtin_ctzll(~u);
+    const std::uint64_t bit = std::uint64_t{1} << g;
+    for (std::int32_t q = start[l]; q < start[l + 1]; ++q) {
+      in_groups[i[order[q]]] |= bit;
+      in_groups[j[order[q]]] |= bit;
+    }
+    group_of[l] = g;
+    ++size[g];
+  }
+  std::vector<std::int32_t> slot(most + 1, -1);
+  group_start.assign(1, 0);
+  parallel_groups = 0;
+  for (int g = 0; g <= most; ++g) {
+    if (size[g] == 0) continue;
+    slot[g] = group_start.back();
+    group_start.push_back(group_start.back() + size[g]);
+    if (g < most) ++parallel_groups;
+  }
+  group_lines.resize(count());
+  for (std::size_t l = 0; l < count(); ++l) group_lines[slot[group_of[l]]++] = static_cast<std::int32_t>(l);
 }
 
 }  // namespace lsm

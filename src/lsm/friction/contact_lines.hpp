@@ -20,8 +20,14 @@ struct ContactLines {
   std::vector<std::uint8_t> closed;  // the line is a ring (periodic row)
   std::vector<std::int32_t> line_of;  // per contact: its line, -1 for none
   std::size_t longest = 0;
+  // Groups of lines that share no particle, so that a group's lines can be solved at once: group
+  // g holds lines group_lines[group_start[g] .. group_start[g + 1]); groups from parallel_groups
+  // on may share particles (solved in order on one thread).
+  std::vector<std::int32_t> group_start, group_lines;
+  std::size_t parallel_groups = 0;
 
   std::size_t count() const { return closed.size(); }
+  std::size_t groups() const { return group_start.empty() ? 0 : group_start.size() - 1; }
 
   // From the contacts (particle ends i, j, i = -1 for a wall, which joins no line; tangents tx,
   // ty). Contacts continue each other through particle p when each is the other's straightest
@@ -44,6 +50,9 @@ struct ContactLines {
   bool built = false;
   std::vector<double> out_x, out_y;
   std::vector<std::uint8_t> seen;
+  std::vector<std::uint64_t> in_groups;  // per particle: the groups of the lines through it
+  std::vector<std::int32_t> group_of;
+  void make_groups(std::size_t particles, const Index* i, const Index* j);
 };
 
 }  // namespace lsm

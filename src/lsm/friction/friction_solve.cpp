@@ -3,7 +3,11 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#if defined(_OPENMP)
+#include <omp.h>
+#endif
 
 #include "lsm/core/clock.hpp"
 #include "lsm/core/threads.hpp"
@@ -13,13 +17,13 @@ namespace lsm {
 void FrictionContacts::clear() {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->clear();
   i.clear(); j.clear(); prior.clear(); next_prior.clear(); state.clear();
-  lines_built = false;
+  lines_built = schedule_built = false;
 }
 
 void FrictionContacts::resize(std::size_t n) {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->resize(n);
   i.resize(n); j.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
-  lines_built = false;
+  lines_built = schedule_built = false;
 }
 
 void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n, double ms,
@@ -27,12 +31,34 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
   i.push_back(pi); j.push_back(pj); tx.push_back(t_x); ty.push_back(t_y); normal.push_back(n);
   mu_s.push_back(ms); mu_d.push_back(md); other_u.push_back(ou); prior.push_back(pr);
   u_start.push_back(us); force.push_back(warm);
-  lines_built = false;
+  lines_built = schedule_built = false;
 }
 
 namespace {
 
 double since(double t0) { return wall_seconds() - t0; }
+
+// Inside a parallel region: seam(k) over the schedule's seam contacts, phase by phase, each
+// phase's groups at once and each group in order (ContactSchedule).
+// A seam's group lies scattered through its tiles' contacts: its fields are fetched `ahead`
+// visits early (fetch(k)), which the hardware's stride prefetch does not do for it.
+template <class Seam, class Fetch>
+void in_seams(const ContactSchedule& S, Seam&& seam, Fetch&& fetch) {
+  const std::int32_t* order = S.seam_order.data();
+  const std::int32_t* start = S.group_start.data();
+  constexpr std::int32_t ahead = 8;
+  for (int ph = 0; ph < 3; ++ph) {
+    const std::int32_t g0 = S.phase_start[ph], g1 = S.phase_start[ph + 1];
+#pragma omp for schedule(dynamic, 1)
+    for (std::int32_t g = g0; g < g1; ++g) {
+      const std::int32_t e = start[g + 1];
+      for (std::int32_t q = start[g]; q < e; ++q) {
+        if (q + ahead < e) fetch(order[q + ahead]);
+        seam(order[q]);
+      }
+    }
+  }
+}
 
 constexpr double at_bound = 1.0 - 1e-12;  // relative closeness that counts as reaching a bound
 
@@ -109,57 +135,119 @@ struct Solver {
     return std::clamp(-u_excl * hot[k].inv_w, f0 - span, f0 + span);
   }
 
-  // Gauss-Seidel sweeps in contact order until no velocity changes by more than the tolerance.
-  // A contact's fields are one cache line (ContactHot), its particles' half a line each
-  // (BodyHot); the arithmetic is that of rel_u, local_force, apply. After a pass's first sweep a
-  // contact whose particles' velocities changed by at most revisit_above x tolerance since its
-  // last visit is passed over (read from its ends and the particles' tallies alone): its visit
-  // could change no velocity by more than that, and in a quasi-static kick after the first sweep
-  // only a few contacts in a thousand are not at rest.
+  // One contact's visit of a sweep: skipped after the pass's first sweep (full false) when its
+  // particles moved by at most `revisit` since its last visit; else its local rule, applied.
+  // Returns the velocity change it made. Restrict pointers of its own: captured by reference into
+  // the threads' outlined code, the compiler would reload every array after each store.
+  static double visit(std::size_t k, bool full, double revisit, const ContactHot* __restrict hc,
+                      BodyHot* __restrict bd, double* __restrict fc, const Index* __restrict ci,
+                      const Index* __restrict cj, double* __restrict seen, const double* __restrict dn,
+                      const double* __restrict us, const std::int32_t* __restrict line_of,
+                      std::uint8_t* dirty) {
+    if (!full) {
+      const Index a = ci[k];
+      const double now = bd[cj[k]].moved + (a != no_particle ? bd[a].moved : 0.0);
+      if (now - seen[k] <= revisit) return 0.0;
+    }
+    const ContactHot& h = hc[k];
+    const Index a = h.a;
+    const double wk = h.w;
+    if (wk <= 0) return 0.0;
+    BodyHot& B = bd[h.b];
+    double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
+    if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
+    const double fk = fc[k];
+    double f;
+    if (h.prior == 0) {
+      f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
+    } else {  // local_force on the box of box()
+      const double u_excl = u - wk * fk;
+      const int s = h.prior;
+      const double theta = stop_fraction(s, dn[k], us[k], wk, u_excl);
+      const double f0 = -theta * dn[k] * s, span = (1.0 - theta) * h.hold;
+      f = std::clamp(-u_excl * h.inv_w, f0 - span, f0 + span);
+    }
+    const double df = f - fk;
+    double change = 0;
+    if (df != 0) {
+      kick_along_tangent(bd, h, df);
+      fc[k] = f;
+      change = std::abs(df) * wk;
+      // (a line's contacts may lie in two tiles: the same byte may be stored by two threads)
+      if (line_of && line_of[k] >= 0)
+        std::atomic_ref<std::uint8_t>(dirty[line_of[k]]).store(1, std::memory_order_relaxed);
+    }
+    seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0);
+    return change;
+  }
+
+  // One sweep's share of the calling thread (inside a parallel region, or alone): the tiles'
+  // inner contacts, then the seams. The pointers are its own parameters: read through the
+  // region's shared variables, the compiler would reload them after every store.
+  static double sweep(const ContactSchedule& S, bool full, double revisit,
+                      const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
+                      const Index* __restrict ci, const Index* __restrict cj,
+                      double* __restrict seen, const double* __restrict dn,
+                      const double* __restrict us, const std::int32_t* __restrict line_of,
+                      std::uint8_t* dirty) {
+    double change = 0;
+    const std::size_t n = S.n, tiles = S.tiles(), tile = S.tile;
+    const std::uint8_t* __restrict seam = S.seam.data();
+#pragma omp for schedule(static)
+    for (std::size_t t = 0; t < tiles; ++t) {
+      const std::size_t k1 = std::min(n, (t + 1) * tile);
+      for (std::size_t k = t * tile; k < k1; ++k)
+        if (!seam[k])
+          change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+    }
+    in_seams(
+        S,
+        [&](std::int32_t k) {
+          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+        },
+        [&](std::int32_t k) {
+          __builtin_prefetch(hc + k);
+          __builtin_prefetch(fc + k);
+          __builtin_prefetch(seen + k);
+          __builtin_prefetch(bd + cj[k]);
+          if (ci[k] != no_particle) __builtin_prefetch(bd + ci[k]);
+        });
+    return change;
+  }
+
+  // Gauss-Seidel sweeps in the schedule's order (the tiles' inner contacts, then the seams between
+  // tiles: ContactSchedule), on the threads, until no velocity changes by more than the
+  // tolerance. A contact's fields are one cache line (ContactHot), its particles' half a line
+  // each (BodyHot). After a pass's first sweep a contact whose particles' velocities changed by at
+  // most revisit_above x tolerance since its last visit is passed over (read from its ends and the
+  // particles' tallies alone): its visit could change no velocity by more than that, and in a
+  // quasi-static kick after the first sweep only a few contacts in a thousand are not at rest.
   bool sweeps(int count, const FrictionParams& p, FrictionStats& st) {
     const std::size_t n = c.size();
-    const ContactHot* __restrict hc = hot;
-    BodyHot* __restrict bd = body;
-    double* __restrict fc = force;
-    const Index* __restrict ci = c.i.data();
-    const Index* __restrict cj = c.j.data();
-    double* __restrict seen = c.scratch_seen.data();
+    const ContactHot* hc = hot;
+    BodyHot* bd = body;
+    double* fc = force;
+    const Index* ci = c.i.data();
+    const Index* cj = c.j.data();
+    double* seen = c.scratch_seen.data();
     const double revisit = revisit_above * p.tolerance;
     // Lines whose contacts moved get the next line pass but the first (a slow mode moves by little
     // per sweep, so any change counts; lines already at rest are skipped).
     const bool mark = p.line_solves && line_turn > 0;
-    const std::int32_t* __restrict line_of = mark ? c.lines.line_of.data() : nullptr;
-    std::uint8_t* __restrict dirty = mark ? c.scratch_dirty.data() : nullptr;
+    const std::int32_t* line_of = mark ? c.lines.line_of.data() : nullptr;
+    std::uint8_t* dirty = mark ? c.scratch_dirty.data() : nullptr;
+    const ContactSchedule& S = c.schedule;
+    const std::size_t tiles = S.tiles(), tile = S.tile;
+    const std::uint8_t* seam = S.seam.data();
+    const double* dn = dyn;
+    const double* us = ust;
+    [[maybe_unused]] const int nt = threads();
     for (int it = 0; it < count; ++it) {
       double change = 0;
       const bool full = full_next;
       full_next = false;
-      for (std::size_t k = 0; k < n; ++k) {
-        if (!full) {
-          const Index a = ci[k];
-          const double now = bd[cj[k]].moved + (a != no_particle ? bd[a].moved : 0.0);
-          if (now - seen[k] <= revisit) continue;
-        }
-        const ContactHot& h = hc[k];
-        const Index a = h.a;
-        const double wk = h.w;
-        if (wk <= 0) continue;
-        BodyHot& B = bd[h.b];
-        double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
-        if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
-        const double fk = fc[k];
-        double f;
-        if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
-        else f = local_force(k, u - wk * fk);
-        const double df = f - fk;
-        if (df != 0) {
-          kick_along_tangent(bd, h, df);
-          fc[k] = f;
-          change = std::max(change, std::abs(df) * wk);
-          if (mark && line_of[k] >= 0) dirty[line_of[k]] = 1;
-        }
-        seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0);
-      }
+#pragma omp parallel num_threads(nt) if (nt > 1 && tiles > 1) reduction(max : change)
+      change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
@@ -191,22 +279,59 @@ struct Solver {
       L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
       st.seconds_line_build += since(t0);
       c.lines_built = true;
-      c.scratch_segment.resize(L.longest);
-      c.scratch_couple.resize(L.longest);
-      c.scratch_c.resize(L.longest);
-      c.scratch_d.resize(L.longest);
+    }
+    const int nt = threads();
+    const std::size_t room = L.longest * static_cast<std::size_t>(nt);  // a line's worth a thread
+    if (c.scratch_segment.size() < room) {
+      c.scratch_segment.resize(room);
+      c.scratch_couple.resize(room);
+      c.scratch_c.resize(room);
+      c.scratch_d.resize(room);
     }
     if (line_turn == 0) c.scratch_dirty.assign(L.count(), 1);  // the solve's first pass: every line
-    std::uint8_t* dirty = c.scratch_dirty.data();
     const std::uint32_t turn = line_turn++;
-    std::int32_t* seg = c.scratch_segment.data();
-    double* cp = c.scratch_couple.data();
+    // Group by group (a group's lines share no particle: ContactLines), each group's lines on the
+    // threads; one thread takes the same order.
+#pragma omp parallel num_threads(nt) if (nt > 1 && L.count() > 1)
+    {
+      int me = 0;
+#if defined(_OPENMP)
+      me = omp_get_thread_num();
+#endif
+      const std::size_t at = L.longest * static_cast<std::size_t>(me);
+      LineScratch scratch{c.scratch_segment.data() + at, c.scratch_couple.data() + at,
+                          c.scratch_c.data() + at, c.scratch_d.data() + at};
+      for (std::size_t g = 0; g < L.groups(); ++g) {
+        const std::int32_t b = L.group_start[g], e = L.group_start[g + 1];
+        if (g < L.parallel_groups) {
+#pragma omp for schedule(dynamic, 4)
+          for (std::int32_t q = b; q < e; ++q) solve_line(L.group_lines[q], turn, scratch);
+        } else {
+#pragma omp single
+          for (std::int32_t q = b; q < e; ++q) solve_line(L.group_lines[q], turn, scratch);
+        }
+      }
+    }
+  }
+
+  struct LineScratch {
+    std::int32_t* seg;
+    double *cp, *cc, *dd;
+  };
+
+  // One line of a line pass, when the last sweep moved it.
+  void solve_line(std::int32_t line, std::uint32_t turn, const LineScratch& scratch) {
+    const ContactLines& L = c.lines;
+    std::uint8_t* dirty = c.scratch_dirty.data();
+    const auto l = static_cast<std::size_t>(line);
+    if (!dirty[l]) return;
+    dirty[l] = 0;
+    std::int32_t* seg = scratch.seg;
+    double* cp = scratch.cp;
     const std::int32_t* order = L.order.data();
     const auto total = static_cast<std::int32_t>(L.order.size());
     constexpr std::int32_t ahead = 8;
-    for (std::size_t l = 0; l < L.count(); ++l) {
-      if (!dirty[l]) continue;
-      dirty[l] = 0;
+    {
       const std::int32_t b = L.start[l], e = L.start[l + 1], m = e - b;
       const bool ring = L.closed[l];
       // Runs of free contacts, in line order from position z (a ring is scanned from a contact
@@ -219,7 +344,7 @@ struct Solver {
       if (all_free) z = static_cast<std::int32_t>(turn % static_cast<std::uint32_t>(m));
       std::int32_t len = 0;
       auto flush = [&] {
-        if (len >= 2) solve_run(seg, cp, len);
+        if (len >= 2) solve_run(seg, cp, scratch.cc, scratch.dd, len);
         len = 0;
       };
       const std::int32_t first = ring ? 1 : 0;  // a ring's scan starts after z, which ends it
@@ -254,9 +379,8 @@ struct Solver {
 
   // Exact solve of W_RR df = -u_R on a run (Thomas algorithm), cut at the first bound; a contact
   // stopped on its bound splits the run and the parts are solved again (a few times at most).
-  void solve_run(std::int32_t* seg, double* cp, std::int32_t len, int depth = 0) {
-    double* cc = c.scratch_c.data();
-    double* dd = c.scratch_d.data();
+  void solve_run(std::int32_t* seg, double* cp, double* cc, double* dd, std::int32_t len,
+                 int depth = 0) {
     double prev_c = 0, prev_d = 0;
     for (std::int32_t t = 0; t < len; ++t) {
       const std::int32_t k = seg[t];
@@ -288,8 +412,9 @@ struct Solver {
       }
     }
     if (block < 0 || depth >= 3) return;
-    if (block >= 2) solve_run(seg, cp, block, depth + 1);
-    if (len - block - 1 >= 2) solve_run(seg + block + 1, cp + block + 1, len - block - 1, depth + 1);
+    if (block >= 2) solve_run(seg, cp, cc, dd, block, depth + 1);
+    if (len - block - 1 >= 2)
+      solve_run(seg + block + 1, cp + block + 1, cc, dd, len - block - 1, depth + 1);
   }
 
   // The exact solve. With the holding bounds fixed (one pass), the local rule of every contact is
@@ -764,7 +889,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
                  const std::int8_t* __restrict memory, const double* __restrict sx,
                  const double* __restrict sy, std::int8_t* __restrict pr, double* __restrict ust,
                  double* __restrict force, ContactHot* __restrict hc, double* __restrict dn,
-                 BodyHot* __restrict bd, bool apply) {
+                 BodyHot* __restrict bd, const std::uint8_t* __restrict seam) {
   bool rel = false;
   for (std::size_t k = k0; k < k1; ++k) {
     const Index a = ci[k], b = cj[k];
@@ -789,9 +914,14 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     force[k] = f;
     hc[k] = ContactHot{a, b, t_x, t_y, mu_s * n, ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, prior};
     dn[k] = mu_d * n;
-    if (apply && f != 0) kick_along_tangent(bd, hc[k], f);
+    if (!seam[k] && f != 0) kick_along_tangent(bd, hc[k], f);
   }
   return rel;
+}
+
+inline void warm_start(const ContactHot* __restrict hc, const double* __restrict force,
+                       BodyHot* __restrict bd, std::int32_t k) {
+  if (force[k] != 0) kick_along_tangent(bd, hc[k], force[k]);
 }
 
 }  // namespace
@@ -823,9 +953,8 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {
     // Start velocity and prior (when asked), the working copy of each contact and its warm start
-    // on the threads (each contact alone), through local restrict pointers (the velocity stores
-    // would make the compiler reload every array); then the warm starts' velocity changes in
-    // contact order (particles are shared). The arithmetic is that of rel_u and apply.
+    // through local restrict pointers (the velocity stores would make the compiler reload every
+    // array). The arithmetic is that of rel_u and apply.
     const Index* __restrict ci = c.i.data();
     const Index* __restrict cj = c.j.data();
     const double* __restrict tx = c.tx.data();
@@ -841,21 +970,32 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     ContactHot* __restrict hc = s.hot;
     double* __restrict dn = c.scratch_dyn.data();
     BodyHot* __restrict bd = s.body;
-    const std::size_t blocks = block_count(n);
-    c.scratch_flags.assign(blocks, 0);
-    std::uint8_t* __restrict releasing = c.scratch_flags.data();
-    // On one thread the blocks run in order, and each warm start is applied as it is made.
-    const bool in_order = threads() == 1;
-    auto warm = [&](std::size_t k) {
-      if (force[k] != 0) kick_along_tangent(bd, hc[k], force[k]);
-    };
-    for_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t blk) {
-      releasing[blk] = start_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy,
-                                   pr, ust, force, hc, dn, bd, in_order);
-    });
-    for (std::size_t blk = 0; blk < blocks; ++blk) may_release = may_release || releasing[blk];
-    if (!in_order)
-      for (std::size_t k = 0; k < n; ++k) warm(k);
+    if (!c.schedule_built) {  // the sweeps' order, kept for the other kick on these contacts
+      c.schedule.build(n, ci, cj, np);
+      c.schedule_built = true;
+    }
+    const ContactSchedule& S = c.schedule;
+    const std::uint8_t* seam = S.seam.data();
+    const std::size_t tiles = S.tiles(), tile = S.tile;
+    c.scratch_flags.assign(tiles, 0);
+    std::uint8_t* releasing = c.scratch_flags.data();
+    // Each tile's contacts with its inner contacts' warm starts applied as they are made, then
+    // the seams' (in_seams): the sweeps' order, on any thread count.
+    [[maybe_unused]] const int nt = threads();
+#pragma omp parallel num_threads(nt) if (nt > 1 && tiles > 1)
+    {
+#pragma omp for schedule(static)
+      for (std::size_t t = 0; t < tiles; ++t)
+        releasing[t] = start_block(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
+                                   nrm, memory, start_vx, start_vy, pr, ust, force, hc, dn, bd, seam);
+      in_seams(
+          S, [&](std::int32_t k) { warm_start(hc, force, bd, k); },
+          [&](std::int32_t k) {
+            __builtin_prefetch(hc + k);
+            __builtin_prefetch(force + k);
+          });
+    }
+    for (std::size_t t = 0; t < tiles; ++t) may_release = may_release || releasing[t];
   }
   st.seconds_start = since(t_part);
   t_part = wall_seconds();

@@ -7,6 +7,7 @@
 
 #include "lsm/core/particles.hpp"
 #include "lsm/friction/contact_lines.hpp"
+#include "lsm/friction/contact_schedule.hpp"
 
 namespace lsm {
 
@@ -63,10 +64,14 @@ struct FrictionContacts {
   // add drop them; code that rewrites i, j, tx or ty in place must call drop_lines().
   ContactLines lines;
   bool lines_built = false;
-  void drop_lines() { lines_built = false; }
+  void drop_lines() { lines_built = schedule_built = false; }
+  // The sweeps' order (ContactSchedule), made by the first solve on this set of contacts (a
+  // function of i and j alone) and dropped with the lines.
+  ContactSchedule schedule;
+  bool schedule_built = false;
   std::vector<std::uint8_t> scratch_dirty;         // per line: a contact moved by > tolerance
   std::vector<std::uint8_t> scratch_flags;         // per sum block of contacts
-  std::vector<std::int32_t> scratch_segment;
+  std::vector<std::int32_t> scratch_segment;  // these four: the longest line's room a thread
   std::vector<double> scratch_couple, scratch_c, scratch_d;
 
   std::size_t size() const { return i.size(); }

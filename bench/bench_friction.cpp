@@ -40,7 +40,8 @@
 // --only friction|frictionless runs one of the two (for profiling: perf record -e cpu-clock -g).
 // --state FILE keeps the friction run's state after the warm-up in a checkpoint (for the same
 // options): read from FILE when it exists, so the warm-up (minutes at 256 x 256: its first solves
-// start from rest) is skipped, else written there after it. For before/after timings.
+// start from rest) is skipped, else written there after it. For before/after timings. The
+// solver options (--tolerance, --max-sweeps, --polish-max, --line-solves) are this run's, not FILE's.
 // --threads N runs the steps on N threads (default LSM_THREADS, else 1; results do not depend on it).
 // --trace 1 prints each timed step of the friction run: its time, sweeps and contact states.
 #include <algorithm>
@@ -260,6 +261,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   const bool keep = mu > 0 && !o.state.empty();
   if (keep && std::filesystem::exists(o.state)) {
     made = std::move(lsm::read_checkpoint(o.state).sim);
+    made->set_friction_params(params.friction);  // this run's solver options, not the kept ones
   } else {
     made.emplace(lsm::build_model(cfg), params);
     for (int w = 0; w < o.warmup; ++w) made->step(false);

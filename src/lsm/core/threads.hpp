@@ -20,12 +20,20 @@ inline std::size_t block_count(std::size_t n) { return (n + sum_block - 1) / sum
 
 // Runs body(k0, k1, b) over the sum blocks [k0, k1) of n items on the threads (b: the block's
 // index, where the body leaves any partial sums, to be added in block order after it).
+// Loops open an OpenMP region only when it would have more than one thread: a region of one (as
+// `#pragma omp parallel if (false)` opens) still makes a futex call at its end and at each barrier
+// inside it, a few microseconds each, which a small model pays many times a step. Worksharing
+// constructs met outside any region (orphaned) run on the calling thread alone, at no cost.
 template <class Body>
 void for_blocks(std::size_t n, Body&& body) {
   const std::size_t blocks = block_count(n);
   [[maybe_unused]] const int nt = threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1 && blocks > 1)
-  for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+  if (nt > 1 && blocks > 1) {
+#pragma omp parallel for schedule(static) num_threads(nt)
+    for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+  } else {
+    for (std::size_t b = 0; b < blocks; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+  }
 }
 
 }  // namespace lsm

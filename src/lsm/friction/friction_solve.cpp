@@ -246,8 +246,12 @@ struct Solver {
       double change = 0;
       const bool full = full_next;
       full_next = false;
-#pragma omp parallel num_threads(nt) if (nt > 1 && tiles > 1) reduction(max : change)
-      change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+      if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
+#pragma omp parallel num_threads(nt) reduction(max : change)
+        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+      } else {
+        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+      }
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
@@ -292,11 +296,10 @@ struct Solver {
     const std::uint32_t turn = line_turn++;
     // Group by group (a group's lines share no particle: ContactLines), each group's lines on the
     // threads; one thread takes the same order.
-#pragma omp parallel num_threads(nt) if (nt > 1 && L.count() > 1)
-    {
+    auto groups = [&] {
       int me = 0;
 #if defined(_OPENMP)
-      me = omp_get_thread_num();
+      me = omp_get_thread_num();  // (0 outside a region)
 #endif
       const std::size_t at = L.longest * static_cast<std::size_t>(me);
       LineScratch scratch{c.scratch_segment.data() + at, c.scratch_couple.data() + at,
@@ -311,6 +314,12 @@ struct Solver {
           for (std::int32_t q = b; q < e; ++q) solve_line(L.group_lines[q], turn, scratch);
         }
       }
+    };
+    if (nt > 1 && L.count() > 1) {  // (no region of one thread: for_blocks)
+#pragma omp parallel num_threads(nt)
+      groups();
+    } else {
+      groups();
     }
   }
 
@@ -769,23 +778,26 @@ struct Solver {
     bool changed = false;
     const std::size_t n = c.size();
     [[maybe_unused]] const int nt = threads();
-#pragma omp parallel for schedule(static, sum_block) num_threads(nt) if (nt > 1 && n > sum_block) \
-    reduction(|| : changed)
-    for (std::size_t k = 0; k < n; ++k) {
-      if (c.mu_s[k] <= c.mu_d[k]) continue;
+    auto release = [&](std::size_t k) {
+      if (c.mu_s[k] <= c.mu_d[k]) return false;
       const double wk = w(k);
-      if (wk <= 0) continue;
+      if (wk <= 0) return false;
       const double stat = c.mu_s[k] * c.normal[k];
-      if (hot[k].hold != stat || stat <= 0) continue;
+      if (hot[k].hold != stat || stat <= 0) return false;
       // Judged on the holding force it would need, not on its clamped force: near theta = 1 the
       // box is narrow and its edge moves by round-off between sweeps.
       double f0, span, theta;
       const double u_excl = rel_u(k) - wk * force[k];
       box(k, u_excl, f0, span, theta);
-      if (span > 0 && std::abs(-u_excl * hot[k].inv_w - f0) >= at_bound * span) {
-        hot[k].hold = dyn[k];
-        changed = true;
-      }
+      if (!(span > 0 && std::abs(-u_excl * hot[k].inv_w - f0) >= at_bound * span)) return false;
+      hot[k].hold = dyn[k];
+      return true;
+    };
+    if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
+#pragma omp parallel for schedule(static, sum_block) num_threads(nt) reduction(|| : changed)
+      for (std::size_t k = 0; k < n; ++k) changed = release(k) || changed;
+    } else {
+      for (std::size_t k = 0; k < n; ++k) changed = release(k) || changed;
     }
     return changed;
   }
@@ -798,80 +810,88 @@ struct Solver {
     // compiler would reload every array after each one. The arithmetic is that of rel_u,
     // local_force and stop_fraction.
     const std::size_t n = c.size();
-    const ContactHot* __restrict hc = hot;
-    const BodyHot* __restrict bd = body;
-    double* __restrict fc = force;
-    const double* __restrict dn = dyn;
-    const double* __restrict us0 = ust;
-    double* __restrict u_end = c.u_end.data();
-    double* __restrict heat_out = c.heat.data();
-    ContactState* __restrict state_out = c.state.data();
-    std::int8_t* __restrict next_out = c.next_prior.data();
     // Each contact alone, on the threads (counts are integers and worst a maximum: no order).
     std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
     double worst = 0;
     [[maybe_unused]] const int nt = threads();
-#pragma omp parallel for schedule(static, sum_block) num_threads(nt) if (nt > 1 && n > sum_block) \
-    reduction(max : worst) reduction(+ : counts[:contact_state_count])
-    for (std::size_t k = 0; k < n; ++k) {
-      const ContactHot& hk = hc[k];
-      const Index a = hk.a;
-      const BodyHot& B = bd[hk.b];
-      const double wk = hk.w;
-      double u = B.vx * hk.tx + B.vy * hk.ty - hk.other_u;
-      if (a != no_particle) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
-      const double f = fc[k], dyn = dn[k], H = hk.hold;
-      const int s = hk.prior;
-      u_end[k] = u;
-      ContactState state;
-      double heat = 0;
-      std::int8_t next;
-      if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
-        const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
-        fc[k] = fd;
-        state = u == 0 ? ContactState::stick : ContactState::slip;
-        heat = h * dyn * std::abs(u);
-        next = static_cast<std::int8_t>(u > 0 ? 1 : (u < 0 ? -1 : 0));
-      } else if (s == 0) {
-        worst = std::max(worst, std::abs(std::clamp(f - u * hk.inv_w, -H, H) - f) * wk);
-        if (std::abs(f) < at_bound * H || H == 0) {
-          state = ContactState::stick;  // held: no slip, no heat (a rotating contact frame is not slip)
-          next = 0;
-        } else {
-          state = ContactState::start;
-          heat = std::max(0.0, -0.5 * h * f * u);
-          next = static_cast<std::int8_t>(f > 0 ? -1 : 1);
-        }
-      } else {
-        const double u_excl = u - wk * f;
-        // stop_fraction: where the line of u under dynamic friction crosses zero
-        const double line_end = u_excl - wk * dyn * s;
-        double theta = 1.0;
-        const double ust = us0[k];
-        if (s * line_end < 0) theta = s * ust > 0 ? ust / (ust - line_end) : 0.0;
-        const double f0 = -theta * dyn * s, span = (1.0 - theta) * H;
-        worst = std::max(worst, std::abs(std::clamp(-u_excl * hk.inv_w, f0 - span, f0 + span) - f) * wk);
-        const double us = std::max(0.0, s * ust);
-        if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
-          state = ContactState::slip;
-          heat = 0.5 * h * dyn * (us + std::max(0.0, s * u));
-          next = static_cast<std::int8_t>(s);
-        } else {
-          heat = 0.5 * theta * h * dyn * us;  // dynamic part of the split kick
-          if (std::abs(-u_excl * hk.inv_w - f0) < at_bound * span) {
-            state = ContactState::stop;  // held after the stop instant: no heat there
+    auto range = [this, h](std::size_t k0, std::size_t k1, double& worst, std::int64_t* counts) {
+      const ContactHot* __restrict hc = hot;
+      const BodyHot* __restrict bd = body;
+      double* __restrict fc = force;
+      const double* __restrict dn = dyn;
+      const double* __restrict us0 = ust;
+      double* __restrict u_end = c.u_end.data();
+      double* __restrict heat_out = c.heat.data();
+      ContactState* __restrict state_out = c.state.data();
+      std::int8_t* __restrict next_out = c.next_prior.data();
+      for (std::size_t k = k0; k < k1; ++k) {
+        const ContactHot& hk = hc[k];
+        const Index a = hk.a;
+        const BodyHot& B = bd[hk.b];
+        const double wk = hk.w;
+        double u = B.vx * hk.tx + B.vy * hk.ty - hk.other_u;
+        if (a != no_particle) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
+        const double f = fc[k], dyn = dn[k], H = hk.hold;
+        const int s = hk.prior;
+        u_end[k] = u;
+        ContactState state;
+        double heat = 0;
+        std::int8_t next;
+        if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
+          const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
+          fc[k] = fd;
+          state = u == 0 ? ContactState::stick : ContactState::slip;
+          heat = h * dyn * std::abs(u);
+          next = static_cast<std::int8_t>(u > 0 ? 1 : (u < 0 ? -1 : 0));
+        } else if (s == 0) {
+          worst = std::max(worst, std::abs(std::clamp(f - u * hk.inv_w, -H, H) - f) * wk);
+          if (std::abs(f) < at_bound * H || H == 0) {
+            state = ContactState::stick;  // held: no slip, no heat (a rotating contact frame is not slip)
             next = 0;
           } else {
-            state = ContactState::bounce;  // slips the other way after the stop instant
-            heat += 0.5 * (1.0 - theta) * h * dyn * std::max(0.0, -s * u);
-            next = static_cast<std::int8_t>(-s);
+            state = ContactState::start;
+            heat = std::max(0.0, -0.5 * h * f * u);
+            next = static_cast<std::int8_t>(f > 0 ? -1 : 1);
+          }
+        } else {
+          const double u_excl = u - wk * f;
+          // stop_fraction: where the line of u under dynamic friction crosses zero
+          const double line_end = u_excl - wk * dyn * s;
+          double theta = 1.0;
+          const double ust = us0[k];
+          if (s * line_end < 0) theta = s * ust > 0 ? ust / (ust - line_end) : 0.0;
+          const double f0 = -theta * dyn * s, span = (1.0 - theta) * H;
+          worst = std::max(worst, std::abs(std::clamp(-u_excl * hk.inv_w, f0 - span, f0 + span) - f) * wk);
+          const double us = std::max(0.0, s * ust);
+          if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
+            state = ContactState::slip;
+            heat = 0.5 * h * dyn * (us + std::max(0.0, s * u));
+            next = static_cast<std::int8_t>(s);
+          } else {
+            heat = 0.5 * theta * h * dyn * us;  // dynamic part of the split kick
+            if (std::abs(-u_excl * hk.inv_w - f0) < at_bound * span) {
+              state = ContactState::stop;  // held after the stop instant: no heat there
+              next = 0;
+            } else {
+              state = ContactState::bounce;  // slips the other way after the stop instant
+              heat += 0.5 * (1.0 - theta) * h * dyn * std::max(0.0, -s * u);
+              next = static_cast<std::int8_t>(-s);
+            }
           }
         }
+        state_out[k] = state;
+        heat_out[k] = heat;
+        next_out[k] = next;
+        ++counts[static_cast<int>(state)];
       }
-      state_out[k] = state;
-      heat_out[k] = heat;
-      next_out[k] = next;
-      ++counts[static_cast<int>(state)];
+    };
+    if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
+      const std::size_t blocks = block_count(n);
+#pragma omp parallel for schedule(static, 1) num_threads(nt) reduction(max : worst) \
+    reduction(+ : counts[:contact_state_count])
+      for (std::size_t b = 0; b < blocks; ++b) range(b * sum_block, std::min(n, (b + 1) * sum_block), worst, counts);
+    } else {
+      range(0, n, worst, counts);
     }
     for (int q = 0; q < contact_state_count; ++q) st.counts[q] = counts[q];
     return worst;
@@ -982,8 +1002,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     // Each tile's contacts with its inner contacts' warm starts applied as they are made, then
     // the seams' (in_seams): the sweeps' order, on any thread count.
     [[maybe_unused]] const int nt = threads();
-#pragma omp parallel num_threads(nt) if (nt > 1 && tiles > 1)
-    {
+    auto first = [&] {
 #pragma omp for schedule(static)
       for (std::size_t t = 0; t < tiles; ++t)
         releasing[t] = start_block(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
@@ -994,6 +1013,12 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
             __builtin_prefetch(hc + k);
             __builtin_prefetch(force + k);
           });
+    };
+    if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
+#pragma omp parallel num_threads(nt)
+      first();
+    } else {
+      first();
     }
     for (std::size_t t = 0; t < tiles; ++t) may_release = may_release || releasing[t];
   }

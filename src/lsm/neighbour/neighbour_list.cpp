@@ -137,10 +137,15 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                           const BrokenPairs& broken, const std::vector<Wall>& walls, double time) {
   const std::size_t n = p.size();
   bonds.compact();  // the bonds broken since the last rebuild leave the list (and its exclusions)
-#pragma omp parallel for schedule(static) num_threads(threads()) if (n > sum_block)
-  for (std::size_t k = 0; k < n; ++k) {
+  auto wrap = [&](std::size_t k) {
     p.x[k] = box.wrap(0, p.x[k]);
     p.y[k] = box.wrap(1, p.y[k]);
+  };
+  if (threads() > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
+#pragma omp parallel for schedule(static) num_threads(threads())
+    for (std::size_t k = 0; k < n; ++k) wrap(k);
+  } else {
+    for (std::size_t k = 0; k < n; ++k) wrap(k);
   }
   for (int a = 0; a < 2; ++a) {
     if (box.periodic[a] && box.length[a] <= 2.0 * (2.0 * max_radius(p) + skin_))
@@ -283,10 +288,15 @@ double NeighbourList::max_displacement_since_build(const ParticleStore& p) const
 double NeighbourList::max_displacement_since_build(const ParticleStore& p, std::size_t k0, std::size_t k1) const {
   double m2 = 0;  // a max: the same for any thread count
   k1 = std::min(k1, x_ref_.size());
-#pragma omp parallel for schedule(static) num_threads(threads()) if (k1 > k0 + sum_block) reduction(max : m2)
-  for (std::size_t k = k0; k < k1; ++k) {
+  auto moved2 = [&](std::size_t k) {
     const double dx = p.x[k] - x_ref_[k], dy = p.y[k] - y_ref_[k];
-    m2 = std::max(m2, dx * dx + dy * dy);
+    return dx * dx + dy * dy;
+  };
+  if (threads() > 1 && k1 > k0 + sum_block) {  // (no region of one thread: for_blocks)
+#pragma omp parallel for schedule(static) num_threads(threads()) reduction(max : m2)
+    for (std::size_t k = k0; k < k1; ++k) m2 = std::max(m2, moved2(k));
+  } else {
+    for (std::size_t k = k0; k < k1; ++k) m2 = std::max(m2, moved2(k));
   }
   return std::sqrt(m2);
 }

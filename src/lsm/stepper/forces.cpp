@@ -407,8 +407,12 @@ double bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_b
     to_break.insert(to_break.end(), s.to_break[t].begin(), s.to_break[t].end());
   if (done) {
     const std::size_t na = part.after.size();
-#pragma omp parallel for schedule(dynamic, 1) num_threads(nt) if (na > 1)
-    for (std::size_t a = 0; a < na; ++a) done->finish(part.after[a]);
+    if (na > 1) {  // (no region of one thread: for_blocks)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(nt)
+      for (std::size_t a = 0; a < na; ++a) done->finish(part.after[a]);
+    } else {
+      for (std::size_t a = 0; a < na; ++a) done->finish(part.after[a]);
+    }
   }
   return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
 }
@@ -501,16 +505,26 @@ void body_forces(Model& m, std::size_t k0, std::size_t n) {
   double* fy = p.fy.data();
   // Without gravity every product is w * +0.0 = +0.0 (w >= 0 and finite): zeros, without
   // reading motion_group and mass (10 of the 26 bytes a particle of this pass).
+  const bool split = threads() > 1 && n > k0 + sum_block;  // (no region of one thread: for_blocks)
   if (std::bit_cast<std::uint64_t>(gx) == 0 && std::bit_cast<std::uint64_t>(gy) == 0) {
-#pragma omp parallel for schedule(static) num_threads(threads()) if (n > k0 + sum_block)
-    for (std::size_t k = k0; k < n; ++k) fx[k] = fy[k] = 0.0;
+    if (split) {
+#pragma omp parallel for schedule(static) num_threads(threads())
+      for (std::size_t k = k0; k < n; ++k) fx[k] = fy[k] = 0.0;
+    } else {
+      for (std::size_t k = k0; k < n; ++k) fx[k] = fy[k] = 0.0;
+    }
     return;
   }
-#pragma omp parallel for schedule(static) num_threads(threads()) if (n > k0 + sum_block)
-  for (std::size_t k = k0; k < n; ++k) {
+  auto weigh = [&](std::size_t k) {
     const double w = group[k] == free_motion ? mass[k] : 0.0;
     fx[k] = w * gx;
     fy[k] = w * gy;
+  };
+  if (split) {
+#pragma omp parallel for schedule(static) num_threads(threads())
+    for (std::size_t k = k0; k < n; ++k) weigh(k);
+  } else {
+    for (std::size_t k = k0; k < n; ++k) weigh(k);
   }
 }
 

@@ -250,8 +250,12 @@ double drift_positions(double dt, std::size_t n, double* __restrict x, double* _
 template <class Body>
 void over_blocks(std::size_t b0, std::size_t b1, std::size_t n, Body&& body) {
   const int nt = threads();
-#pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nt > 1 && b1 > b0 + 1)
-  for (std::size_t b = b0; b < b1; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+  if (nt > 1 && b1 > b0 + 1) {  // (no region of one thread: for_blocks)
+#pragma omp parallel for schedule(dynamic, 4) num_threads(nt)
+    for (std::size_t b = b0; b < b1; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+  } else {
+    for (std::size_t b = b0; b < b1; ++b) body(b * sum_block, std::min(n, (b + 1) * sum_block), b);
+  }
 }
 template <class Body>
 void over_blocks(std::size_t n, Body&& body) {

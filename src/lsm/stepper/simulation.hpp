@@ -109,6 +109,9 @@ class Simulation {
   // when nothing moved since the last sync). Call it before reading particles between steps.
   void sync_full_state();
   bool friction_on() const { return friction_on_; }
+  // The friction solver's settings (tolerance, sweeps, line and exact solves) for the steps that
+  // follow, e.g. on a state read from a checkpoint; they change how the solve converges only.
+  void set_friction_params(const FrictionParams& f) { params_.friction = f; }
 
   // (The model may be edited through it: the kicks then check again whether every particle has
   // the same 1/m and nu.)

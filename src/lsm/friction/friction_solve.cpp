@@ -339,7 +339,7 @@ struct Solver {
     double* cp = scratch.cp;
     const std::int32_t* order = L.order.data();
     const auto total = static_cast<std::int32_t>(L.order.size());
-    constexpr std::int32_t ahead = 8;
+    constexpr std::int32_t ahead = 32;  // (8: 7.5 ms of line passes a step on bench_friction, 32: 6.5-6.7)
     {
       const std::int32_t b = L.start[l], e = L.start[l + 1], m = e - b;
       const bool ring = L.closed[l];

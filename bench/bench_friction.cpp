@@ -58,6 +58,8 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "bench_clock.hpp"
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
@@ -87,62 +89,37 @@ struct Options {
   std::string state;           // checkpoint of the friction run after its warm-up ("": none)
 };
 
-[[noreturn]] void usage(const char* argv0) {
-  std::fprintf(stderr,
-               "usage: %s [--nx N] [--ny N] [--steps N] [--seconds S] [--warmup N] [--mu MU] "
-               "[--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V] "
-               "[--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless] "
-               "[--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1] [--state FILE] "
-               "[--threads N]\n",
-               argv0);
-  std::exit(2);
-}
-
 Options parse(int argc, char** argv) {
   Options o;
-  for (int a = 1; a < argc; ++a) {
-    const std::string k = argv[a];
-    if (k == "-h" || k == "--help") usage(argv[0]);
-    if (a + 1 >= argc) usage(argv[0]);
-    const char* v = argv[++a];
-    if (k == "--state") {
-      o.state = v;
-      continue;
-    }
-    if (k == "--only") {
-      o.only = v;
-      if (o.only != "friction" && o.only != "frictionless") usage(argv[0]);
-      continue;
-    }
-    char* end = nullptr;
-    double* d = k == "--seconds"       ? &o.seconds
-                : k == "--mu"          ? &o.mu
-                : k == "--viscosity"   ? &o.viscosity
-                : k == "--dt"          ? &o.dt
-                : k == "--compression" ? &o.compression
-                : k == "--shear-speed" ? &o.shear_speed
-                : k == "--rms"         ? &o.rms
-                : k == "--tolerance"   ? &o.tolerance
-                : k == "--wall-mu"     ? &o.wall_mu
-                : k == "--radius-spread" ? &o.radius_spread
-                                       : nullptr;
-    if (d) {
-      *d = std::strtod(v, &end);
-    } else {
-      const long long n = std::strtoll(v, &end, 10);
-      if (k == "--nx") o.nx = static_cast<int>(n);
-      else if (k == "--ny") o.ny = static_cast<int>(n);
-      else if (k == "--steps") o.steps = n;
-      else if (k == "--warmup") o.warmup = static_cast<int>(n);
-      else if (k == "--max-sweeps") o.max_sweeps = n;
-      else if (k == "--polish-max") o.polish_max = n;
-      else if (k == "--trace") o.trace = n != 0;
-      else if (k == "--line-solves") o.line_solves = n != 0;
-      else if (k == "--threads" && n >= 1) lsm::set_threads(static_cast<int>(n));
-      else usage(argv[0]);
-    }
-    if (end == v || *end != '\0') usage(argv[0]);
+  CLI::App app{"bench_friction: the sheared frictional packing against the same packing frictionless"};
+  app.add_option("--nx", o.nx, "particles per row (>= 4)");
+  app.add_option("--ny", o.ny, "rows (>= 4, even)");
+  app.add_option("--steps", o.steps, "timed steps (0: as many as fit in --seconds)");
+  app.add_option("--seconds", o.seconds, "wall time of the friction run");
+  app.add_option("--warmup", o.warmup, "steps before the timing");
+  app.add_option("--mu", o.mu, "friction coefficient (0: frictionless only)");
+  app.add_option("--viscosity", o.viscosity, "viscous damping nu");
+  app.add_option("--dt", o.dt, "time step");
+  app.add_option("--compression", o.compression, "overlap of neighbours / r0, in [0, 0.04)");
+  app.add_option("--shear-speed", o.shear_speed, "top wall speed");
+  app.add_option("--rms", o.rms, "initial random velocity");
+  app.add_option("--tolerance", o.tolerance, "friction solve tolerance (< 0: the default)");
+  app.add_option("--max-sweeps", o.max_sweeps, "sweeps per pass (< 0: the default)");
+  app.add_option("--polish-max", o.polish_max, "exact-solve size limit (< 0: the default)");
+  app.add_option("--only", o.only, "run one of the two")->check(CLI::IsMember({"friction", "frictionless"}));
+  app.add_option("--wall-mu", o.wall_mu, "walls' friction (< 0: mu)");
+  app.add_option("--radius-spread", o.radius_spread, "radii r0/2 (1 + spread u), u in [-1, 1]");
+  app.add_option("--trace", o.trace, "print every timed step (0|1)");
+  app.add_option("--line-solves", o.line_solves, "line solves between sweeps (0|1)");
+  app.add_option("--state", o.state, "checkpoint of the warmed-up friction run (read, or written)");
+  int threads = 0;
+  app.add_option("--threads", threads, "threads (default LSM_THREADS, else 1)")->check(CLI::Range(1, 4096));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    std::exit(app.exit(e) == 0 ? 0 : 2);
   }
+  if (threads > 0) lsm::set_threads(threads);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.steps < 0 || o.warmup < 0 ||
       !(o.compression >= 0 && o.compression < 0.04) || !(o.mu >= 0)) {
     std::fprintf(stderr, "bench_friction: need nx, ny >= 4, ny even, 0 <= compression < 0.04, mu >= 0\n");

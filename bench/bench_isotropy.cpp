@@ -29,6 +29,8 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
 
@@ -68,29 +70,23 @@ int main(int argc, char** argv) {
   std::vector<std::string> sets;
   std::string load = "compression", only;
   double assert_below = NAN;
-  for (int a = 1; a < argc; ++a) {
-    const std::string arg = argv[a];
-    auto next = [&] { return a + 1 < argc ? std::string(argv[++a]) : std::string(); };
-    if (arg == "--scenario") scenario = next();
-    else if (arg == "--seeds") seeds = std::stoi(next());
-    else if (arg == "--out") out = next();
-    else if (arg == "--set") sets.push_back(next());
-    else if (arg == "--load") load = next();
-    else if (arg == "--only") only = next();
-    else if (arg == "--assert-below") assert_below = std::stod(next());
-    else if (arg == "--angles") {
-      angles.clear();
-      std::stringstream list(next());
-      for (std::string v; std::getline(list, v, ',');) angles.push_back(std::stod(v));
-    }
-    const bool known = arg == "--scenario" || arg == "--seeds" || arg == "--out" || arg == "--set" || arg == "--load" ||
-                       arg == "--only" || arg == "--assert-below" || arg == "--angles";
-    if (!known || (load != "compression" && load != "tension") || (!only.empty() && only != "grains" && only != "plain") ||
-        seeds < 1 || angles.empty()) {
-      std::fprintf(stderr, "usage: bench_isotropy [--scenario FILE] [--angles 0,15,30] [--seeds N] [--load compression|tension] "
-                           "[--only grains|plain] [--assert-below PCT] [--out DIR] [--set key=value]...\n");
-      return 2;
-    }
+  CLI::App app{"bench_isotropy: a specimen's peak strength turned by each angle, over seeds"};
+  app.add_option("--scenario", scenario, "fracture scenario (a lattice or a packing)");
+  app.add_option("--angles", angles, "angles in degrees, comma-separated")->delimiter(',');
+  app.add_option("--seeds", seeds, "seeds per angle")->check(CLI::PositiveNumber);
+  app.add_option("--load", load, "loading")->check(CLI::IsMember({"compression", "tension"}));
+  app.add_option("--only", only, "one kind of specimen")->check(CLI::IsMember({"grains", "plain"}));
+  app.add_option("--assert-below", assert_below, "exit 1 unless the spread is below this percentage");
+  app.add_option("--out", out, "folder of the runs");
+  app.add_option("--set", sets, "key=value for the scenario (repeatable)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (angles.empty()) {
+    std::fprintf(stderr, "bench_isotropy: --angles needs at least one angle\n");
+    return 2;
   }
   const lsm::Config base = lsm::load_scenario(scenario, sets);
   const std::string angle_key = base.packing ? "packing.angle" : "lattice.angle";

@@ -34,6 +34,8 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "bench_clock.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
@@ -58,42 +60,29 @@ struct Options {
   bool chain = true;
 };
 
-[[noreturn]] void usage(const char* argv0) {
-  std::fprintf(stderr,
-               "usage: %s [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N] "
-               "[--viscosity NU] [--rms V] [--eps-c E] "
-               "[--digest N] [--kernels N] [--chain 0|1] [--threads N]\n",
-               argv0);
-  std::exit(2);
-}
-
 Options parse(int argc, char** argv) {
   Options o;
-  for (int a = 1; a < argc; ++a) {
-    const std::string k = argv[a];
-    if (k == "-h" || k == "--help") usage(argv[0]);
-    if (a + 1 >= argc) usage(argv[0]);
-    const char* v = argv[++a];
-    char* end = nullptr;
-    if (k == "--seconds" || k == "--viscosity" || k == "--rms" || k == "--eps-c") {
-      const double d = std::strtod(v, &end);
-      (k == "--seconds" ? o.seconds : k == "--viscosity" ? o.viscosity : k == "--rms" ? o.rms
-                                                                                      : o.eps_c) = d;
-    } else {
-      const long long n = std::strtoll(v, &end, 10);
-      if (k == "--nx") o.nx = static_cast<int>(n);
-      else if (k == "--ny") o.ny = static_cast<int>(n);
-      else if (k == "--steps") o.steps = n;
-      else if (k == "--reps") o.reps = static_cast<int>(n);
-      else if (k == "--warmup") o.warmup = static_cast<int>(n);
-      else if (k == "--digest") o.digest = n;
-      else if (k == "--kernels") o.kernels = n;
-      else if (k == "--chain") o.chain = n != 0;
-      else if (k == "--threads") lsm::set_threads(static_cast<int>(n));
-      else usage(argv[0]);
-    }
-    if (end == v || *end != '\0') usage(argv[0]);
+  CLI::App app{"bench_lattice: the periodic bonded lattice, particle-steps per second"};
+  app.add_option("--nx", o.nx, "particles per row (>= 4)");
+  app.add_option("--ny", o.ny, "rows (>= 4, even)");
+  app.add_option("--steps", o.steps, "timed steps a repetition (0: as many as fit in --seconds)");
+  app.add_option("--reps", o.reps, "repetitions");
+  app.add_option("--seconds", o.seconds, "wall time a repetition");
+  app.add_option("--warmup", o.warmup, "steps before the timing");
+  app.add_option("--viscosity", o.viscosity, "viscous damping nu");
+  app.add_option("--rms", o.rms, "initial random velocity");
+  app.add_option("--eps-c", o.eps_c, "bonds' breaking strain");
+  app.add_option("--digest", o.digest, "print a state hash after that many steps and exit");
+  app.add_option("--kernels", o.kernels, "steps per bond kernel, the kernels in turn");
+  app.add_option("--chain", o.chain, "chained steps (0|1)");
+  int threads = 0;
+  app.add_option("--threads", threads, "threads (default LSM_THREADS, else 1)")->check(CLI::Range(1, 4096));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    std::exit(app.exit(e) == 0 ? 0 : 2);
   }
+  if (threads > 0) lsm::set_threads(threads);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.reps < 1 || o.steps < 0 || o.warmup < 0) {
     std::fprintf(stderr, "bench_lattice: need nx, ny >= 4, ny even, reps >= 1\n");
     std::exit(2);

@@ -35,12 +35,14 @@
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
+#include <map>
 #include <numbers>
-#include <sstream>
 #include <string>
 #include <unistd.h>
 #include <utility>
 #include <vector>
+
+#include <CLI/CLI.hpp>
 
 #include "bench_clock.hpp"
 #include "lsm/core/threads.hpp"
@@ -72,64 +74,36 @@ struct Options {
   bool chain = true;  // steps between samples chained (Simulation::step's next_follows)
 };
 
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) out.push_back(item);
-  return out;
-}
-
-[[noreturn]] void usage(const char* argv0) {
-  std::fprintf(stderr,
-               "usage: %s [--cases lattice,friction,fracture] [--sizes 64k,256k,1M] [--threads N] "
-               "[--seconds S | --steps N] [--speedup 0|1] [--output-interval N] [--friction-warmup N] [--chain 0|1] "
-               "[--friction-sizes 64k,256k,1M]\n",
-               argv0);
-  std::exit(2);
-}
-
 Options parse(int argc, char** argv) {
   Options o;
-  for (int a = 1; a < argc; ++a) {
-    const std::string k = argv[a];
-    if (a + 1 >= argc) usage(argv[0]);
-    const std::string v = argv[++a];
-    if (k == "--cases") {
-      o.cases = split(v);
-      for (const auto& c : o.cases)
-        if (c != "lattice" && c != "friction" && c != "fracture") usage(argv[0]);
-    } else if (k == "--sizes") {
-      o.sides.clear();
-      for (const auto& s : split(v)) {
-        if (s == "64k") o.sides.push_back(256);
-        else if (s == "256k") o.sides.push_back(512);
-        else if (s == "1M") o.sides.push_back(1024);
-        else if (s == "16k") o.sides.push_back(128);
-        else usage(argv[0]);
-      }
-    } else if (k == "--threads") {
-      o.threads = std::atoi(v.c_str());
-    } else if (k == "--seconds") {
-      o.seconds = std::atof(v.c_str());
-    } else if (k == "--steps") {
-      o.steps = std::atoll(v.c_str());
-    } else if (k == "--speedup") {
-      o.speedup = v != "0";
-    } else if (k == "--friction-sizes") {
-      o.friction_sides.clear();
-      for (const auto& s : split(v)) o.friction_sides.push_back(s == "1M" ? 1024 : s == "256k" ? 512 : s == "16k" ? 128 : 256);
-    } else if (k == "--friction-warmup") {
-      o.friction_warmup = std::atoi(v.c_str());
-    } else if (k == "--output-interval") {
-      o.output_interval = std::atoll(v.c_str());
-    } else if (k == "--chain") {
-      o.chain = v != "0";
-    } else {
-      usage(argv[0]);
-    }
+  CLI::App app{"bench_suite: bonded lattice, sheared frictional packing and fracture at 64k, 256k, 1M"};
+  const std::map<std::string, int> side_of{{"16k", 128}, {"64k", 256}, {"256k", 512}, {"1M", 1024}};
+  std::vector<std::string> sizes, friction_sizes;
+  app.add_option("--cases", o.cases, "workloads, comma-separated")
+      ->delimiter(',')->check(CLI::IsMember({"lattice", "friction", "fracture"}));
+  app.add_option("--sizes", sizes, "sizes of lattice and fracture")->delimiter(',')->check(CLI::IsMember(side_of));
+  app.add_option("--friction-sizes", friction_sizes, "sizes of the frictional packing (default 64k)")
+      ->delimiter(',')->check(CLI::IsMember(side_of));
+  app.add_option("--threads", o.threads, "threads")->check(CLI::Range(1, 4096));
+  app.add_option("--seconds", o.seconds, "wall time a measurement");
+  app.add_option("--steps", o.steps, "exactly this many timed steps (same work for before/after runs)");
+  app.add_option("--speedup", o.speedup, "the 1M lattice on 1 and 2 threads (0|1)");
+  app.add_option("--output-interval", o.output_interval, "steps between samples")->check(CLI::PositiveNumber);
+  app.add_option("--friction-warmup", o.friction_warmup, "warm-up steps of the frictional packing");
+  app.add_option("--chain", o.chain, "chained steps between samples (0|1)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    std::exit(app.exit(e) == 0 ? 0 : 2);
   }
-  if (o.threads < 1 || o.output_interval < 1) usage(argv[0]);
+  if (!sizes.empty()) {
+    o.sides.clear();
+    for (const auto& z : sizes) o.sides.push_back(side_of.at(z));
+  }
+  if (!friction_sizes.empty()) {
+    o.friction_sides.clear();
+    for (const auto& z : friction_sizes) o.friction_sides.push_back(side_of.at(z));
+  }
   return o;
 }
 

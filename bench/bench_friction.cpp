@@ -58,8 +58,7 @@
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
-
+#include "bench_cli.hpp"
 #include "bench_clock.hpp"
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
@@ -112,14 +111,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--trace", o.trace, "print every timed step (0|1)");
   app.add_option("--line-solves", o.line_solves, "line solves between sweeps (0|1)");
   app.add_option("--state", o.state, "checkpoint of the warmed-up friction run (read, or written)");
-  int threads = 0;
-  app.add_option("--threads", threads, "threads (default LSM_THREADS, else 1)")->check(CLI::Range(1, 4096));
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    std::exit(app.exit(e) == 0 ? 0 : 2);
-  }
-  if (threads > 0) lsm::set_threads(threads);
+  lsm::bench::parse_with_threads(app, argc, argv);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.steps < 0 || o.warmup < 0 ||
       !(o.compression >= 0 && o.compression < 0.04) || !(o.mu >= 0)) {
     std::fprintf(stderr, "bench_friction: need nx, ny >= 4, ny even, 0 <= compression < 0.04, mu >= 0\n");

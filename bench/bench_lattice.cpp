@@ -34,8 +34,7 @@
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
-
+#include "bench_cli.hpp"
 #include "bench_clock.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
@@ -75,14 +74,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--digest", o.digest, "print a state hash after that many steps and exit");
   app.add_option("--kernels", o.kernels, "steps per bond kernel, the kernels in turn");
   app.add_option("--chain", o.chain, "chained steps (0|1)");
-  int threads = 0;
-  app.add_option("--threads", threads, "threads (default LSM_THREADS, else 1)")->check(CLI::Range(1, 4096));
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    std::exit(app.exit(e) == 0 ? 0 : 2);
-  }
-  if (threads > 0) lsm::set_threads(threads);
+  lsm::bench::parse_with_threads(app, argc, argv);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.reps < 1 || o.steps < 0 || o.warmup < 0) {
     std::fprintf(stderr, "bench_lattice: need nx, ny >= 4, ny even, reps >= 1\n");
     std::exit(2);

@@ -106,6 +106,9 @@ if(LSM_BUILD_TESTS)
   file(GLOB LSM_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
   add_executable(lsm_tests ${LSM_TEST_SOURCES})
   target_link_libraries(lsm_tests PRIVATE lsm_core GTest::gtest GTest::gtest_main)
+  # The tests build specs with designated initializers naming only what they set; g++ 12 warns
+  # about every member left to its default there.
+  target_compile_options(lsm_tests PRIVATE -Wno-missing-field-initializers)
   target_compile_definitions(lsm_tests PRIVATE
     LSM_EXE="$<TARGET_FILE:lsm>" LSM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(lsm_tests lsm)

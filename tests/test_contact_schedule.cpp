@@ -73,7 +73,9 @@ TEST(ContactSchedule, WhatRunsAtOnceSharesNoParticleAndEveryContactIsVisitedOnce
         const std::int32_t k = S.seam_order[q];
         ASSERT_TRUE(S.seam[k]);
         ++seen[k];
-        if (q > S.group_start[g]) EXPECT_LT(S.seam_order[q - 1], k);  // contact order within
+        if (q > S.group_start[g]) {
+          EXPECT_LT(S.seam_order[q - 1], k);  // contact order within
+        }
         for (Index r : {p.i[k], p.j[k]}) {
           if (r == no_particle) continue;
           ASSERT_TRUE(group_of[r] == -1 || group_of[r] == g)

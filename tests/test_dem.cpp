@@ -205,7 +205,8 @@ TEST(Dem, CheckpointResumesSpinShearSpringsAndBondsExactly) {
   c.initial_velocity_rms = 0.02;
   Simulation a = make_simulation(c);
   for (int n = 0; n < 300; ++n) a.step();
-  Checkpoint cp = decode_checkpoint(encode_checkpoint("", a, RunProgress{}), "test");
+  const RunProgress none;  // (RunProgress{} would copy-initialise its EnergyBalance)
+  Checkpoint cp = decode_checkpoint(encode_checkpoint("", a, none), "test");
   Simulation& b = *cp.sim;
   for (int n = 0; n < 300; ++n) { a.step(); b.step(); }
   const auto& pa = a.model().particles;

@@ -129,7 +129,9 @@ TEST_F(FractureExperiment, ConfiningPressureRaisesThePeakStress) {
     const std::string json = read_text(dir() / out / "summary.json");
     peak[confined] = json_number(json, "peak_stress");
     EXPECT_LT(json_number(json, "energy_balance_error_max"), 1e-2);
-    if (confined) EXPECT_NE(read_text(dir() / out / "plates.csv").find(",left,"), std::string::npos);
+    if (confined) {
+      EXPECT_NE(read_text(dir() / out / "plates.csv").find(",left,"), std::string::npos);
+    }
   }
   std::printf("[ figures ] fracture peak stress: free sides %.5f, confined at %.3g %.5f (ratio %.3f)\n",
               peak[0], P, peak[1], peak[1] / peak[0]);

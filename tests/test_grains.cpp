@@ -206,7 +206,9 @@ TEST(Grains, TheFaultGougeBandIsCutIntoGrainsUnbondedToEachOtherAndToTheBlocks) 
     const Index i = m.bonds.i[q], j = m.bonds.j[q];
     const bool gi = (p.tags[i] & tag_gouge) != 0, gj = (p.tags[j] & tag_gouge) != 0;
     across += (gi != gj) || (gi && p.grain[i] != p.grain[j]);
-    if (gi && gj) EXPECT_NEAR(m.bonds.r_cut[q] / m.bonds.r0[q] - 1, 0.05, 1e-12);
+    if (gi && gj) {
+      EXPECT_NEAR(m.bonds.r_cut[q] / m.bonds.r0[q] - 1, 0.05, 1e-12);
+    }
   }
   const std::vector<int> pieces = pieces_per_grain(m);
   const auto sizes = grain_sizes(m);

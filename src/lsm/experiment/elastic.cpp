@@ -188,8 +188,8 @@ class ElasticExperiment : public Experiment {
     }
     const double duration = static_cast<double>(std::max<std::int64_t>(steps_, 1)) * dt_;
     const double speed = e_.strain * (hi - lo) / duration;
-    m.walls.push_back(Wall{"bottom", {0.0, lo}, {0.0, 1.0}, {0.0, 0.5 * speed}, contact_k_, 0.0, 0.0});
-    m.walls.push_back(Wall{"top", {0.0, hi}, {0.0, -1.0}, {0.0, -0.5 * speed}, contact_k_, 0.0, 0.0});
+    m.walls.push_back(Wall{"bottom", {0.0, lo}, {0.0, 1.0}, {0.0, 0.5 * speed}, contact_k_, 0.0, 0.0, {}});
+    m.walls.push_back(Wall{"top", {0.0, hi}, {0.0, -1.0}, {0.0, -0.5 * speed}, contact_k_, 0.0, 0.0, {}});
   }
 
   Config c_;

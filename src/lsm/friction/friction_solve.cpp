@@ -223,7 +223,6 @@ struct Solver {
   // particles' tallies alone): its visit could change no velocity by more than that, and in a
   // quasi-static kick after the first sweep only a few contacts in a thousand are not at rest.
   bool sweeps(int count, const FrictionParams& p, FrictionStats& st) {
-    const std::size_t n = c.size();
     const ContactHot* hc = hot;
     BodyHot* bd = body;
     double* fc = force;
@@ -237,8 +236,7 @@ struct Solver {
     const std::int32_t* line_of = mark ? c.lines.line_of.data() : nullptr;
     std::uint8_t* dirty = mark ? c.scratch_dirty.data() : nullptr;
     const ContactSchedule& S = c.schedule;
-    const std::size_t tiles = S.tiles(), tile = S.tile;
-    const std::uint8_t* seam = S.seam.data();
+    const std::size_t tiles = S.tiles();
     const double* dn = dyn;
     const double* us = ust;
     [[maybe_unused]] const int nt = threads();

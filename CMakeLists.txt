@@ -172,6 +172,13 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_waves_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
              ${CMAKE_BINARY_DIR}/mpi_waves_np2 --unbroken --set lattice.nx=600 --set time.steps=4000
              --set output.checkpoint_interval=4000)
+    # Resumed on other ranks: ranks > 0 read the experiment's series back (series.csv,
+    # seismograms.csv) from their copy of the run folder.
+    add_test(NAME mpi_elastic_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/elastic.toml
+             ${CMAKE_BINARY_DIR}/mpi_elastic_resume_np2_np4 --unbroken --set time.steps=1000 --resume-ranks 4)
+    add_test(NAME mpi_waves_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
+             ${CMAKE_BINARY_DIR}/mpi_waves_resume_np2_np4 --unbroken --set lattice.nx=300 --set time.steps=3000
+             --resume-ranks 4)
     # Friction on N ranks (the solve replicated on the synced state): a periodic block pressed and
     # sheared by a plate over a frictional moving wall, breaking (tests/mpi/friction_shear.toml), on
     # 2 and 4 ranks, and its checkpoint of 4 ranks resumed on 2.
@@ -216,7 +223,7 @@ if(LSM_BUILD_TESTS)
     set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 PROPERTIES PROCESSORS 2)
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
-                         mpi_elastic_np4 mpi_waves_np2 mpi_stages_np4
+                         mpi_elastic_np4 mpi_waves_np2 mpi_elastic_resume_np2_np4 mpi_waves_resume_np2_np4 mpi_stages_np4
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2
                          mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
@@ -236,7 +243,7 @@ if(LSM_BUILD_BENCH)
   foreach(src ${LSM_BENCH_SOURCES})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
-    target_link_libraries(${name} PRIVATE lsm_core)
+    target_link_libraries(${name} PRIVATE lsm_core CLI11::CLI11)
     target_compile_definitions(${name} PRIVATE LSM_SOURCE_DIR_BENCH="${CMAKE_SOURCE_DIR}")
   endforeach()
   if(LSM_BUILD_TESTS AND LSM_LONG_TESTS)

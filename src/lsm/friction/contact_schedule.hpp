@@ -39,7 +39,8 @@ struct ContactSchedule {
   bool built = false;
 };
 
-// At most this many tiles (of whole sum blocks): the threads a sweep can use.
+// About this many tiles (whole sum blocks; one more when the contacts are not a multiple of
+// theirs): about the threads a sweep can use.
 inline constexpr std::size_t max_tiles = 16;
 
 }  // namespace lsm

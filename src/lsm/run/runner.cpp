@@ -448,31 +448,20 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   std::error_code ec;
   if (!fs::is_directory(given.out_dir, ec))
     throw InputError(fmt::format("run folder '{}' not found", given.out_dir.string()));
-  // Ranks other than 0 go on in a scratch folder with a copy of what a resumed run reads back or
-  // appends to (the checkpoint and the files it lists; not the snapshots and figures, which are
-  // rank 0's alone), taken before rank 0 trims its files.
+  // Ranks other than 0 go on in a scratch folder with a copy of the run folder's files (what a
+  // resumed run reads back or appends to: the checkpoint, the CSVs an experiment reads its series
+  // from), not its folders (the snapshots, a side run's), taken before rank 0 trims its files.
   RunOptions o = given;
   std::optional<ScratchDir> scratch;
-  std::optional<Checkpoint> copied;
   if (o.mpi.rank != 0) {
     scratch.emplace(fmt::format("rank{}", o.mpi.rank));
-    const auto over = fs::copy_options::overwrite_existing;
-    const fs::path ck_from = given.out_dir / checkpoint_file_name;
-    if (!fs::exists(ck_from, ec)) (void)read_checkpoint(ck_from);  // its one-line error
-    fs::copy_file(ck_from, scratch->path() / checkpoint_file_name, over);
-    copied.emplace(read_checkpoint(scratch->path() / checkpoint_file_name));
-    std::vector<std::string> names = {"energy.csv", "contacts.csv"};
-    for (const auto& f : copied->progress.files) names.push_back(f.first);
-    for (const std::string& name : names) {
-      const fs::path from = given.out_dir / name, to = scratch->path() / name;
-      if (!fs::exists(from, ec)) continue;  // reported as missing by the check below
-      fs::create_directories(to.parent_path(), ec);
-      fs::copy_file(from, to, over);
-    }
+    for (const fs::directory_entry& e : fs::directory_iterator(given.out_dir))
+      if (e.is_regular_file())
+        fs::copy_file(e.path(), scratch->path() / e.path().filename(), fs::copy_options::overwrite_existing);
     o.out_dir = scratch->path();
   }
   if (o.mpi.barrier) o.mpi.barrier();
-  Checkpoint ck = copied ? std::move(*copied) : read_checkpoint(o.out_dir / checkpoint_file_name);
+  Checkpoint ck = read_checkpoint(o.out_dir / checkpoint_file_name);
   Config c = parse_scenario_string(ck.scenario_toml, {}, "checkpoint scenario");
   c.resolved_toml = ck.scenario_toml;
   const std::int64_t at = ck.sim->step_count();

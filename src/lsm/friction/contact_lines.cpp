@@ -1,6 +1,7 @@
 #include "lsm/friction/contact_lines.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -167,7 +168,7 @@ void ContactLines::make_groups(std::size_t particles, const Index* i, const Inde
   constexpr int most = 64;
   in_groups.assign(particles, 0);
   group_of.assign(count(), most);
-  std::vector<std::int32_t> size(most + 1, 0);
+  std::array<std::int32_t, most + 1> size{};
   for (std::size_t l = 0; l < count(); ++l) {
     std::uint64_t u = 0;
     for (std::int32_t q = start[l]; q < start[l + 1]; ++q) u |= in_groups[i[order[q]]] | in_groups[j[order[q]]];
@@ -181,7 +182,8 @@ void ContactLines::make_groups(std::size_t particles, const Index* i, const Inde
     group_of[l] = g;
     ++size[g];
   }
-  std::vector<std::int32_t> slot(most + 1, -1);
+  std::array<std::int32_t, most + 1> slot;
+  slot.fill(-1);
   group_start.assign(1, 0);
   parallel_groups = 0;
   for (int g = 0; g <= most; ++g) {

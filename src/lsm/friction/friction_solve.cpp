@@ -118,21 +118,28 @@ struct Solver {
     return s * us > 0 ? us / (us - line_end) : 0.0;
   }
 
-  // The force box of a contact given the others: [f0 - span, f0 + span].
-  void box(std::size_t k, double u_excl, double& f0, double& span, double& theta) const {
-    const ContactHot& h = hot[k];
+  // The force box of a contact given the others: [f0 - span, f0 + span] (d = mu_d N, us its
+  // u_start).
+  static void box_of(const ContactHot& h, double d, double us, double u_excl, double& f0,
+                     double& span, double& theta) {
     const int s = h.prior;
     if (s == 0) { theta = 0; f0 = 0; span = h.hold; return; }
-    theta = stop_fraction(s, dyn[k], ust[k], h.w, u_excl);
-    f0 = -theta * dyn[k] * s;            // dynamic friction until the stop instant
+    theta = stop_fraction(s, d, us, h.w, u_excl);
+    f0 = -theta * d * s;                 // dynamic friction until the stop instant
     span = (1.0 - theta) * h.hold;       // holding (or reversed slip) after it
+  }
+  void box(std::size_t k, double u_excl, double& f0, double& span, double& theta) const {
+    box_of(hot[k], dyn[k], ust[k], u_excl, f0, span, theta);
   }
 
   // The local rule: the force that brings the contact's end velocity to zero, clamped to its box.
-  double local_force(std::size_t k, double u_excl) const {
+  static double local_force_of(const ContactHot& h, double d, double us, double u_excl) {
     double f0, span, theta;
-    box(k, u_excl, f0, span, theta);
-    return std::clamp(-u_excl * hot[k].inv_w, f0 - span, f0 + span);
+    box_of(h, d, us, u_excl, f0, span, theta);
+    return std::clamp(-u_excl * h.inv_w, f0 - span, f0 + span);
+  }
+  double local_force(std::size_t k, double u_excl) const {
+    return local_force_of(hot[k], dyn[k], ust[k], u_excl);
   }
 
   // One contact's visit of a sweep: skipped after the pass's first sweep (full false) when its
@@ -158,15 +165,8 @@ struct Solver {
     if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
     const double fk = fc[k];
     double f;
-    if (h.prior == 0) {
-      f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
-    } else {  // local_force on the box of box()
-      const double u_excl = u - wk * fk;
-      const int s = h.prior;
-      const double theta = stop_fraction(s, dn[k], us[k], wk, u_excl);
-      const double f0 = -theta * dn[k] * s, span = (1.0 - theta) * h.hold;
-      f = std::clamp(-u_excl * h.inv_w, f0 - span, f0 + span);
-    }
+    if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
+    else f = local_force_of(h, dn[k], us[k], u - wk * fk);
     const double df = f - fk;
     double change = 0;
     if (df != 0) {

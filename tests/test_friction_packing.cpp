@@ -28,7 +28,7 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   Config c = dense_packing();
   Simulation sim = make_simulation(c);
   const double tol = c.friction_tolerance;
-  double worst_stuck = 0, worst_bound = 0;
+  double worst_stuck = 0, worst_bound = 0, worst_dynamic = 0;
   std::size_t most_contacts = 0;
   std::int64_t checked = 0;
   for (int n = 0; n < 1000; ++n) {
@@ -51,8 +51,11 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
         worst_stuck = std::max(worst_stuck, std::abs(u));
         ASSERT_LE(std::abs(f), fc.mu_s[k] * n_force * (1 + 1e-12));
       } else if (s == ContactState::slip || s == ContactState::start) {
-        // Slipping: dynamic friction exactly, opposing the slip.
-        ASSERT_NEAR(std::abs(f), fc.mu_d[k] * n_force, 1e-12 * (1 + n_force));
+        // Slipping: dynamic friction, opposing the slip, to the solve's tolerance in velocity
+        // units (a force off by df moves the contact's own velocity by W_kk df).
+        const double w_kk = fc.scratch_hot[k].w;
+        ASSERT_LE(std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk, tol);
+        worst_dynamic = std::max(worst_dynamic, std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk);
         worst_bound = std::max(worst_bound, std::max(0.0, u * (f > 0 ? 1 : -1)));
       }
     }
@@ -60,9 +63,9 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   const double contacts_per_particle =
       2.0 * static_cast<double>(most_contacts) / static_cast<double>(sim.model().particles.size());
   std::printf("[ figures ] dense packing: %.2f contacts per particle, largest |u_end| of held "
-              "contacts %.2e, largest slip along the friction force %.2e (tolerance %.0e); %ld "
-              "solves, %ld not converged, mean sweeps %.1f\n",
-              contacts_per_particle, worst_stuck, worst_bound, tol,
+              "contacts %.2e, largest slip along the friction force %.2e, largest W_kk |f - mu_d N| of "
+              "slipping ones %.2e (tolerance %.0e); %ld solves, %ld not converged, mean sweeps %.1f\n",
+              contacts_per_particle, worst_stuck, worst_bound, worst_dynamic, tol,
               static_cast<long>(sim.friction_totals().solves),
               static_cast<long>(sim.friction_totals().unconverged),
               static_cast<double>(sim.friction_totals().sweeps) / sim.friction_totals().solves);

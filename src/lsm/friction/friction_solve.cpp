@@ -83,6 +83,12 @@ inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, do
 // velocity change a visit would make) is at most that change (the local rule is 1-Lipschitz in u).
 constexpr double revisit_above = 0.5;
 
+// A pass's first sweep is followed by a line pass only when it changed some velocity by more than
+// this many tolerances (Solver::sweeps). bench_friction's sheared packing: quasi-static kicks
+// change by 1-10 tolerances in their first sweep, kicks from rest by far more; 10 to 10^6 here
+// give the same sweeps on both (1.74 a solve sheared, 56 from rest).
+constexpr double lines_after_first_above = 100.0;
+
 struct Solver {
   FrictionContacts& c;
   const double* mob;          // the caller's mobility (the same values as body[p].mob)
@@ -253,7 +259,10 @@ struct Solver {
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
-      if (p.line_solves) {
+      // A pass's first sweep that leaves only small changes is followed by a second sweep, not a
+      // line pass: in quasi-static shear that sweep (of the few contacts that moved) mostly
+      // finishes the solve, and the line pass, which visits every line, costs more than a sweep.
+      if (p.line_solves && (!full || change > lines_after_first_above * p.tolerance)) {
         const auto t0 = wall_seconds();
         line_pass(st);
         st.seconds_lines += since(t0);
@@ -913,16 +922,17 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const Index a = ci[k], b = cj[k];
     const double t_x = tx[k], t_y = ty[k];
     double f = force[k];
-    std::int8_t prior = pr[k];
-    double us = ust[k];
-    if (sx) {
-      us = sx[b] * t_x + sy[b] * t_y - ou[k];
+    std::int8_t prior;
+    if (sx) {  // (the given prior and u_start are not read then: the pass is bound by its bytes)
+      double us = sx[b] * t_x + sy[b] * t_y - ou[k];
       if (a != no_particle) us -= sx[a] * t_x + sy[a] * t_y;
       prior = memory[k];
       // A contact that has just closed slips in the direction it arrives with.
       if (prior == 0 && f == 0 && us != 0) prior = static_cast<std::int8_t>(us > 0 ? 1 : -1);
       ust[k] = us;
       pr[k] = prior;
+    } else {
+      prior = pr[k];
     }
     const double mu_s = ms[k], mu_d = md[k], n = nrm[k];
     rel |= mu_s > mu_d;
@@ -930,9 +940,10 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const double wmax = std::max(mu_s, mu_d) * n;
     f = wk > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
     force[k] = f;
-    hc[k] = ContactHot{a, b, t_x, t_y, mu_s * n, ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, prior};
+    const ContactHot made{a, b, t_x, t_y, mu_s * n, ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, prior};
+    hc[k] = made;
     dn[k] = mu_d * n;
-    if (!seam[k] && f != 0) kick_along_tangent(bd, hc[k], f);
+    if (!seam[k] && f != 0) kick_along_tangent(bd, made, f);
   }
   return rel;
 }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <stdexcept>
 #if defined(_OPENMP)
 #include <omp.h>
 #endif
@@ -91,7 +92,6 @@ constexpr double lines_after_first_above = 100.0;
 
 struct Solver {
   FrictionContacts& c;
-  const double* mob;          // the caller's mobility (the same values as body[p].mob)
   ContactHot* hot;            // the contacts' working copy (FrictionContacts::scratch_hot)
   BodyHot* body;              // the particles' velocities and mobility during the solve
   double* force;              // c.force
@@ -100,8 +100,8 @@ struct Solver {
   std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
   bool full_next = true;        // the next sweep visits every contact (a pass's first)
 
-  Solver(FrictionContacts& contacts, const double* mobility)
-      : c(contacts), mob(mobility), hot(contacts.scratch_hot.data()),
+  explicit Solver(FrictionContacts& contacts)
+      : c(contacts), hot(contacts.scratch_hot.data()),
         body(contacts.scratch_body.data()), force(contacts.force.data()),
         dyn(contacts.scratch_dyn.data()), ust(contacts.u_start.data()) {}
 
@@ -497,15 +497,15 @@ struct Solver {
     std::vector<std::vector<std::pair<int, double>>> members(static_cast<std::size_t>(np));
     for (std::size_t k = 0; k < n; ++k) {
       if (w(k) <= 0) continue;
-      if (mob[c.j[k]] > 0) members[c.j[k]].push_back({static_cast<int>(k), 1.0});
-      if (c.i[k] != no_particle && mob[c.i[k]] > 0) members[c.i[k]].push_back({static_cast<int>(k), -1.0});
+      if (body[c.j[k]].mob > 0) members[c.j[k]].push_back({static_cast<int>(k), 1.0});
+      if (c.i[k] != no_particle && body[c.i[k]].mob > 0) members[c.i[k]].push_back({static_cast<int>(k), -1.0});
     }
     std::vector<Eigen::Triplet<double>> trip;
     for (std::size_t k = 0; k < n; ++k) trip.emplace_back(static_cast<int>(k), static_cast<int>(k), 0.0);
     for (std::size_t q = 0; q < members.size(); ++q)
       for (const auto& [a, sa] : members[q])
         for (const auto& [b, sb] : members[q])
-          trip.emplace_back(a, b, sa * sb * mob[q] * (c.tx[a] * c.tx[b] + c.ty[a] * c.ty[b]));
+          trip.emplace_back(a, b, sa * sb * body[q].mob * (c.tx[a] * c.tx[b] + c.ty[a] * c.ty[b]));
     const auto size = static_cast<Eigen::Index>(n);
     wmat.resize(size, size);
     wmat.setFromTriplets(trip.begin(), trip.end());
@@ -958,6 +958,35 @@ inline void warm_start(const ContactHot* __restrict hc, const double* __restrict
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
                              double h, const FrictionParams& params, const double* start_vx,
                              const double* start_vy, std::size_t particles) {
+  const std::size_t n = c.size();
+  if (n == 0) return friction_solve_bodies(c, h, params, start_vx, start_vy, 0);
+  const auto t0 = wall_seconds();
+  std::size_t np = particles;
+  if (np == 0)
+    for (std::size_t k = 0; k < n; ++k)
+      np = std::max({np, static_cast<std::size_t>(c.i[k] + 1), static_cast<std::size_t>(c.j[k] + 1)});
+  c.scratch_body.resize(np);
+  BodyHot* __restrict body = c.scratch_body.data();
+  for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    for (std::size_t q = q0; q < q1; ++q) body[q] = {vx[q], vy[q], mobility[q], 0.0};
+  });
+  const double copy_in = since(t0);
+  FrictionStats st = friction_solve_bodies(c, h, params, start_vx, start_vy, np);
+  const auto t1 = wall_seconds();
+  for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    for (std::size_t q = q0; q < q1; ++q) {
+      vx[q] = body[q].vx;
+      vy[q] = body[q].vy;
+    }
+  });
+  st.seconds_start += copy_in;
+  st.seconds_classify += since(t1);
+  return st;
+}
+
+FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const FrictionParams& params,
+                                    const double* start_vx, const double* start_vy,
+                                    std::size_t particles) {
   FrictionStats st;
   const std::size_t n = c.size();
   c.state.resize(n);
@@ -965,20 +994,14 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
   c.heat.resize(n);
   c.u_end.resize(n);
   if (n == 0) return st;
+  if (c.scratch_body.size() < particles)
+    throw std::logic_error("friction_solve_bodies: fewer bodies than particles");
   auto t_part = wall_seconds();
-  std::size_t np = particles;
-  if (np == 0)
-    for (std::size_t k = 0; k < n; ++k)
-      np = std::max({np, static_cast<std::size_t>(c.i[k] + 1), static_cast<std::size_t>(c.j[k] + 1)});
+  const std::size_t np = particles;
   c.scratch_hot.resize(n);
   c.scratch_dyn.resize(n);
   c.scratch_seen.resize(n);
-  c.scratch_body.resize(np);
-  BodyHot* __restrict body_copy = c.scratch_body.data();
-  for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
-    for (std::size_t q = q0; q < q1; ++q) body_copy[q] = {vx[q], vy[q], mobility[q], 0.0};
-  });
-  Solver s(c, mobility);
+  Solver s(c);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {
     // Start velocity and prior (when asked), the working copy of each contact and its warm start
@@ -1064,15 +1087,6 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }
   }
-  const auto t_out = wall_seconds();
-  const BodyHot* bd = c.scratch_body.data();
-  for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
-    for (std::size_t q = q0; q < q1; ++q) {
-      vx[q] = bd[q].vx;
-      vy[q] = bd[q].vy;
-    }
-  });
-  st.seconds_classify += since(t_out);
   // The sweeps are what is left of the passes' time.
   st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;
   return st;

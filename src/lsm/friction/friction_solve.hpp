@@ -115,4 +115,12 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
                              const double* start_vx = nullptr, const double* start_vy = nullptr,
                              std::size_t particles = 0);
 
+// The same solve on velocities the caller has put in c.scratch_body (one BodyHot per particle:
+// the end-of-kick velocity without friction, the mobility, moved = 0; at least `particles` of
+// them), where it leaves the end velocities: a caller that makes the free velocities and reads the
+// end ones in loops of its own saves the two copies (Simulation's frictional kick).
+FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const FrictionParams& params,
+                                    const double* start_vx, const double* start_vy,
+                                    std::size_t particles);
+
 }  // namespace lsm

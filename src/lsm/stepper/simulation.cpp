@@ -372,7 +372,7 @@ double Simulation::kick_normal_load(NormalLoad& load, double h, double fn, bool 
 // kinetic energy it adds minus the work of the other forces on the same motion (trapezoid over
 // the kick, as for free particles). A normally loaded plate kicks its normal speed as one body;
 // friction on plate particles is booked by the friction kick.
-void Simulation::drive_plates(double h, bool first_half) {
+void Simulation::drive_plates(double h, bool first_half, BodyHot* into) {
   ParticleStore& p = model_.particles;
   double work = 0, loss = 0;
   const double t0 = time_, t1 = time_ + dt_;
@@ -393,8 +393,13 @@ void Simulation::drive_plates(double h, bool first_half) {
     if (g.load.on) loss += kick_normal_load(g.load, h, normal_force(g), first_half);
     const double vx = e[0] + g.load.speed * g.normal[0], vy = e[1] + g.load.speed * g.normal[1];
     for (Index i : g.members) {
-      p.vx[i] = vx;
-      p.vy[i] = vy;
+      if (into) {
+        into[i].vx = vx;
+        into[i].vy = vy;
+      } else {
+        p.vx[i] = vx;
+        p.vy[i] = vy;
+      }
     }
   }
   accounts_.work += work;
@@ -547,9 +552,12 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   sync_full_state();  // a no-op after the previous frictional kick: its state is whole everywhere
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
-  vx0_.assign(p.vx.begin(), p.vx.end());
-  vy0_.assign(p.vy.begin(), p.vy.end());
-  mobility_.resize(n);
+  // The solve works on its bodies (BodyHot: velocity and mobility), made here from the particles,
+  // whose velocities stay the kick's start velocities until the loss pass at the end copies the
+  // bodies' end velocities back: no copies of the velocities besides.
+  FrictionContacts& fc = contacts_;
+  fc.scratch_body.resize(n);
+  BodyHot* bd = fc.scratch_body.data();
   double* vx = p.vx.data();
   double* vy = p.vy.data();
   const double* fx = p.fx.data();
@@ -560,13 +568,15 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
   // differs (bitwise) from the previous particle's, as in damped_kick.
   const std::int16_t* group = p.motion_group.data();
-  double* mob = mobility_.data();
   over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t) {
     ViscousKick vk(h, 0.0, 1.0);
     std::uint64_t key_nu = 0, key_im = 0;
     bool have = false;
     for (std::size_t q = k0; q < k1; ++q) {
-      if (group[q] != free_motion) { mob[q] = 0; continue; }
+      if (group[q] != free_motion) {
+        bd[q] = {vx[q], vy[q], 0.0, 0.0};
+        continue;
+      }
       const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im[q]);
       if (!have || b_nu != key_nu || b_im != key_im) [[unlikely]] {
         vk = ViscousKick(h, nu[q], im[q]);
@@ -574,20 +584,16 @@ void Simulation::kick_with_friction(double h, bool first_half) {
         key_im = b_im;
         have = true;
       }
-      vx[q] = vk.a * vx[q] + vk.b * fx[q];
-      vy[q] = vk.a * vy[q] + vk.b * fy[q];
-      mob[q] = vk.b;
+      bd[q] = {vk.a * vx[q] + vk.b * fx[q], vk.a * vy[q] + vk.b * fy[q], vk.b, 0.0};
     }
   });
-  drive_plates(h, first_half);
+  drive_plates(h, first_half, bd);
   // Each contact starts from its memory (gathered when the contacts were built, or left by the
   // previous kick on the same contacts) and the kick's start velocities: the solve's first pass
   // sets u_start and prior from them.
-  FrictionContacts& fc = contacts_;
   const std::size_t nc = fc.size();
   const auto t_solve = std::chrono::steady_clock::now();
-  const FrictionStats st = friction_solve(contacts_, vx, vy, mobility_.data(), h, params_.friction,
-                                          vx0_.data(), vy0_.data(), n);
+  const FrictionStats st = friction_solve_bodies(contacts_, h, params_.friction, vx, vy, n);
   times_.friction += seconds_since(t_solve);
   friction_times_.start += st.seconds_start;
   friction_times_.sweeps += st.seconds_sweeps;
@@ -628,16 +634,16 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       if (w < 0) {
         pl.prior[slot] = fc.next_prior[c];
         pl.friction[slot] = f;
-        if (driven && mobility_[i] == 0 && p.motion_group[i] != free_motion)
-          bw -= h * (-fx_c * 0.5 * (vx0_[i] + vx[i]) - fy_c * 0.5 * (vy0_[i] + vy[i]));
+        if (driven && bd[i].mob == 0 && p.motion_group[i] != free_motion)  // (vx: the start)
+          bw -= h * (-fx_c * 0.5 * (vx[i] + bd[i].vx) - fy_c * 0.5 * (vy[i] + bd[i].vy));
       } else {
         walls[w].prior[slot] = fc.next_prior[c];
         walls[w].friction[slot] = f;
         const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
         bw -= h * (-fx_c * v[0] - fy_c * v[1]);
       }
-      if (driven && mobility_[j] == 0 && p.motion_group[j] != free_motion)
-        bw -= h * (fx_c * 0.5 * (vx0_[j] + vx[j]) + fy_c * 0.5 * (vy0_[j] + vy[j]));
+      if (driven && bd[j].mob == 0 && p.motion_group[j] != free_motion)
+        bw -= h * (fx_c * 0.5 * (vx[j] + bd[j].vx) + fy_c * 0.5 * (vy[j] + bd[j].vy));
     }
     partials_[2 * b] = bh;
     partials_[2 * b + 1] = bw;
@@ -662,20 +668,22 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     }
   }
   friction_times_.write_back += wall_seconds() - t_back;
-  // Viscous loss with the kick's actual mean velocity, as in the frictionless kick.
+  // Viscous loss with the kick's actual mean velocity, as in the frictionless kick; the end
+  // velocities go back to the particles here.
   double loss = 0, vmax2 = 0;
   const double sgn = first_half ? -1.0 : 1.0;
   const std::size_t blocks = block_count(n);
   block_sum_.assign(blocks, 0.0);
   block_max_.assign(blocks, 0.0);
-  const double* vx0 = vx0_.data();
-  const double* vy0 = vy0_.data();
   over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     double l = 0, vm = 0;
     for (std::size_t k = k0; k < k1; ++k) {
-      vm = std::max(vm, vx[k] * vx[k] + vy[k] * vy[k]);
+      const double ex = bd[k].vx, ey = bd[k].vy, sx = vx[k], sy = vy[k];
+      vx[k] = ex;
+      vy[k] = ey;
+      vm = std::max(vm, ex * ex + ey * ey);
       if (nu[k] == 0) continue;
-      const double mx = 0.5 * (vx0[k] + vx[k]), my = 0.5 * (vy0[k] + vy[k]);
+      const double mx = 0.5 * (sx + ex), my = 0.5 * (sy + ey);
       const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
       l += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
     }

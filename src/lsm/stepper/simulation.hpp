@@ -141,7 +141,9 @@ class Simulation {
       : neighbours_(params.skin), params_(params), dt_(params.dt) {}
   void kick(double h, bool first_half);
   void kick_with_friction(double h, bool first_half);
-  void drive_plates(double h, bool first_half);
+  // The plates' members take their imposed velocity, in the particles' store or (the frictional
+  // kick) in the solve's bodies, `into`.
+  void drive_plates(double h, bool first_half, BodyHot* into = nullptr);
   void book_wall_work(double h, bool first_half);
   static std::array<double, 2> imposed_part(const Plate& g, std::array<double, 2> v);
   double kick_normal_load(NormalLoad& load, double h, double fn, bool first_half);
@@ -187,7 +189,6 @@ class Simulation {
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<std::int32_t> touching_;       // build_contacts: touching pairs per block of its order
   std::vector<std::size_t> touching_start_;  // and the blocks' first contacts
-  std::vector<double> vx0_, vy0_, mobility_; // scratch of the friction kick
   std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)
   FrictionTotals friction_totals_;
   PhaseTimes times_;

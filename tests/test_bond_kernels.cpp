@@ -68,8 +68,8 @@ TEST(BondKernels, EveryKernelGivesTheScalarBitsOnAStretchedBreakingLattice) {
 // inside and between (two stiffness classes), shaken until bonds break: the kernels' paths that
 // read r0 and k per bond.
 TEST(BondKernels, EveryKernelGivesTheScalarBitsWithPerBondRestLengthsAndStiffnesses) {
-  Config c;
-  c.packing = PackingConfig{};
+  Config c{};  // (value-initialised: else GCC 12 warns, falsely, of the packing's strings)
+  c.packing.emplace();
   c.packing->region = {0, 0, 24, 24};
   c.grains = GrainConfig{};
   c.grains->median = 8.0;

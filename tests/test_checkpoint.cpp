@@ -206,6 +206,17 @@ TEST_F(CheckpointCli, ResumeGivesTheOutputsOfAnUninterruptedRun) {
   EXPECT_NE(figures(dir() / "full" / "summary.json").find("\"steps\" : 4000"), std::string::npos);
   EXPECT_EQ(read_text(dir() / "part" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
   EXPECT_EQ(read_text(dir() / "part" / "contacts.csv"), read_text(dir() / "full" / "contacts.csv"));
+  // The resumed run's speed is of the 2,000 steps it made, in its own wall time.
+  const std::string summary = read_text(dir() / "part" / "summary.json");
+  auto number = [&](const std::string& key) {
+    std::smatch m;
+    EXPECT_TRUE(std::regex_search(summary, m, std::regex("\"" + key + "\" : ([-+0-9.eE]+)"))) << key;
+    return m.size() > 1 ? std::stod(m[1]) : 0.0;
+  };
+  const double wall = number("wall_seconds");
+  ASSERT_GT(wall, 0.0);
+  EXPECT_NEAR(number("particle_steps_per_second"), number("particles") * 2000.0 / wall,
+              1e-6 * number("particles") * 2000.0 / wall);
 }
 
 TEST_F(CheckpointCli, DamagedCheckpointsAreRefusedWithOneLine) {

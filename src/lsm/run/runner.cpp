@@ -55,8 +55,11 @@ Simulation make_simulation(const Config& c, Experiment* experiment) {
 
 namespace {
 
+// wall: this invocation's loop, which made steps_here of the run's steps (all but a resumed
+// run's first ones).
 std::string summary_json(const Config& c, const Simulation& sim, const EnergyBalance& bal,
-                         double wall, int threads, int ranks, Experiment& experiment, GrainsCsv& grains) {
+                         double wall, std::int64_t steps_here, int threads, int ranks, Experiment& experiment,
+                         GrainsCsv& grains) {
   toml::table t;
   t.insert("experiment", c.experiment);
   t.insert("particles", static_cast<std::int64_t>(sim.model().particles.n_owned));
@@ -67,7 +70,8 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("simulated_time", ts * sim.time());
   t.insert("wall_seconds", wall);
   t.insert("particle_steps_per_second",
-           wall > 0 ? static_cast<double>(sim.model().particles.n_owned) * sim.step_count() / wall : 0.0);
+           wall > 0 ? static_cast<double>(sim.model().particles.n_owned) * static_cast<double>(steps_here) / wall
+                    : 0.0);
   t.insert("energy_balance_error_max", bal.max_corrected());
   t.insert("energy_balance_error_final", bal.last().corrected);
   t.insert("energy_balance_error_raw_max", bal.max_raw());
@@ -226,6 +230,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
                         std::max(c.bond_k, c.contact_k) * spacing * spacing);
   if (resumed) balance = resumed->progress.balance;
   const auto start = clock::now();
+  const std::int64_t steps_before = sim.step_count();  // a resumed run's, at its checkpoint
   auto last_progress = start;
   ContactsCsv contacts_csv(o.out_dir / "contacts.csv", resumed != nullptr);
   PlatesCsv plates_csv(o.out_dir / "plates.csv", sim.model(), resumed != nullptr);
@@ -421,7 +426,8 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   grains_csv.flush();
   experiment->flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
-  const std::string summary = summary_json(c, sim, balance, wall, o.threads, o.mpi.ranks, *experiment, grains_csv);
+  const std::string summary = summary_json(c, sim, balance, wall, sim.step_count() - steps_before, o.threads,
+                                           o.mpi.ranks, *experiment, grains_csv);
   write_file_atomic(o.out_dir / "summary.json", summary);
   if (o.summary) *o.summary = summary;
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),

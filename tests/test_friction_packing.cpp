@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "lsm/model/build.hpp"
+#include "lsm/physics/interactions.hpp"
 #include "support.hpp"
 
 namespace lsm {
@@ -53,7 +54,10 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
       } else if (s == ContactState::slip || s == ContactState::start) {
         // Slipping: dynamic friction, opposing the slip, to the solve's tolerance in velocity
         // units (a force off by df moves the contact's own velocity by W_kk df).
-        const double w_kk = fc.scratch_hot[k].w;
+        // W_kk from the particles (the kick's velocity change per unit force), not from the solve.
+        const double h = 0.5 * sim.dt();
+        const double w_kk = ViscousKick(h, p.damping[j], p.inv_mass[j]).b +
+                            ViscousKick(h, p.damping[i], p.inv_mass[i]).b;
         ASSERT_LE(std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk, tol);
         worst_dynamic = std::max(worst_dynamic, std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk);
         worst_bound = std::max(worst_bound, std::max(0.0, u * (f > 0 ? 1 : -1)));

@@ -84,14 +84,11 @@ inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, do
 // velocity change a visit would make) is at most that change (the local rule is 1-Lipschitz in u).
 constexpr double revisit_above = 0.5;
 
-// A sweep is followed by a line pass only when it changed some velocity by more than this many
-// tolerances (Solver::sweeps); smaller changes are left to the next sweeps (of the few contacts
-// that moved, a fifth of a full sweep's cost) and, after a batch, the exact solve. bench_friction's
-// sheared packing: quasi-static kicks change by 1-10 tolerances in their first sweep and finish
-// in the second (1.75 sweeps a solve, no line pass: 16.1 -> 14.7 ms a step against a line pass
-// after every sweep but the first, whose later ones had no marked lines: Solver::sweeps); from
-// rest, 460 -> 360 ms a step (84 sweeps a solve instead of 56, as many unconverged).
-constexpr double lines_above = 100.0;
+// A pass's first sweep is followed by a line pass only when it changed some velocity by more than
+// this many tolerances (Solver::sweeps). bench_friction's sheared packing: quasi-static kicks
+// change by 1-10 tolerances in their first sweep, kicks from rest by far more; 10 to 10^6 here
+// give the same sweeps on both (1.74 a solve sheared, 56 from rest).
+constexpr double lines_after_first_above = 100.0;
 
 struct Solver {
   FrictionContacts& c;
@@ -239,18 +236,20 @@ struct Solver {
     const Index* cj = c.j.data();
     double* seen = c.scratch_seen.data();
     const double revisit = revisit_above * p.tolerance;
+    // Lines whose contacts moved get the next line pass but the first (a slow mode moves by little
+    // per sweep, so any change counts; lines already at rest are skipped). The sweeps mark them
+    // from the batch after the one of the solve's first line pass on: a solve's later line passes
+    // in that batch are skipped (marked lines there cost more sweeps than they save:
+    // bench_friction sheared 16.1 -> 17.5 ms a step, bench_suite's packing 16.1 -> 26 ms).
+    const bool mark = p.line_solves && line_turn > 0;
+    const std::int32_t* line_of = mark ? c.lines.line_of.data() : nullptr;
+    std::uint8_t* dirty = mark ? c.scratch_dirty.data() : nullptr;
     const ContactSchedule& S = c.schedule;
     const std::size_t tiles = S.tiles();
     const double* dn = dyn;
     const double* us = ust;
     [[maybe_unused]] const int nt = threads();
     for (int it = 0; it < count; ++it) {
-      // Lines whose contacts moved get the next line pass but the first (a slow mode moves by
-      // little per sweep, so any change counts; lines already at rest are skipped). Decided at
-      // each sweep: the solve's first line pass may have come after the last.
-      const bool mark = p.line_solves && line_turn > 0;
-      const std::int32_t* line_of = mark ? c.lines.line_of.data() : nullptr;
-      std::uint8_t* dirty = mark ? c.scratch_dirty.data() : nullptr;
       double change = 0;
       const bool full = full_next;
       full_next = false;
@@ -263,10 +262,17 @@ struct Solver {
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
-      if (p.line_solves && change > lines_above * p.tolerance) {  // (lines_above)
-        const auto t0 = wall_seconds();
-        line_pass(st);
-        st.seconds_lines += since(t0);
+      // A pass's first sweep that leaves only small changes is followed by a second sweep, not a
+      // line pass: in quasi-static shear that sweep (of the few contacts that moved) mostly
+      // finishes the solve, and the line pass, which visits every line, costs more than a sweep.
+      if (p.line_solves && (!full || change > lines_after_first_above * p.tolerance)) {
+        if (line_turn > 0 && !mark) {
+          ++line_turn;  // no line is marked in this batch (above); the turn moves on all the same
+        } else {
+          const auto t0 = wall_seconds();
+          line_pass(st);
+          st.seconds_lines += since(t0);
+        }
       }
     }
     return false;

@@ -290,6 +290,30 @@ TEST_F(CheckpointCli, SigtermWritesACheckpointAndResumeFinishesTheRun) {
   EXPECT_EQ(read_text(dir() / "long" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
 }
 
+// An experiment's own series (the elastic one's series.csv) is on disk at each checkpoint, and a
+// run killed after one resumes to the uninterrupted run's file: the rows of the killed run's
+// buffer up to the checkpoint are there, its rows after it are gone.
+TEST_F(CheckpointCli, SigkilledElasticRunResumesToTheSameSeries) {
+  {
+    std::ifstream in(fs::path(LSM_SOURCE_DIR) / "examples" / "elastic.toml");
+    std::ofstream(dir() / "s.toml") << in.rdbuf();
+  }
+  const std::vector<std::string> every = {"--set", "output.checkpoint_interval=1000"};
+  ASSERT_EQ(lsm("run s.toml --out full --set output.checkpoint_interval=1000").code, 0);
+  const pid_t pid = start("killed", every);
+  const fs::path ck = dir() / "killed" / checkpoint_file_name;
+  for (int k = 0; k < 20000 && !fs::exists(ck); ++k) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  ::kill(pid, SIGKILL);
+  bool signalled = false;
+  wait_for(pid, &signalled);
+  ASSERT_TRUE(signalled) << "the run ended before it could be killed";
+  ASSERT_TRUE(fs::exists(ck));
+  const Result r = lsm("resume killed");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(read_text(dir() / "killed" / "series.csv"), read_text(dir() / "full" / "series.csv"));
+  EXPECT_EQ(read_text(dir() / "killed" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
+}
+
 TEST_F(CheckpointCli, SigkillLosesOnlyTheStepsAfterTheLastCheckpoint) {
   std::vector<std::string> args = long_run;
   args.insert(args.end(), {"--set", "output.checkpoint_interval=5000"});

@@ -139,6 +139,13 @@ class ElasticExperiment : public Experiment {
     csv_->row({static_cast<double>(sim.step_count()), sim.time(), axial_.back(), lateral_.back(), stress});
   }
 
+  // At a checkpoint its rows so far are on disk, and the checkpoint records the file's size, so
+  // that a run killed later resumes from exactly those rows.
+  void flush() override {
+    if (csv_) csv_->flush();
+  }
+  std::vector<std::string> files() const override { return {"series.csv"}; }
+
   void finish(const Simulation& sim, toml::table& summary) override {
     csv_.reset();
     std::vector<double> a, l, s;

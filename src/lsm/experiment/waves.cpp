@@ -127,6 +127,13 @@ class WavesExperiment : public Experiment {
   void after_step(const Simulation& sim) override { record(sim); }
   bool reads_every_step() const override { return true; }
 
+  // At a checkpoint its rows so far are on disk, and the checkpoint records the file's size, so
+  // that a run killed later resumes from exactly those rows.
+  void flush() override {
+    if (csv_) csv_->flush();
+  }
+  std::vector<std::string> files() const override { return {"seismograms.csv"}; }
+
   void finish(const Simulation&, toml::table& summary) override {
     csv_.reset();  // flushed before the summary says the run is complete
     std::vector<double> tp, ts;

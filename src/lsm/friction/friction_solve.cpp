@@ -89,6 +89,11 @@ constexpr double revisit_above = 0.5;
 // change by 1-10 tolerances in their first sweep, kicks from rest by far more; 10 to 10^6 here
 // give the same sweeps on both (1.74 a solve sheared, 56 from rest).
 constexpr double lines_after_first_above = 100.0;
+// After a later sweep, a line pass only above this many tolerances (the sweeps finish smaller
+// changes). bench_friction 256 x 256 sheared from a kept state 16.9 -> 14.5 ms a step;
+// bench_suite's packing, 20 steps after rest, 17.2 -> 14.3 ms (2.49 sweeps a solve); from rest
+// 460 -> 401 ms (69 sweeps a solve instead of 56, as many unconverged). 3 gave 14.5, 14.9, 425.
+constexpr double lines_after_later_above = 10.0;
 
 struct Solver {
   FrictionContacts& c;
@@ -265,7 +270,7 @@ struct Solver {
       // A pass's first sweep that leaves only small changes is followed by a second sweep, not a
       // line pass: in quasi-static shear that sweep (of the few contacts that moved) mostly
       // finishes the solve, and the line pass, which visits every line, costs more than a sweep.
-      if (p.line_solves && (!full || change > lines_after_first_above * p.tolerance)) {
+      if (p.line_solves && change > (full ? lines_after_first_above : lines_after_later_above) * p.tolerance) {
         if (line_turn > 0 && !mark) {
           ++line_turn;  // no line is marked in this batch (above); the turn moves on all the same
         } else {

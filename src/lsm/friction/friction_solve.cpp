@@ -267,9 +267,8 @@ struct Solver {
       ++st.sweeps;
       st.residual = change;
       if (change <= p.tolerance) return true;
-      // A pass's first sweep that leaves only small changes is followed by a second sweep, not a
-      // line pass: in quasi-static shear that sweep (of the few contacts that moved) mostly
-      // finishes the solve, and the line pass, which visits every line, costs more than a sweep.
+      // Small changes are left to the next sweep (of the few contacts that moved), not to a line
+      // pass, which visits every line: lines_after_first_above, lines_after_later_above.
       if (p.line_solves && change > (full ? lines_after_first_above : lines_after_later_above) * p.tolerance) {
         if (line_turn > 0 && !mark) {
           ++line_turn;  // no line is marked in this batch (above); the turn moves on all the same
@@ -935,7 +934,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const double t_x = tx[k], t_y = ty[k];
     double f = force[k];
     std::int8_t prior;
-    if (sx) {  // (the given prior and u_start are not read then: the pass is bound by its bytes)
+    if (sx) {  // (the given prior and u_start are read only when not set here)
       double us = sx[b] * t_x + sy[b] * t_y - ou[k];
       if (a != no_particle) us -= sx[a] * t_x + sy[a] * t_y;
       prior = memory[k];

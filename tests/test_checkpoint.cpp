@@ -298,9 +298,8 @@ TEST_F(CheckpointCli, SigkilledElasticRunResumesToTheSameSeries) {
     std::ifstream in(fs::path(LSM_SOURCE_DIR) / "examples" / "elastic.toml");
     std::ofstream(dir() / "s.toml") << in.rdbuf();
   }
-  const std::vector<std::string> every = {"--set", "output.checkpoint_interval=1000"};
   ASSERT_EQ(lsm("run s.toml --out full --set output.checkpoint_interval=1000").code, 0);
-  const pid_t pid = start("killed", every);
+  const pid_t pid = start("killed", {"--set", "output.checkpoint_interval=1000"});
   const fs::path ck = dir() / "killed" / checkpoint_file_name;
   for (int k = 0; k < 20000 && !fs::exists(ck); ++k) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   ::kill(pid, SIGKILL);

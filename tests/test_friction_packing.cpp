@@ -58,8 +58,9 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
         const double h = 0.5 * sim.dt();
         const double w_kk = ViscousKick(h, p.damping[j], p.inv_mass[j]).b +
                             ViscousKick(h, p.damping[i], p.inv_mass[i]).b;
-        ASSERT_LE(std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk, tol);
-        worst_dynamic = std::max(worst_dynamic, std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk);
+        const double off = std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk;
+        ASSERT_LE(off, tol);
+        worst_dynamic = std::max(worst_dynamic, off);
         worst_bound = std::max(worst_bound, std::max(0.0, u * (f > 0 ? 1 : -1)));
       }
     }

@@ -790,40 +790,14 @@ struct Solver {
     return worst <= p.tolerance;
   }
 
-  // Holding contacts pushed to mu_s N give way: from now on they slip with mu_d N (start, bounce).
-  bool release_at_static_limit() {
-    // Each contact alone (its bound is read by no other contact here), on the threads.
-    bool changed = false;
-    const std::size_t n = c.size();
-    [[maybe_unused]] const int nt = threads();
-    auto release = [&](std::size_t k) {
-      if (c.mu_s[k] <= c.mu_d[k]) return false;
-      const double wk = w(k);
-      if (wk <= 0) return false;
-      const double stat = c.mu_s[k] * c.normal[k];
-      if (hot[k].hold != stat || stat <= 0) return false;
-      // Judged on the holding force it would need, not on its clamped force: near theta = 1 the
-      // box is narrow and its edge moves by round-off between sweeps.
-      double f0, span, theta;
-      const double u_excl = rel_u(k) - wk * force[k];
-      box(k, u_excl, f0, span, theta);
-      if (!(span > 0 && std::abs(-u_excl * hot[k].inv_w - f0) >= at_bound * span)) return false;
-      hot[k].hold = dyn[k];
-      return true;
-    };
-    if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
-#pragma omp parallel for schedule(static, sum_block) num_threads(nt) reduction(|| : changed)
-      for (std::size_t k = 0; k < n; ++k) changed = release(k) || changed;
-    } else {
-      for (std::size_t k = 0; k < n; ++k) changed = release(k) || changed;
-    }
-    return changed;
-  }
-
   // The end states and heat; returns the largest local-rule residual (the velocity change a
   // sweep would still make at any contact), which certifies the solve: a sweep's changes bound
   // its contacts' residuals only before the later contacts of the same sweep move them.
-  double classify(double h, FrictionStats& st) {
+  // With `release`, holding contacts pushed to mu_s N give way in the same pass (from now on they
+  // slip with mu_d N: start, bounce), and `released` tells whether any did: the solve then goes
+  // on, and these states are overwritten by the next classification. A separate pass for the
+  // releases cost as much as this one.
+  double classify(double h, FrictionStats& st, bool release, bool& released) {
     // Local pointers, the outputs restrict: a store of an int8 may alias anything, and the
     // compiler would reload every array after each one. The arithmetic is that of rel_u,
     // local_force and stop_fraction.
@@ -831,9 +805,11 @@ struct Solver {
     // Each contact alone, on the threads (counts are integers and worst a maximum: no order).
     std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
     double worst = 0;
+    bool gave = false;
     [[maybe_unused]] const int nt = threads();
-    auto range = [this, h](std::size_t k0, std::size_t k1, double& worst, std::int64_t* counts) {
-      const ContactHot* __restrict hc = hot;
+    auto range = [this, h, release](std::size_t k0, std::size_t k1, double& worst, std::int64_t* counts,
+                                    bool& gave) {
+      ContactHot* __restrict hc = hot;
       const BodyHot* __restrict bd = body;
       double* __restrict fc = force;
       const double* __restrict dn = dyn;
@@ -843,7 +819,7 @@ struct Solver {
       ContactState* __restrict state_out = c.state.data();
       std::int8_t* __restrict next_out = c.next_prior.data();
       for (std::size_t k = k0; k < k1; ++k) {
-        const ContactHot& hk = hc[k];
+        ContactHot& hk = hc[k];
         const Index a = hk.a;
         const BodyHot& B = bd[hk.b];
         const double wk = hk.w;
@@ -901,17 +877,31 @@ struct Solver {
         heat_out[k] = heat;
         next_out[k] = next;
         ++counts[static_cast<int>(state)];
+        // Still on its static bound (hold = mu_s N > mu_d N, so mu_s > mu_d and N > 0): it gives
+        // way when the holding force it would need is outside its box. Judged on that force, not
+        // on its clamped one: near theta = 1 the box is narrow and its edge moves by round-off.
+        if (release && wk > 0 && H > dyn) {
+          double f0, span, theta;
+          const double u_excl = u - wk * f;
+          box_of(hk, dyn, us0[k], u_excl, f0, span, theta);
+          if (span > 0 && std::abs(-u_excl * hk.inv_w - f0) >= at_bound * span) {
+            hk.hold = dyn;
+            gave = true;
+          }
+        }
       }
     };
     if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
       const std::size_t blocks = block_count(n);
 #pragma omp parallel for schedule(static, 1) num_threads(nt) reduction(max : worst) \
-    reduction(+ : counts[:contact_state_count])
-      for (std::size_t b = 0; b < blocks; ++b) range(b * sum_block, std::min(n, (b + 1) * sum_block), worst, counts);
+    reduction(+ : counts[:contact_state_count]) reduction(|| : gave)
+      for (std::size_t b = 0; b < blocks; ++b)
+        range(b * sum_block, std::min(n, (b + 1) * sum_block), worst, counts, gave);
     } else {
-      range(0, n, worst, counts);
+      range(0, n, worst, counts, gave);
     }
     for (int q = 0; q < contact_state_count; ++q) st.counts[q] = counts[q];
+    released = gave;
     return worst;
   }
 };
@@ -1068,6 +1058,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
   for (int round = 0;; ++round) {
+  double worst = 0;
   for (;;) {
     ++st.passes;
     s.full_next = true;
@@ -1081,19 +1072,26 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       done += count;
       if (!ok && params.polish_max > 0) {
         const auto t0 = wall_seconds();
-        double worst = 0;
-        ok = s.polish(params, worst);
-        if (ok) st.residual = worst;
+        double left = 0;
+        ok = s.polish(params, left);
+        if (ok) st.residual = left;
         st.seconds_polish += since(t0);
       }
     }
     if (!ok) st.converged = false;
-    if (!may_release || !s.release_at_static_limit()) break;
-    if (st.passes > 64) { st.converged = false; break; }
-  }
-    const auto t_classify = wall_seconds();
-    const double worst = s.classify(h, st);
+    auto t_classify = wall_seconds();
+    bool released = false;
+    worst = s.classify(h, st, may_release, released);
     st.seconds_classify += since(t_classify);
+    if (!released) break;
+    if (st.passes > 64) {  // the states of the holds just lowered, unsolved
+      st.converged = false;
+      t_classify = wall_seconds();
+      worst = s.classify(h, st, false, released);
+      st.seconds_classify += since(t_classify);
+      break;
+    }
+  }
     if (!st.converged) break;
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }

@@ -281,7 +281,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   const lsm::FrictionTimes& fs = sim.friction_times();
   r.ftimes = {fs.build - fs0.build, fs.start - fs0.start, fs.sweeps - fs0.sweeps, fs.lines - fs0.lines,
               fs.polish - fs0.polish, fs.classify - fs0.classify, fs.write_back - fs0.write_back,
-              fs.line_build - fs0.line_build};
+              fs.line_build - fs0.line_build, fs.carried - fs0.carried};
   const lsm::FrictionTotals& ft = sim.friction_totals();
   r.solves = ft.solves - ft0.solves;
   r.sweeps = ft.sweeps - ft0.sweeps;
@@ -326,9 +326,10 @@ void report(const char* label, const RunResult& r) {
     const double kicks = static_cast<double>(r.counts[0] + r.counts[1] + r.counts[2] + r.counts[3] +
                                              r.counts[4]);
     std::printf("  friction solves      %lld: %.2f sweeps per solve (max %d over the run), "
-                "%lld unconverged; %zu contacts in the last solve\n",
+                "%lld unconverged, %lld from the last one's warm start; %zu contacts in the last solve\n",
                 static_cast<long long>(r.solves), static_cast<double>(r.sweeps) / r.solves,
-                r.sweeps_max, static_cast<long long>(r.unconverged), r.solver_contacts);
+                r.sweeps_max, static_cast<long long>(r.unconverged),
+                static_cast<long long>(r.ftimes.carried), r.solver_contacts);
     const double ms = 1e3 / static_cast<double>(r.steps), sw = static_cast<double>(r.sweeps);
     const lsm::FrictionTimes& f = r.ftimes;
     std::printf("  friction ms/step     contact build %.2f, first pass %.2f, sweeps %.2f (%.2f per "

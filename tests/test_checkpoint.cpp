@@ -22,6 +22,7 @@
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
 #include "process_support.hpp"
+#include "support.hpp"
 
 namespace {
 
@@ -127,6 +128,39 @@ TEST(Checkpoint, RestoredSimulationContinuesBitForBit) {
   const EnergySample ea = whole.energy(), eb = resumed.energy();
   EXPECT_EQ(ea.kinetic, eb.kinetic);
   EXPECT_EQ(ea.elastic, eb.elastic);
+}
+
+// A dense frictional packing (more contacts than particles): the kick starting a step starts
+// from the warm start the last kick carried (FrictionCarry), which the checkpoint holds, so the
+// resumed run's first kick takes it too and the run goes on bit for bit.
+TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
+  Config c = test::periodic_lattice(16, 16);
+  c.lattice_bonds = false;
+  c.cell_strain = {-0.01, -0.01, 0};
+  c.initial_velocity_rms = 0.005;
+  c.mu_s = 0.5;
+  c.mu_d = 0.4;
+  c.dt = 0.1;
+  Simulation whole = make_simulation(c);
+  run_steps(whole, 40);
+  EXPECT_EQ(whole.friction_times().carried, 40 - 1);  // every step's first kick but the run's
+  Simulation first = make_simulation(c);
+  run_steps(first, 20);
+  const RunProgress progress;
+  Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, first, progress), "memory");
+  Simulation resumed = std::move(*ck.sim);
+  run_steps(resumed, 21);
+  EXPECT_EQ(resumed.friction_times().carried, 1);
+  run_steps(resumed, 40);
+  const auto& a = whole.model().particles;
+  const auto& b = resumed.model().particles;
+  expect_same(a.x, b.x, "x");
+  expect_same(a.vx, b.vx, "vx");
+  expect_same(a.vy, b.vy, "vy");
+  expect_same(a.heat, b.heat, "heat");
+  EXPECT_EQ(whole.accounts().heat, resumed.accounts().heat);
+  EXPECT_GT(whole.accounts().heat, 0.0);
+  EXPECT_EQ(whole.friction_totals().sweeps, resumed.friction_totals().sweeps);
 }
 
 // ---- through the command line ----

@@ -83,6 +83,74 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   EXPECT_EQ(checked, 1000);
 }
 
+// The kick that starts a step solves on the contacts of the one that ended the last (same
+// positions): it may start from that solve's forces with their velocity applied per particle
+// (FrictionCarry) instead of contact by contact. Here the two kicks of a step boundary are
+// replayed by hand on the dense packing's contacts: the carried start must give the solve of the
+// full first pass (end velocities, states, heat), to the solve's tolerance, and not be taken
+// when a particle's mobility changed.
+TEST(FrictionPacking, CarriedWarmStartSolvesAsTheFullFirstPass) {
+  Config c = dense_packing();
+  Simulation sim = make_simulation(c);
+  for (int n = 0; n < 3; ++n) sim.step();  // (still moving: held within a few tens of steps)
+  const auto& p = sim.model().particles;
+  const std::size_t np = p.size();
+  const double h = 0.5 * sim.dt();
+  FrictionParams fp;
+  fp.tolerance = 1e-13;
+  // Free end-of-kick velocities (forces and viscosity) from start velocities sx, sy.
+  auto bodies = [&](FrictionContacts& fc, const std::vector<double>& sx, const std::vector<double>& sy) {
+    fc.scratch_body.resize(np);
+    for (std::size_t q = 0; q < np; ++q) {
+      const ViscousKick vk(h, p.damping[q], p.inv_mass[q]);
+      fc.scratch_body[q] = {vk.a * sx[q] + vk.b * p.fx[q], vk.a * sy[q] + vk.b * p.fy[q], vk.b, 0.0};
+    }
+  };
+  FrictionContacts ending = sim.contacts();  // the contacts of the step's last kick
+  ASSERT_GT(ending.size(), 2 * np);
+  bodies(ending, p.vx, p.vy);
+  const FrictionStats b = friction_solve_bodies(ending, h, fp, p.vx.data(), p.vy.data(), np, {true, false});
+  ASSERT_TRUE(b.converged);
+  EXPECT_FALSE(b.carried);
+  std::vector<double> ex(np), ey(np);
+  for (std::size_t q = 0; q < np; ++q) {
+    ex[q] = ending.scratch_body[q].vx;
+    ey[q] = ending.scratch_body[q].vy;
+  }
+  // The next kick, from the end velocities, carried and in full.
+  FrictionContacts carried = ending, full = ending;
+  full.drop_lines();  // (no carry: the full first pass)
+  bodies(carried, ex, ey);
+  bodies(full, ex, ey);
+  const FrictionStats a = friction_solve_bodies(carried, h, fp, ex.data(), ey.data(), np, {false, true});
+  const FrictionStats f = friction_solve_bodies(full, h, fp, ex.data(), ey.data(), np, {false, true});
+  ASSERT_TRUE(a.converged && f.converged);
+  EXPECT_TRUE(a.carried);
+  EXPECT_FALSE(f.carried);
+  double worst = 0, scale = 0, heat_a = 0, heat_f = 0;
+  for (std::size_t q = 0; q < np; ++q) {
+    worst = std::max({worst, std::abs(carried.scratch_body[q].vx - full.scratch_body[q].vx),
+                      std::abs(carried.scratch_body[q].vy - full.scratch_body[q].vy)});
+    scale = std::max({scale, std::abs(full.scratch_body[q].vx), std::abs(full.scratch_body[q].vy)});
+  }
+  for (std::size_t k = 0; k < full.size(); ++k) {
+    heat_a += carried.heat[k];
+    heat_f += full.heat[k];
+  }
+  std::printf("[ figures ] carried warm start: largest end-velocity difference %.2e (speeds up to %.2e), "
+              "%d and %d sweeps, heat %.6e and %.6e\n", worst, scale, a.sweeps, f.sweeps, heat_a, heat_f);
+  EXPECT_GT(scale, 1e-4);
+  EXPECT_LE(worst, 20 * fp.tolerance);
+  for (int s = 0; s < contact_state_count; ++s) EXPECT_EQ(a.counts[s], f.counts[s]) << contact_state_names[s];
+  EXPECT_NEAR(heat_a, heat_f, 1e-9 * heat_f);
+  EXPECT_GT(heat_f, 0.0);
+  // A particle whose mobility changed (another step, viscosity) leaves the carry unused.
+  FrictionContacts changed = ending;
+  bodies(changed, ex, ey);
+  changed.scratch_body[np / 2].mob *= 1.5;
+  EXPECT_FALSE(friction_solve_bodies(changed, h, fp, ex.data(), ey.data(), np, {false, true}).carried);
+}
+
 // Two bonded blocks whose shared interface is a rough line: lattice bonds that cross it are cut.
 // Sheared between frictional walls squeezed onto it, the bottom wall moving along x.
 TEST(FrictionPacking, RoughFaultShearedWithBreakingAndFrictionKeepsTheBudget) {

@@ -18,13 +18,13 @@ namespace lsm {
 void FrictionContacts::clear() {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->clear();
   i.clear(); j.clear(); prior.clear(); next_prior.clear(); state.clear();
-  lines_built = schedule_built = false;
+  drop_lines();
 }
 
 void FrictionContacts::resize(std::size_t n) {
   for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->resize(n);
   i.resize(n); j.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
-  lines_built = schedule_built = false;
+  drop_lines();
 }
 
 void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n, double ms,
@@ -32,7 +32,7 @@ void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n,
   i.push_back(pi); j.push_back(pj); tx.push_back(t_x); ty.push_back(t_y); normal.push_back(n);
   mu_s.push_back(ms); mu_d.push_back(md); other_u.push_back(ou); prior.push_back(pr);
   u_start.push_back(us); force.push_back(warm);
-  lines_built = schedule_built = false;
+  drop_lines();
 }
 
 namespace {
@@ -818,6 +818,7 @@ struct Solver {
       double* __restrict heat_out = c.heat.data();
       ContactState* __restrict state_out = c.state.data();
       std::int8_t* __restrict next_out = c.next_prior.data();
+      std::uint8_t* __restrict mark = c.scratch_mark.data();
       for (std::size_t k = k0; k < k1; ++k) {
         ContactHot& hk = hc[k];
         const Index a = hk.a;
@@ -832,6 +833,7 @@ struct Solver {
         double heat = 0;
         std::int8_t next;
         if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
+          mark[k] = 1;  // (its warm start is 0)
           const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
           fc[k] = fd;
           state = u == 0 ? ContactState::stick : ContactState::slip;
@@ -886,6 +888,7 @@ struct Solver {
           box_of(hk, dyn, us0[k], u_excl, f0, span, theta);
           if (span > 0 && std::abs(-u_excl * hk.inv_w - f0) >= at_bound * span) {
             hk.hold = dyn;
+            mark[k] = 1;  // (its hold goes back to mu_s N in the next solve's restart_block)
             gave = true;
           }
         }
@@ -954,6 +957,60 @@ inline void warm_start(const ContactHot* __restrict hc, const double* __restrict
   if (force[k] != 0) kick_along_tangent(bd, hc[k], force[k]);
 }
 
+// The first pass of a solve that reuses the last one's warm start (FrictionCarry::reuse) over
+// contacts k0..k1: start velocity (Gather; else u_start is the last solve's u_end, the particles
+// having started from its end velocities) and prior as start_block sets them. The working copies
+// are the last solve's: only a contact whose prior changed, that gave way (its hold back to
+// mu_s N) or whose sides are both imposed (no warm start) is touched (marked, in c.scratch_mark).
+// The warm start is the last forces, within this kick's widest box already; their velocity is
+// applied per particle.
+template <bool Gather>
+void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
+                   const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
+                   const double* __restrict ms, const double* __restrict nrm,
+                   const std::int8_t* __restrict memory, const double* __restrict sx,
+                   const double* __restrict sy, std::int8_t* __restrict pr, double* __restrict ust,
+                   double* __restrict force, ContactHot* __restrict hc, const std::uint8_t* __restrict mark) {
+  for (std::size_t k = k0; k < k1; ++k) {
+    double us;
+    if constexpr (Gather) {
+      const Index a = ci[k], b = cj[k];
+      const double t_x = tx[k], t_y = ty[k];
+      us = sx[b] * t_x + sy[b] * t_y - ou[k];
+      if (a != no_particle) us -= sx[a] * t_x + sy[a] * t_y;
+      ust[k] = us;
+    }
+    if constexpr (!Gather) us = ust[k];
+    // (without branches: which contacts are stuck is a pattern no predictor learns)
+    const std::int8_t m = memory[k];
+    const auto arrives = static_cast<std::int8_t>((us > 0) - (us < 0));
+    const std::int8_t prior = (m == 0) & (force[k] == 0) ? arrives : m;
+    if ((mark[k] | (prior != pr[k])) != 0) [[unlikely]] {
+      ContactHot& h = hc[k];
+      h.hold = ms[k] * nrm[k];
+      h.prior = prior;
+      if (!(h.w > 0)) force[k] = 0.0;  // (both sides imposed: as start_block's clamp)
+      pr[k] = prior;
+    }
+  }
+}
+
+// The working copies of contacts k0..k1 as the last solve's first pass made them, from the
+// contacts and the mobilities it kept (a state read back from a checkpoint holds no working
+// copies): the holding bound is mu_s N (restart_block resets it where it gave way).
+void remake_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
+                  const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
+                  const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
+                  const std::int8_t* __restrict pr, const FrictionContacts::Carry* __restrict cy,
+                  ContactHot* __restrict hc, double* __restrict dn) {
+  for (std::size_t k = k0; k < k1; ++k) {
+    const Index a = ci[k], b = cj[k];
+    const double wk = cy[b].mob + (a != no_particle ? cy[a].mob : 0.0);
+    hc[k] = {a, b, tx[k], ty[k], ms[k] * nrm[k], ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, pr[k]};
+    dn[k] = md[k] * nrm[k];
+  }
+}
+
 }  // namespace
 
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
@@ -987,7 +1044,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
 
 FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const FrictionParams& params,
                                     const double* start_vx, const double* start_vy,
-                                    std::size_t particles) {
+                                    std::size_t particles, FrictionCarry carry) {
   FrictionStats st;
   const std::size_t n = c.size();
   c.state.resize(n);
@@ -1002,6 +1059,59 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   c.scratch_hot.resize(n);
   c.scratch_dyn.resize(n);
   c.scratch_seen.resize(n);
+  // The last solve's warm start is reused when it kept its carry on these contacts and every
+  // particle's mobility is that of the last solve, to the bit; u_start is then the last u_end
+  // when every particle starts from its end velocity there (else it is gathered).
+  BodyHot* bd = c.scratch_body.data();
+  FrictionContacts::Carry* cy = nullptr;
+  bool reuse = carry.reuse && c.carry_kept && start_vx && c.scratch_carry.size() >= np;
+  bool same_start = false;
+  if (carry.keep || reuse) {
+    c.scratch_carry.resize(std::max(c.scratch_carry.size(), np));
+    cy = c.scratch_carry.data();
+  }
+  if (reuse) {
+    std::size_t mobility = 0, start = 0;  // particles that differ
+    for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+      std::size_t dm = 0, ds = 0;
+      for (std::size_t q = q0; q < q1; ++q) {
+        dm += bd[q].mob != cy[q].mob;
+        ds += start_vx[q] != cy[q].ex || start_vy[q] != cy[q].ey;
+      }
+#pragma omp atomic
+      mobility += dm;
+#pragma omp atomic
+      start += ds;
+    });
+    reuse = mobility == 0;
+    same_start = start == 0;
+  }
+  if (carry.keep || reuse) {  // the free velocities kept; the last solve's velocity applied
+    const bool keep = carry.keep;
+    for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+      for (std::size_t q = q0; q < q1; ++q) {
+        const double fx = bd[q].vx, fy = bd[q].vy;
+        if (reuse) {
+          bd[q].vx = fx + cy[q].dvx;
+          bd[q].vy = fy + cy[q].dvy;
+        }
+        if (keep) {
+          cy[q].dvx = fx;
+          cy[q].dvy = fy;
+          cy[q].mob = bd[q].mob;
+        }
+      }
+    });
+  }
+  c.carry_kept = false;
+  st.carried = reuse;
+  if (reuse && same_start) std::swap(c.u_start, c.u_end);  // (u_end is rewritten by the classification)
+  // Marks of this solve's contacts for the next one's restart (restart_block), set by the
+  // classification; the last solve's are read first.
+  std::swap(c.scratch_mark, c.scratch_mark_last);
+  std::vector<std::uint8_t>& marks = c.scratch_mark_last;
+  marks.resize(n);  // (read only when it is the last solve's, on these contacts)
+  c.scratch_mark.assign(n, 0);
   Solver s(c);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {
@@ -1022,7 +1132,6 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     double* __restrict force = c.force.data();
     ContactHot* __restrict hc = s.hot;
     double* __restrict dn = c.scratch_dyn.data();
-    BodyHot* __restrict bd = s.body;
     if (!c.schedule_built) {  // the sweeps' order, kept for the other kick on these contacts
       c.schedule.build(n, ci, cj, np);
       c.schedule_built = true;
@@ -1036,6 +1145,19 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     // the seams' (in_seams): the sweeps' order, on any thread count.
     [[maybe_unused]] const int nt = threads();
     auto first = [&] {
+      if (reuse) {
+        const std::uint8_t* mk = marks.data();
+        const bool remake = !c.hot_current;
+#pragma omp for schedule(static)
+        for (std::size_t t = 0; t < tiles; ++t) {
+          const std::size_t k0 = t * tile, k1 = std::min(n, (t + 1) * tile);
+          if (remake) remake_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, pr, cy, hc, dn);
+          if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+          else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+          releasing[t] = c.carry_release;
+        }
+        return;
+      }
 #pragma omp for schedule(static)
       for (std::size_t t = 0; t < tiles; ++t)
         releasing[t] = start_block(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
@@ -1054,6 +1176,8 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       first();
     }
     for (std::size_t t = 0; t < tiles; ++t) may_release = may_release || releasing[t];
+    c.carry_release = may_release;
+    c.hot_current = true;
   }
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
@@ -1098,6 +1222,17 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   }
   // The sweeps are what is left of the passes' time.
   st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;
+  if (carry.keep) {  // each particle's velocity from friction, for the next solve (classification's time)
+    const auto t0 = wall_seconds();
+    for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+      for (std::size_t q = q0; q < q1; ++q) {
+        const double ex = bd[q].vx, ey = bd[q].vy;
+        cy[q] = {ex - cy[q].dvx, ey - cy[q].dvy, cy[q].mob, ex, ey};
+      }
+    });
+    c.carry_kept = true;
+    st.seconds_classify += since(t0);
+  }
   return st;
 }
 

@@ -64,7 +64,7 @@ struct FrictionContacts {
   // add drop them; code that rewrites i, j, tx or ty in place must call drop_lines().
   ContactLines lines;
   bool lines_built = false;
-  void drop_lines() { lines_built = schedule_built = false; }
+  void drop_lines() { lines_built = schedule_built = carry_kept = hot_current = false; }
   // The sweeps' order (ContactSchedule), made by the first solve on this set of contacts (a
   // function of i and j alone) and dropped with the lines.
   ContactSchedule schedule;
@@ -73,6 +73,17 @@ struct FrictionContacts {
   std::vector<std::uint8_t> scratch_flags;         // per sum block of contacts
   std::vector<std::int32_t> scratch_segment;  // these four: the longest line's room a thread
   std::vector<double> scratch_couple, scratch_c, scratch_d;
+  // Per particle, what a solve with FrictionCarry::keep leaves for the next solve on these
+  // contacts: the velocity its friction forces made (end minus free velocity), its mobility and
+  // end velocity; per contact, whether its working copy needs more than its prior (scratch_mark).
+  struct Carry {
+    double dvx, dvy, mob, ex, ey;
+  };
+  std::vector<Carry> scratch_carry;
+  std::vector<std::uint8_t> scratch_mark, scratch_mark_last;
+  bool carry_kept = false;     // scratch_carry is that of the last solve, on these contacts
+  bool carry_release = false;  // some contact of theirs has mu_s > mu_d
+  bool hot_current = false;    // scratch_hot and scratch_dyn are the last solve's (not checkpointed)
 
   std::size_t size() const { return i.size(); }
   void clear();
@@ -93,6 +104,7 @@ struct FrictionStats {
   int sweeps = 0;                 // Gauss-Seidel sweeps, all passes
   int passes = 0;                 // re-solves after contacts started or bounced
   bool converged = true;
+  bool carried = false;           // the first pass reused the last solve's warm start (FrictionCarry)
   double residual = 0;            // largest velocity change of the last sweep, or the largest
                                   // local-rule residual after an exact solve that finished it
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
@@ -115,12 +127,25 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
                              const double* start_vx = nullptr, const double* start_vy = nullptr,
                              std::size_t particles = 0);
 
+// A solve's hand-over to the next solve on the same contacts (the kick at the end of a step and
+// the one starting the next share positions, contacts and, with the same step, mobilities).
+struct FrictionCarry {
+  bool keep = false;   // keep what the next solve needs to reuse this one's warm start
+  // Start from the last solve's forces without applying them contact by contact: each particle
+  // gets the velocity they made in the last solve (its friction forces are the same, as are its
+  // mobility and the contacts' tangents), and the contacts' working copies are kept. Taken when
+  // the last solve kept its carry on these contacts and every particle's mobility is the same
+  // (else the full first pass runs). It gives the full pass's solve up to round-off, not its
+  // bits: checkpoints hold the carry, so that a resumed run takes the same path.
+  bool reuse = false;
+};
+
 // The same solve on velocities the caller has put in c.scratch_body (one BodyHot per particle:
 // the end-of-kick velocity without friction, the mobility, moved = 0; at least `particles` of
 // them), where it leaves the end velocities: a caller that makes the free velocities and reads the
 // end ones in loops of its own saves the two copies (Simulation's frictional kick).
 FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const FrictionParams& params,
                                     const double* start_vx, const double* start_vy,
-                                    std::size_t particles);
+                                    std::size_t particles, FrictionCarry carry = {});
 
 }  // namespace lsm

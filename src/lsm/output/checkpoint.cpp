@@ -157,7 +157,15 @@ struct CheckpointAccess {
     io.vec(c.i); io.vec(c.j); io.vec(c.tx); io.vec(c.ty); io.vec(c.normal); io.vec(c.mu_s);
     io.vec(c.mu_d); io.vec(c.other_u); io.vec(c.prior); io.vec(c.u_start); io.vec(c.force);
     io.vec(c.state); io.vec(c.next_prior); io.vec(c.heat); io.vec(c.u_end);
-    if constexpr (!std::is_const_v<C>) c.drop_lines();  // rebuilt from the contacts read back
+    // What the last solve handed on to the next (FrictionCarry): a resumed run goes on as the
+    // uninterrupted one does, from the same warm start.
+    io.pod(c.carry_kept); io.pod(c.carry_release);
+    if (c.carry_kept) { io.vec(c.scratch_carry); io.vec(c.scratch_mark); }
+    if constexpr (!std::is_const_v<C>) {
+      const bool kept = c.carry_kept;
+      c.drop_lines();  // rebuilt from the contacts read back
+      c.carry_kept = kept;
+    }
   }
 
   template <class IO, class S> static void scalars(IO& io, S& s) {

@@ -593,7 +593,13 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // sets u_start and prior from them.
   const std::size_t nc = fc.size();
   const auto t_solve = std::chrono::steady_clock::now();
-  const FrictionStats st = friction_solve_bodies(contacts_, h, params_.friction, vx, vy, n);
+  // The kick ending a step hands its forces' velocities on to the one starting the next (same
+  // contacts; checkpoints keep what it hands on), where contacts are at least as many as
+  // particles: the hand-over costs four passes over the particles and saves most of a pass over
+  // the contacts (examples/default.toml, a fault with 0.1 contacts a particle: 2.43 -> 2.65 s).
+  const bool carry_pays = nc >= n;
+  const FrictionCarry carry{carry_pays && !first_half, carry_pays && first_half};
+  const FrictionStats st = friction_solve_bodies(contacts_, h, params_.friction, vx, vy, n, carry);
   times_.friction += seconds_since(t_solve);
   friction_times_.start += st.seconds_start;
   friction_times_.sweeps += st.seconds_sweeps;
@@ -601,6 +607,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   friction_times_.line_build += st.seconds_line_build;
   friction_times_.polish += st.seconds_polish;
   friction_times_.classify += st.seconds_classify;
+  friction_times_.carried += st.carried;
   const double t_back = wall_seconds();
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;

@@ -52,6 +52,7 @@ struct FrictionTotals {
 struct FrictionTimes {
   double build = 0, start = 0, sweeps = 0, lines = 0, polish = 0, classify = 0, write_back = 0;
   double line_build = 0;  // the part of lines that built them
+  std::int64_t carried = 0;  // solves that reused the last one's warm start (FrictionCarry)
 };
 
 struct CheckpointAccess;  // output/checkpoint.cpp: saves and restores the whole state

@@ -149,6 +149,49 @@ TEST(FrictionPacking, CarriedWarmStartSolvesAsTheFullFirstPass) {
   bodies(changed, ex, ey);
   changed.scratch_body[np / 2].mob *= 1.5;
   EXPECT_FALSE(friction_solve_bodies(changed, h, fp, ex.data(), ey.data(), np, {false, true}).carried);
+
+  // Start velocities that are not the last end velocities (edited between the kicks): u_start is
+  // gathered from them, and the solve is still the full pass's.
+  std::vector<double> sx = ex, sy = ey;
+  for (std::size_t q = 0; q < np; q += 7) sx[q] += 1e-7;
+  FrictionContacts edited = ending, edited_full = ending;
+  edited_full.drop_lines();
+  bodies(edited, sx, sy);
+  bodies(edited_full, sx, sy);
+  EXPECT_TRUE(friction_solve_bodies(edited, h, fp, sx.data(), sy.data(), np, {false, true}).carried);
+  friction_solve_bodies(edited_full, h, fp, sx.data(), sy.data(), np, {false, true});
+  double worst_edited = 0;
+  for (std::size_t q = 0; q < np; ++q)
+    worst_edited = std::max({worst_edited, std::abs(edited.scratch_body[q].vx - edited_full.scratch_body[q].vx),
+                             std::abs(edited.scratch_body[q].vy - edited_full.scratch_body[q].vy)});
+  EXPECT_LE(worst_edited, 20 * fp.tolerance);
+  std::size_t other_state = 0;
+  for (std::size_t k = 0; k < full.size(); ++k) other_state += edited.state[k] != edited_full.state[k];
+  EXPECT_EQ(other_state, 0u);
+
+  // A contact that gave way in the last solve but ended held keeps no lowered bound: its hold is
+  // mu_d N after the release (as the classification leaves it, marked), and goes back to mu_s N.
+  // Here every held contact whose force is above mu_d N is made so: held only by static friction,
+  // each would slip if its bound stayed lowered.
+  FrictionContacts gave = ending;
+  int lowered = 0;
+  for (std::size_t k = 0; k < gave.size(); ++k)
+    if (gave.state[k] == ContactState::stick && std::abs(gave.force[k]) > gave.mu_d[k] * gave.normal[k]) {
+      gave.scratch_hot[k].hold = gave.mu_d[k] * gave.normal[k];
+      gave.scratch_mark[k] = 1;
+      ++lowered;
+    }
+  EXPECT_GT(lowered, 10);
+  bodies(gave, ex, ey);
+  EXPECT_TRUE(friction_solve_bodies(gave, h, fp, ex.data(), ey.data(), np, {false, true}).carried);
+  for (int s = 0; s < contact_state_count; ++s) {
+    std::int64_t n_gave = 0, n_full = 0;
+    for (std::size_t k = 0; k < full.size(); ++k) {
+      n_gave += static_cast<int>(gave.state[k]) == s;
+      n_full += static_cast<int>(full.state[k]) == s;
+    }
+    EXPECT_EQ(n_gave, n_full) << contact_state_names[s];
+  }
 }
 
 // Two bonded blocks whose shared interface is a rough line: lattice bonds that cross it are cut.

@@ -818,7 +818,7 @@ struct Solver {
       double* __restrict heat_out = c.heat.data();
       ContactState* __restrict state_out = c.state.data();
       std::int8_t* __restrict next_out = c.next_prior.data();
-      std::uint8_t* __restrict mark = c.scratch_mark.data();
+      std::uint8_t* __restrict mark = c.scratch_mark.empty() ? nullptr : c.scratch_mark.data();
       for (std::size_t k = k0; k < k1; ++k) {
         ContactHot& hk = hc[k];
         const Index a = hk.a;
@@ -833,7 +833,7 @@ struct Solver {
         double heat = 0;
         std::int8_t next;
         if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
-          mark[k] = 1;  // (its warm start is 0)
+          if (mark) mark[k] = 1;  // (its warm start is 0)
           const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
           fc[k] = fd;
           state = u == 0 ? ContactState::stick : ContactState::slip;
@@ -888,7 +888,7 @@ struct Solver {
           box_of(hk, dyn, us0[k], u_excl, f0, span, theta);
           if (span > 0 && std::abs(-u_excl * hk.inv_w - f0) >= at_bound * span) {
             hk.hold = dyn;
-            mark[k] = 1;  // (its hold goes back to mu_s N in the next solve's restart_block)
+            if (mark) mark[k] = 1;  // (its hold goes back to mu_s N in the next solve's restart_block)
             gave = true;
           }
         }
@@ -1110,8 +1110,10 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   // classification; the last solve's are read first.
   std::swap(c.scratch_mark, c.scratch_mark_last);
   std::vector<std::uint8_t>& marks = c.scratch_mark_last;
-  marks.resize(n);  // (read only when it is the last solve's, on these contacts)
-  c.scratch_mark.assign(n, 0);
+  marks.resize(n);  // (read only when it is the last solve's, on these contacts; zeros on resume,
+                    // where remake_block resets every hold)
+  if (carry.keep) c.scratch_mark.assign(n, 0);
+  else c.scratch_mark.clear();  // (none made: the classification then marks nothing)
   Solver s(c);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {

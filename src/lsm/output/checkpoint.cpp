@@ -160,7 +160,7 @@ struct CheckpointAccess {
     // What the last solve handed on to the next (FrictionCarry): a resumed run goes on as the
     // uninterrupted one does, from the same warm start.
     io.pod(c.carry_kept); io.pod(c.carry_release);
-    if (c.carry_kept) { io.vec(c.scratch_carry); io.vec(c.scratch_mark); }
+    if (c.carry_kept) io.vec(c.scratch_carry);  // (not the marks: the working copies are remade)
     if constexpr (!std::is_const_v<C>) {
       const bool kept = c.carry_kept;
       c.drop_lines();  // rebuilt from the contacts read back

@@ -35,6 +35,19 @@ inline Config stretched_breaking_lattice(int nx, int ny) {
   return c;
 }
 
+// A compressed, unbonded, periodic lattice with random motion and friction: three contacts per
+// particle against two degrees of freedom, so the Delassus operator is singular.
+inline Config dense_packing(int nx = 16, int ny = 16) {
+  Config c = periodic_lattice(nx, ny);
+  c.lattice_bonds = false;
+  c.cell_strain = {-0.01, -0.01, 0};
+  c.initial_velocity_rms = 0.005;
+  c.mu_s = 0.5;
+  c.mu_d = 0.4;
+  c.dt = 0.1;
+  return c;
+}
+
 inline constexpr double lattice_E = 2.0 / std::numbers::sqrt3;     // 2k/sqrt(3)
 inline constexpr double lattice_nu = 1.0 / 3.0;
 inline const double wave_p = std::sqrt(9.0 / 8.0);                  // r0 sqrt(9k/8m)

@@ -134,13 +134,7 @@ TEST(Checkpoint, RestoredSimulationContinuesBitForBit) {
 // from the warm start the last kick carried (FrictionCarry), which the checkpoint holds, so the
 // resumed run's first kick takes it too and the run goes on bit for bit.
 TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
-  Config c = test::periodic_lattice(16, 16);
-  c.lattice_bonds = false;
-  c.cell_strain = {-0.01, -0.01, 0};
-  c.initial_velocity_rms = 0.005;
-  c.mu_s = 0.5;
-  c.mu_d = 0.4;
-  c.dt = 0.1;
+  const Config c = test::dense_packing();
   Simulation whole = make_simulation(c);
   run_steps(whole, 40);
   EXPECT_EQ(whole.friction_times().carried, 40 - 1);  // every step's first kick but the run's

@@ -11,16 +11,9 @@
 namespace lsm {
 namespace {
 
-// A compressed, unbonded, periodic lattice with random motion: three contacts per particle
-// against two degrees of freedom, so the Delassus operator is singular.
+// The dense packing (test::dense_packing) at a tight tolerance.
 Config dense_packing() {
-  Config c = test::periodic_lattice(16, 16);
-  c.lattice_bonds = false;
-  c.cell_strain = {-0.01, -0.01, 0};
-  c.initial_velocity_rms = 0.005;
-  c.mu_s = 0.5;
-  c.mu_d = 0.4;
-  c.dt = 0.1;
+  Config c = test::dense_packing();
   c.friction_tolerance = 1e-11;
   return c;
 }

@@ -28,10 +28,10 @@ from pathlib import Path
 # packing.seconds (the time to make a random packing).
 TIMING = {"wall_seconds", "particle_steps_per_second", "fracture_wall_seconds", "wall_seconds_per_unit_time",
           "gouge_wall_seconds_per_unit_time"}
-# The checkpoint's tail: ... the wall-clock phase times (4 doubles), 11 scalars of 8 bytes, 3 one-byte
-# flags, the largest speed, the checksum. The phase times (and so the checksum) differ between any
-# two runs; every other byte must match.
-CHECKPOINT_CLOCKS = (8 + 8 + 3 + 88 + 32, 8 + 8 + 3 + 88)  # bytes from the end: [start, stop)
+# The checkpoint's tail: ... the wall-clock phase times (4 doubles) and the specimen's making time
+# (a packing's or an import's), 11 scalars of 8 bytes, 3 one-byte flags, the largest speed, the
+# checksum. The clocks (and so the checksum) differ between any two runs; every other byte must match.
+CHECKPOINT_CLOCKS = (8 + 8 + 3 + 88 + 40, 8 + 8 + 3 + 88)  # bytes from the end: [start, stop)
 
 
 def run(cmd):

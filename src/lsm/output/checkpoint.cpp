@@ -126,7 +126,7 @@ struct CheckpointAccess {
     io.pod(m.cell_strain_rate); io.pod(m.cell_length0); io.pod(m.typical_spacing);
     io.pod(m.initial_bonds);
     io.str(m.specimen.source); io.pod(m.specimen.solid_fraction); io.pod(m.specimen.coordination);
-    io.pod(m.specimen.max_overlap); io.pod(m.specimen.relax_iterations); io.pod(m.specimen.seconds);
+    io.pod(m.specimen.max_overlap); io.pod(m.specimen.relax_iterations);  // (its seconds: scalars)
     io.pod(m.dem.params);
     auto& d = m.dem.bonds;
     io.vec(d.ex0); io.vec(d.ey0); io.vec(d.arm_i); io.vec(d.arm_j); io.vec(d.width);
@@ -171,7 +171,9 @@ struct CheckpointAccess {
   template <class IO, class S> static void scalars(IO& io, S& s) {
     io.pod(s.accounts_); io.pod(s.dt_); io.pod(s.time_);
     io.vec(s.contact_wall_); io.vec(s.contact_slot_);
-    io.pod(s.friction_totals_); io.pod(s.times_);
+    // The wall clocks together, at a fixed place from the file's end (the phase times and the
+    // time the specimen took to make), so that two runs' files differ there alone.
+    io.pod(s.friction_totals_); io.pod(s.times_); io.pod(s.model_.specimen.seconds);
     io.pod(s.changed_fraction_); io.pod(s.changed_); io.pod(s.contact_kicks_);
     io.pod(s.wall_speed_); io.pod(s.wall_travel_); io.pod(s.dt_min_used_); io.pod(s.dt_max_used_);
     io.pod(s.time_carry_); io.pod(s.step_); io.pod(s.broken_total_); io.pod(s.potential_);

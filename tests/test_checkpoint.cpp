@@ -146,13 +146,7 @@ TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
   run_steps(resumed, 21);
   EXPECT_EQ(resumed.friction_times().carried, 1);
   run_steps(resumed, 40);
-  const auto& a = whole.model().particles;
-  const auto& b = resumed.model().particles;
-  expect_same(a.x, b.x, "x");
-  expect_same(a.vx, b.vx, "vx");
-  expect_same(a.vy, b.vy, "vy");
-  expect_same(a.heat, b.heat, "heat");
-  EXPECT_EQ(whole.accounts().heat, resumed.accounts().heat);
+  EXPECT_EQ(test::state_bytes(whole), test::state_bytes(resumed));  // particles, pairs, accounts
   EXPECT_GT(whole.accounts().heat, 0.0);
   EXPECT_EQ(whole.friction_totals().sweeps, resumed.friction_totals().sweeps);
 }

@@ -833,7 +833,6 @@ struct Solver {
         double heat = 0;
         std::int8_t next;
         if (wk <= 0) {  // both sides imposed: friction cannot change the motion, it only heats
-          if (mark) mark[k] = 1;  // (its warm start is 0)
           const double fd = u > 0 ? -dyn : (u < 0 ? dyn : 0.0);
           fc[k] = fd;
           state = u == 0 ? ContactState::stick : ContactState::slip;
@@ -960,10 +959,11 @@ inline void warm_start(const ContactHot* __restrict hc, const double* __restrict
 // The first pass of a solve that reuses the last one's warm start (FrictionCarry::reuse) over
 // contacts k0..k1: start velocity (Gather; else u_start is the last solve's u_end, the particles
 // having started from its end velocities) and prior as start_block sets them. The working copies
-// are the last solve's: only a contact whose prior changed, that gave way (its hold back to
-// mu_s N) or whose sides are both imposed (no warm start) is touched (marked, in c.scratch_mark).
-// The warm start is the last forces, within this kick's widest box already; their velocity is
-// applied per particle.
+// are the last solve's: only a contact whose prior changed or that gave way (its hold back to
+// mu_s N; marked, in c.scratch_mark) is touched. The warm start is the last forces, within this
+// kick's widest box already; their velocity is applied per particle. (A contact whose sides are
+// both imposed keeps the force its classification set: no sweep, line or exact solve reads it,
+// and the next classification sets it again.)
 template <bool Gather>
 void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
                    const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
@@ -989,7 +989,6 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
       ContactHot& h = hc[k];
       h.hold = ms[k] * nrm[k];
       h.prior = prior;
-      if (!(h.w > 0)) force[k] = 0.0;  // (both sides imposed: as start_block's clamp)
       pr[k] = prior;
     }
   }

@@ -806,7 +806,7 @@ TEST(FrictionSolve, ContactEndingExactlyAtTheEdgeOfStoppingIsASlip) {
 // Regression: contacts 0, 1 and 4 are held between the same two particles (three constraints on
 // two relative degrees of freedom), so the exact solve of the held set met a singular W and a huge
 // correction; undoing it by applying -df left the velocities rounded to a few bits.
-TEST(FrictionSolve, ExactSolveOfARedundantHeldSetLeavesTheVelocitiesIntact) {
+Cluster redundant_held_cluster() {
   Cluster cl; cl.np = 3;
   cl.mob.push_back(0.3718578669316871); cl.vx.push_back(-0.10031408488121896); cl.vy.push_back(-0.16755646670588092);
   cl.mob.push_back(0.10269946213987505); cl.vx.push_back(-0.082301974962311342); cl.vy.push_back(-0.055206574951813525);
@@ -817,7 +817,36 @@ TEST(FrictionSolve, ExactSolveOfARedundantHeldSetLeavesTheVelocitiesIntact) {
   cl.c.add(1, 2, 0.97125329069218591, 0.23804840961367552, 0.86754919996214852, 0.35176778208820714, 0.35176778208820714, 0, 1, 0.091111013935380861, 0.287926896756109);
   cl.c.add(0, 2, -0.011566051893362584, -0.99993311098472981, 0.89545119335772683, 0.27406221301285205, 0.27406221301285205, 0, 0, 0, 0);
   cl.c.add(-1, 1, -0.90344223931389012, -0.42870983219831077, 0.5049097796584775, 0.17316489593094292, 0.17316489593094292, 0.19411677402865291, 0, 0, 0);
-  expect_exact(cl);
+  return cl;
+}
+
+TEST(FrictionSolve, ExactSolveOfARedundantHeldSetLeavesTheVelocitiesIntact) {
+  expect_exact(redundant_held_cluster());
+}
+
+// The exact solve keeps its matrix pattern on the contacts (FrictionContacts::polish_pattern) for
+// the next solve: kept from other contacts (here the same ones in another order, so as many) it is
+// made again, kept from these it gives the bits of a solve that makes it.
+TEST(FrictionSolve, ExactSolveKeptPatternGivesTheBitsOfAFreshOne) {
+  const Cluster b = redundant_held_cluster();
+  Cluster a = b;
+  a.c.clear();
+  for (std::size_t k = b.c.size(); k-- > 0;)
+    a.c.add(b.c.i[k], b.c.j[k], b.c.tx[k], b.c.ty[k], b.c.normal[k], b.c.mu_s[k], b.c.mu_d[k],
+            b.c.other_u[k], b.c.prior[k], b.c.u_start[k], b.c.force[k]);
+  const Solved fresh = run_solver(b), other = run_solver(a);
+  ASSERT_TRUE(fresh.c.polish_pattern && other.c.polish_pattern) << "the exact solve did not run";
+  for (const auto& kept : {other.c.polish_pattern, fresh.c.polish_pattern}) {
+    Cluster again = b;
+    again.c.polish_pattern = kept;
+    const Solved r = run_solver(again);
+    EXPECT_EQ(r.c.polish_pattern, kept);
+    for (int p = 0; p < b.np; ++p) {
+      EXPECT_EQ(r.vx[p], fresh.vx[p]);
+      EXPECT_EQ(r.vy[p], fresh.vy[p]);
+    }
+    for (std::size_t k = 0; k < b.c.size(); ++k) EXPECT_EQ(r.c.force[k], fresh.c.force[k]) << k;
+  }
 }
 
 }  // namespace

@@ -95,6 +95,73 @@ constexpr double lines_after_first_above = 100.0;
 // 460 -> 401 ms (69 sweeps a solve instead of 56, as many unconverged). 3 gave 14.5, 14.9, 425.
 constexpr double lines_after_later_above = 10.0;
 
+}  // namespace
+
+// W's sparsity pattern over the contacts (two contacts that share a particle) and its symbolic
+// analysis (the fill-reducing order of the factorisation), kept on the contacts across solves:
+// both are functions of i and j alone, so a solve that finds them kept gives the bits of one that
+// makes them (a resumed run), and the two kicks that share contacts, or steps whose contacts did
+// not change, analyse once.
+struct PolishPattern {
+  std::vector<Index> i, j;
+  Eigen::SparseMatrix<double> w;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+
+  bool matches(const FrictionContacts& c) const { return c.i == i && c.j == j; }
+  void make(const FrictionContacts& c) {
+    i = c.i;
+    j = c.j;
+    const std::size_t n = c.size();
+    Index np = 0;
+    for (std::size_t k = 0; k < n; ++k) np = std::max({np, c.i[k] + 1, c.j[k] + 1});
+    // Each particle's contacts, ascending (counting sort).
+    std::vector<int> start(static_cast<std::size_t>(np) + 1, 0), list;
+    for (std::size_t k = 0; k < n; ++k) {
+      ++start[static_cast<std::size_t>(c.j[k]) + 1];
+      if (c.i[k] != no_particle) ++start[static_cast<std::size_t>(c.i[k]) + 1];
+    }
+    for (std::size_t q = 0; q < static_cast<std::size_t>(np); ++q) start[q + 1] += start[q];
+    list.resize(static_cast<std::size_t>(start.back()));
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (std::size_t k = 0; k < n; ++k) {
+      list[static_cast<std::size_t>(fill[static_cast<std::size_t>(c.j[k])]++)] = static_cast<int>(k);
+      if (c.i[k] != no_particle)
+        list[static_cast<std::size_t>(fill[static_cast<std::size_t>(c.i[k])]++)] = static_cast<int>(k);
+    }
+    // Column k: the union of its particles' lists (both hold k), merged in order.
+    std::vector<int> outer(n + 1, 0), inner;
+    inner.reserve(2 * list.size());
+    for (std::size_t k = 0; k < n; ++k) {
+      const auto qj = static_cast<std::size_t>(c.j[k]);
+      const int* p1 = list.data() + start[qj];
+      const int* e1 = list.data() + start[qj + 1];
+      const int *p2 = e1, *e2 = e1;
+      if (c.i[k] != no_particle) {
+        const auto qi = static_cast<std::size_t>(c.i[k]);
+        p2 = list.data() + start[qi];
+        e2 = list.data() + start[qi + 1];
+      }
+      while (p1 < e1 || p2 < e2) {
+        int r;
+        if (p2 >= e2 || (p1 < e1 && *p1 < *p2)) r = *p1++;
+        else if (p1 >= e1 || *p2 < *p1) r = *p2++;
+        else { r = *p1++; ++p2; }
+        if (inner.size() == static_cast<std::size_t>(outer[k]) || inner.back() != r) inner.push_back(r);
+      }
+      outer[k + 1] = static_cast<int>(inner.size());
+    }
+    const auto size = static_cast<Eigen::Index>(n);
+    w.resize(size, size);
+    w.resizeNonZeros(static_cast<Eigen::Index>(inner.size()));
+    std::copy(outer.begin(), outer.end(), w.outerIndexPtr());
+    std::copy(inner.begin(), inner.end(), w.innerIndexPtr());
+    std::fill(w.valuePtr(), w.valuePtr() + inner.size(), 1.0);
+    ldlt.analyzePattern(w);
+  }
+};
+
+namespace {
+
 struct Solver {
   FrictionContacts& c;
   ContactHot* hot;            // the contacts' working copy (FrictionContacts::scratch_hot)
@@ -493,35 +560,41 @@ struct Solver {
     d2 = r * (H + d) / (H - x) - wk;
   }
 
-  // W over all contacts of the kick, built on the first exact solve. Rows of contacts that are not
-  // free become identity rows when it is factorised (one symbolic analysis per kick).
-  Eigen::SparseMatrix<double> wmat;
-  std::vector<double> wbase;  // the values of W in wmat's storage order
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
-  bool analysed = false;
+  // W over all contacts of the kick, its values made on the first exact solve of a kick, in the
+  // pattern kept on the contacts (PolishPattern). Rows of contacts that are not free become
+  // identity rows when it is factorised.
+  PolishPattern* pat = nullptr;
+  std::vector<double> wbase;  // the values of W in the pattern's storage order
 
+  // W_cd = sum over shared particles of sign_c sign_d mobility (t_c . t_d); a particle that
+  // does not move (mobility 0) adds zeros.
   void build_matrix() {
+    if (!c.polish_pattern) c.polish_pattern = std::make_shared<PolishPattern>();
+    pat = c.polish_pattern.get();
+    if (!pat->matches(c)) pat->make(c);
     const std::size_t n = c.size();
-    Index np = 0;
-    for (std::size_t k = 0; k < n; ++k) np = std::max({np, c.i[k] + 1, c.j[k] + 1});
-    // W_cd = sum over shared particles of sign_c sign_d mobility (t_c . t_d).
-    std::vector<std::vector<std::pair<int, double>>> members(static_cast<std::size_t>(np));
-    for (std::size_t k = 0; k < n; ++k) {
-      if (w(k) <= 0) continue;
-      if (body[c.j[k]].mob > 0) members[c.j[k]].push_back({static_cast<int>(k), 1.0});
-      if (c.i[k] != no_particle && body[c.i[k]].mob > 0) members[c.i[k]].push_back({static_cast<int>(k), -1.0});
+    const int* outer = pat->w.outerIndexPtr();
+    const int* inner = pat->w.innerIndexPtr();
+    wbase.resize(static_cast<std::size_t>(pat->w.nonZeros()));
+    for (std::size_t a = 0; a < n; ++a) {
+      const Index ia = c.i[a], ja = c.j[a];
+      for (int e = outer[a]; e < outer[a + 1]; ++e) {
+        const auto k = static_cast<std::size_t>(inner[e]);
+        const Index ik = c.i[k], jk = c.j[k];
+        const double dot = c.tx[a] * c.tx[k] + c.ty[a] * c.ty[k];
+        // The particles they share (two when they join the same pair), the lower index first.
+        Index q1 = ja == jk || ja == ik ? ja : no_particle;
+        Index q2 = ia != no_particle && (ia == jk || ia == ik) ? ia : no_particle;
+        if (q1 == no_particle || (q2 != no_particle && q2 < q1)) std::swap(q1, q2);
+        auto term = [&](Index q) {
+          const double sa = q == ja ? 1.0 : -1.0, sk = q == jk ? 1.0 : -1.0;
+          return sa * sk * body[q].mob * dot;
+        };
+        double v = k == a ? 0.0 + term(q1) : term(q1);
+        if (q2 != no_particle) v += term(q2);
+        wbase[static_cast<std::size_t>(e)] = v;
+      }
     }
-    std::vector<Eigen::Triplet<double>> trip;
-    for (std::size_t k = 0; k < n; ++k) trip.emplace_back(static_cast<int>(k), static_cast<int>(k), 0.0);
-    for (std::size_t q = 0; q < members.size(); ++q)
-      for (const auto& [a, sa] : members[q])
-        for (const auto& [b, sb] : members[q])
-          trip.emplace_back(a, b, sa * sb * body[q].mob * (c.tx[a] * c.tx[b] + c.ty[a] * c.ty[b]));
-    const auto size = static_cast<Eigen::Index>(n);
-    wmat.resize(size, size);
-    wmat.setFromTriplets(trip.begin(), trip.end());
-    wmat.makeCompressed();
-    wbase.assign(wmat.valuePtr(), wmat.valuePtr() + wmat.nonZeros());
   }
 
   // The Newton step: (W_FF + phi''_F + eps) df_F = rhs_F on the free set F, df = 0 off it.
@@ -543,8 +616,8 @@ struct Solver {
   // (B^T v)_a = sum over V of W_ka v_k
   double bt_dot(int a, const Eigen::VectorXd& v) const {
     double sum = 0;
-    for (int e = wmat.outerIndexPtr()[a]; e < wmat.outerIndexPtr()[a + 1]; ++e) {
-      const int k = wmat.innerIndexPtr()[e];
+    for (int e = pat->w.outerIndexPtr()[a]; e < pat->w.outerIndexPtr()[a + 1]; ++e) {
+      const int k = pat->w.innerIndexPtr()[e];
       if (in_k0[k]) sum += wbase[e] * v[k];
     }
     return sum;
@@ -576,18 +649,18 @@ struct Solver {
           in_k0[k] = 1;
           d2_k0[k] = d2[k];
         }
-      double* val = wmat.valuePtr();
-      const int* inner = wmat.innerIndexPtr();
-      const int* outer = wmat.outerIndexPtr();
-      for (Eigen::Index col = 0; col < wmat.outerSize(); ++col)
+      double* val = pat->w.valuePtr();
+      const int* inner = pat->w.innerIndexPtr();
+      const int* outer = pat->w.outerIndexPtr();
+      for (Eigen::Index col = 0; col < pat->w.outerSize(); ++col)
         for (int e = outer[col]; e < outer[col + 1]; ++e) {
           const int row = inner[e];
           if (in_k0[row] && in_k0[col]) val[e] = wbase[e] + (row == col ? d2_k0[row] + eps : 0.0);
           else val[e] = row == col ? 1.0 : 0.0;
         }
       have_k0 = false;
-      ldlt.factorize(wmat);
-      if (ldlt.info() != Eigen::Success) return false;
+      pat->ldlt.factorize(pat->w);
+      if (pat->ldlt.info() != Eigen::Success) return false;
       have_k0 = true;
       refactor = false;
       eps_k0 = eps;
@@ -598,20 +671,20 @@ struct Solver {
     Eigen::VectorXd b0 = Eigen::VectorXd::Zero(size);
     for (std::size_t k = 0; k < n; ++k)
       if (same(k)) b0[k] = rhs[k];
-    df = ldlt.solve(b0);
+    df = pat->ldlt.solve(b0);
     const std::size_t nr = R.size(), na = A.size(), m = nr + na;
     used_schur = m > 0;
     if (m > 0) {
       for (int k : R)
-        if (z_r[k].size() == 0) z_r[k] = ldlt.solve(Eigen::VectorXd::Unit(size, k));
+        if (z_r[k].size() == 0) z_r[k] = pat->ldlt.solve(Eigen::VectorXd::Unit(size, k));
       for (int a : A)
         if (z_a[a].size() == 0) {
           Eigen::VectorXd col = Eigen::VectorXd::Zero(size);
-          for (int e = wmat.outerIndexPtr()[a]; e < wmat.outerIndexPtr()[a + 1]; ++e) {
-            const int k = wmat.innerIndexPtr()[e];
+          for (int e = pat->w.outerIndexPtr()[a]; e < pat->w.outerIndexPtr()[a + 1]; ++e) {
+            const int k = pat->w.innerIndexPtr()[e];
             if (in_k0[k]) col[k] = wbase[e];
           }
-          z_a[a] = ldlt.solve(col);
+          z_a[a] = pat->ldlt.solve(col);
         }
       std::vector<int> pos(n, -1);
       for (std::size_t q = 0; q < na; ++q) pos[A[q]] = static_cast<int>(q);
@@ -626,8 +699,8 @@ struct Solver {
       for (std::size_t i = 0; i < na; ++i) {
         const int a = A[i];
         for (std::size_t j = 0; j < na; ++j) S(nr + i, nr + j) = bt_dot(a, z_a[A[j]]);
-        for (int e = wmat.outerIndexPtr()[a]; e < wmat.outerIndexPtr()[a + 1]; ++e) {
-          const int q = pos[wmat.innerIndexPtr()[e]];
+        for (int e = pat->w.outerIndexPtr()[a]; e < pat->w.outerIndexPtr()[a + 1]; ++e) {
+          const int q = pos[pat->w.innerIndexPtr()[e]];
           if (q >= 0) S(nr + i, nr + q) -= wbase[e];
         }
         S(nr + i, nr + i) -= d2[a] + eps;
@@ -679,11 +752,7 @@ struct Solver {
       }
     }
     if (nfree > p.polish_max) return false;
-    if (!analysed) {
-      build_matrix();
-      ldlt.analyzePattern(wmat);
-      analysed = true;
-    }
+    if (!pat) build_matrix();
     // The shift keeps round-off in W's null space (redundant contacts) from growing.
     const double eps = 1e-10 * diag;
     const double target = 0.25 * p.tolerance;

@@ -3,6 +3,7 @@
 // unbonded contacts, coupled through the particles they share, with the stick / slip / start /
 // stop / bounce rules and the heat each makes. It knows nothing of how contacts are found.
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "lsm/core/particles.hpp"
@@ -16,6 +17,8 @@ inline constexpr int contact_state_count = 5;
 inline constexpr const char* contact_state_names[contact_state_count] = {"stick", "slip", "start",
                                                                          "stop", "bounce"};
 inline constexpr Index no_particle = -1;  // the "i" side of a contact with an imposed body (wall)
+
+struct PolishPattern;  // the exact solve's matrix pattern and symbolic analysis (friction_solve.cpp)
 
 // The solve's working copy of a contact: what a sweep reads, in one cache line (a structure of
 // arrays costs a line per field when the line solves visit contacts out of order). W_kk and its
@@ -84,6 +87,9 @@ struct FrictionContacts {
   bool carry_kept = false;     // scratch_carry is that of the last solve, on these contacts
   bool carry_release = false;  // some contact of theirs has mu_s > mu_d
   bool hot_current = false;    // scratch_hot and scratch_dyn are the last solve's (not checkpointed)
+  // The exact solve's pattern of W and its analysis, kept while i and j stay the same (it checks
+  // them; not checkpointed: a function of them).
+  std::shared_ptr<PolishPattern> polish_pattern;
 
   std::size_t size() const { return i.size(); }
   void clear();

@@ -598,36 +598,108 @@ struct Solver {
   }
 
   // The Newton step: (W_FF + phi''_F + eps) df_F = rhs_F on the free set F, df = 0 off it.
-  // A factorisation K0 of that matrix for an earlier free set V is kept (through the passes of the
-  // kick too), and the step for the present set comes from it by a Schur complement, as in
-  // active-set QP solvers: contacts of V no longer free or whose curvature changed are held at
-  // df = 0 by multipliers (set R), free contacts that K0 does not represent are extra unknowns
-  // (set A):  K0 x + E_R m + B y = b0,  E_R^T x = 0,  B^T x + C y = b_A,  with B = W_{V,A},
-  // C = W_AA + phi''_A + eps. Each step then costs a solve or two with K0 instead of a
-  // factorisation; K0 is refactorised when R and A grow large. Curved contacts, whose curvature
-  // changes every step, are kept out of K0 when they are few.
+  // A factorisation K0 = P^T L D L^T P of that matrix for an earlier free set V is kept (through
+  // the passes of the kick too), and the step for the present set comes from it by a Schur
+  // complement, as in active-set QP solvers: contacts of V no longer free or whose curvature
+  // changed are held at df = 0 by multipliers (set R), free contacts that K0 does not represent
+  // are extra unknowns (set A):  K0 x + E_R m + B y = b0,  E_R^T x = 0,  B^T x + C y = b_A,  with
+  // B = W_{V,A}, C = W_AA + phi''_A + eps. With G = [E_R B] and lambda = [m y]:
+  //   (G^T K0^-1 G - diag(0, C)) lambda = G^T K0^-1 b0 - [0 b_A],  x = K0^-1 (b0 - G lambda),
+  // and g^T K0^-1 h = (L^-1 P g)^T D^-1 (L^-1 P h): each column of G needs only L^-1 P g, which is
+  // sparse (the elimination tree's paths from g's rows), made once while K0 is kept (a Member),
+  // so a step costs one solve with K0 whatever the size of R and A. K0 is refactorised when R and
+  // A grow large. Curved contacts, whose curvature changes every step, are kept out of K0 when
+  // they are few.
   static constexpr std::size_t max_schur = 64;
+  static constexpr std::size_t max_members = 4 * max_schur;
   std::vector<std::int8_t> in_k0;         // row of V
   std::vector<double> d2_k0;              // its curvature in K0
-  std::vector<Eigen::VectorXd> z_r, z_a;  // K0^-1 e_k, K0^-1 B_k, made when first needed
   bool have_k0 = false, refactor = false, used_schur = false;
   double eps_k0 = 0;
+  struct Member {
+    bool extra;                // of A (G's column B_k), else of R (e_k)
+    int k;
+    std::vector<int> idx;      // L^-1 P g: rows (in K0's order) and values
+    std::vector<double> val;
+  };
+  std::vector<Member> members;
+  std::vector<int> member_r, member_a;    // per contact: its Member of R / of A, or -1
+  Eigen::MatrixXd gram;                   // g_p^T K0^-1 g_q between Members
+  std::vector<int> parent, perm;          // L's elimination tree; P (row k of W is row perm[k] of K0)
+  std::vector<int> tag, reach, R, A;
+  std::vector<double> dense, inv_d;
+  int stamp = 0;
+  Eigen::VectorXd t, lambda, sr, df;  // df: the Newton step
+  Eigen::MatrixXd S;
+  std::vector<int> gi, slot, pos;
+  std::vector<double> gv;
+  std::vector<Limits> lim;  // polish's: each contact's limits
 
-  // (B^T v)_a = sum over V of W_ka v_k
-  double bt_dot(int a, const Eigen::VectorXd& v) const {
-    double sum = 0;
-    for (int e = pat->w.outerIndexPtr()[a]; e < pat->w.outerIndexPtr()[a + 1]; ++e) {
-      const int k = pat->w.innerIndexPtr()[e];
-      if (in_k0[k]) sum += wbase[e] * v[k];
+  // y = L^-1 P g for g with rows gi, values gv (L unit lower, columns' rows ascending): the rows
+  // reachable from g's through the elimination tree, in ascending order, which is topological.
+  void sparse_forward(const std::vector<int>& gi, const std::vector<double>& gv, Member& out) {
+    const auto& L = pat->ldlt.matrixL().nestedExpression();
+    const int* Lp = L.outerIndexPtr();
+    const int* Li = L.innerIndexPtr();
+    const double* Lx = L.valuePtr();
+    ++stamp;
+    reach.clear();
+    for (std::size_t q = 0; q < gi.size(); ++q) {
+      for (int r = perm[gi[q]]; r >= 0 && tag[r] != stamp; r = parent[r]) {
+        tag[r] = stamp;
+        reach.push_back(r);
+      }
+      dense[perm[gi[q]]] += gv[q];
     }
-    return sum;
+    std::sort(reach.begin(), reach.end());
+    for (int r : reach) {
+      const double x = dense[r];
+      if (x != 0)
+        for (int e = Lp[r]; e < Lp[r + 1]; ++e) dense[Li[e]] -= Lx[e] * x;
+    }
+    out.idx = reach;
+    out.val.resize(reach.size());
+    for (std::size_t q = 0; q < reach.size(); ++q) {
+      out.val[q] = dense[reach[q]];
+      dense[reach[q]] = 0;
+    }
+  }
+
+  // The Member of contact k in R (extra false) or A, made with its products with the others.
+  int member_of(bool extra, int k) {
+    int& slot = extra ? member_a[k] : member_r[k];
+    if (slot >= 0) return slot;
+    gi.clear();
+    gv.clear();
+    if (extra) {
+      for (int e = pat->w.outerIndexPtr()[k]; e < pat->w.outerIndexPtr()[k + 1]; ++e) {
+        const int q = pat->w.innerIndexPtr()[e];
+        if (in_k0[q]) { gi.push_back(q); gv.push_back(wbase[e]); }
+      }
+    } else {
+      gi.push_back(k);
+      gv.push_back(1.0);
+    }
+    const auto p = static_cast<int>(members.size());
+    members.push_back({extra, k, {}, {}});
+    Member& m = members.back();
+    sparse_forward(gi, gv, m);
+    for (std::size_t q = 0; q < m.idx.size(); ++q) dense[m.idx[q]] = m.val[q] * inv_d[m.idx[q]];
+    for (int o = 0; o <= p; ++o) {
+      const Member& other = members[o];
+      double sum = 0;
+      for (std::size_t q = 0; q < other.idx.size(); ++q) sum += dense[other.idx[q]] * other.val[q];
+      gram(p, o) = gram(o, p) = sum;
+    }
+    for (int r : m.idx) dense[r] = 0;
+    slot = p;
+    return p;
   }
 
   bool newton_step(const std::vector<std::int8_t>& role, const std::vector<double>& d2,
-                   const Eigen::VectorXd& rhs, double eps, Eigen::VectorXd& df) {
+                   const Eigen::VectorXd& rhs, double eps) {
     const std::size_t n = c.size();
     const auto size = static_cast<Eigen::Index>(n);
-    std::vector<int> R, A;
     auto same = [&](std::size_t k) { return in_k0[k] && role[k] == 0 && d2[k] == d2_k0[k]; };
     auto sets = [&] {
       R.clear();
@@ -639,7 +711,13 @@ struct Solver {
       }
     };
     sets();
-    if (!have_k0 || refactor || eps != eps_k0 || R.size() + A.size() > max_schur) {
+    std::size_t fresh = 0;  // Members still to make
+    if (have_k0) {
+      for (int k : R) fresh += member_r[k] < 0;
+      for (int k : A) fresh += member_a[k] < 0;
+    }
+    if (!have_k0 || refactor || eps != eps_k0 || R.size() + A.size() > max_schur ||
+        members.size() + fresh > max_members) {
       std::size_t curved = 0;
       for (std::size_t k = 0; k < n; ++k) curved += role[k] == 0 && d2[k] != 0;
       in_k0.assign(n, 0);
@@ -664,54 +742,71 @@ struct Solver {
       have_k0 = true;
       refactor = false;
       eps_k0 = eps;
-      z_r.assign(n, Eigen::VectorXd());
-      z_a.assign(n, Eigen::VectorXd());
+      // The elimination tree (the first row below the diagonal of each column of L), P and D^-1.
+      const auto& L = pat->ldlt.matrixL().nestedExpression();
+      parent.resize(n);
+      for (std::size_t r = 0; r < n; ++r)
+        parent[r] = L.outerIndexPtr()[r] < L.outerIndexPtr()[r + 1] ? L.innerIndexPtr()[L.outerIndexPtr()[r]] : -1;
+      perm.resize(n);
+      const auto& P = pat->ldlt.permutationP().indices();
+      for (std::size_t k = 0; k < n; ++k) perm[k] = P.size() > 0 ? P[static_cast<Eigen::Index>(k)] : static_cast<int>(k);
+      const Eigen::VectorXd D = pat->ldlt.vectorD();  // (a copy: taken once)
+      inv_d.resize(n);
+      for (std::size_t r = 0; r < n; ++r) inv_d[r] = 1.0 / D[static_cast<Eigen::Index>(r)];
+      tag.assign(n, 0);
+      stamp = 0;
+      dense.assign(n, 0.0);
+      members.clear();
+      member_r.assign(n, -1);
+      member_a.assign(n, -1);
+      gram.resize(static_cast<Eigen::Index>(max_members), static_cast<Eigen::Index>(max_members));
       sets();
     }
-    Eigen::VectorXd b0 = Eigen::VectorXd::Zero(size);
+    // t = L^-1 P b0
+    t.setZero(size);
     for (std::size_t k = 0; k < n; ++k)
-      if (same(k)) b0[k] = rhs[k];
-    df = pat->ldlt.solve(b0);
+      if (same(k)) t[perm[k]] = rhs[k];
+    pat->ldlt.matrixL().solveInPlace(t);
     const std::size_t nr = R.size(), na = A.size(), m = nr + na;
     used_schur = m > 0;
     if (m > 0) {
-      for (int k : R)
-        if (z_r[k].size() == 0) z_r[k] = pat->ldlt.solve(Eigen::VectorXd::Unit(size, k));
-      for (int a : A)
-        if (z_a[a].size() == 0) {
-          Eigen::VectorXd col = Eigen::VectorXd::Zero(size);
-          for (int e = pat->w.outerIndexPtr()[a]; e < pat->w.outerIndexPtr()[a + 1]; ++e) {
-            const int k = pat->w.innerIndexPtr()[e];
-            if (in_k0[k]) col[k] = wbase[e];
-          }
-          z_a[a] = pat->ldlt.solve(col);
-        }
-      std::vector<int> pos(n, -1);
+      slot.resize(m);
+      for (std::size_t i = 0; i < nr; ++i) slot[i] = member_of(false, R[i]);
+      for (std::size_t i = 0; i < na; ++i) slot[nr + i] = member_of(true, A[i]);
+      pos.assign(n, -1);
       for (std::size_t q = 0; q < na; ++q) pos[A[q]] = static_cast<int>(q);
       const auto ms = static_cast<Eigen::Index>(m);
-      Eigen::MatrixXd S(ms, ms);
-      Eigen::VectorXd sr(ms);
-      for (std::size_t i = 0; i < nr; ++i) {
-        for (std::size_t j = 0; j < nr; ++j) S(i, j) = z_r[R[j]][R[i]];
-        for (std::size_t j = 0; j < na; ++j) S(i, nr + j) = S(nr + j, i) = z_a[A[j]][R[i]];
-        sr[i] = df[R[i]];
+      S.resize(ms, ms);
+      sr.resize(ms);
+      for (std::size_t i = 0; i < m; ++i) {
+        for (std::size_t j = 0; j < m; ++j) S(i, j) = gram(slot[i], slot[j]);
+        const Member& g = members[slot[i]];
+        double sum = 0;
+        for (std::size_t q = 0; q < g.idx.size(); ++q) sum += g.val[q] * inv_d[g.idx[q]] * t[g.idx[q]];
+        sr[i] = sum;
       }
       for (std::size_t i = 0; i < na; ++i) {
         const int a = A[i];
-        for (std::size_t j = 0; j < na; ++j) S(nr + i, nr + j) = bt_dot(a, z_a[A[j]]);
         for (int e = pat->w.outerIndexPtr()[a]; e < pat->w.outerIndexPtr()[a + 1]; ++e) {
           const int q = pos[pat->w.innerIndexPtr()[e]];
           if (q >= 0) S(nr + i, nr + q) -= wbase[e];
         }
         S(nr + i, nr + i) -= d2[a] + eps;
-        sr[nr + i] = bt_dot(a, df) - rhs[a];
+        sr[nr + i] -= rhs[a];
       }
-      const Eigen::VectorXd my = S.fullPivLu().solve(sr);
-      if (!my.allFinite()) { refactor = true; return false; }
-      for (std::size_t i = 0; i < nr; ++i) df -= my[i] * z_r[R[i]];
-      for (std::size_t i = 0; i < na; ++i) df -= my[nr + i] * z_a[A[i]];
-      for (std::size_t i = 0; i < na; ++i) df[A[i]] = my[nr + i];
+      lambda = Eigen::FullPivLU<Eigen::Ref<Eigen::MatrixXd>>(S).solve(sr);  // (in place)
+      if (!lambda.allFinite()) { refactor = true; return false; }
+      for (std::size_t i = 0; i < m; ++i) {
+        const Member& g = members[slot[i]];
+        for (std::size_t q = 0; q < g.idx.size(); ++q) t[g.idx[q]] -= lambda[i] * g.val[q];
+      }
     }
+    // x = P^-1 L^-T D^-1 t
+    for (Eigen::Index r = 0; r < size; ++r) t[r] *= inv_d[r];
+    pat->ldlt.matrixU().solveInPlace(t);
+    df.resize(size);
+    for (std::size_t k = 0; k < n; ++k) df[k] = t[perm[k]];
+    for (std::size_t i = 0; i < na; ++i) df[A[i]] = lambda[nr + i];
     for (std::size_t k = 0; k < n; ++k)
       if (role[k] != 0) df[k] = 0;
     return df.allFinite();
@@ -756,6 +851,10 @@ struct Solver {
     // The shift keeps round-off in W's null space (redundant contacts) from growing.
     const double eps = 1e-10 * diag;
     const double target = 0.25 * p.tolerance;
+    // The limits are fixed through the call (the holds, u_start and priors are).
+    lim.resize(n);
+    for (std::size_t k = 0; k < n; ++k)
+      if (role[k] != 2) lim[k] = limits(k);
     Eigen::VectorXd rhs(static_cast<Eigen::Index>(n));
     std::vector<double> d2(n, 0.0);
     bool done = false, full_step = false;
@@ -770,7 +869,7 @@ struct Solver {
         if (role[k] != 0) continue;
         const int s = dir(hot[k].prior);
         double d1;
-        curve(k, limits(k), s * force[k], d1, d2[k]);
+        curve(k, lim[k], s * force[k], d1, d2[k]);
         const double g = rel_u(k) + s * d1;
         rhs[k] = -g;
         gmax = std::max(gmax, std::abs(g));
@@ -797,14 +896,13 @@ struct Solver {
         if (!freed) done = true;
         continue;
       }
-      Eigen::VectorXd df;
-      if (!newton_step(role, d2, rhs, eps, df)) return false;
+      if (!newton_step(role, d2, rhs, eps)) return false;
       // Contacts freed on their bound that the step pushes out again go back on it, together,
       // and the step is solved again without them (freeing several at once may overshoot).
       bool rebound = false;
       for (std::size_t k = 0; k < n; ++k) {
         if (role[k] != 0) continue;
-        const Limits l = limits(k);
+        const Limits& l = lim[k];
         const int s = dir(hot[k].prior);
         const double x = s * force[k], dx = s * df[k];
         if (dx < 0 && x <= l.lo) { role[k] = -1; rebound = true; }
@@ -818,7 +916,7 @@ struct Solver {
       int side = 0;
       for (std::size_t k = 0; k < n; ++k) {
         if (role[k] != 0 || df[k] == 0) continue;
-        const Limits l = limits(k);
+        const Limits& l = lim[k];
         const int s = dir(hot[k].prior);
         const double x = s * force[k], dx = s * df[k];
         if (dx < 0 && x + alpha * dx < l.lo) { alpha = (l.lo - x) / dx; block = k; side = -1; bend = n; }
@@ -834,12 +932,12 @@ struct Solver {
         if (role[k] != 0) continue;
         double step = alpha * df[k];
         if (k == block) {  // exactly onto the bound
-          const Limits l = limits(k);
+          const Limits& l = lim[k];
           step = dir(hot[k].prior) * (side < 0 ? l.lo : l.hi) - force[k];
           role[k] = static_cast<std::int8_t>(side);
         }
         if (k == bend) {  // just into the curved part, which the next step then sees
-          const Limits l = limits(k);
+          const Limits& l = lim[k];
           step = dir(hot[k].prior) * std::nextafter(l.c, l.hi) - force[k];
         }
         if (step != 0) {

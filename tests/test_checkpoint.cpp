@@ -157,7 +157,8 @@ using lsm::test::quote;
 using lsm::test::read_text;
 using lsm::test::Result;
 
-// summary.json without the wall-clock figures and the provenance (which holds time.steps).
+// summary.json without the wall-clock figures (friction_seconds among them) and the provenance
+// (which holds time.steps).
 std::string figures(const fs::path& summary) {
   std::istringstream in(read_text(summary));
   std::string line, out;
@@ -167,7 +168,8 @@ std::string figures(const fs::path& summary) {
       for (char ch : line) skip_depth += ch == '{' ? 1 : ch == '}' ? -1 : 0;
       continue;
     }
-    if (line.find("\"provenance\"") != std::string::npos) {
+    if (line.find("\"provenance\"") != std::string::npos ||
+        line.find("\"friction_seconds\"") != std::string::npos) {
       skip_depth = 1;
       continue;
     }

@@ -98,6 +98,18 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("friction_sweeps_mean", ft.solves > 0 ? static_cast<double>(ft.sweeps) / ft.solves : 0.0);
   t.insert("friction_sweeps_max", ft.sweeps_max);
   t.insert("friction_unconverged", ft.unconverged);
+  if (ft.solves > 0) {  // where the friction path's wall time went, in this invocation
+    const FrictionTimes& fw = sim.friction_times();
+    toml::table secs;
+    secs.insert("contacts", fw.build);        // finding the contacts of each step
+    secs.insert("first_pass", fw.start);      // the solves' warm starts
+    secs.insert("sweeps", fw.sweeps);
+    secs.insert("line_solves", fw.lines);
+    secs.insert("exact_solves", fw.polish);   // the active-set Newton method
+    secs.insert("classification", fw.classify);
+    secs.insert("write_back", fw.write_back);
+    t.insert("friction_seconds", std::move(secs));
+  }
   toml::table states;
   for (int k = 0; k < contact_state_count; ++k) states.insert(contact_state_names[k], ft.counts[k]);
   t.insert("contact_kicks", std::move(states));

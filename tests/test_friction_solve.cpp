@@ -460,6 +460,7 @@ Solved run_solver(const Cluster& cl, int max_sweeps = 200000) {
   FrictionParams p;
   p.tolerance = 1e-14;
   p.max_sweeps = max_sweeps;
+  p.polish_after = 0;  // the exact solve after every batch of sweeps that did not converge
   r.st = friction_solve(r.c, r.vx.data(), r.vy.data(), cl.mob.data(), h_kick, p);
   return r;
 }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #if defined(_OPENMP)
 #include <omp.h>
@@ -1355,14 +1356,24 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     ++st.passes;
     s.full_next = true;
     // Sweeps settle most contacts quickly (a warm-started quasi-static kick takes a few) but crawl
-    // on large held clusters; between batches the exact solve (active-set Newton) takes over.
+    // on large held clusters; between batches the exact solve (active-set Newton) takes over, as
+    // soon as a batch cut the largest change by less than 10x far above the tolerance (a dense
+    // packing stalls at 100-1000 tolerances), else once the pass has run params.polish_after
+    // sweeps: a crawl within 10 tolerances mostly ends by sweeps, which cost far less (a
+    // consolidating gouge of 5,120 particles, bench/gouge_consolidation.toml: 9.8 s trying it
+    // after every batch, 6.0 s so).
     constexpr int batch = 50;
+    constexpr double far_above = 10, slow_cut = 10;
     bool ok = false;
+    double last_batch = std::numeric_limits<double>::infinity();
     for (int done = 0; done < params.max_sweeps && !ok;) {
       const int count = std::min(batch, params.max_sweeps - done);
       ok = s.sweeps(count, params, st);
       done += count;
-      if (!ok && params.polish_max > 0) {
+      const bool stalled = st.residual > far_above * params.tolerance && st.residual * slow_cut > last_batch;
+      const bool slow = stalled || done >= params.polish_after || done >= params.max_sweeps;
+      last_batch = st.residual;
+      if (!ok && params.polish_max > 0 && slow) {
         const auto t0 = wall_seconds();
         double left = 0;
         ok = s.polish(params, left);

@@ -88,7 +88,8 @@ struct FrictionContacts {
   bool carry_release = false;  // some contact of theirs has mu_s > mu_d
   bool hot_current = false;    // scratch_hot and scratch_dyn are the last solve's (not checkpointed)
   // The exact solve's pattern of W and its analysis, kept while i and j stay the same (it checks
-  // them; not checkpointed: a function of them).
+  // them; not checkpointed: a function of them). Copies share it: solve them one after another,
+  // not at once on threads.
   std::shared_ptr<PolishPattern> polish_pattern;
 
   std::size_t size() const { return i.size(); }
@@ -104,6 +105,9 @@ struct FrictionParams {
   bool line_solves = true;        // exact solves of held chains (ContactLines) between sweeps
   std::size_t polish_max = 4096;  // exact solve (active-set Newton) between sweep batches when at
                                   // most this many contacts are off their bounds (0: never)
+  int polish_after = 200;         // sweeps of a pass before the exact solve is tried after every
+                                  // batch; before, only after a batch that stalled far from the
+                                  // tolerance (Solver; 0: after every batch)
 };
 
 struct FrictionStats {

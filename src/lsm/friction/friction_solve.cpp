@@ -636,21 +636,21 @@ struct Solver {
   std::vector<double> gv;
   std::vector<Limits> lim;  // polish's: each contact's limits
 
-  // y = L^-1 P g for g with rows gi, values gv (L unit lower, columns' rows ascending): the rows
-  // reachable from g's through the elimination tree, in ascending order, which is topological.
-  void sparse_forward(const std::vector<int>& gi, const std::vector<double>& gv, Member& out) {
+  // y = L^-1 P g for g with rows `rows`, values `vals` (L unit lower, columns' rows ascending):
+  // the rows reachable from g's through the elimination tree, in ascending order (topological).
+  void sparse_forward(const std::vector<int>& rows, const std::vector<double>& vals, Member& out) {
     const auto& L = pat->ldlt.matrixL().nestedExpression();
     const int* Lp = L.outerIndexPtr();
     const int* Li = L.innerIndexPtr();
     const double* Lx = L.valuePtr();
     ++stamp;
     reach.clear();
-    for (std::size_t q = 0; q < gi.size(); ++q) {
-      for (int r = perm[gi[q]]; r >= 0 && tag[r] != stamp; r = parent[r]) {
+    for (std::size_t q = 0; q < rows.size(); ++q) {
+      for (int r = perm[rows[q]]; r >= 0 && tag[r] != stamp; r = parent[r]) {
         tag[r] = stamp;
         reach.push_back(r);
       }
-      dense[perm[gi[q]]] += gv[q];
+      dense[perm[rows[q]]] += vals[q];
     }
     std::sort(reach.begin(), reach.end());
     for (int r : reach) {

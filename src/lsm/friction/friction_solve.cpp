@@ -591,7 +591,7 @@ struct Solver {
           const double sa = q == ja ? 1.0 : -1.0, sk = q == jk ? 1.0 : -1.0;
           return sa * sk * body[q].mob * dot;
         };
-        double v = k == a ? 0.0 + term(q1) : term(q1);
+        double v = term(q1);
         if (q2 != no_particle) v += term(q2);
         wbase[static_cast<std::size_t>(e)] = v;
       }
@@ -632,7 +632,7 @@ struct Solver {
   int stamp = 0;
   Eigen::VectorXd t, lambda, sr, df;  // df: the Newton step
   Eigen::MatrixXd S;
-  std::vector<int> gi, slot, pos;
+  std::vector<int> gi, slot, pos;  // pos: per contact, its place in A, else -1 (kept so)
   std::vector<double> gv;
   std::vector<Limits> lim;  // polish's: each contact's limits
 
@@ -760,6 +760,7 @@ struct Solver {
       members.clear();
       member_r.assign(n, -1);
       member_a.assign(n, -1);
+      pos.assign(n, -1);
       gram.resize(static_cast<Eigen::Index>(max_members), static_cast<Eigen::Index>(max_members));
       sets();
     }
@@ -774,8 +775,7 @@ struct Solver {
       slot.resize(m);
       for (std::size_t i = 0; i < nr; ++i) slot[i] = member_of(false, R[i]);
       for (std::size_t i = 0; i < na; ++i) slot[nr + i] = member_of(true, A[i]);
-      pos.assign(n, -1);
-      for (std::size_t q = 0; q < na; ++q) pos[A[q]] = static_cast<int>(q);
+      for (std::size_t q = 0; q < na; ++q) pos[A[q]] = static_cast<int>(q);  // (reset below)
       const auto ms = static_cast<Eigen::Index>(m);
       S.resize(ms, ms);
       sr.resize(ms);
@@ -795,6 +795,7 @@ struct Solver {
         S(nr + i, nr + i) -= d2[a] + eps;
         sr[nr + i] -= rhs[a];
       }
+      for (int a : A) pos[a] = -1;
       lambda = Eigen::FullPivLU<Eigen::Ref<Eigen::MatrixXd>>(S).solve(sr);  // (in place)
       if (!lambda.allFinite()) { refactor = true; return false; }
       for (std::size_t i = 0; i < m; ++i) {

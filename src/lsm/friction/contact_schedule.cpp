@@ -1,6 +1,7 @@
 #include "lsm/friction/contact_schedule.hpp"
 
 #include <algorithm>
+#include <atomic>
 
 #include "lsm/core/threads.hpp"
 
@@ -66,6 +67,8 @@ void ContactSchedule::build(std::size_t count, const Index* i, const Index* j, s
   last_ends.resize(n);
   for (std::size_t k = 0; k < n; ++k) last_ends[k] = ends(k);
   built = true;
+  static std::atomic<std::uint64_t> builds{0};
+  version = ++builds;
 }
 
 }  // namespace lsm

@@ -25,6 +25,7 @@ struct ContactSchedule {
   // phase_start[p] .. phase_start[p + 1] (even boundaries, odd boundaries, the rest in one).
   std::vector<std::int32_t> group_start;
   std::int32_t phase_start[4] = {0, 0, 0, 0};
+  std::uint64_t version = 0;  // new at each build that changed the order (unique in the process)
 
   std::size_t tiles() const { return n == 0 ? 0 : (n + tile - 1) / tile; }
 

@@ -13,6 +13,7 @@
 
 #include "lsm/core/clock.hpp"
 #include "lsm/core/threads.hpp"
+#include "lsm/friction/friction_share.hpp"
 
 namespace lsm {
 
@@ -172,11 +173,21 @@ struct Solver {
   const double* ust;          // u_start (c.u_start)
   std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
   bool full_next = true;        // the next sweep visits every contact (a pass's first)
+  FrictionShare* share = nullptr;  // the ranks sharing the solve (null: this one alone)
+  std::size_t particles = 0;
 
-  explicit Solver(FrictionContacts& contacts)
+  explicit Solver(FrictionContacts& contacts, FrictionShare* ranks = nullptr, std::size_t np = 0)
       : c(contacts), hot(contacts.scratch_hot.data()),
         body(contacts.scratch_body.data()), force(contacts.force.data()),
-        dyn(contacts.scratch_dyn.data()), ust(contacts.u_start.data()) {}
+        dyn(contacts.scratch_dyn.data()), ust(contacts.u_start.data()), share(ranks), particles(np) {}
+
+  // Before a line pass or an exact solve under ranks: every contact and body current everywhere
+  // (both then run on every rank alike, as in the serial solve).
+  void make_whole(bool with_dirty) {
+    if (!share) return;
+    const bool d = with_dirty && c.lines_built && c.scratch_dirty.size() == c.lines.count();
+    share->whole(c, body, particles, d ? c.scratch_dirty.data() : nullptr, d ? c.scratch_dirty.size() : 0);
+  }
 
   // W_kk, the contact's own mobility.
   double w(std::size_t k) const { return hot[k].w; }
@@ -294,6 +305,38 @@ struct Solver {
     return change;
   }
 
+  // One sweep of this rank's tiles and seam groups, on the calling thread, with each phase's
+  // changed bodies sent on after it (FrictionShare); returns the largest change over the ranks.
+  static double sweep_shared(const ContactSchedule& S, FrictionShare& R, bool full, double revisit,
+                             const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
+                             const Index* __restrict ci, const Index* __restrict cj,
+                             double* __restrict seen, const double* __restrict dn,
+                             const double* __restrict us, const std::int32_t* __restrict line_of,
+                             std::uint8_t* dirty) {
+    double change = 0;
+    const std::size_t n = S.n, tiles = S.tiles(), tile = S.tile;
+    const std::uint8_t* __restrict seam = S.seam.data();
+    for (std::size_t t = 0; t < tiles; ++t) {
+      if (!R.owns_tile(t)) continue;
+      const std::size_t k1 = std::min(n, (t + 1) * tile);
+      for (std::size_t k = t * tile; k < k1; ++k)
+        if (!seam[k])
+          change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+    }
+    R.after_phase(0, bd);
+    const std::int32_t* order = S.seam_order.data();
+    const std::int32_t* start = S.group_start.data();
+    for (int ph = 0; ph < 3; ++ph) {
+      for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g) {
+        if (!R.group_mine[static_cast<std::size_t>(g)]) continue;
+        for (std::int32_t q = start[g]; q < start[g + 1]; ++q)
+          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+      }
+      R.after_phase(ph + 1, bd);
+    }
+    return R.max(change);
+  }
+
   // Gauss-Seidel sweeps in the schedule's order (the tiles' inner contacts, then the seams between
   // tiles: ContactSchedule), on the threads, until no velocity changes by more than the
   // tolerance. A contact's fields are one cache line (ContactHot), its particles' half a line
@@ -326,7 +369,9 @@ struct Solver {
       double change = 0;
       const bool full = full_next;
       full_next = false;
-      if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
+      if (share) {
+        change = sweep_shared(S, *share, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+      } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt) reduction(max : change)
         change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
       } else {
@@ -364,6 +409,7 @@ struct Solver {
   // judge convergence.
   void line_pass(FrictionStats& st) {
     ContactLines& L = c.lines;
+    make_whole(line_turn > 0);
     if (!c.lines_built) {  // first line pass on this set of contacts
       const double t0 = wall_seconds();
       L.build(c.size(), c.i.data(), c.j.data(), c.tx.data(), c.ty.data());
@@ -1062,7 +1108,19 @@ struct Solver {
         }
       }
     };
-    if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
+    if (share) {  // this rank's contacts, then the counts, the worst and the releases over the ranks
+      const FrictionShare& R = *share;
+      for (std::size_t q = 0; q < R.ranges.size(); ++q)
+        range(static_cast<std::size_t>(R.ranges[q].first), static_cast<std::size_t>(R.ranges[q].second), worst,
+              counts, gave);
+      double total[contact_state_count + 1];
+      for (int q = 0; q < contact_state_count; ++q) total[q] = static_cast<double>(counts[q]);
+      total[contact_state_count] = gave ? 1.0 : 0.0;
+      share->sum(total, contact_state_count + 1);
+      for (int q = 0; q < contact_state_count; ++q) counts[q] = static_cast<std::int64_t>(total[q]);
+      gave = total[contact_state_count] > 0;
+      worst = share->max(worst);
+    } else if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
       const std::size_t blocks = block_count(n);
 #pragma omp parallel for schedule(static, 1) num_threads(nt) reduction(max : worst) \
     reduction(+ : counts[:contact_state_count]) reduction(|| : gave)
@@ -1212,7 +1270,7 @@ FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const 
 
 FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const FrictionParams& params,
                                     const double* start_vx, const double* start_vy,
-                                    std::size_t particles, FrictionCarry carry) {
+                                    std::size_t particles, FrictionCarry carry, FrictionShare* share) {
   FrictionStats st;
   const std::size_t n = c.size();
   c.state.resize(n);
@@ -1238,7 +1296,16 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     c.scratch_carry.resize(std::max(c.scratch_carry.size(), np));
     cy = c.scratch_carry.data();
   }
-  if (reuse) {
+  if (reuse && share) {  // (the owned particles are current; the counts over the ranks)
+    double differ[2] = {0, 0};
+    for (std::size_t q = share->owned_first(); q < std::min(np, share->owned_last()); ++q) {
+      differ[0] += bd[q].mob != cy[q].mob;
+      differ[1] += start_vx[q] != cy[q].ex || start_vy[q] != cy[q].ey;
+    }
+    share->sum(differ, 2);
+    reuse = differ[0] == 0;
+    same_start = differ[1] == 0;
+  } else if (reuse) {
     std::size_t mobility = 0, start = 0;  // particles that differ
     for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
       std::size_t dm = 0, ds = 0;
@@ -1282,7 +1349,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
                     // where remake_block resets every hold)
   if (carry.keep) c.scratch_mark.assign(n, 0);
   else c.scratch_mark.clear();  // (none made: the classification then marks nothing)
-  Solver s(c);
+  Solver s(c, share, np);
   bool may_release = false;  // some contact has mu_s > mu_d, so a pass can release contacts
   {
     // Start velocity and prior (when asked), the working copy of each contact and its warm start
@@ -1306,6 +1373,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       c.schedule.build(n, ci, cj, np);
       c.schedule_built = true;
     }
+    if (share) share->plan(c.schedule, ci, cj, np);
     const ContactSchedule& S = c.schedule;
     const std::uint8_t* seam = S.seam.data();
     const std::size_t tiles = S.tiles(), tile = S.tile;
@@ -1339,7 +1407,46 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
             __builtin_prefetch(force + k);
           });
     };
-    if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
+    // Under ranks: this rank's contacts of each tile, each phase's changed bodies sent on after it.
+    auto first_shared = [&] {
+      const FrictionShare& R = *share;
+      auto each = [&](std::size_t t, auto&& block) {
+        for (auto q = static_cast<std::size_t>(R.range_start[t]); q < static_cast<std::size_t>(R.range_start[t + 1]); ++q)
+          block(static_cast<std::size_t>(R.ranges[q].first), static_cast<std::size_t>(R.ranges[q].second));
+      };
+      if (reuse) {
+        const std::uint8_t* mk = marks.data();
+        const bool remake = !c.hot_current;
+        for (std::size_t t = 0; t < tiles; ++t)
+          each(t, [&](std::size_t k0, std::size_t k1) {
+            if (remake) remake_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, pr, cy, hc, dn);
+            if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+            else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+          });
+        releasing[0] = c.carry_release;  // (decided by the last full first pass, over the ranks)
+        return;
+      }
+      for (std::size_t t = 0; t < tiles; ++t)
+        each(t, [&](std::size_t k0, std::size_t k1) {
+          releasing[t] |= start_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy, pr,
+                                      ust, force, hc, dn, bd, seam);
+        });
+      share->after_phase(0, bd);
+      for (int ph = 0; ph < 3; ++ph) {
+        for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g) {
+          if (!R.group_mine[static_cast<std::size_t>(g)]) continue;
+          for (std::int32_t q = S.group_start[g]; q < S.group_start[g + 1]; ++q) warm_start(hc, force, bd, S.seam_order[q]);
+        }
+        share->after_phase(ph + 1, bd);
+      }
+      double any = 0;
+      for (std::size_t t = 0; t < tiles; ++t) any = std::max(any, releasing[t] ? 1.0 : 0.0);
+      std::fill(releasing, releasing + tiles, std::uint8_t{0});
+      releasing[0] = share->max(any) > 0;
+    };
+    if (share) {
+      first_shared();
+    } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt)
       first();
     } else {
@@ -1377,6 +1484,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       if (!ok && params.polish_max > 0 && slow) {
         const auto t0 = wall_seconds();
         double left = 0;
+        s.make_whole(false);
         ok = s.polish(params, left);
         if (ok) st.residual = left;
         st.seconds_polish += since(t0);
@@ -1400,6 +1508,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }
   }
+  if (share) share->send_results(c);  // (booked with the classification)
   // The sweeps are what is left of the passes' time.
   st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;
   if (carry.keep) {  // each particle's velocity from friction, for the next solve (classification's time)

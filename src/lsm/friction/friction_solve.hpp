@@ -18,6 +18,7 @@ inline constexpr const char* contact_state_names[contact_state_count] = {"stick"
                                                                          "stop", "bounce"};
 inline constexpr Index no_particle = -1;  // the "i" side of a contact with an imposed body (wall)
 
+class FrictionShare;   // the ranks sharing a solve under MPI (friction_share.hpp)
 struct PolishPattern;  // the exact solve's matrix pattern and symbolic analysis (friction_solve.cpp)
 
 // The solve's working copy of a contact: what a sweep reads, in one cache line (a structure of
@@ -156,6 +157,7 @@ struct FrictionCarry {
 // end ones in loops of its own saves the two copies (Simulation's frictional kick).
 FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const FrictionParams& params,
                                     const double* start_vx, const double* start_vy,
-                                    std::size_t particles, FrictionCarry carry = {});
+                                    std::size_t particles, FrictionCarry carry = {},
+                                    FrictionShare* share = nullptr);
 
 }  // namespace lsm

@@ -20,6 +20,7 @@ int comm_size(MPI_Comm c) {
   return s;
 }
 constexpr int halo_tag = 9;
+constexpr int friction_tag = 20;  // + the phase (0-3) or 4 (the solve's results)
 constexpr int halo_doubles = 4;  // x, y, vx, vy of a ghost (the break's opening reads velocities)
 }  // namespace
 
@@ -54,6 +55,58 @@ DistributedStep::DistributedStep(MPI_Comm comm, const Model& m)
   k1_ = std::min(n_, last_block() * sum_block);
   counts_.resize(size_);
   displs_.resize(size_);
+}
+
+double MpiFrictionShare::max(double v) {
+  const double t0 = MPI_Wtime();
+  double out = v;
+  MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_MAX, comm_);
+  seconds += MPI_Wtime() - t0;
+  return out;
+}
+
+void MpiFrictionShare::sum(double* v, int count) {
+  const double t0 = MPI_Wtime();
+  MPI_Allreduce(MPI_IN_PLACE, v, count, MPI_DOUBLE, MPI_SUM, comm_);
+  seconds += MPI_Wtime() - t0;
+}
+
+void MpiFrictionShare::swap(std::vector<Link>& links, int tag) {
+  const double t0 = MPI_Wtime();
+  requests_.clear();
+  for (Link& L : links) {
+    if (!L.recv_buf.empty()) {
+      requests_.emplace_back();
+      MPI_Irecv(L.recv_buf.data(), static_cast<int>(L.recv_buf.size()), MPI_DOUBLE, L.rank, friction_tag + tag,
+                comm_, &requests_.back());
+    }
+    if (!L.send_buf.empty()) {
+      requests_.emplace_back();
+      MPI_Isend(L.send_buf.data(), static_cast<int>(L.send_buf.size()), MPI_DOUBLE, L.rank, friction_tag + tag,
+                comm_, &requests_.back());
+    }
+  }
+  messages += static_cast<std::int64_t>(requests_.size());
+  MPI_Waitall(static_cast<int>(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+  seconds += MPI_Wtime() - t0;
+}
+
+void MpiFrictionShare::allgather(const void* mine, int bytes, void* all, const std::vector<int>& counts,
+                                 const std::vector<int>& displs) {
+  const double t0 = MPI_Wtime();
+  MPI_Allgatherv(mine ? mine : MPI_IN_PLACE, mine ? bytes : 0, mine ? MPI_BYTE : MPI_DATATYPE_NULL, all,
+                 counts.data(), displs.data(), MPI_BYTE, comm_);
+  seconds += MPI_Wtime() - t0;
+}
+
+void MpiFrictionShare::or_bytes(std::uint8_t* v, int count) {
+  MPI_Allreduce(MPI_IN_PLACE, v, count, MPI_UNSIGNED_CHAR, MPI_BOR, comm_);
+}
+
+FrictionShare* DistributedStep::friction_share() {
+  if (size_ > 64) return nullptr;  // (a particle's rank mask is 64 bits: the kick replicated beyond)
+  if (!friction_) friction_ = std::make_unique<MpiFrictionShare>(comm_, rank_, size_, block_owner_);
+  return friction_.get();
 }
 
 void DistributedStep::gather_blocks(std::vector<double>& partials, std::size_t per_block) {
@@ -400,7 +453,10 @@ std::string DistributedStep::report() const {
       64.0 * (blocks - static_cast<double>(last_block() - first_block())) / 1e3, 1e3 * seconds_halo_ / n,
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
-      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)));
+      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_))) +
+      (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point)",
+                               1e3 * friction_->seconds / n, friction_->messages)
+                 : std::string());
 }
 
 }  // namespace lsm::parallel

@@ -16,6 +16,7 @@
 #include <mpi.h>
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,28 @@
 #include "lsm/stepper/distribution.hpp"
 
 namespace lsm::parallel {
+
+// FrictionShare's messages over the communicator: point-to-point swaps with the links, and the
+// collectives.
+class MpiFrictionShare final : public FrictionShare {
+ public:
+  MpiFrictionShare(MPI_Comm comm, int rank, int ranks, std::vector<int> block_owner)
+      : FrictionShare(rank, ranks, std::move(block_owner)), comm_(comm) {}
+  double max(double v) override;
+  void sum(double* v, int count) override;
+  double seconds = 0;  // wall clock in the messages
+  std::int64_t messages = 0;
+
+ protected:
+  void swap(std::vector<Link>& links, int tag) override;
+  void allgather(const void* mine, int bytes, void* all, const std::vector<int>& counts,
+                 const std::vector<int>& displs) override;
+  void or_bytes(std::uint8_t* v, int count) override;
+
+ private:
+  MPI_Comm comm_;
+  std::vector<MPI_Request> requests_;
+};
 
 class DistributedStep final : public StepDistribution {
  public:
@@ -37,6 +60,7 @@ class DistributedStep final : public StepDistribution {
   void sync_full_state(Model& m) override;
   void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
                      std::size_t slots_before) override;
+  FrictionShare* friction_share() override;
 
   // One line for rank 0's log (every rank must call it): the ranges, the bonds, pairs and ghosts
   // of each rank, the halo's bytes per step, and the wall clock of the pass's parts.
@@ -85,6 +109,7 @@ class DistributedStep final : public StepDistribution {
   std::vector<std::size_t> to_break_, gone_;
   std::vector<std::uint64_t> my_breaks_, all_breaks_;
   std::vector<std::pair<std::uint64_t, double>> sorted_;
+  std::unique_ptr<MpiFrictionShare> friction_;  // made by the first frictional kick
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "lsm/friction/friction_share.hpp"
 #include "lsm/model/model.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
 #include "lsm/stepper/forces.hpp"
@@ -37,6 +38,8 @@ class StepDistribution {
                              std::uint64_t stamp_before, std::size_t slots_before) = 0;
   // Every rank's owned positions, velocities and forces to every rank.
   virtual void sync_full_state(Model& m) = 0;
+  // The ranks' share of the friction solve (null: every rank runs the whole frictional kick).
+  virtual FrictionShare* friction_share() { return nullptr; }
 };
 
 }  // namespace lsm

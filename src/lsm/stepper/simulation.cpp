@@ -546,10 +546,34 @@ void Simulation::build_contacts() {
   contact_slot_.resize(n);
 }
 
-// Under MPI every rank runs this whole kick on the whole, synced state (replicated: the solve's
-// Gauss-Seidel order is the serial one and every rank's accounts get the serial bits once each).
+// Each contact's memory back to the pair list (it must survive a rebuild) or its wall.
+void Simulation::store_contact_memory() {
+  FrictionContacts& fc = contacts_;
+  PairList& pl = neighbours_.pairs();
+  auto& walls = neighbours_.walls();
+  over_blocks(fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
+    for (std::size_t c = c0; c < c1; ++c) {
+      const auto slot = static_cast<std::size_t>(contact_slot_[c]);
+      const int w = contact_wall_[c];
+      if (w < 0) {
+        pl.prior[slot] = fc.next_prior[c];
+        pl.friction[slot] = fc.force[c];
+      } else {
+        walls[w].prior[slot] = fc.next_prior[c];
+        walls[w].friction[slot] = fc.force[c];
+      }
+    }
+  });
+}
+
+// Under MPI the ranks share the solve (FrictionShare: each solves the contacts of its tiles and
+// seam groups, in the serial order, and accounts the heat and work of its tiles' contact blocks
+// and the heat of its particles), starting from the synced state or, for the kick after such a
+// kick on the same contacts, from the bodies it left; the memory goes to the pair list at the next
+// sync. Without a share every rank runs this whole kick on the whole, synced state.
 void Simulation::kick_with_friction(double h, bool first_half) {
-  sync_full_state();  // a no-op after the previous frictional kick: its state is whole everywhere
+  FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
+  if (!friction_partial_) sync_full_state();  // (after a shared kick its bodies are what the next needs)
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
   // The solve works on its bodies (BodyHot: velocity and mobility), made here from the particles,
@@ -599,7 +623,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // the contacts (examples/default.toml, a fault with 0.1 contacts a particle: 2.43 -> 2.65 s).
   const bool carry_pays = nc >= n;
   const FrictionCarry carry{carry_pays && !first_half, carry_pays && first_half};
-  const FrictionStats st = friction_solve_bodies(contacts_, h, params_.friction, vx, vy, n, carry);
+  const FrictionStats st = friction_solve_bodies(contacts_, h, params_.friction, vx, vy, n, carry, share);
   times_.friction += seconds_since(t_solve);
   friction_times_.start += st.seconds_start;
   friction_times_.sweeps += st.seconds_sweeps;
@@ -629,7 +653,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // blocks' sums added in block order); then the particles' heat in contact order.
   const std::size_t cblocks = block_count(nc);
   partials_.assign(2 * cblocks, 0.0);
-  over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) {
+  auto account = [&](std::size_t c0, std::size_t c1, std::size_t b, bool memory) {
     double bh = 0, bw = 0;
     for (std::size_t c = c0; c < c1; ++c) {
       const auto slot = static_cast<std::size_t>(contact_slot_[c]);
@@ -639,13 +663,17 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       bh += fc.heat[c];
       const double fx_c = f * fc.tx[c], fy_c = f * fc.ty[c];  // on j; -f t on i
       if (w < 0) {
-        pl.prior[slot] = fc.next_prior[c];
-        pl.friction[slot] = f;
+        if (memory) {
+          pl.prior[slot] = fc.next_prior[c];
+          pl.friction[slot] = f;
+        }
         if (driven && bd[i].mob == 0 && p.motion_group[i] != free_motion)  // (vx: the start)
           bw -= h * (-fx_c * 0.5 * (vx[i] + bd[i].vx) - fy_c * 0.5 * (vy[i] + bd[i].vy));
       } else {
-        walls[w].prior[slot] = fc.next_prior[c];
-        walls[w].friction[slot] = f;
+        if (memory) {
+          walls[w].prior[slot] = fc.next_prior[c];
+          walls[w].friction[slot] = f;
+        }
         const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
         bw -= h * (-fx_c * v[0] - fy_c * v[1]);
       }
@@ -654,12 +682,38 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     }
     partials_[2 * b] = bh;
     partials_[2 * b + 1] = bw;
-  });
+  };
+  if (share) {  // the blocks of this rank's tiles (whole sum blocks), zeros elsewhere: exact sums
+    const ContactSchedule& S = fc.schedule;
+    for (std::size_t t = 0; t < S.tiles(); ++t) {
+      if (!share->owns_tile(t)) continue;
+      const std::size_t e = std::min(nc, (t + 1) * S.tile);
+      for (std::size_t c0 = t * S.tile; c0 < e; c0 += sum_block) account(c0, std::min(e, c0 + sum_block), c0 / sum_block, false);
+    }
+    share->sum(partials_.data(), static_cast<int>(2 * cblocks));
+  } else {
+    over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account(c0, c1, b, true); });
+  }
   for (std::size_t b = 0; b < cblocks; ++b) {
     heat += partials_[2 * b];
     work += partials_[2 * b + 1];
   }
-  {
+  if (share) {  // the owned particles' heat, in contact order
+    const Index* ci = fc.i.data();
+    const Index* cj = fc.j.data();
+    const double* cq = fc.heat.data();
+    double* ph = p.heat.data();
+    for (std::int32_t c : share->heat_contacts) {
+      const double q = cq[c];
+      const Index a = ci[c], b = cj[c];
+      if (a == no_particle) {
+        if (share->owns(b)) ph[b] += q;
+      } else {
+        if (share->owns(a)) ph[a] += 0.5 * q;
+        if (share->owns(b)) ph[b] += 0.5 * q;
+      }
+    }
+  } else {
     const Index* ci = fc.i.data();
     const Index* cj = fc.j.data();
     const double* cq = fc.heat.data();
@@ -697,6 +751,29 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     block_sum_[b] = l;
     block_max_[b] = vm;
   });
+  if (share) {  // the owned blocks' loss and speed to every rank
+    partials_.resize(2 * blocks);
+    for (std::size_t b = 0; b < blocks; ++b) {
+      partials_[2 * b] = block_sum_[b];
+      partials_[2 * b + 1] = block_max_[b];
+    }
+    dist_->gather_blocks(partials_, 2);
+    for (std::size_t b = 0; b < blocks; ++b) {
+      block_sum_[b] = partials_[2 * b];
+      block_max_[b] = partials_[2 * b + 1];
+    }
+    full_current_ = false;
+    friction_partial_ = true;
+    // The memory into the pair list now, while the contacts' slots hold (the force pass to come
+    // may reorder the pairs); a step's second kick leaves it to the next sync or first kick.
+    if (first_half) {
+      const double t0 = wall_seconds();
+      share->gather_memory(fc);
+      store_contact_memory();
+      friction_times_.write_back += wall_seconds() - t0;
+    }
+    memory_pending_ = !first_half;
+  }
   for (std::size_t b = 0; b < blocks; ++b) {
     loss += block_sum_[b];
     vmax2 = std::max(vmax2, block_max_[b]);
@@ -1011,7 +1088,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
   const auto t_contacts = std::chrono::steady_clock::now();
   const double c_contacts = wall_seconds();
   // The contacts are built from, and the frictional kick runs on, the whole state on every rank.
-  if (friction_on_) sync_full_state();
+  if (friction_on_) sync_full_state(true);
   build_contacts();
   times_.friction += seconds_since(t_contacts);
   friction_times_.build += wall_seconds() - c_contacts;
@@ -1029,10 +1106,21 @@ void Simulation::advance_time() {
   ++step_;
 }
 
-void Simulation::sync_full_state() {
+void Simulation::sync_full_state(bool for_build) {
   if (!dist_ || full_current_) return;
   dist_->sync_full_state(model_);
   full_current_ = true;
+  if (friction_partial_) {  // the shared kick's contacts and particles' heat and carry, everywhere
+    const double t0 = wall_seconds();
+    // (before a contact build only the particles' heat: the contacts are made anew)
+    const bool contacts = !for_build || memory_pending_;
+    dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size(),
+                                            contacts);
+    if (memory_pending_) store_contact_memory();
+    memory_pending_ = false;
+    friction_partial_ = false;
+    friction_times_.write_back += wall_seconds() - t0;
+  }
 }
 
 double Simulation::correction_term() const {

@@ -108,7 +108,8 @@ class Simulation {
   void set_distribution(std::shared_ptr<StepDistribution> d) { dist_ = std::move(d); full_current_ = true; }
   // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
   // when nothing moved since the last sync). Call it before reading particles between steps.
-  void sync_full_state();
+  // for_build: before a contact build, which remakes the contacts (their results not gathered).
+  void sync_full_state(bool for_build = false);
   bool friction_on() const { return friction_on_; }
   // The friction solver's settings (tolerance, sweeps, line and exact solves) for the steps that
   // follow, e.g. on a state read from a checkpoint; they change how the solve converges only.
@@ -182,6 +183,11 @@ class Simulation {
   FrictionContacts contacts_;
   std::shared_ptr<StepDistribution> dist_;
   bool full_current_ = true;                 // every particle's state is current on this rank
+  // The last frictional kick was shared by the ranks (FrictionShare): each holds its own
+  // contacts' results and the bodies it needs; sync_full_state gathers the rest.
+  bool friction_partial_ = false;
+  bool memory_pending_ = false;  // the last shared kick's memory is not in the pair list yet
+  void store_contact_memory();               // every contact's memory into the pair list and walls
   mutable std::vector<double> partials_;     // per-block partial sums (threads.hpp), gathered under MPI
   std::vector<double> first_kick_loss_;      // the first kick's loss per block, booked in the drift
   bool first_kick_pending_ = false;

@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
+#include "lsm/core/clock.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/friction/friction_solve.hpp"
 
@@ -28,8 +30,9 @@ FrictionShare::FrictionShare(int rank, int ranks, std::vector<int> block_owner)
 // order, so a rank solves the contacts of about its own strip); a seam group between tiles b and
 // b + 1 to tile b's rank, the last phase's group to tile 0's. A particle's body is needed by the
 // ranks solving its contacts, owning their tiles (which sum their heat and work), and owning it.
-void FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np) {
-  if (planned_ && S.version == version_) return;
+bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np) {
+  if (planned_ && S.version == version_) return false;
+  const double t_plan = wall_seconds();
   planned_ = true;
   version_ = S.version;
   const std::size_t n = S.n, T = S.tiles(), tile = S.tile;
@@ -129,6 +132,12 @@ void FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
     }
     if (owns(b) || (a != no_particle && owns(a))) heat_contacts.push_back(static_cast<std::int32_t>(k));
   }
+  needed_.clear();
+  for (std::size_t p = 0; p < np; ++p)
+    if ((mask_[p] & bit(rank_)) != 0 && !owns(static_cast<Index>(p))) needed_.push_back(static_cast<Index>(p));
+  seconds_plan += wall_seconds() - t_plan;
+  ++plans;
+  return true;
 }
 
 void FrictionShare::after_phase(int ph, BodyHot* body) {
@@ -157,6 +166,7 @@ void FrictionShare::after_phase(int ph, BodyHot* body) {
 
 template <class Pack, class Unpack>
 void FrictionShare::gather_contacts(std::size_t n, std::size_t bytes, Pack&& pack, Unpack&& unpack) {
+  const double t0 = wall_seconds();
   std::size_t total = 0;
   for (int r = 0; r < ranks_; ++r) {
     counts_[r] = static_cast<int>(own_count_[static_cast<std::size_t>(r)] * bytes);
@@ -179,6 +189,7 @@ void FrictionShare::gather_contacts(std::size_t n, std::size_t bytes, Pack&& pac
     unpack(k, all_.data() + at[o]);
     at[o] += bytes;
   }
+  seconds_gather += wall_seconds() - t0;
 }
 
 // In place: each rank's owned range of `bytes`-sized items (particles) to every rank.
@@ -239,17 +250,78 @@ void FrictionShare::send_results(FrictionContacts& c) {
     }
 }
 
-void FrictionShare::gather_memory(FrictionContacts& c) {
-  gather_contacts(
-      c.size(), 9,
-      [&](std::size_t k, unsigned char* o) {
-        std::memcpy(o, &c.force[k], 8);
-        std::memcpy(o + 8, &c.next_prior[k], 1);
+// Everyone's requests (keys), then everyone's answers (key, force, next_prior) to everyone; each
+// rank takes the first answer to each of its requests.
+void FrictionShare::exchange_memory(const std::vector<std::int64_t>& want,
+                                    const std::function<bool(std::int64_t, double&, std::int8_t&)>& have,
+                                    const std::function<void(std::int64_t, double, std::int8_t)>& take) {
+  std::vector<int> counts(static_cast<std::size_t>(ranks_)), displs(static_cast<std::size_t>(ranks_));
+  auto gather = [&](const void* mine, std::size_t bytes, std::vector<unsigned char>& all) {
+    std::vector<double> s(static_cast<std::size_t>(ranks_), 0.0);
+    s[static_cast<std::size_t>(rank_)] = static_cast<double>(bytes);
+    sum(s.data(), ranks_);
+    int total = 0;
+    for (int r = 0; r < ranks_; ++r) {
+      counts[r] = static_cast<int>(s[static_cast<std::size_t>(r)]);
+      displs[r] = total;
+      total += counts[r];
+    }
+    all.resize(static_cast<std::size_t>(total) + 1);
+    allgather(mine, static_cast<int>(bytes), all.data(), counts, displs);
+    return total;
+  };
+  std::vector<unsigned char> requests, answers, answers_all;
+  const int asked = gather(want.data(), want.size() * sizeof(std::int64_t), requests);
+  if (asked == 0) return;
+  constexpr std::size_t size = 8 + 8 + 1;
+  for (int q = 0; q < asked / 8; ++q) {
+    std::int64_t key;
+    std::memcpy(&key, requests.data() + 8 * q, 8);
+    double f;
+    std::int8_t prior;
+    if (!have(key, f, prior)) continue;
+    unsigned char a[size];
+    std::memcpy(a, &key, 8);
+    std::memcpy(a + 8, &f, 8);
+    std::memcpy(a + 16, &prior, 1);
+    answers.insert(answers.end(), a, a + size);
+  }
+  const int got = gather(answers.data(), answers.size(), answers_all);
+  for (int q = 0; q < got / static_cast<int>(size); ++q) {
+    const unsigned char* a = answers_all.data() + size * static_cast<std::size_t>(q);
+    std::int64_t key;
+    double f;
+    std::int8_t prior;
+    std::memcpy(&key, a, 8);
+    std::memcpy(&f, a + 8, 8);
+    std::memcpy(&prior, a + 16, 1);
+    take(key, f, prior);
+  }
+}
+
+void FrictionShare::fetch_memory(FrictionContacts& c) {
+  const double t0 = wall_seconds();
+  std::vector<std::int64_t> want;
+  for (const auto& [k0, k1] : ranges)
+    for (std::int32_t k = k0; k < k1; ++k)
+      if (std::isnan(c.force[static_cast<std::size_t>(k)])) want.push_back(k);
+  exchange_memory(
+      want,
+      [&](std::int64_t k, double& f, std::int8_t& prior) {
+        f = c.force[static_cast<std::size_t>(k)];
+        prior = c.next_prior[static_cast<std::size_t>(k)];
+        return !std::isnan(f);
       },
-      [&](std::size_t k, const unsigned char* o) {
-        std::memcpy(&c.force[k], o, 8);
-        std::memcpy(&c.next_prior[k], o + 8, 1);
+      [&](std::int64_t k, double f, std::int8_t prior) {
+        const auto kk = static_cast<std::size_t>(k);
+        if (owner_[kk] != rank_ || !std::isnan(c.force[kk])) return;
+        c.force[kk] = f;
+        c.next_prior[kk] = prior;
       });
+  for (std::int64_t k : want)
+    if (std::isnan(c.force[static_cast<std::size_t>(k)]))
+      throw std::logic_error("FrictionShare::fetch_memory: no rank holds a contact's memory");
+  seconds_gather += wall_seconds() - t0;
 }
 
 void FrictionShare::gather_results(FrictionContacts& c, double* particle_heat, std::size_t np, bool contacts) {

@@ -8,7 +8,9 @@
 // replicated state), so sender and receiver derive the same lists with no handshake. The plan
 // and the packing are here; the messages are the few primitives an implementation gives
 // (parallel/mpi_step.cpp), called a few times a sweep, never per contact.
+#include <algorithm>
 #include <cstdint>
+#include <functional>
 #include <utility>
 #include <vector>
 
@@ -28,8 +30,16 @@ class FrictionShare {
   int rank() const { return rank_; }
 
   // Who solves which contact and what each phase sends where, for the schedule's contacts (kept
-  // while the schedule's version is the one planned for).
-  void plan(const ContactSchedule& S, const Index* i, const Index* j, std::size_t particles);
+  // while the schedule's version is the one planned for: false then).
+  bool plan(const ContactSchedule& S, const Index* i, const Index* j, std::size_t particles);
+  // f(q0, q1) over the particles whose bodies this rank keeps current: its owned range, then each
+  // other particle of its contacts (and of its tiles' contacts) alone.
+  template <class F>
+  void over_particles(std::size_t particles, F&& f) const {
+    f(std::min(particles, owned_first()), std::min(particles, owned_last()));
+    for (Index p : needed_) f(static_cast<std::size_t>(p), static_cast<std::size_t>(p) + 1);
+  }
+  const std::vector<Index>& needed() const { return needed_; }
 
   // This rank's contacts of tile t: ranges[q] = [first, second) for q in range_start[t] ..
   // range_start[t + 1] (its inner contacts and its groups' seam contacts there), ascending.
@@ -57,8 +67,19 @@ class FrictionShare {
   // carry: the replicated state a checkpoint, an output or the next contact build reads.
   // With contacts false, the particles' heat alone.
   void gather_results(FrictionContacts& c, double* particle_heat, std::size_t particles, bool contacts = true);
-  // Every contact's memory for the next kick (force, next_prior) from the rank that solved it.
-  void gather_memory(FrictionContacts& c);
+  // After a contact build: the memory (force, next_prior) of this rank's contacts whose force is
+  // NaN here (their pair was solved by another rank when last a contact, which alone then kept its
+  // memory: FrictionShare's convention), from a rank that holds it.
+  void fetch_memory(FrictionContacts& c);
+  int owner(std::size_t k) const { return owner_[k]; }
+  // Memory by keys: this rank's requests `want`; have(key, force, prior) answers another rank's
+  // request when this rank holds it; take(key, force, prior) receives every answer (a collective).
+  void exchange_memory(const std::vector<std::int64_t>& want,
+                       const std::function<bool(std::int64_t, double&, std::int8_t&)>& have,
+                       const std::function<void(std::int64_t, double, std::int8_t)>& take);
+
+  double seconds_plan = 0, seconds_gather = 0;  // wall clock in plan() and the gathers' packing
+  std::int64_t plans = 0;
 
   virtual double max(double v) = 0;           // over the ranks
   virtual void sum(double* v, int count) = 0;  // in place, over the ranks (exact: one term non-zero, or integers)
@@ -90,6 +111,7 @@ class FrictionShare {
   std::size_t n_ = 0;
   std::vector<std::int16_t> owner_;  // per contact: the rank solving it
   std::vector<std::uint64_t> mask_;  // per particle: the ranks needing its body
+  std::vector<Index> needed_;        // the particles this rank needs and does not own, ascending
   std::vector<std::uint32_t> stamp_;
   std::vector<std::size_t> own_count_;  // contacts solved by each rank
   std::vector<Link> links_;          // one per other rank

@@ -1239,6 +1239,16 @@ void remake_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, co
 
 }  // namespace
 
+namespace {
+// body(q0, q1) over the particles: all, in sum blocks on the threads, or under ranks those whose
+// bodies this rank keeps current (FrictionShare::over_particles).
+template <class Body>
+void over_bodies(const FrictionShare* share, std::size_t np, Body&& body) {
+  if (share) share->over_particles(np, body);
+  else for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) { body(q0, q1); });
+}
+}  // namespace
+
 FrictionStats friction_solve(FrictionContacts& c, double* vx, double* vy, const double* mobility,
                              double h, const FrictionParams& params, const double* start_vx,
                              const double* start_vy, std::size_t particles) {
@@ -1323,7 +1333,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   }
   if (carry.keep || reuse) {  // the free velocities kept; the last solve's velocity applied
     const bool keep = carry.keep;
-    for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    over_bodies(share, np, [&](std::size_t q0, std::size_t q1) {
       for (std::size_t q = q0; q < q1; ++q) {
         const double fx = bd[q].vx, fy = bd[q].vy;
         if (reuse) {
@@ -1513,7 +1523,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;
   if (carry.keep) {  // each particle's velocity from friction, for the next solve (classification's time)
     const auto t0 = wall_seconds();
-    for_blocks(np, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    over_bodies(share, np, [&](std::size_t q0, std::size_t q1) {
       for (std::size_t q = q0; q < q1; ++q) {
         const double ex = bd[q].vx, ey = bd[q].vy;
         cy[q] = {ex - cy[q].dvx, ey - cy[q].dvy, cy[q].mob, ex, ey};

@@ -454,8 +454,10 @@ std::string DistributedStep::report() const {
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
       1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_))) +
-      (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point)",
-                               1e3 * friction_->seconds / n, friction_->messages)
+      (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point), "
+                               "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each",
+                               1e3 * friction_->seconds / n, friction_->messages, 1e3 * friction_->seconds_gather / n,
+                               friction_->plans, 1e3 * friction_->seconds_plan / static_cast<double>(std::max<std::int64_t>(1, friction_->plans)))
                  : std::string());
 }
 

@@ -300,6 +300,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     if (plates_csv.active()) others.push_back("plates.csv");
     if (grains_csv.active()) others.push_back("grains.csv");
     for (const std::string& f : others) pr.files.emplace_back(f, std::filesystem::file_size(o.out_dir / f));
+    sim.complete_pair_memory();
     write_checkpoint(o.out_dir / checkpoint_file_name, c.resolved_toml, sim, pr);
   };
   auto sample = [&] {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <ctime>
+#include <limits>
 #include <stdexcept>
 #include <fmt/format.h>
 #if defined(__SSE2__)
@@ -544,23 +545,82 @@ void Simulation::build_contacts() {
   contacts_.resize(n);
   contact_wall_.resize(n);
   contact_slot_.resize(n);
+  // Under ranks the sweeps' order and the ranks' plan now (the solve keeps them), then the memory
+  // of this rank's contacts that another solved last.
+  if (FrictionShare* share = dist_ ? dist_->friction_share() : nullptr; share && n > 0)
+    if (plan_shared_contacts(*share)) share->fetch_memory(contacts_);
+}
+
+// The sweeps' order of the contacts and the ranks' plan for them (both kept while the contacts
+// are the same); true when the plan is new. Every own contact of a kept plan was this rank's at
+// the last kick, so its memory is here.
+bool Simulation::plan_shared_contacts(FrictionShare& share) {
+  FrictionContacts& fc = contacts_;
+  const std::size_t np = model_.particles.size();
+  if (fc.size() == 0) return false;
+  if (!fc.schedule_built) {
+    fc.schedule.build(fc.size(), fc.i.data(), fc.j.data(), np);
+    fc.schedule_built = true;
+  }
+  return share.plan(fc.schedule, fc.i.data(), fc.j.data(), np);
 }
 
 // Each contact's memory back to the pair list (it must survive a rebuild) or its wall.
-void Simulation::store_contact_memory() {
+// The pairs' and walls' memory that shared kicks left NaN here (another rank solved them last) from
+// the rank holding it: the whole memory on every rank, as a checkpoint or a resumed run reads it.
+void Simulation::complete_pair_memory() {
+  if (!dist_ || !pair_memory_partial_) return;
+  sync_full_state();
+  pair_memory_partial_ = false;
+  PairList& pl = neighbours_.pairs();
+  auto& walls = neighbours_.walls();
+  std::vector<std::int64_t> want;
+  for (std::size_t q = 0; q < pl.size(); ++q)
+    if (std::isnan(pl.friction[q])) want.push_back(static_cast<std::int64_t>(q));
+  for (std::size_t w = 0; w < walls.size(); ++w)
+    for (std::size_t q = 0; q < walls[w].friction.size(); ++q)
+      if (std::isnan(walls[w].friction[q])) want.push_back(static_cast<std::int64_t>((w + 1) << 32 | q));
+  auto at = [&](std::int64_t key) -> std::pair<double*, std::int8_t*> {
+    const auto w = static_cast<std::size_t>(key >> 32), q = static_cast<std::size_t>(key & 0xffffffff);
+    if (w == 0) return {&pl.friction[q], &pl.prior[q]};
+    return {&walls[w - 1].friction[q], &walls[w - 1].prior[q]};
+  };
+  dist_->friction_share()->exchange_memory(
+      want,
+      [&](std::int64_t key, double& f, std::int8_t& prior) {
+        const auto [pf, pp] = at(key);
+        f = *pf;
+        prior = *pp;
+        return !std::isnan(f);
+      },
+      [&](std::int64_t key, double f, std::int8_t prior) {
+        const auto [pf, pp] = at(key);
+        if (!std::isnan(*pf)) return;
+        *pf = f;
+        *pp = prior;
+      });
+  for (std::int64_t key : want)
+    if (std::isnan(*at(key).first)) throw std::logic_error("Simulation: no rank holds a pair's friction memory");
+}
+
+// With a share, the memory of the contacts this rank solved, and NaN for the others'.
+void Simulation::store_contact_memory(const FrictionShare* share) {
   FrictionContacts& fc = contacts_;
   PairList& pl = neighbours_.pairs();
   auto& walls = neighbours_.walls();
+  const double none = std::numeric_limits<double>::quiet_NaN();
+  const int me = share ? share->rank() : 0;
   over_blocks(fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
     for (std::size_t c = c0; c < c1; ++c) {
       const auto slot = static_cast<std::size_t>(contact_slot_[c]);
       const int w = contact_wall_[c];
+      const double f = !share || share->owner(c) == me ? fc.force[c] : none;
       if (w < 0) {
         pl.prior[slot] = fc.next_prior[c];
-        pl.friction[slot] = fc.force[c];
+        pl.friction[slot] = f;
       } else {
         walls[w].prior[slot] = fc.next_prior[c];
-        walls[w].friction[slot] = fc.force[c];
+        walls[w].friction[slot] = f;
       }
     }
   });
@@ -592,7 +652,8 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
   // differs (bitwise) from the previous particle's, as in damped_kick.
   const std::int16_t* group = p.motion_group.data();
-  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t) {
+  if (share) plan_shared_contacts(*share);  // (after a resume the first kick plans)
+  auto free_velocities = [&](std::size_t k0, std::size_t k1) {
     ViscousKick vk(h, 0.0, 1.0);
     std::uint64_t key_nu = 0, key_im = 0;
     bool have = false;
@@ -610,7 +671,9 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       }
       bd[q] = {vk.a * vx[q] + vk.b * fx[q], vk.a * vy[q] + vk.b * fy[q], vk.b, 0.0};
     }
-  });
+  };
+  if (share) share->over_particles(n, free_velocities);
+  else over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t) { free_velocities(k0, k1); });
   drive_plates(h, first_half, bd);
   // Each contact starts from its memory (gathered when the contacts were built, or left by the
   // previous kick on the same contacts) and the kick's start velocities: the solve's first pass
@@ -736,7 +799,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   const std::size_t blocks = block_count(n);
   block_sum_.assign(blocks, 0.0);
   block_max_.assign(blocks, 0.0);
-  over_blocks(n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
+  auto loss_pass = [&](std::size_t k0, std::size_t k1, std::size_t b) {
     double l = 0, vm = 0;
     for (std::size_t k = k0; k < k1; ++k) {
       const double ex = bd[k].vx, ey = bd[k].vy, sx = vx[k], sy = vy[k];
@@ -750,7 +813,21 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     }
     block_sum_[b] = l;
     block_max_[b] = vm;
-  });
+  };
+  if (share) {  // the owned blocks, and the end velocities of the other particles it needs
+    over_blocks(first_block(), last_block(n), n, loss_pass);
+    for (Index k : share->needed()) {
+      vx[k] = bd[k].vx;
+      vy[k] = bd[k].vy;
+    }
+    for (const Plate& g : model_.plates)  // (imposed alike on every rank; the drift reads one)
+      for (Index k : g.members) {
+        vx[k] = bd[k].vx;
+        vy[k] = bd[k].vy;
+      }
+  } else {
+    over_blocks(n, loss_pass);
+  }
   if (share) {  // the owned blocks' loss and speed to every rank
     partials_.resize(2 * blocks);
     for (std::size_t b = 0; b < blocks; ++b) {
@@ -765,12 +842,12 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     full_current_ = false;
     friction_partial_ = true;
     // The memory into the pair list now, while the contacts' slots hold (the force pass to come
-    // may reorder the pairs); a step's second kick leaves it to the next sync or first kick.
+    // may reorder the pairs): this rank's contacts', NaN for the others' (the next build fetches
+    // the memory of its contacts that another rank solved: FrictionShare::fetch_memory). A
+    // step's second kick leaves it to the next sync or first kick.
     if (first_half) {
-      const double t0 = wall_seconds();
-      share->gather_memory(fc);
-      store_contact_memory();
-      friction_times_.write_back += wall_seconds() - t0;
+      store_contact_memory(share);
+      pair_memory_partial_ = true;
     }
     memory_pending_ = !first_half;
   }

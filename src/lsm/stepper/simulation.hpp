@@ -110,6 +110,9 @@ class Simulation {
   // when nothing moved since the last sync). Call it before reading particles between steps.
   // for_build: before a contact build, which remakes the contacts (their results not gathered).
   void sync_full_state(bool for_build = false);
+  // Under MPI, after sync_full_state: the pairs' friction memory whole on every rank (a shared
+  // kick leaves each rank's own only, FrictionShare), as a checkpoint holds it. A collective.
+  void complete_pair_memory();
   bool friction_on() const { return friction_on_; }
   // The friction solver's settings (tolerance, sweeps, line and exact solves) for the steps that
   // follow, e.g. on a state read from a checkpoint; they change how the solve converges only.
@@ -186,8 +189,10 @@ class Simulation {
   // The last frictional kick was shared by the ranks (FrictionShare): each holds its own
   // contacts' results and the bodies it needs; sync_full_state gathers the rest.
   bool friction_partial_ = false;
-  bool memory_pending_ = false;  // the last shared kick's memory is not in the pair list yet
-  void store_contact_memory();               // every contact's memory into the pair list and walls
+  bool memory_pending_ = false;
+  bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)  // the last shared kick's memory is not in the pair list yet
+  void store_contact_memory(const FrictionShare* share = nullptr);  // contacts' memory to the pairs, walls
+  bool plan_shared_contacts(FrictionShare& share);
   mutable std::vector<double> partials_;     // per-block partial sums (threads.hpp), gathered under MPI
   std::vector<double> first_kick_loss_;      // the first kick's loss per block, booked in the drift
   bool first_kick_pending_ = false;

@@ -133,11 +133,36 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
     if (owns(b) || (a != no_particle && owns(a))) heat_contacts.push_back(static_cast<std::int32_t>(k));
   }
   needed_.clear();
-  for (std::size_t p = 0; p < np; ++p)
-    if ((mask_[p] & bit(rank_)) != 0 && !owns(static_cast<Index>(p))) needed_.push_back(static_cast<Index>(p));
+  for (Link& L : links_) {
+    L.need_send.clear();
+    L.need_recv.clear();
+  }
+  for (std::size_t p = 0; p < np; ++p) {
+    const auto q = static_cast<Index>(p);
+    if (owns(q)) {
+      for (std::uint64_t m = mask_[p] & ~bit(rank_); m != 0; m &= m - 1) link(std::countr_zero(m)).need_send.push_back(q);
+    } else if ((mask_[p] & bit(rank_)) != 0) {
+      needed_.push_back(q);
+      link(bo(q)).need_recv.push_back(q);
+    }
+  }
   seconds_plan += wall_seconds() - t_plan;
   ++plans;
   return true;
+}
+
+void FrictionShare::exchange_needed(double* const* arrays, int count) {
+  const auto m = static_cast<std::size_t>(count);
+  for (Link& L : links_) {
+    L.send_buf.resize(m * L.need_send.size());
+    for (std::size_t q = 0; q < L.need_send.size(); ++q)
+      for (std::size_t a = 0; a < m; ++a) L.send_buf[m * q + a] = arrays[a][L.need_send[q]];
+    L.recv_buf.resize(m * L.need_recv.size());
+  }
+  swap(links_, 5);
+  for (Link& L : links_)
+    for (std::size_t q = 0; q < L.need_recv.size(); ++q)
+      for (std::size_t a = 0; a < m; ++a) arrays[a][L.need_recv[q]] = L.recv_buf[m * q + a];
 }
 
 void FrictionShare::after_phase(int ph, BodyHot* body) {

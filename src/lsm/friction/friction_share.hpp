@@ -40,6 +40,9 @@ class FrictionShare {
     for (Index p : needed_) f(static_cast<std::size_t>(p), static_cast<std::size_t>(p) + 1);
   }
   const std::vector<Index>& needed() const { return needed_; }
+  // The needed particles' values of the `count` per-particle arrays from their owners (after a
+  // sync of the positions alone, before a shared kick).
+  void exchange_needed(double* const* arrays, int count);
 
   // This rank's contacts of tile t: ranges[q] = [first, second) for q in range_start[t] ..
   // range_start[t + 1] (its inner contacts and its groups' seam contacts there), ascending.
@@ -89,6 +92,7 @@ class FrictionShare {
     int rank = 0;
     std::vector<Index> send[4], recv[4];          // particles, per phase
     std::vector<std::int32_t> res_send, res_recv;  // contacts (send_results)
+    std::vector<Index> need_send, need_recv;       // owned particles it needs; its particles needed here
     std::vector<double> send_buf, recv_buf;
   };
   // Each link's send_buf to its rank and its recv_buf (sized by the caller) from it; tag tells the use.

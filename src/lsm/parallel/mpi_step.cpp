@@ -20,7 +20,7 @@ int comm_size(MPI_Comm c) {
   return s;
 }
 constexpr int halo_tag = 9;
-constexpr int friction_tag = 20;  // + the phase (0-3) or 4 (the solve's results)
+constexpr int friction_tag = 20;  // + the phase (0-3), 4 (the solve's results) or 5 (needed particles)
 constexpr int halo_doubles = 4;  // x, y, vx, vy of a ghost (the break's opening reads velocities)
 }  // namespace
 
@@ -122,6 +122,20 @@ double DistributedStep::max(double v) {
   double out = v;
   MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_MAX, comm_);
   return out;
+}
+
+void DistributedStep::sync_positions(Model& m) {
+  const double t0 = MPI_Wtime();
+  ParticleStore& p = m.particles;
+  for (int r = 0; r < size_; ++r) {
+    const std::size_t a = std::min(n_, block_start_[r] * sum_block), b = std::min(n_, block_start_[r + 1] * sum_block);
+    counts_[r] = static_cast<int>(b - a);
+    displs_[r] = static_cast<int>(a);
+  }
+  for (auto* v : {&p.x, &p.y})
+    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, v->data(), counts_.data(), displs_.data(), MPI_DOUBLE,
+                   comm_);
+  seconds_sync_ += MPI_Wtime() - t0;
 }
 
 void DistributedStep::sync_full_state(Model& m) {

@@ -58,6 +58,7 @@ class DistributedStep final : public StepDistribution {
   ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
                        BlockFinisher* done = nullptr) override;
   void sync_full_state(Model& m) override;
+  void sync_positions(Model& m) override;
   void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
                      std::size_t slots_before) override;
   FrictionShare* friction_share() override;

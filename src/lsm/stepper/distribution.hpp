@@ -38,6 +38,8 @@ class StepDistribution {
                              std::uint64_t stamp_before, std::size_t slots_before) = 0;
   // Every rank's owned positions, velocities and forces to every rank.
   virtual void sync_full_state(Model& m) = 0;
+  // Every rank's owned positions to every rank (before a contact build of a shared friction kick).
+  virtual void sync_positions(Model& m) { sync_full_state(m); }
   // The ranks' share of the friction solve (null: every rank runs the whole frictional kick).
   virtual FrictionShare* friction_share() { return nullptr; }
 };

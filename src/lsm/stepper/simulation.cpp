@@ -547,8 +547,16 @@ void Simulation::build_contacts() {
   contact_slot_.resize(n);
   // Under ranks the sweeps' order and the ranks' plan now (the solve keeps them), then the memory
   // of this rank's contacts that another solved last.
-  if (FrictionShare* share = dist_ ? dist_->friction_share() : nullptr; share && n > 0)
+  FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
+  if (share && n > 0)
     if (plan_shared_contacts(*share)) share->fetch_memory(contacts_);
+  if (share && exchange_after_build_) {  // (positions alone synced: the kick's particles now)
+    ParticleStore& ps = model_.particles;
+    double* arrays[4] = {ps.vx.data(), ps.vy.data(), ps.fx.data(), ps.fy.data()};
+    share->exchange_needed(arrays, 4);
+    friction_partial_ = true;  // (the kick starts from these, not a full sync)
+  }
+  exchange_after_build_ = false;
 }
 
 // The sweeps' order of the contacts and the ranks' plan for them (both kept while the contacts
@@ -1165,7 +1173,12 @@ void Simulation::step(bool want_energy, bool next_follows) {
   const auto t_contacts = std::chrono::steady_clock::now();
   const double c_contacts = wall_seconds();
   // The contacts are built from, and the frictional kick runs on, the whole state on every rank.
-  if (friction_on_) sync_full_state(true);
+  // Under a friction share the build needs every position, the kick the needed particles alone
+  // (exchanged once the contacts are planned: build_contacts); else the whole state.
+  FrictionShare* share = dist_ && friction_on_ ? dist_->friction_share() : nullptr;
+  exchange_after_build_ = share && !full_current_;
+  if (exchange_after_build_) dist_->sync_positions(model_);
+  else if (friction_on_) sync_full_state(true);
   build_contacts();
   times_.friction += seconds_since(t_contacts);
   friction_times_.build += wall_seconds() - c_contacts;

@@ -190,6 +190,7 @@ class Simulation {
   // contacts' results and the bodies it needs; sync_full_state gathers the rest.
   bool friction_partial_ = false;
   bool memory_pending_ = false;
+  bool exchange_after_build_ = false;  // the build's sync gave the positions alone (FrictionShare)
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)  // the last shared kick's memory is not in the pair list yet
   void store_contact_memory(const FrictionShare* share = nullptr);  // contacts' memory to the pairs, walls
   bool plan_shared_contacts(FrictionShare& share);

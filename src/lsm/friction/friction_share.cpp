@@ -191,6 +191,8 @@ void FrictionShare::after_phase(int ph, BodyHot* body) {
 
 template <class Pack, class Unpack>
 void FrictionShare::gather_contacts(std::size_t n, std::size_t bytes, Pack&& pack, Unpack&& unpack) {
+  if (n == 0) return;  // (no contacts: maybe no plan either)
+  if (n != owner_.size()) throw std::logic_error("FrictionShare: contacts other than those planned");
   const double t0 = wall_seconds();
   std::size_t total = 0;
   for (int r = 0; r < ranks_; ++r) {

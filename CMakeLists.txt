@@ -195,6 +195,12 @@ if(LSM_BUILD_TESTS)
     set(LSM_MPI_PACKING ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np2_np1)
     add_test(NAME mpi_friction_packing_resume_np2_np1 COMMAND /bin/sh -c
              "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --set time.steps=60 --resume-ranks 1")
+    # The same packing from rest on 4 ranks, its checkpoint resumed on 2: the shared friction solve
+    # (FrictionShare) with line passes and exact solves on the gathered state, and a new owner
+    # fetching a contact's memory.
+    set(LSM_MPI_PACKING4 ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np4_np2)
+    add_test(NAME mpi_friction_packing_resume_np4_np2 COMMAND /bin/sh -c
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --set time.steps=40 --resume-ranks 2")
     # The DEM on N ranks (its force pass replicated on the synced state): the same block as discs
     # with parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, and its
     # checkpoint of 4 ranks resumed on 2.
@@ -231,7 +237,7 @@ if(LSM_BUILD_TESTS)
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_elastic_resume_np2_np4 mpi_waves_resume_np2_np4 mpi_stages_np4
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
-                         mpi_friction_packing_resume_np2_np1
+                         mpi_friction_packing_resume_np2_np1 mpi_friction_packing_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2
                          mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
       PROPERTIES TIMEOUT 300 LABELS mpi

@@ -2,10 +2,12 @@
 # Strong scaling of friction on N ranks (issue 9): bench_friction's sheared frictional packing
 # (bench/mpi_friction_packing.py; NX x NY, default 256 x 256 = 65,536 particles), warmed up on
 # one rank for WARMUP steps (default 50: the first solves start from rest and take most sweeps)
-# into a checkpoint, then resumed for WARMUP more steps on each rank count of RANKS (default
-# "1 2"). Prints the resumed run's wall time per step (summary.json), the speed-up over the first
-# rank count, the load average, and checks that every file of each run (energy.csv, contacts.csv,
-# the checkpoint's particle states, summary figures) is the first run's.
+# into a checkpoint, then resumed on each rank count of RANKS (default "1 2") twice, for 9 and for
+# WARMUP - 1 steps (no checkpoint falls in either): the time per step is the difference of their
+# wall times (summary.json) over the difference of their steps, which leaves out what a run does
+# once (reading the checkpoint, the first neighbour and contact builds, the last sample). Prints
+# it, the speed-up over the first rank count, the load average, and checks that every file of
+# each longer run (energy.csv, contacts.csv, summary figures) is the first rank count's.
 #   scripts/mpi_friction_scaling.sh
 set -eu
 cd "$(dirname "$0")/.."
@@ -17,34 +19,40 @@ WARMUP=${WARMUP:-50}
 OUT=${OUT:-/tmp/lsm-mpi-friction-$$}
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export OMPI_MCA_mpi_yield_when_idle=${YIELD:-1}  # as scripts/mpi_scaling.sh
+SHORT=9
+LONG=$((WARMUP - 1))
 /usr/bin/python3 bench/mpi_friction_packing.py "$OUT/scenario" "$NX" "$NY"
 "$LSM" run "$OUT/scenario/mpi_friction.toml" -o "$OUT/warm" --threads 1 \
   --set time.steps="$WARMUP" --set output.checkpoint_interval="$WARMUP" > "$OUT/warm.log" 2>&1 ||
   { cat "$OUT/warm.log"; exit 1; }
 base=""
 for np in $RANKS; do
-  cp -r "$OUT/warm" "$OUT/np$np"
-  mpirun --oversubscribe --bind-to none -np "$np" "$LSM" resume "$OUT/np$np" --steps "$WARMUP" --threads 1 \
-    > "$OUT/np$np.log" 2>&1 || { cat "$OUT/np$np.log"; exit 1; }
+  for steps in $SHORT $LONG; do
+    cp -r "$OUT/warm" "$OUT/np$np-$steps"
+    mpirun --oversubscribe --bind-to none -np "$np" "$LSM" resume "$OUT/np$np-$steps" --steps "$steps" --threads 1 \
+      > "$OUT/np$np-$steps.log" 2>&1 || { cat "$OUT/np$np-$steps.log"; exit 1; }
+  done
   load=$(uptime | sed 's/.*load average: //')
-  /usr/bin/python3 - "$OUT" "$np" "$load" "${base:-$np}" <<'PY'
+  /usr/bin/python3 - "$OUT" "$np" "$load" "${base:-$np}" "$SHORT" "$LONG" <<'PY'
 import json, sys
 sys.path.insert(0, "tests/mpi")
 from run_equivalence import compare
-out, np, load, base = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
-s = json.load(open(f"{out}/np{np}/summary.json"))
-per = s["wall_seconds"] / (s["steps"] // 2)
-line = (f"[ figures ] mpi friction {np} rank(s): {s['particles']} particles, {s['steps'] // 2} steps after "
-        f"{s['steps'] // 2} of warm-up, {1e3 * per:.1f} ms per step, {s['friction_sweeps_mean']:.1f} sweeps per solve over the run")
+out, np, load, base, short, long = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), int(sys.argv[5]), int(sys.argv[6])
+def per_step(n):
+    a = json.load(open(f"{out}/np{n}-{short}/summary.json"))
+    b = json.load(open(f"{out}/np{n}-{long}/summary.json"))
+    return (b["wall_seconds"] - a["wall_seconds"]) / (long - short), b
+per, s = per_step(np)
+line = (f"[ figures ] mpi friction {np} rank(s): {s['particles']} particles, steps {short} to {long} after "
+        f"{s['steps'] - long} of warm-up, {1e3 * per:.2f} ms per step")
 if np != base:
-    b = json.load(open(f"{out}/np{base}/summary.json"))
-    line += f", {b['wall_seconds'] / s['wall_seconds']:.2f}x over {base} rank"
+    line += f", {per_step(base)[0] / per:.2f}x over {base} rank"
 print(line + f" (load average {load})")
 if np != base:
     from pathlib import Path
-    compare(Path(f"{out}/np{base}"), Path(f"{out}/np{np}"), f"{np} ranks against {base}")
+    compare(Path(f"{out}/np{base}-{long}"), Path(f"{out}/np{np}-{long}"), f"{np} ranks against {base}")
 PY
-  grep "lsm: mpi:" "$OUT/np$np.log" || true
+  grep "lsm: mpi:" "$OUT/np$np-$LONG.log" || true
   base=${base:-$np}
 done
 rm -rf "$OUT"

@@ -81,6 +81,7 @@ void MpiFrictionShare::swap(std::vector<Link>& links, int tag) {
                 comm_, &requests_.back());
     }
     if (!L.send_buf.empty()) {
+      bytes_sent += 8.0 * static_cast<double>(L.send_buf.size());
       requests_.emplace_back();
       MPI_Isend(L.send_buf.data(), static_cast<int>(L.send_buf.size()), MPI_DOUBLE, L.rank, friction_tag + tag,
                 comm_, &requests_.back());
@@ -468,9 +469,11 @@ std::string DistributedStep::report() const {
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
       1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_))) +
-      (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point), "
+      (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
+                               "{:.1f} kB a pass sent; {} particles needed from other ranks), "
                                "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each",
-                               1e3 * friction_->seconds / n, friction_->messages, 1e3 * friction_->seconds_gather / n,
+                               1e3 * friction_->seconds / n, friction_->messages, friction_->bytes_sent / n / 1e3,
+                               friction_->needed().size(), 1e3 * friction_->seconds_gather / n,
                                friction_->plans, 1e3 * friction_->seconds_plan / static_cast<double>(std::max<std::int64_t>(1, friction_->plans)))
                  : std::string());
 }

@@ -35,6 +35,7 @@ class MpiFrictionShare final : public FrictionShare {
   void sum(double* v, int count) override;
   double seconds = 0;  // wall clock in the messages
   std::int64_t messages = 0;
+  double bytes_sent = 0;  // point-to-point
 
  protected:
   void swap(std::vector<Link>& links, int tag) override;

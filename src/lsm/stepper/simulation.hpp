@@ -189,9 +189,9 @@ class Simulation {
   // The last frictional kick was shared by the ranks (FrictionShare): each holds its own
   // contacts' results and the bodies it needs; sync_full_state gathers the rest.
   bool friction_partial_ = false;
-  bool memory_pending_ = false;
+  bool memory_pending_ = false;       // the last shared kick's memory is not in the pair list yet
   bool exchange_after_build_ = false;  // the build's sync gave the positions alone (FrictionShare)
-  bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)  // the last shared kick's memory is not in the pair list yet
+  bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   void store_contact_memory(const FrictionShare* share = nullptr);  // contacts' memory to the pairs, walls
   bool plan_shared_contacts(FrictionShare& share);
   mutable std::vector<double> partials_;     // per-block partial sums (threads.hpp), gathered under MPI

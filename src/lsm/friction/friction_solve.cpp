@@ -271,6 +271,22 @@ struct Solver {
     return change;
   }
 
+  // A sweep's visits of tile t's inner contacts, in order; the largest change.
+  static double inner_tile(const ContactSchedule& S, std::size_t t, bool full, double revisit,
+                           const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
+                           const Index* __restrict ci, const Index* __restrict cj,
+                           double* __restrict seen, const double* __restrict dn,
+                           const double* __restrict us, const std::int32_t* __restrict line_of,
+                           std::uint8_t* dirty) {
+    double change = 0;
+    const std::uint8_t* __restrict seam = S.seam.data();
+    const std::size_t k1 = std::min(S.n, (t + 1) * S.tile);
+    for (std::size_t k = t * S.tile; k < k1; ++k)
+      if (!seam[k])
+        change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+    return change;
+  }
+
   // One sweep's share of the calling thread (inside a parallel region, or alone): the tiles'
   // inner contacts, then the seams. The pointers are its own parameters: read through the
   // region's shared variables, the compiler would reload them after every store.
@@ -281,15 +297,10 @@ struct Solver {
                       const double* __restrict us, const std::int32_t* __restrict line_of,
                       std::uint8_t* dirty) {
     double change = 0;
-    const std::size_t n = S.n, tiles = S.tiles(), tile = S.tile;
-    const std::uint8_t* __restrict seam = S.seam.data();
+    const std::size_t tiles = S.tiles();
 #pragma omp for schedule(static)
-    for (std::size_t t = 0; t < tiles; ++t) {
-      const std::size_t k1 = std::min(n, (t + 1) * tile);
-      for (std::size_t k = t * tile; k < k1; ++k)
-        if (!seam[k])
-          change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
-    }
+    for (std::size_t t = 0; t < tiles; ++t)
+      change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
     in_seams(
         S,
         [&](std::int32_t k) {
@@ -314,15 +325,9 @@ struct Solver {
                              const double* __restrict us, const std::int32_t* __restrict line_of,
                              std::uint8_t* dirty) {
     double change = 0;
-    const std::size_t n = S.n, tiles = S.tiles(), tile = S.tile;
-    const std::uint8_t* __restrict seam = S.seam.data();
-    for (std::size_t t = 0; t < tiles; ++t) {
-      if (!R.owns_tile(t)) continue;
-      const std::size_t k1 = std::min(n, (t + 1) * tile);
-      for (std::size_t k = t * tile; k < k1; ++k)
-        if (!seam[k])
-          change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
-    }
+    for (std::size_t t = 0; t < S.tiles(); ++t)
+      if (R.owns_tile(t))
+        change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
     R.after_phase(0, bd);
     const std::int32_t* order = S.seam_order.data();
     const std::int32_t* start = S.group_start.data();

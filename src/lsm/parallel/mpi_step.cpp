@@ -125,31 +125,28 @@ double DistributedStep::max(double v) {
   return out;
 }
 
-void DistributedStep::sync_positions(Model& m) {
-  const double t0 = MPI_Wtime();
-  ParticleStore& p = m.particles;
+// Each rank's owned range of the given particle arrays to every rank (in place).
+void DistributedStep::gather_owned(std::initializer_list<std::vector<double>*> arrays) {
   for (int r = 0; r < size_; ++r) {
     const std::size_t a = std::min(n_, block_start_[r] * sum_block), b = std::min(n_, block_start_[r + 1] * sum_block);
     counts_[r] = static_cast<int>(b - a);
     displs_[r] = static_cast<int>(a);
   }
-  for (auto* v : {&p.x, &p.y})
+  for (auto* v : arrays)
     MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, v->data(), counts_.data(), displs_.data(), MPI_DOUBLE,
                    comm_);
+}
+
+void DistributedStep::sync_positions(Model& m) {
+  const double t0 = MPI_Wtime();
+  gather_owned({&m.particles.x, &m.particles.y});
   seconds_sync_ += MPI_Wtime() - t0;
 }
 
 void DistributedStep::sync_full_state(Model& m) {
   const double t0 = MPI_Wtime();
   ParticleStore& p = m.particles;
-  for (int r = 0; r < size_; ++r) {
-    const std::size_t a = std::min(n_, block_start_[r] * sum_block), b = std::min(n_, block_start_[r + 1] * sum_block);
-    counts_[r] = static_cast<int>(b - a);
-    displs_[r] = static_cast<int>(a);
-  }
-  for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy})
-    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, v->data(), counts_.data(), displs_.data(), MPI_DOUBLE,
-                   comm_);
+  gather_owned({&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy});
   seconds_sync_ += MPI_Wtime() - t0;
   ++syncs_;
 }

@@ -16,6 +16,7 @@
 #include <mpi.h>
 
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <vector>
@@ -73,6 +74,7 @@ class DistributedStep final : public StepDistribution {
  private:
   int owner(Index k) const { return block_owner_[static_cast<std::size_t>(k) / sum_block]; }
   bool mine(Index k) const { return static_cast<std::size_t>(k) >= k0_ && static_cast<std::size_t>(k) < k1_; }
+  void gather_owned(std::initializer_list<std::vector<double>*> arrays);
   void select_bonds(const BondList& b);
   void refresh_bond_images(const BondList& b);
   void note_breakable(const BondList& b);

@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 
 #include "lsm/core/clock.hpp"
@@ -11,6 +12,16 @@
 #include "lsm/friction/friction_solve.hpp"
 
 namespace lsm {
+
+namespace {
+// A collective's byte count or offset (an int in MPI): the gathers of a model whose contacts or
+// particles exceed 2 GB in all stop with a clear line instead of wrapping around.
+int count_of(std::size_t bytes) {
+  if (bytes > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+    throw std::length_error("the friction solve shared by MPI ranks gathers at most 2 GB (contacts or particles): too large a model");
+  return static_cast<int>(bytes);
+}
+}  // namespace
 
 FrictionShare::FrictionShare(int rank, int ranks, std::vector<int> block_owner)
     : rank_(rank), ranks_(ranks), block_owner_(std::move(block_owner)) {
@@ -196,10 +207,11 @@ void FrictionShare::gather_contacts(std::size_t n, std::size_t bytes, Pack&& pac
   const double t0 = wall_seconds();
   std::size_t total = 0;
   for (int r = 0; r < ranks_; ++r) {
-    counts_[r] = static_cast<int>(own_count_[static_cast<std::size_t>(r)] * bytes);
-    displs_[r] = static_cast<int>(total);
+    counts_[r] = count_of(own_count_[static_cast<std::size_t>(r)] * bytes);
+    displs_[r] = count_of(total);
     total += own_count_[static_cast<std::size_t>(r)] * bytes;
   }
+  count_of(total);
   mine_.resize(own_count_[static_cast<std::size_t>(rank_)] * bytes);
   unsigned char* out = mine_.data();
   for (std::size_t k = 0; k < n; ++k)
@@ -208,7 +220,7 @@ void FrictionShare::gather_contacts(std::size_t n, std::size_t bytes, Pack&& pac
       out += bytes;
     }
   all_.resize(total);
-  allgather(mine_.data(), counts_[rank_], all_.data(), counts_, displs_);
+  allgather(mine_.data(), counts_[rank_], all_.data(), counts_, displs_, false);
   std::vector<std::size_t> at(displs_.begin(), displs_.end());
   for (std::size_t k = 0; k < n; ++k) {
     const auto o = static_cast<std::size_t>(owner_[k]);
@@ -226,11 +238,11 @@ void FrictionShare::gather_particles(void* data, std::size_t bytes, std::size_t 
     std::size_t r1 = r0;
     while (r1 < block_owner_.size() && block_owner_[r1] == r) ++r1;
     const std::size_t a = std::min(np, r0 * sum_block), b = std::min(np, r1 * sum_block);
-    counts_[r] = static_cast<int>((b - a) * bytes);
-    displs_[r] = static_cast<int>(a * bytes);
+    counts_[r] = count_of((b - a) * bytes);
+    displs_[r] = count_of(a * bytes);
     r0 = r1;
   }
-  allgather(nullptr, 0, data, counts_, displs_);
+  allgather(nullptr, 0, data, counts_, displs_, true);
 }
 
 void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, std::uint8_t* dirty,
@@ -294,7 +306,7 @@ void FrictionShare::exchange_memory(const std::vector<std::int64_t>& want,
       total += counts[r];
     }
     all.resize(static_cast<std::size_t>(total) + 1);
-    allgather(mine, static_cast<int>(bytes), all.data(), counts, displs);
+    allgather(mine, static_cast<int>(bytes), all.data(), counts, displs, false);
     return total;
   };
   std::vector<unsigned char> requests, answers, answers_all;
@@ -345,18 +357,12 @@ void FrictionShare::fetch_memory(FrictionContacts& c) {
         c.force[kk] = f;
         c.next_prior[kk] = prior;
       });
-  for (std::int64_t k : want)
-    if (std::isnan(c.force[static_cast<std::size_t>(k)]))
-      throw std::logic_error("FrictionShare::fetch_memory: no rank holds a contact's memory");
+  // (a memory no rank holds is a NaN a solve made: kept, as the serial run keeps it)
   seconds_gather += wall_seconds() - t0;
 }
 
-void FrictionShare::gather_results(FrictionContacts& c, double* particle_heat, std::size_t np, bool contacts) {
+void FrictionShare::gather_results(FrictionContacts& c, double* particle_heat, std::size_t np) {
   constexpr std::size_t bytes = 4 * sizeof(double) + 3;
-  if (!contacts) {
-    gather_particles(particle_heat, sizeof(double), np);
-    return;
-  }
   gather_contacts(
       c.size(), bytes,
       [&](std::size_t k, unsigned char* o) {

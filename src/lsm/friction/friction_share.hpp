@@ -68,8 +68,7 @@ class FrictionShare {
   // Every contact's outputs and memory (prior, u_start, force, state, next_prior, heat, u_end)
   // from the rank that solved it, and per particle (from its owner) the heat and, when kept, the
   // carry: the replicated state a checkpoint, an output or the next contact build reads.
-  // With contacts false, the particles' heat alone.
-  void gather_results(FrictionContacts& c, double* particle_heat, std::size_t particles, bool contacts = true);
+  void gather_results(FrictionContacts& c, double* particle_heat, std::size_t particles);
   // After a contact build: the memory (force, next_prior) of this rank's contacts whose force is
   // NaN here (their pair was solved by another rank when last a contact, which alone then kept its
   // memory: FrictionShare's convention), from a rank that holds it.
@@ -97,9 +96,10 @@ class FrictionShare {
   };
   // Each link's send_buf to its rank and its recv_buf (sized by the caller) from it; tag tells the use.
   virtual void swap(std::vector<Link>& links, int tag) = 0;
-  // Allgatherv of bytes: this rank's `mine` bytes, into all at displs[r] (counts[r] bytes from rank r).
+  // Allgatherv of bytes: this rank's `mine` bytes (in_place: its part of all already), into all at
+  // displs[r] (counts[r] bytes from rank r). Every rank passes the same in_place.
   virtual void allgather(const void* mine, int bytes, void* all, const std::vector<int>& counts,
-                         const std::vector<int>& displs) = 0;
+                         const std::vector<int>& displs, bool in_place) = 0;
   virtual void or_bytes(std::uint8_t* v, int count) = 0;
 
  private:

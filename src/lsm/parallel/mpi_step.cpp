@@ -93,10 +93,11 @@ void MpiFrictionShare::swap(std::vector<Link>& links, int tag) {
 }
 
 void MpiFrictionShare::allgather(const void* mine, int bytes, void* all, const std::vector<int>& counts,
-                                 const std::vector<int>& displs) {
+                                 const std::vector<int>& displs, bool in_place) {
   const double t0 = MPI_Wtime();
-  MPI_Allgatherv(mine ? mine : MPI_IN_PLACE, mine ? bytes : 0, mine ? MPI_BYTE : MPI_DATATYPE_NULL, all,
-                 counts.data(), displs.data(), MPI_BYTE, comm_);
+  static const unsigned char none = 0;  // (an empty part's buffer: not null, which reads as in place)
+  MPI_Allgatherv(in_place ? MPI_IN_PLACE : (mine ? mine : &none), in_place ? 0 : bytes,
+                 in_place ? MPI_DATATYPE_NULL : MPI_BYTE, all, counts.data(), displs.data(), MPI_BYTE, comm_);
   seconds += MPI_Wtime() - t0;
 }
 

@@ -41,7 +41,7 @@ class MpiFrictionShare final : public FrictionShare {
  protected:
   void swap(std::vector<Link>& links, int tag) override;
   void allgather(const void* mine, int bytes, void* all, const std::vector<int>& counts,
-                 const std::vector<int>& displs) override;
+                 const std::vector<int>& displs, bool in_place) override;
   void or_bytes(std::uint8_t* v, int count) override;
 
  private:

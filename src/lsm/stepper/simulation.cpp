@@ -548,8 +548,12 @@ void Simulation::build_contacts() {
   // Under ranks the sweeps' order and the ranks' plan now (the solve keeps them), then the memory
   // of this rank's contacts that another solved last.
   FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
-  if (share && n > 0)
-    if (plan_shared_contacts(*share)) share->fetch_memory(contacts_);
+  // (also under a kept plan: a wall's contacts have no particle i, so a contact with the same ends
+  // may be another wall's, solved elsewhere; the fetch costs two small collectives when none lacks)
+  if (share && n > 0) {
+    plan_shared_contacts(*share);
+    share->fetch_memory(contacts_);
+  }
   if (share && exchange_after_build_) {  // (positions alone synced: the kick's particles now)
     ParticleStore& ps = model_.particles;
     double* arrays[4] = {ps.vx.data(), ps.vy.data(), ps.fx.data(), ps.fy.data()};
@@ -559,9 +563,8 @@ void Simulation::build_contacts() {
   exchange_after_build_ = false;
 }
 
-// The sweeps' order of the contacts and the ranks' plan for them (both kept while the contacts
-// are the same); true when the plan is new. Every own contact of a kept plan was this rank's at
-// the last kick, so its memory is here.
+// The sweeps' order of the contacts and the ranks' plan for them (both kept while the contacts'
+// ends are the same); true when the plan is new.
 bool Simulation::plan_shared_contacts(FrictionShare& share) {
   FrictionContacts& fc = contacts_;
   const std::size_t np = model_.particles.size();
@@ -607,8 +610,7 @@ void Simulation::complete_pair_memory() {
         *pf = f;
         *pp = prior;
       });
-  for (std::int64_t key : want)
-    if (std::isnan(*at(key).first)) throw std::logic_error("Simulation: no rank holds a pair's friction memory");
+  // (a memory no rank holds is a NaN a solve made, kept as the serial run keeps it)
 }
 
 // With a share, the memory of the contacts this rank solved, and NaN for the others'.
@@ -1178,7 +1180,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
   FrictionShare* share = dist_ && friction_on_ ? dist_->friction_share() : nullptr;
   exchange_after_build_ = share && !full_current_;
   if (exchange_after_build_) dist_->sync_positions(model_);
-  else if (friction_on_) sync_full_state(true);
+  else if (friction_on_) sync_full_state();
   build_contacts();
   times_.friction += seconds_since(t_contacts);
   friction_times_.build += wall_seconds() - c_contacts;
@@ -1196,16 +1198,13 @@ void Simulation::advance_time() {
   ++step_;
 }
 
-void Simulation::sync_full_state(bool for_build) {
+void Simulation::sync_full_state() {
   if (!dist_ || full_current_) return;
   dist_->sync_full_state(model_);
   full_current_ = true;
   if (friction_partial_) {  // the shared kick's contacts and particles' heat and carry, everywhere
     const double t0 = wall_seconds();
-    // (before a contact build only the particles' heat: the contacts are made anew)
-    const bool contacts = !for_build || memory_pending_;
-    dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size(),
-                                            contacts);
+    dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size());
     if (memory_pending_) store_contact_memory();
     memory_pending_ = false;
     friction_partial_ = false;

@@ -108,8 +108,7 @@ class Simulation {
   void set_distribution(std::shared_ptr<StepDistribution> d) { dist_ = std::move(d); full_current_ = true; }
   // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
   // when nothing moved since the last sync). Call it before reading particles between steps.
-  // for_build: before a contact build, which remakes the contacts (their results not gathered).
-  void sync_full_state(bool for_build = false);
+  void sync_full_state();
   // Under MPI, after sync_full_state: the pairs' friction memory whole on every rank (a shared
   // kick leaves each rank's own only, FrictionShare), as a checkpoint holds it. A collective.
   void complete_pair_memory();

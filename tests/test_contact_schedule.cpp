@@ -2,12 +2,15 @@
 // every contact is visited once a sweep, and a solve gives the same bits on any thread count.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
+#include <memory>
 #include <random>
 #include <set>
 
 #include "lsm/core/threads.hpp"
 #include "lsm/friction/contact_schedule.hpp"
+#include "lsm/friction/friction_share.hpp"
 #include "lsm/friction/friction_solve.hpp"
 
 namespace lsm {
@@ -151,6 +154,100 @@ TEST(ContactSchedule, FrictionSolveGivesTheSameBitsOn1To3Threads) {
   }
   std::printf("[ figures ] 96x64 packing, %zu contacts, 2 kicks: %d sweeps and %d passes in the "
               "second, the same bits on 1, 2, 3 threads\n", nc, one.st.sweeps, one.st.passes);
+}
+
+
+// The ranks' plan of the shared solve (FrictionShare, MPI), checked without MPI: each rank's plan
+// made alone from the same contacts, its messages recorded instead of sent. What every rank's
+// sweeps and accounts read must reach it: a contact solved by exactly one rank, whose particles'
+// changes in each phase go to every rank that keeps them, in lists both sides build alike.
+class RecordedShare final : public FrictionShare {
+ public:
+  using FrictionShare::FrictionShare;
+  double max(double v) override { return v; }
+  void sum(double*, int) override {}
+  std::vector<Link> sent[6];  // the links of each swap, by tag
+  using FrictionShare::Link;
+
+ protected:
+  void swap(std::vector<Link>& links, int tag) override { sent[tag] = links; }
+  void allgather(const void*, int, void*, const std::vector<int>&, const std::vector<int>&, bool) override {}
+  void or_bytes(std::uint8_t*, int) override {}
+};
+
+TEST(FrictionShare, EveryContactHasOneRankAndEveryChangeReachesTheRanksThatNeedIt) {
+  const Packing p = triangular(128, 96);  // 12,288 particles in 6 sum blocks, 9 tiles
+  const std::size_t n = p.i.size(), np = p.particles;
+  ContactSchedule S;
+  S.build(n, p.i.data(), p.j.data(), np);
+  const int ranks = 3;
+  std::vector<int> block_owner(block_count(np));
+  for (std::size_t b = 0; b < block_owner.size(); ++b) block_owner[b] = static_cast<int>(b * ranks / block_owner.size());
+  auto owner_of = [&](Index q) { return block_owner[static_cast<std::size_t>(q) / sum_block]; };
+  std::vector<std::unique_ptr<RecordedShare>> R;
+  FrictionContacts c;
+  c.resize(n);
+  std::vector<BodyHot> body(np);
+  for (int r = 0; r < ranks; ++r) {
+    R.push_back(std::make_unique<RecordedShare>(r, ranks, block_owner));
+    ASSERT_TRUE(R[r]->plan(S, p.i.data(), p.j.data(), np));
+    ASSERT_FALSE(R[r]->plan(S, p.i.data(), p.j.data(), np));  // kept for the same schedule
+    for (int ph = 0; ph < 4; ++ph) R[r]->after_phase(ph, body.data());
+    R[r]->send_results(c);
+    double* none[1] = {c.u_end.data()};
+    R[r]->exchange_needed(none, 0);
+  }
+  // One solver per contact, inside its tile's ranges.
+  std::vector<int> solver(n, -1);
+  for (int r = 0; r < ranks; ++r)
+    for (std::size_t t = 0; t < S.tiles(); ++t)
+      for (auto q = static_cast<std::size_t>(R[r]->range_start[t]); q < static_cast<std::size_t>(R[r]->range_start[t + 1]); ++q)
+        for (auto k = R[r]->ranges[q].first; k < R[r]->ranges[q].second; ++k) {
+          ASSERT_EQ(solver[k], -1) << "contact " << k << " solved by two ranks";
+          ASSERT_EQ(static_cast<std::size_t>(k) / S.tile, t);
+          solver[k] = r;
+        }
+  for (std::size_t k = 0; k < n; ++k) ASSERT_NE(solver[k], -1) << "contact " << k << " solved by no rank";
+  EXPECT_GT(std::count(solver.begin(), solver.end(), 1), static_cast<long>(n / 5));  // (the work is shared)
+  // Each phase: the particles a contact changes, by its solver.
+  std::vector<int> phase(n, 0);
+  for (int ph = 0; ph < 3; ++ph)
+    for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g)
+      for (std::int32_t q = S.group_start[g]; q < S.group_start[g + 1]; ++q) phase[S.seam_order[q]] = ph + 1;
+  auto link = [&](int r, int s, int tag) -> const RecordedShare::Link& {
+    for (const auto& L : R[r]->sent[tag])
+      if (L.rank == s) return L;
+    throw std::logic_error("no link");
+  };
+  for (int ph = 0; ph < 4; ++ph)
+    for (int r = 0; r < ranks; ++r)
+      for (int s = 0; s < ranks; ++s) {
+        if (r == s) continue;
+        const auto& out = link(r, s, ph).send[ph];
+        EXPECT_EQ(out, link(s, r, ph).recv[ph]) << "phase " << ph << ", rank " << r << " to " << s;
+        // Every particle r changes in this phase that s keeps (s solves one of its contacts, owns a
+        // tile holding one, or owns it) is in the list, once.
+        std::set<Index> listed(out.begin(), out.end());
+        EXPECT_EQ(listed.size(), out.size());
+        std::set<Index> keeps;
+        for (std::size_t k = 0; k < n; ++k) {
+          const bool tile_of_s = R[s]->owns_tile(k / S.tile);
+          for (Index q : {p.i[k], p.j[k]})
+            if (q != no_particle && (solver[k] == s || tile_of_s || owner_of(q) == s)) keeps.insert(q);
+        }
+        for (std::size_t k = 0; k < n; ++k) {
+          if (phase[k] != ph || solver[k] != r || (ph == 0 && S.seam[k])) continue;
+          for (Index q : {p.i[k], p.j[k]})
+            if (q != no_particle && keeps.count(q)) EXPECT_TRUE(listed.count(q)) << "particle " << q << " phase " << ph;
+        }
+      }
+  // The solve's results and the needed particles: both sides' lists alike.
+  for (int r = 0; r < ranks; ++r)
+    for (int s = 0; s < ranks; ++s) {
+      if (r == s) continue;
+      EXPECT_EQ(link(r, s, 4).res_send, link(s, r, 4).res_recv);
+      EXPECT_EQ(link(r, s, 5).need_send, link(s, r, 5).need_recv);
+    }
 }
 
 }  // namespace

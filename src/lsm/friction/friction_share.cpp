@@ -100,15 +100,13 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
   }
   // Phase by phase, in the order the sweeps visit: each particle changed in the phase (by the one
   // rank whose contacts there touch it) goes to the others of its mask, in order of first visit.
-  if (stamp_.size() != np) stamp_.assign(np, 0);
-  std::uint32_t gen = 0;
-  for (std::uint32_t s : stamp_) gen = std::max(gen, s);
+  std::vector<std::int8_t> listed(np, -1);  // per particle: the last phase that listed it
   auto visit = [&](std::size_t k, int o, int ph) {
     for (Index p : {ci[k], cj[k]}) {
       if (p == no_particle) continue;
       const auto q = static_cast<std::size_t>(p);
-      if (stamp_[q] == gen) continue;
-      stamp_[q] = gen;
+      if (listed[q] == ph) continue;
+      listed[q] = static_cast<std::int8_t>(ph);
       std::uint64_t m = mask_[q] & ~bit(o);
       if (o != rank_ && (m & bit(rank_)) == 0) continue;
       for (; m != 0; m &= m - 1) {
@@ -118,14 +116,12 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
       }
     }
   };
-  ++gen;
   for (std::size_t t = 0; t < T; ++t) {
     const std::size_t k0 = t * tile, k1 = std::min(n, k0 + tile);
     for (std::size_t k = k0; k < k1; ++k)
       if (!S.seam[k]) visit(k, tile_owner[t], 0);
   }
   for (int ph = 0; ph < 3; ++ph) {
-    ++gen;
     for (auto g = static_cast<std::size_t>(S.phase_start[ph]); g < static_cast<std::size_t>(S.phase_start[ph + 1]); ++g)
       for (std::int32_t q = S.group_start[g]; q < S.group_start[g + 1]; ++q)
         visit(static_cast<std::size_t>(S.seam_order[q]), group_owner[g], ph + 1);

@@ -116,7 +116,6 @@ class FrictionShare {
   std::vector<std::int16_t> owner_;  // per contact: the rank solving it
   std::vector<std::uint64_t> mask_;  // per particle: the ranks needing its body
   std::vector<Index> needed_;        // the particles this rank needs and does not own, ascending
-  std::vector<std::uint32_t> stamp_;
   std::vector<std::size_t> own_count_;  // contacts solved by each rank
   std::vector<Link> links_;          // one per other rank
   std::vector<int> counts_, displs_;

@@ -173,7 +173,7 @@ lsm::Config packing_config(const Options& o, double mu) {
 // Touching contacts at the current positions, from the neighbour list (the friction run's
 // contacts() holds the same, but the frictionless run builds none).
 struct ContactCount {
-  std::int64_t pairs = 0, wall = 0;
+  std::int64_t pairs = 0, wall = 0, listed = 0;  // listed: the neighbour list's pairs
   double per_particle(std::size_t n) const {
     return (2.0 * static_cast<double>(pairs) + static_cast<double>(wall)) / static_cast<double>(n);
   }
@@ -185,6 +185,7 @@ ContactCount count_contacts(const lsm::Simulation& sim) {
   const lsm::PairList& pl = sim.neighbours().pairs();
   const double lx = m.box.length[0], ly = m.box.length[1];
   ContactCount c;
+  c.listed = static_cast<std::int64_t>(pl.size());
   for (std::size_t q = 0; q < pl.size(); ++q) {
     const double dx = p.x[pl.j[q]] - p.x[pl.i[q]] + pl.image_x[q] * lx;
     const double dy = p.y[pl.j[q]] - p.y[pl.i[q]] + pl.image_y[q] * ly;
@@ -281,7 +282,8 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   const lsm::FrictionTimes& fs = sim.friction_times();
   r.ftimes = {fs.build - fs0.build, fs.start - fs0.start, fs.sweeps - fs0.sweeps, fs.lines - fs0.lines,
               fs.polish - fs0.polish, fs.classify - fs0.classify, fs.write_back - fs0.write_back,
-              fs.line_build - fs0.line_build, fs.carried - fs0.carried};
+              fs.line_build - fs0.line_build, fs.carried - fs0.carried, fs.builds - fs0.builds,
+              fs.kept - fs0.kept};
   const lsm::FrictionTotals& ft = sim.friction_totals();
   r.solves = ft.solves - ft0.solves;
   r.sweeps = ft.sweeps - ft0.sweeps;
@@ -319,9 +321,9 @@ void report(const char* label, const RunResult& r) {
               "integration %.1f%% (of %.3f s)\n",
               100 * r.phases.forces / tot, 100 * r.phases.friction / tot,
               100 * r.phases.neighbour / tot, 100 * r.phases.integration / tot, tot);
-  std::printf("  contacts             %lld pairs + %lld wall = %.3f per particle (end of run)\n",
-              static_cast<long long>(r.contacts.pairs), static_cast<long long>(r.contacts.wall),
-              r.contacts.per_particle(r.particles));
+  std::printf("  contacts             %lld pairs (of %lld listed) + %lld wall = %.3f per particle (end of run)\n",
+              static_cast<long long>(r.contacts.pairs), static_cast<long long>(r.contacts.listed),
+              static_cast<long long>(r.contacts.wall), r.contacts.per_particle(r.particles));
   if (r.solves > 0) {
     const double kicks = static_cast<double>(r.counts[0] + r.counts[1] + r.counts[2] + r.counts[3] +
                                              r.counts[4]);
@@ -337,6 +339,8 @@ void report(const char* label, const RunResult& r) {
                 "write-back %.2f\n",
                 f.build * ms, f.start * ms, f.sweeps * ms, sw > 0 ? 1e3 * f.sweeps / sw : 0.0,
                 f.lines * ms, f.line_build * ms, f.polish * ms, f.classify * ms, f.write_back * ms);
+    std::printf("  contact builds       %lld, %lld of them with the last one's contacts (geometry and memory alone)\n",
+                static_cast<long long>(f.builds), static_cast<long long>(f.kept));
     std::printf("  contact-kicks        ");
     for (int s = 0; s < lsm::contact_state_count; ++s)
       std::printf("%s %.3g%%%s", lsm::contact_state_names[s], 100.0 * r.counts[s] / kicks,

@@ -151,14 +151,34 @@ TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
   EXPECT_EQ(whole.friction_totals().sweeps, resumed.friction_totals().sweeps);
 }
 
+// A build that finds the last one's contacts still touching rewrites their geometry and memory
+// alone (refill_contacts); a checkpoint read back makes the next build a full one. Resumed from a
+// checkpoint before every step, the packing takes only full builds and must reach the bits of the
+// uninterrupted run, which keeps its contacts at nearly every build.
+TEST(Checkpoint, KeptContactsGiveTheBitsOfFullBuilds) {
+  const Config c = test::dense_packing();
+  Simulation whole = make_simulation(c);
+  run_steps(whole, 12);
+  EXPECT_GT(whole.friction_times().kept, 6);  // (not the first, nor a step whose contacts changed)
+  const RunProgress progress;
+  Simulation each = make_simulation(c);
+  for (std::int64_t s = 0; s < 12; ++s) {
+    Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, each, progress), "memory");
+    each = std::move(*ck.sim);
+    run_steps(each, s + 1);
+    EXPECT_EQ(each.friction_times().kept, 0);
+  }
+  EXPECT_EQ(test::state_bytes(whole), test::state_bytes(each));  // particles, pairs, accounts
+}
+
 // ---- through the command line ----
 
 using lsm::test::quote;
 using lsm::test::read_text;
 using lsm::test::Result;
 
-// summary.json without the wall-clock figures (friction_seconds among them) and the provenance
-// (which holds time.steps).
+// summary.json without the wall-clock figures (friction_seconds among them), the invocation's
+// contact_builds (a resumed run's first is a full build) and the provenance (which holds time.steps).
 std::string figures(const fs::path& summary) {
   std::istringstream in(read_text(summary));
   std::string line, out;
@@ -169,7 +189,8 @@ std::string figures(const fs::path& summary) {
       continue;
     }
     if (line.find("\"provenance\"") != std::string::npos ||
-        line.find("\"friction_seconds\"") != std::string::npos) {
+        line.find("\"friction_seconds\"") != std::string::npos ||
+        line.find("\"contact_builds\"") != std::string::npos) {
       skip_depth = 1;
       continue;
     }

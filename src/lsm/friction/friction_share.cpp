@@ -243,6 +243,7 @@ void FrictionShare::gather_particles(void* data, std::size_t bytes, std::size_t 
 
 void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, std::uint8_t* dirty,
                           std::size_t lines) {
+  if (before_whole) before_whole();
   constexpr std::size_t bytes = sizeof(ContactHot) + 3 * sizeof(double);
   ContactHot* hot = c.scratch_hot.data();
   double* dyn = c.scratch_dyn.data();

@@ -28,6 +28,9 @@ class FrictionShare {
   FrictionShare(int rank, int ranks, std::vector<int> block_owner);
   virtual ~FrictionShare() = default;
   int rank() const { return rank_; }
+  int ranks() const { return ranks_; }
+  // Called first by whole(): what the caller must complete before every contact is read (or empty).
+  std::function<void()> before_whole;
 
   // Who solves which contact and what each phase sends where, for the schedule's contacts (kept
   // while the schedule's version is the one planned for: false then).

@@ -1027,8 +1027,8 @@ struct Solver {
     double worst = 0;
     bool gave = false;
     [[maybe_unused]] const int nt = threads();
-    auto range = [this, h, release](std::size_t k0, std::size_t k1, double& worst, std::int64_t* counts,
-                                    bool& gave) {
+    auto range = [this, h, release](std::size_t k0, std::size_t k1, double& worst_out, std::int64_t* counts,
+                                    bool& gave_out) {
       ContactHot* __restrict hc = hot;
       const BodyHot* __restrict bd = body;
       double* __restrict fc = force;
@@ -1039,6 +1039,11 @@ struct Solver {
       ContactState* __restrict state_out = c.state.data();
       std::int8_t* __restrict next_out = c.next_prior.data();
       std::uint8_t* __restrict mark = c.scratch_mark.empty() ? nullptr : c.scratch_mark.data();
+      // The worst residual, the release flag and the counts in registers: kept through the
+      // references, each contact's update waited on the store of the one before.
+      double worst = worst_out;
+      bool gave = gave_out;
+      std::int64_t n_stick = 0, n_slip = 0, n_start = 0, n_stop = 0, n_bounce = 0;
       for (std::size_t k = k0; k < k1; ++k) {
         ContactHot& hk = hc[k];
         const Index a = hk.a;
@@ -1097,7 +1102,11 @@ struct Solver {
         state_out[k] = state;
         heat_out[k] = heat;
         next_out[k] = next;
-        ++counts[static_cast<int>(state)];
+        n_stick += state == ContactState::stick;
+        n_slip += state == ContactState::slip;
+        n_start += state == ContactState::start;
+        n_stop += state == ContactState::stop;
+        n_bounce += state == ContactState::bounce;
         // Still on its static bound (hold = mu_s N > mu_d N, so mu_s > mu_d and N > 0): it gives
         // way when the holding force it would need is outside its box. Judged on that force, not
         // on its clamped one: near theta = 1 the box is narrow and its edge moves by round-off.
@@ -1112,6 +1121,10 @@ struct Solver {
           }
         }
       }
+      worst_out = worst;
+      gave_out = gave;
+      const std::int64_t made[contact_state_count] = {n_stick, n_slip, n_start, n_stop, n_bounce};
+      for (int q = 0; q < contact_state_count; ++q) counts[q] += made[q];
     };
     if (share) {  // this rank's contacts, then the counts, the worst and the releases over the ranks
       const FrictionShare& R = *share;

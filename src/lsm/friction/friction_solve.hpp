@@ -69,6 +69,8 @@ struct FrictionContacts {
   ContactLines lines;
   bool lines_built = false;
   void drop_lines() { lines_built = schedule_built = carry_kept = hot_current = false; }
+  // The geometry (tx, ty, normal) rewritten in place, the ends kept: the schedule stays.
+  void new_geometry() { lines_built = carry_kept = hot_current = false; }
   // The sweeps' order (ContactSchedule), made by the first solve on this set of contacts (a
   // function of i and j alone) and dropped with the lines.
   ContactSchedule schedule;

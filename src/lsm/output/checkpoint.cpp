@@ -241,6 +241,9 @@ struct CheckpointAccess {
     for (auto& c : s.neighbours_.walls_) wall_candidates(r, c);
     contacts(r, s.contacts_);
     scalars(r, s);
+    // (a pair list read in place is a new list: the next contact build makes its contacts anew)
+    s.neighbours_.pairs_.stamp = new_stamp();
+    s.built_.valid = false;
     r.flag(s.friction_on_); r.flag(s.potential_fresh_); r.flag(s.damped_);
     r.pod(s.max_speed2_);
     return s;

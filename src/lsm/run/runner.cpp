@@ -109,6 +109,8 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
     secs.insert("classification", fw.classify);
     secs.insert("write_back", fw.write_back);
     t.insert("friction_seconds", std::move(secs));
+    // (this invocation's: a resumed run's first build is a full one)
+    t.insert("contact_builds", toml::table{{"all", fw.builds}, {"kept", fw.kept}});
   }
   toml::table states;
   for (int k = 0; k < contact_state_count; ++k) states.insert(contact_state_names[k], ft.counts[k]);

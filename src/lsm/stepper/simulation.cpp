@@ -443,14 +443,84 @@ void Simulation::note_wall_speed() {
 // tangent, fixed for the kick that follows and the one after it (same positions). Each contact's
 // memory is gathered here once (into next_prior and force, what the next kick starts from); the
 // arrays are written in place (pairs in a strided order, then walls), so a build allocates
-// nothing once sizes settle.
+// nothing once sizes settle. When the same pairs touch as at the last build (a packing sheared
+// quasi-statically: every build of bench_friction's), only the geometry and memory are rewritten.
 void Simulation::build_contacts() {
   if (!friction_on_) {
     contacts_.clear();
     contact_wall_.clear();
     contact_slot_.clear();
+    built_.valid = false;
     return;
   }
+  FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
+  geometry_positions_ = true;
+  const bool kept = refill_contacts(share);
+  ++friction_times_.builds;
+  friction_times_.kept += kept;
+  if (!kept) {
+    const std::size_t n = fill_contacts();
+    contacts_.resize(n);
+    contact_wall_.resize(n);
+    contact_slot_.resize(n);
+    geometry_partial_ = false;
+  }
+  const std::size_t n = contacts_.size();
+  // Under ranks the sweeps' order and the ranks' plan now (the solve keeps them), then the memory
+  // of this rank's contacts that another solved last.
+  // (also under a kept plan: a wall's contacts have no particle i, so a contact with the same ends
+  // may be another wall's, solved elsewhere; the fetch costs two small collectives when none lacks.
+  // Not after a refill: the same contacts, each solved by the same rank, which holds its memory.)
+  if (share && n > 0) {
+    plan_shared_contacts(*share);
+    if (!kept) share->fetch_memory(contacts_);
+  }
+  if (share && exchange_after_build_) {  // (positions alone synced: the kick's particles now)
+    ParticleStore& ps = model_.particles;
+    double* arrays[4] = {ps.vx.data(), ps.vy.data(), ps.fx.data(), ps.fy.data()};
+    share->exchange_needed(arrays, 4);
+    friction_partial_ = true;  // (the kick starts from these, not a full sync)
+  }
+  exchange_after_build_ = false;
+}
+
+// The wall contacts from index n on (written in place; the arrays hold enough room or the
+// contacts stop at their end); same: each is the contact already at its index (its wall and slot).
+std::size_t Simulation::fill_wall_contacts(std::size_t n, bool& same) {
+  const ParticleStore& p = model_.particles;
+  FrictionContacts& fc = contacts_;
+  const double* px = p.x.data();
+  const double* py = p.y.data();
+  const double t = time_;
+  same = true;
+  for (std::size_t w = 0; w < model_.walls.size(); ++w) {
+    const Wall& wall = model_.walls[w];
+    const auto tan = wall.tangent();
+    const double other_u = wall.velocity[0] * tan[0] + wall.velocity[1] * tan[1];
+    const WallCandidates& c = neighbours_.walls()[w];
+    for (std::size_t q = 0; q < c.particle.size(); ++q) {
+      const Index i = c.particle[q];
+      const double d = wall.distance(px[i], py[i], t);
+      if (d >= p.radius[i]) continue;
+      if (n >= fc.size()) {
+        same = false;
+        return n;
+      }
+      same = same && contact_wall_[n] == static_cast<std::int32_t>(w) && contact_slot_[n] == static_cast<std::int32_t>(q);
+      fc.i[n] = no_particle; fc.j[n] = i; fc.tx[n] = tan[0]; fc.ty[n] = tan[1];
+      fc.normal[n] = wall.k * (p.radius[i] - d);
+      fc.mu_s[n] = wall.mu_s; fc.mu_d[n] = wall.mu_d; fc.other_u[n] = other_u;
+      fc.next_prior[n] = c.prior[q];
+      fc.force[n] = c.friction[q];
+      contact_wall_[n] = static_cast<std::int32_t>(w);
+      contact_slot_[n] = static_cast<std::int32_t>(q);
+      ++n;
+    }
+  }
+  return n;
+}
+
+std::size_t Simulation::fill_contacts() {
   const ParticleStore& p = model_.particles;
   const PairList& pl = neighbours_.pairs();
   std::size_t most = pl.size();
@@ -487,26 +557,33 @@ void Simulation::build_contacts() {
   };
   // On the threads by sum blocks of that order: each block's touching pairs (listed at the
   // block's own offset in touching_), then their contacts at the block's place, the blocks'
-  // counts added in block order. On one thread the blocks run in order and write at once.
+  // counts added in block order. On one thread the blocks run in order and write at once. The
+  // pairs apart are listed too, at the block's offset (the next build tests them: refill_contacts).
   const bool in_order = threads() == 1;
   const std::size_t blocks = block_count(pairs);
   touching_.resize(in_order ? 0 : pairs);
   touching_start_.assign(blocks + 1, 0);
+  apart_.resize(pairs);
+  apart_count_.assign(blocks, 0);
   std::size_t written = 0;
   over_blocks(pairs, [&](std::size_t e0, std::size_t e1, std::size_t b) {
-    std::size_t m = 0;
+    std::size_t m = 0, a = 0;
     for (std::size_t e = e0; e < e1; ++e) {
       const std::size_t q = pair_at(e);
       const Index i = pl.i[q], j = pl.j[q];
       const double dx = px[j] - px[i] + pl.image_x[q] * lx;
       const double dy = py[j] - py[i] + pl.image_y[q] * ly;
       const double r2 = dx * dx + dy * dy;
-      if (r2 >= pl.r0[q] * pl.r0[q]) continue;
+      if (r2 >= pl.r0[q] * pl.r0[q]) {
+        apart_[e0 + a++] = static_cast<std::int32_t>(q);
+        continue;
+      }
       if (in_order) write(written + m, q, dx, dy, r2);
       else touching_[e0 + m] = static_cast<std::int32_t>(q);
       ++m;
     }
     touching_start_[b + 1] = m;
+    apart_count_[b] = static_cast<std::int32_t>(a);
     if (in_order) written += m;
   });
   for (std::size_t b = 0; b < blocks; ++b) touching_start_[b + 1] += touching_start_[b];
@@ -521,46 +598,130 @@ void Simulation::build_contacts() {
         write(c, q, dx, dy, dx * dx + dy * dy);
       }
     });
-  std::size_t n = touching_start_[blocks];
-  const double t = time_;
-  for (std::size_t w = 0; w < model_.walls.size(); ++w) {
-    const Wall& wall = model_.walls[w];
-    const auto tan = wall.tangent();
-    const double other_u = wall.velocity[0] * tan[0] + wall.velocity[1] * tan[1];
-    const WallCandidates& c = neighbours_.walls()[w];
-    for (std::size_t q = 0; q < c.particle.size(); ++q) {
-      const Index i = c.particle[q];
-      const double d = wall.distance(px[i], py[i], t);
-      if (d >= p.radius[i]) continue;
-      fc.i[n] = no_particle; fc.j[n] = i; fc.tx[n] = tan[0]; fc.ty[n] = tan[1];
-      fc.normal[n] = wall.k * (p.radius[i] - d);
-      fc.mu_s[n] = wall.mu_s; fc.mu_d[n] = wall.mu_d; fc.other_u[n] = other_u;
-      fc.next_prior[n] = c.prior[q];
-      fc.force[n] = c.friction[q];
-      contact_wall_[n] = static_cast<std::int32_t>(w);
-      contact_slot_[n] = static_cast<std::int32_t>(q);
-      ++n;
+  const std::size_t pair_contacts = touching_start_[blocks];
+  bool same_walls;
+  const std::size_t n = fill_wall_contacts(pair_contacts, same_walls);
+  built_ = {pl.stamp, k, mu_s, mu_d, p.size(), pair_contacts, n, true};
+  return n;
+}
+
+// The last build's contacts again, when its pair list, laws and particles are the ones now and
+// every contact's pair still touches, no pair it found apart touches, and the walls touch the
+// same candidates: each pair contact's geometry and memory rewritten in place (the same values as
+// a full build's), its ends, laws and slots kept, so the sweeps' order (a function of the ends)
+// and the ranks' plan are kept too. Under ranks each rank rewrites the contacts it solves or
+// accounts and tests its share of the pairs apart, and the ranks agree (one reduction); the
+// geometry of the others' contacts is made when something reads it (complete_geometry). False,
+// on every rank alike, when the full build must follow.
+bool Simulation::refill_contacts(FrictionShare* share) {
+  const ParticleStore& p = model_.particles;
+  const PairList& pl = neighbours_.pairs();
+  FrictionContacts& fc = contacts_;
+  const double k = model_.contact_k;
+  if (!built_.valid || built_.pairs_stamp != pl.stamp || built_.k != k || built_.mu_s != model_.mu_s ||
+      built_.mu_d != model_.mu_d || built_.particles != p.size() || fc.size() != built_.contacts ||
+      !fc.schedule_built)
+    return false;
+  const double lx = model_.box.length[0], ly = model_.box.length[1];
+  const double* px = p.x.data();
+  const double* py = p.y.data();
+  const std::size_t npc = built_.pair_contacts;
+  // Contacts c0..c1: false when one of their pairs is now apart.
+  auto refill = [&](std::size_t c0, std::size_t c1) {
+    const Index* __restrict ci = fc.i.data();
+    const Index* __restrict cj = fc.j.data();
+    const std::int32_t* __restrict slot = contact_slot_.data();
+    double* __restrict tx = fc.tx.data();
+    double* __restrict ty = fc.ty.data();
+    double* __restrict nrm = fc.normal.data();
+    std::int8_t* __restrict prior = fc.next_prior.data();
+    double* __restrict force = fc.force.data();
+    const std::int8_t* __restrict ix = pl.image_x.data();
+    const std::int8_t* __restrict iy = pl.image_y.data();
+    const double* __restrict r0 = pl.r0.data();
+    bool touch = true;
+    for (std::size_t c = c0; c < c1; ++c) {
+      const auto q = static_cast<std::size_t>(slot[c]);
+      const Index i = ci[c], j = cj[c];
+      const double dx = px[j] - px[i] + ix[q] * lx;
+      const double dy = py[j] - py[i] + iy[q] * ly;
+      const double r2 = dx * dx + dy * dy;
+      touch = touch && r2 < r0[q] * r0[q];
+      const double r = std::sqrt(r2);
+      tx[c] = -dy / r;  // as write() in fill_contacts
+      ty[c] = dx / r;
+      nrm[c] = k * (r0[q] - r);
+      prior[c] = pl.prior[q];
+      force[c] = pl.friction[q];
+    }
+    return touch;
+  };
+  // The pairs block b found apart: false when one of them touches now.
+  auto still_apart = [&](std::size_t b) {
+    const std::int32_t* list = apart_.data() + b * sum_block;
+    bool apart = true;
+    for (std::int32_t a = 0; a < apart_count_[b]; ++a) {
+      const auto q = static_cast<std::size_t>(list[a]);
+      const Index i = pl.i[q], j = pl.j[q];
+      const double dx = px[j] - px[i] + pl.image_x[q] * lx;
+      const double dy = py[j] - py[i] + pl.image_y[q] * ly;
+      apart = apart && dx * dx + dy * dy >= pl.r0[q] * pl.r0[q];
+    }
+    return apart;
+  };
+  const std::size_t blocks = apart_count_.size();
+  bool same = true;
+  if (share) {  // this rank's contacts (solved or accounted here) and every ranks-th block apart
+    const ContactSchedule& S = fc.schedule;
+    const std::size_t tile = S.tile;
+    for (std::size_t t = 0; t < S.tiles(); ++t)
+      if (share->owns_tile(t)) same = refill(std::min(npc, t * tile), std::min(npc, (t + 1) * tile)) && same;
+    for (const auto& [k0, k1] : share->ranges)
+      same = refill(std::min(npc, static_cast<std::size_t>(k0)), std::min(npc, static_cast<std::size_t>(k1))) && same;
+    for (std::size_t b = static_cast<std::size_t>(share->rank()); b < blocks; b += static_cast<std::size_t>(share->ranks()))
+      same = still_apart(b) && same;
+  } else {
+    std::vector<std::uint8_t>& ok = fc.scratch_flags;  // (the solve reassigns it)
+    const std::size_t cblocks = block_count(npc);
+    ok.assign(std::max(cblocks, blocks), 1);
+    over_blocks(npc, [&](std::size_t c0, std::size_t c1, std::size_t b) { ok[b] = refill(c0, c1); });
+    for (std::size_t b = 0; b < cblocks; ++b) same = same && ok[b];
+    if (same) {
+      over_blocks(0, blocks, blocks * sum_block, [&](std::size_t, std::size_t, std::size_t b) { ok[b] = still_apart(b); });
+      for (std::size_t b = 0; b < blocks; ++b) same = same && ok[b];
     }
   }
-  contacts_.resize(n);
-  contact_wall_.resize(n);
-  contact_slot_.resize(n);
-  // Under ranks the sweeps' order and the ranks' plan now (the solve keeps them), then the memory
-  // of this rank's contacts that another solved last.
-  FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
-  // (also under a kept plan: a wall's contacts have no particle i, so a contact with the same ends
-  // may be another wall's, solved elsewhere; the fetch costs two small collectives when none lacks)
-  if (share && n > 0) {
-    plan_shared_contacts(*share);
-    share->fetch_memory(contacts_);
+  bool same_walls = false;
+  if (same && fill_wall_contacts(npc, same_walls) != built_.contacts) same_walls = false;
+  same = same && same_walls;
+  if (share) same = share->max(same ? 0.0 : 1.0) == 0.0;
+  if (!same) return false;
+  fc.new_geometry();
+  geometry_partial_ = share != nullptr;
+  if (share) share->before_whole = [this] { complete_geometry(); };
+  return true;
+}
+
+// After a shared refill each rank holds the geometry of its own contacts: the others' from the
+// positions (current on every rank since the build), for a reader of every contact (a line pass,
+// an exact solve, a checkpoint).
+void Simulation::complete_geometry() {
+  if (!geometry_partial_ || !geometry_positions_) return;
+  geometry_partial_ = false;
+  const ParticleStore& p = model_.particles;
+  const PairList& pl = neighbours_.pairs();
+  FrictionContacts& fc = contacts_;
+  const double lx = model_.box.length[0], ly = model_.box.length[1], k = model_.contact_k;
+  for (std::size_t c = 0; c < built_.pair_contacts; ++c) {
+    const auto q = static_cast<std::size_t>(contact_slot_[c]);
+    const Index i = fc.i[c], j = fc.j[c];
+    const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
+    const double dy = p.y[j] - p.y[i] + pl.image_y[q] * ly;
+    const double r = std::sqrt(dx * dx + dy * dy);
+    fc.tx[c] = -dy / r;
+    fc.ty[c] = dx / r;
+    fc.normal[c] = k * (pl.r0[q] - r);
   }
-  if (share && exchange_after_build_) {  // (positions alone synced: the kick's particles now)
-    ParticleStore& ps = model_.particles;
-    double* arrays[4] = {ps.vx.data(), ps.vy.data(), ps.fx.data(), ps.fy.data()};
-    share->exchange_needed(arrays, 4);
-    friction_partial_ = true;  // (the kick starts from these, not a full sync)
-  }
-  exchange_after_build_ = false;
 }
 
 // The sweeps' order of the contacts and the ranks' plan for them (both kept while the contacts'
@@ -873,6 +1034,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
 }
 
 void Simulation::drift() {
+  geometry_positions_ = false;  // (the contacts are built again before anything reads them)
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
   double* x = p.x.data();
@@ -1210,6 +1372,7 @@ void Simulation::sync_full_state() {
     friction_partial_ = false;
     friction_times_.write_back += wall_seconds() - t0;
   }
+  complete_geometry();
 }
 
 double Simulation::correction_term() const {

@@ -53,6 +53,7 @@ struct FrictionTimes {
   double build = 0, start = 0, sweeps = 0, lines = 0, polish = 0, classify = 0, write_back = 0;
   double line_build = 0;  // the part of lines that built them
   std::int64_t carried = 0;  // solves that reused the last one's warm start (FrictionCarry)
+  std::int64_t builds = 0, kept = 0;  // contact builds, and those that kept the last one's contacts
 };
 
 struct CheckpointAccess;  // output/checkpoint.cpp: saves and restores the whole state
@@ -158,6 +159,10 @@ class Simulation {
   void deform_cell();
   void refresh_neighbours(double t);
   void build_contacts();
+  std::size_t fill_contacts();                   // the full build: the contacts' count
+  bool refill_contacts(FrictionShare* share);    // the last build's contacts again, if they still touch
+  std::size_t fill_wall_contacts(std::size_t n, bool& same);
+  void complete_geometry();                      // every contact's geometry (after a shared refill)
   void choose_dt();
   template <class Change> void scripted_change(Change&& change, double fracture);
   double correction_term() const;
@@ -201,6 +206,18 @@ class Simulation {
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<std::int32_t> touching_;       // build_contacts: touching pairs per block of its order
   std::vector<std::size_t> touching_start_;  // and the blocks' first contacts
+  // The last full build (refill_contacts): its pair list, laws and counts; per block of its order
+  // the pairs it found apart (apart_, at the block's offset; apart_count_ of them).
+  struct BuiltContacts {
+    std::uint64_t pairs_stamp = 0;
+    double k = 0, mu_s = 0, mu_d = 0;
+    std::size_t particles = 0, pair_contacts = 0, contacts = 0;
+    bool valid = false;
+  } built_;
+  std::vector<std::int32_t> apart_;
+  std::vector<std::int32_t> apart_count_;
+  bool geometry_partial_ = false;  // a shared refill left the geometry of others' contacts stale
+  bool geometry_positions_ = false;  // the positions are still those of the last build
   std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)
   FrictionTotals friction_totals_;
   PhaseTimes times_;

@@ -815,16 +815,20 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   BodyHot* bd = fc.scratch_body.data();
   double* vx = p.vx.data();
   double* vy = p.vy.data();
-  const double* fx = p.fx.data();
-  const double* fy = p.fy.data();
-  const double* nu = p.damping.data();
-  const double* im = p.inv_mass.data();
   // Velocities at the end of the kick without friction: forces and viscosity (trapezoid). The
   // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
   // differs (bitwise) from the previous particle's, as in damped_kick.
-  const std::int16_t* group = p.motion_group.data();
   if (share) plan_shared_contacts(*share);  // (after a resume the first kick plans)
   auto free_velocities = [&](std::size_t k0, std::size_t k1) {
+    // (local restrict pointers: through the captures each store made the compiler reload them)
+    const double* __restrict vx = p.vx.data();
+    const double* __restrict vy = p.vy.data();
+    const double* __restrict fx = p.fx.data();
+    const double* __restrict fy = p.fy.data();
+    const double* __restrict nu = p.damping.data();
+    const double* __restrict im = p.inv_mass.data();
+    const std::int16_t* __restrict group = p.motion_group.data();
+    BodyHot* __restrict bd = fc.scratch_body.data();
     ViscousKick vk(h, 0.0, 1.0);
     std::uint64_t key_nu = 0, key_im = 0;
     bool have = false;
@@ -887,25 +891,40 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // blocks' sums added in block order); then the particles' heat in contact order.
   const std::size_t cblocks = block_count(nc);
   partials_.assign(2 * cblocks, 0.0);
-  auto account = [&](std::size_t c0, std::size_t c1, std::size_t b, bool memory) {
+  // (local restrict pointers: through the captures every int8 store of the memory made the
+  // compiler reload every array) On one thread the particles' heat is added here too, in contact
+  // order as the loop after it adds it.
+  auto account = [&](std::size_t c0, std::size_t c1, std::size_t b, bool memory, bool particle_heat) {
+    const std::int32_t* __restrict cslot = contact_slot_.data();
+    const std::int32_t* __restrict cwall = contact_wall_.data();
+    const Index* __restrict ci = fc.i.data();
+    const Index* __restrict cj = fc.j.data();
+    const double* __restrict cf = fc.force.data();
+    const double* __restrict cq = fc.heat.data();
+    const double* __restrict ctx = fc.tx.data();
+    const double* __restrict cty = fc.ty.data();
+    const std::int8_t* __restrict cnext = fc.next_prior.data();
+    std::int8_t* __restrict pprior = pl.prior.data();
+    double* __restrict pfriction = pl.friction.data();
+    double* __restrict ph = p.heat.data();
     double bh = 0, bw = 0;
     for (std::size_t c = c0; c < c1; ++c) {
-      const auto slot = static_cast<std::size_t>(contact_slot_[c]);
-      const int w = contact_wall_[c];
-      const Index i = fc.i[c], j = fc.j[c];
-      const double f = fc.force[c];
-      bh += fc.heat[c];
-      const double fx_c = f * fc.tx[c], fy_c = f * fc.ty[c];  // on j; -f t on i
+      const auto slot = static_cast<std::size_t>(cslot[c]);
+      const int w = cwall[c];
+      const Index i = ci[c], j = cj[c];
+      const double f = cf[c], q = cq[c];
+      bh += q;
+      const double fx_c = f * ctx[c], fy_c = f * cty[c];  // on j; -f t on i
       if (w < 0) {
         if (memory) {
-          pl.prior[slot] = fc.next_prior[c];
-          pl.friction[slot] = f;
+          pprior[slot] = cnext[c];
+          pfriction[slot] = f;
         }
         if (driven && bd[i].mob == 0 && p.motion_group[i] != free_motion)  // (vx: the start)
           bw -= h * (-fx_c * 0.5 * (vx[i] + bd[i].vx) - fy_c * 0.5 * (vy[i] + bd[i].vy));
       } else {
         if (memory) {
-          walls[w].prior[slot] = fc.next_prior[c];
+          walls[w].prior[slot] = cnext[c];
           walls[w].friction[slot] = f;
         }
         const auto& v = model_.walls[w].velocity;  // the wall's push along its motion
@@ -913,20 +932,29 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       }
       if (driven && bd[j].mob == 0 && p.motion_group[j] != free_motion)
         bw -= h * (fx_c * 0.5 * (vx[j] + bd[j].vx) + fy_c * 0.5 * (vy[j] + bd[j].vy));
+      if (particle_heat) {
+        if (i == no_particle) {
+          ph[j] += q;
+        } else {
+          ph[i] += 0.5 * q;
+          ph[j] += 0.5 * q;
+        }
+      }
     }
     partials_[2 * b] = bh;
     partials_[2 * b + 1] = bw;
   };
+  const bool in_order = !share && threads() == 1;  // (over_blocks then runs the blocks in order)
   if (share) {  // the blocks of this rank's tiles (whole sum blocks), zeros elsewhere: exact sums
     const ContactSchedule& S = fc.schedule;
     for (std::size_t t = 0; t < S.tiles(); ++t) {
       if (!share->owns_tile(t)) continue;
       const std::size_t e = std::min(nc, (t + 1) * S.tile);
-      for (std::size_t c0 = t * S.tile; c0 < e; c0 += sum_block) account(c0, std::min(e, c0 + sum_block), c0 / sum_block, false);
+      for (std::size_t c0 = t * S.tile; c0 < e; c0 += sum_block) account(c0, std::min(e, c0 + sum_block), c0 / sum_block, false, false);
     }
     share->sum(partials_.data(), static_cast<int>(2 * cblocks));
   } else {
-    over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account(c0, c1, b, true); });
+    over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account(c0, c1, b, true, in_order); });
   }
   for (std::size_t b = 0; b < cblocks; ++b) {
     heat += partials_[2 * b];
@@ -947,7 +975,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
         if (share->owns(b)) ph[b] += 0.5 * q;
       }
     }
-  } else {
+  } else if (!in_order) {
     const Index* ci = fc.i.data();
     const Index* cj = fc.j.data();
     const double* cq = fc.heat.data();
@@ -971,6 +999,13 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   block_sum_.assign(blocks, 0.0);
   block_max_.assign(blocks, 0.0);
   auto loss_pass = [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    double* __restrict vx = p.vx.data();
+    double* __restrict vy = p.vy.data();
+    const double* __restrict fx = p.fx.data();
+    const double* __restrict fy = p.fy.data();
+    const double* __restrict nu = p.damping.data();
+    const double* __restrict im = p.inv_mass.data();
+    const BodyHot* __restrict bd = fc.scratch_body.data();
     double l = 0, vm = 0;
     for (std::size_t k = k0; k < k1; ++k) {
       const double ex = bd[k].vx, ey = bd[k].vy, sx = vx[k], sy = vy[k];

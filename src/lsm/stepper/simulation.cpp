@@ -544,16 +544,35 @@ std::size_t Simulation::fill_contacts() {
     const std::size_t slot = e % block;
     return e < whole ? e - slot + (slot % contact_stride) * contact_stride + slot / contact_stride : e;
   };
+  // (the arrays through local pointers: through the vectors every int8 store made the compiler
+  // reload each one)
+  Index* __restrict ci = fc.i.data();
+  Index* __restrict cj = fc.j.data();
+  double* __restrict ctx = fc.tx.data();
+  double* __restrict cty = fc.ty.data();
+  double* __restrict nrm = fc.normal.data();
+  double* __restrict cms = fc.mu_s.data();
+  double* __restrict cmd = fc.mu_d.data();
+  double* __restrict cou = fc.other_u.data();
+  std::int8_t* __restrict cprior = fc.next_prior.data();
+  double* __restrict cforce = fc.force.data();
+  std::int32_t* __restrict cwall = contact_wall_.data();
+  std::int32_t* __restrict cslot = contact_slot_.data();
+  const Index* __restrict pi = pl.i.data();
+  const Index* __restrict pj = pl.j.data();
+  const double* __restrict pr0 = pl.r0.data();
+  const std::int8_t* __restrict pprior = pl.prior.data();
+  const double* __restrict pfriction = pl.friction.data();
   auto write = [&](std::size_t c, std::size_t q, double dx, double dy, double r2) {
     const double r = std::sqrt(r2);
     // t = e rotated by +90 degrees; the friction memory is carried by the pair.
-    fc.i[c] = pl.i[q]; fc.j[c] = pl.j[q]; fc.tx[c] = -dy / r; fc.ty[c] = dx / r;
-    fc.normal[c] = k * (pl.r0[q] - r);
-    fc.mu_s[c] = mu_s; fc.mu_d[c] = mu_d; fc.other_u[c] = 0.0;
-    fc.next_prior[c] = pl.prior[q];
-    fc.force[c] = pl.friction[q];
-    contact_wall_[c] = -1;
-    contact_slot_[c] = static_cast<std::int32_t>(q);
+    ci[c] = pi[q]; cj[c] = pj[q]; ctx[c] = -dy / r; cty[c] = dx / r;
+    nrm[c] = k * (pr0[q] - r);
+    cms[c] = mu_s; cmd[c] = mu_d; cou[c] = 0.0;
+    cprior[c] = pprior[q];
+    cforce[c] = pfriction[q];
+    cwall[c] = -1;
+    cslot[c] = static_cast<std::int32_t>(q);
   };
   // On the threads by sum blocks of that order: each block's touching pairs (listed at the
   // block's own offset in touching_), then their contacts at the block's place, the blocks'
@@ -622,6 +641,13 @@ bool Simulation::refill_contacts(FrictionShare* share) {
       built_.mu_d != model_.mu_d || built_.particles != p.size() || fc.size() != built_.contacts ||
       !fc.schedule_built)
     return false;
+  // Where contacts change at most builds (a gouge, a fracture) a failed try costs a pass over the
+  // contacts: after one, the next 1, 2, 4, ... 16 builds do not try (the same on every rank: the
+  // ranks agree on each outcome).
+  if (refill_wait_ > 0) {
+    --refill_wait_;
+    return false;
+  }
   const double lx = model_.box.length[0], ly = model_.box.length[1];
   const double* px = p.x.data();
   const double* py = p.y.data();
@@ -681,21 +707,31 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     for (std::size_t b = static_cast<std::size_t>(share->rank()); b < blocks; b += static_cast<std::size_t>(share->ranks()))
       same = still_apart(b) && same;
   } else {
-    std::vector<std::uint8_t>& ok = fc.scratch_flags;  // (the solve reassigns it)
     const std::size_t cblocks = block_count(npc);
-    ok.assign(std::max(cblocks, blocks), 1);
-    over_blocks(npc, [&](std::size_t c0, std::size_t c1, std::size_t b) { ok[b] = refill(c0, c1); });
-    for (std::size_t b = 0; b < cblocks; ++b) same = same && ok[b];
-    if (same) {
-      over_blocks(0, blocks, blocks * sum_block, [&](std::size_t, std::size_t, std::size_t b) { ok[b] = still_apart(b); });
-      for (std::size_t b = 0; b < blocks; ++b) same = same && ok[b];
+    if (threads() == 1) {  // (stops at the first block that finds a change)
+      for (std::size_t b = 0; same && b < cblocks; ++b) same = refill(b * sum_block, std::min(npc, (b + 1) * sum_block));
+      for (std::size_t b = 0; same && b < blocks; ++b) same = still_apart(b);
+    } else {
+      std::vector<std::uint8_t>& ok = fc.scratch_flags;  // (the solve reassigns it)
+      ok.assign(std::max(cblocks, blocks), 1);
+      over_blocks(npc, [&](std::size_t c0, std::size_t c1, std::size_t b) { ok[b] = refill(c0, c1); });
+      for (std::size_t b = 0; b < cblocks; ++b) same = same && ok[b];
+      if (same) {
+        over_blocks(0, blocks, blocks * sum_block, [&](std::size_t, std::size_t, std::size_t b) { ok[b] = still_apart(b); });
+        for (std::size_t b = 0; b < blocks; ++b) same = same && ok[b];
+      }
     }
   }
   bool same_walls = false;
   if (same && fill_wall_contacts(npc, same_walls) != built_.contacts) same_walls = false;
   same = same && same_walls;
   if (share) same = share->max(same ? 0.0 : 1.0) == 0.0;
-  if (!same) return false;
+  if (!same) {
+    refill_backoff_ = std::min(16, std::max(1, 2 * refill_backoff_));
+    refill_wait_ = refill_backoff_;
+    return false;
+  }
+  refill_backoff_ = 0;
   fc.new_geometry();
   geometry_partial_ = share != nullptr;
   if (share) share->before_whole = [this] { complete_geometry(); };

@@ -216,6 +216,7 @@ class Simulation {
   } built_;
   std::vector<std::int32_t> apart_;
   std::vector<std::int32_t> apart_count_;
+  int refill_wait_ = 0, refill_backoff_ = 0;  // builds left before refill_contacts tries again
   bool geometry_partial_ = false;  // a shared refill left the geometry of others' contacts stale
   bool geometry_positions_ = false;  // the positions are still those of the last build
   std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)

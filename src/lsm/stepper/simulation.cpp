@@ -818,13 +818,20 @@ void Simulation::store_contact_memory(const FrictionShare* share) {
   const double none = std::numeric_limits<double>::quiet_NaN();
   const int me = share ? share->rank() : 0;
   over_blocks(fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
+    // (local pointers: through the vectors every int8 store made the compiler reload each one)
+    const std::int32_t* __restrict cslot = contact_slot_.data();
+    const std::int32_t* __restrict cwall = contact_wall_.data();
+    const double* __restrict cforce = fc.force.data();
+    const std::int8_t* __restrict cnext = fc.next_prior.data();
+    std::int8_t* __restrict pprior = pl.prior.data();
+    double* __restrict pfriction = pl.friction.data();
     for (std::size_t c = c0; c < c1; ++c) {
-      const auto slot = static_cast<std::size_t>(contact_slot_[c]);
-      const int w = contact_wall_[c];
-      const double f = !share || share->owner(c) == me ? fc.force[c] : none;
+      const auto slot = static_cast<std::size_t>(cslot[c]);
+      const int w = cwall[c];
+      const double f = !share || share->owner(c) == me ? cforce[c] : none;
       if (w < 0) {
-        pl.prior[slot] = fc.next_prior[c];
-        pl.friction[slot] = f;
+        pprior[slot] = cnext[c];
+        pfriction[slot] = f;
       } else {
         walls[w].prior[slot] = fc.next_prior[c];
         walls[w].friction[slot] = f;

@@ -243,7 +243,6 @@ void FrictionShare::gather_particles(void* data, std::size_t bytes, std::size_t 
 
 void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, std::uint8_t* dirty,
                           std::size_t lines) {
-  if (before_whole) before_whole();
   constexpr std::size_t bytes = sizeof(ContactHot) + 3 * sizeof(double);
   ContactHot* hot = c.scratch_hot.data();
   double* dyn = c.scratch_dyn.data();
@@ -263,6 +262,10 @@ void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, st
         std::memcpy(ust + k, o + sizeof(ContactHot) + 8, 8);
         std::memcpy(force + k, o + sizeof(ContactHot) + 16, 8);
       });
+  for (std::size_t k = 0; k < n_; ++k) {  // (the line build and the exact solve read them)
+    c.tx[k] = hot[k].tx;
+    c.ty[k] = hot[k].ty;
+  }
   gather_particles(body, sizeof(BodyHot), np);
   if (dirty) or_bytes(dirty, static_cast<int>(lines));
 }

@@ -29,8 +29,6 @@ class FrictionShare {
   virtual ~FrictionShare() = default;
   int rank() const { return rank_; }
   int ranks() const { return ranks_; }
-  // Called first by whole(): what the caller must complete before every contact is read (or empty).
-  std::function<void()> before_whole;
 
   // Who solves which contact and what each phase sends where, for the schedule's contacts (kept
   // while the schedule's version is the one planned for: false then).
@@ -62,8 +60,10 @@ class FrictionShare {
   // warm start: the velocities and tallies of the particles this rank changed, to those needing them.
   void after_phase(int ph, BodyHot* body);
   // Every contact's working copy, mu_d N, u_start and force, and every particle's body, made
-  // current on every rank (before a line pass or an exact solve, which then run on all alike);
-  // lines marked moved by any rank's sweeps are marked on all (dirty: per line, or null).
+  // current on every rank (before a line pass or an exact solve, which then run on all alike),
+  // and the tangents (c.tx, c.ty) from the working copies (after a refill of the contacts each
+  // rank's own are current: Simulation::refill_contacts); lines marked moved by any rank's sweeps
+  // are marked on all (dirty: per line, or null).
   void whole(FrictionContacts& c, BodyHot* body, std::size_t particles, std::uint8_t* dirty, std::size_t lines);
   // After the solve: the heat and force of this rank's contacts to the ranks that account them
   // (the owner of their tile sums its contact blocks; the owners of their particles add the heat).

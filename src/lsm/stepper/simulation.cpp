@@ -630,7 +630,8 @@ std::size_t Simulation::fill_contacts() {
 // a full build's), its ends, laws and slots kept, so the sweeps' order (a function of the ends)
 // and the ranks' plan are kept too. Under ranks each rank rewrites the contacts it solves or
 // accounts and tests its share of the pairs apart, and the ranks agree (one reduction); the
-// geometry of the others' contacts is made when something reads it (complete_geometry). False,
+// geometry of the others' contacts is made when something reads it (complete_geometry,
+// FrictionShare::whole). False,
 // on every rank alike, when the full build must follow.
 bool Simulation::refill_contacts(FrictionShare* share) {
   const ParticleStore& p = model_.particles;
@@ -734,13 +735,13 @@ bool Simulation::refill_contacts(FrictionShare* share) {
   refill_backoff_ = 0;
   fc.new_geometry();
   geometry_partial_ = share != nullptr;
-  if (share) share->before_whole = [this] { complete_geometry(); };
   return true;
 }
 
 // After a shared refill each rank holds the geometry of its own contacts: the others' from the
-// positions (current on every rank since the build), for a reader of every contact (a line pass,
-// an exact solve, a checkpoint).
+// positions, for a sync's readers of every contact (a checkpoint, outputs). (A line pass or an
+// exact solve takes the tangents from the gathered working copies: FrictionShare::whole.) Not
+// after the drift: the contacts are then stale until the next build, which nothing reads before.
 void Simulation::complete_geometry() {
   if (!geometry_partial_ || !geometry_positions_) return;
   geometry_partial_ = false;
@@ -1439,18 +1440,20 @@ void Simulation::advance_time() {
 }
 
 void Simulation::sync_full_state() {
-  if (!dist_ || full_current_) return;
-  dist_->sync_full_state(model_);
-  full_current_ = true;
-  if (friction_partial_) {  // the shared kick's contacts and particles' heat and carry, everywhere
-    const double t0 = wall_seconds();
-    dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size());
-    if (memory_pending_) store_contact_memory();
-    memory_pending_ = false;
-    friction_partial_ = false;
-    friction_times_.write_back += wall_seconds() - t0;
+  if (!dist_) return;
+  if (!full_current_) {
+    dist_->sync_full_state(model_);
+    full_current_ = true;
+    if (friction_partial_) {  // the shared kick's contacts and particles' heat and carry, everywhere
+      const double t0 = wall_seconds();
+      dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size());
+      if (memory_pending_) store_contact_memory();
+      memory_pending_ = false;
+      friction_partial_ = false;
+      friction_times_.write_back += wall_seconds() - t0;
+    }
   }
-  complete_geometry();
+  complete_geometry();  // (the positions are whole here)
 }
 
 double Simulation::correction_term() const {

@@ -194,8 +194,9 @@ struct Solver {
   double rel_u(std::size_t k) const {
     const ContactHot& h = hot[k];
     const BodyHot& B = body[h.b];
-    double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
+    double u = B.vx * h.tx + B.vy * h.ty;  // (- 0 for a pair: the same bits)
     if (h.a != no_particle) u -= body[h.a].vx * h.tx + body[h.a].vy * h.ty;
+    else u -= c.other_u[k];
     return u;
   }
   void apply(std::size_t k, double df) { kick_along_tangent(body, hot[k], df); }
@@ -239,7 +240,8 @@ struct Solver {
   static double visit(std::size_t k, bool full, double revisit, const ContactHot* __restrict hc,
                       BodyHot* __restrict bd, double* __restrict fc, const Index* __restrict ci,
                       const Index* __restrict cj, double* __restrict seen, const double* __restrict dn,
-                      const double* __restrict us, const std::int32_t* __restrict line_of,
+                      const double* __restrict us, const double* __restrict ou,
+                      const std::int32_t* __restrict line_of,
                       std::uint8_t* dirty) {
     if (!full) {
       const Index a = ci[k];
@@ -251,8 +253,9 @@ struct Solver {
     const double wk = h.w;
     if (wk <= 0) return 0.0;
     BodyHot& B = bd[h.b];
-    double u = B.vx * h.tx + B.vy * h.ty - h.other_u;
+    double u = B.vx * h.tx + B.vy * h.ty;  // (- 0 for a pair: the same bits)
     if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
+    else u -= ou[k];
     const double fk = fc[k];
     double f;
     if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
@@ -276,14 +279,15 @@ struct Solver {
                            const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                            const Index* __restrict ci, const Index* __restrict cj,
                            double* __restrict seen, const double* __restrict dn,
-                           const double* __restrict us, const std::int32_t* __restrict line_of,
+                           const double* __restrict us, const double* __restrict ou,
+                      const std::int32_t* __restrict line_of,
                            std::uint8_t* dirty) {
     double change = 0;
     const std::uint8_t* __restrict seam = S.seam.data();
     const std::size_t k1 = std::min(S.n, (t + 1) * S.tile);
     for (std::size_t k = t * S.tile; k < k1; ++k)
       if (!seam[k])
-        change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+        change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     return change;
   }
 
@@ -294,17 +298,18 @@ struct Solver {
                       const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                       const Index* __restrict ci, const Index* __restrict cj,
                       double* __restrict seen, const double* __restrict dn,
-                      const double* __restrict us, const std::int32_t* __restrict line_of,
+                      const double* __restrict us, const double* __restrict ou,
+                      const std::int32_t* __restrict line_of,
                       std::uint8_t* dirty) {
     double change = 0;
     const std::size_t tiles = S.tiles();
 #pragma omp for schedule(static)
     for (std::size_t t = 0; t < tiles; ++t)
-      change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+      change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     in_seams(
         S,
         [&](std::int32_t k) {
-          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
         },
         [&](std::int32_t k) {
           __builtin_prefetch(hc + k);
@@ -322,12 +327,13 @@ struct Solver {
                              const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                              const Index* __restrict ci, const Index* __restrict cj,
                              double* __restrict seen, const double* __restrict dn,
-                             const double* __restrict us, const std::int32_t* __restrict line_of,
+                             const double* __restrict us, const double* __restrict ou,
+                      const std::int32_t* __restrict line_of,
                              std::uint8_t* dirty) {
     double change = 0;
     for (std::size_t t = 0; t < S.tiles(); ++t)
       if (R.owns_tile(t))
-        change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+        change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     R.after_phase(0, bd);
     const std::int32_t* order = S.seam_order.data();
     const std::int32_t* start = S.group_start.data();
@@ -335,7 +341,7 @@ struct Solver {
       for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g) {
         if (!R.group_mine[static_cast<std::size_t>(g)]) continue;
         for (std::int32_t q = start[g]; q < start[g + 1]; ++q)
-          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty));
+          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
       }
       R.after_phase(ph + 1, bd);
     }
@@ -369,18 +375,19 @@ struct Solver {
     const std::size_t tiles = S.tiles();
     const double* dn = dyn;
     const double* us = ust;
+    const double* ou = c.other_u.data();
     [[maybe_unused]] const int nt = threads();
     for (int it = 0; it < count; ++it) {
       double change = 0;
       const bool full = full_next;
       full_next = false;
       if (share) {
-        change = sweep_shared(S, *share, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+        change = sweep_shared(S, *share, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt) reduction(max : change)
-        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       } else {
-        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, line_of, dirty);
+        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       }
       ++st.sweeps;
       st.residual = change;
@@ -1034,6 +1041,7 @@ struct Solver {
       double* __restrict fc = force;
       const double* __restrict dn = dyn;
       const double* __restrict us0 = ust;
+      const double* __restrict ou = c.other_u.data();
       double* __restrict u_end = c.u_end.data();
       double* __restrict heat_out = c.heat.data();
       ContactState* __restrict state_out = c.state.data();
@@ -1049,8 +1057,9 @@ struct Solver {
         const Index a = hk.a;
         const BodyHot& B = bd[hk.b];
         const double wk = hk.w;
-        double u = B.vx * hk.tx + B.vy * hk.ty - hk.other_u;
+        double u = B.vx * hk.tx + B.vy * hk.ty;  // (- 0 for a pair: the same bits)
         if (a != no_particle) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
+        else u -= ou[k];
         const double f = fc[k], dyn = dn[k], H = hk.hold;
         const int s = hk.prior;
         u_end[k] = u;
@@ -1188,7 +1197,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const double wmax = std::max(mu_s, mu_d) * n;
     f = wk > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
     force[k] = f;
-    const ContactHot made{a, b, t_x, t_y, mu_s * n, ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, prior};
+    const ContactHot made{a, b, t_x, t_y, mu_s * n, wk, wk > 0 ? 1.0 / wk : 0.0, prior};
     hc[k] = made;
     dn[k] = mu_d * n;
     if (!seam[k] && f != 0) kick_along_tangent(bd, made, f);
@@ -1243,14 +1252,14 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
 // contacts and the mobilities it kept (a state read back from a checkpoint holds no working
 // copies): the holding bound is mu_s N (restart_block resets it where it gave way).
 void remake_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
-                  const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
+                  const double* __restrict tx, const double* __restrict ty,
                   const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
                   const std::int8_t* __restrict pr, const FrictionContacts::Carry* __restrict cy,
                   ContactHot* __restrict hc, double* __restrict dn) {
   for (std::size_t k = k0; k < k1; ++k) {
     const Index a = ci[k], b = cj[k];
     const double wk = cy[b].mob + (a != no_particle ? cy[a].mob : 0.0);
-    hc[k] = {a, b, tx[k], ty[k], ms[k] * nrm[k], ou[k], wk, wk > 0 ? 1.0 / wk : 0.0, pr[k]};
+    hc[k] = {a, b, tx[k], ty[k], ms[k] * nrm[k], wk, wk > 0 ? 1.0 / wk : 0.0, pr[k]};
     dn[k] = md[k] * nrm[k];
   }
 }
@@ -1417,7 +1426,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
 #pragma omp for schedule(static)
         for (std::size_t t = 0; t < tiles; ++t) {
           const std::size_t k0 = t * tile, k1 = std::min(n, (t + 1) * tile);
-          if (remake) remake_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, pr, cy, hc, dn);
+          if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, cy, hc, dn);
           if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           releasing[t] = c.carry_release;
@@ -1447,7 +1456,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
         const bool remake = !c.hot_current;
         for (std::size_t t = 0; t < tiles; ++t)
           each(t, [&](std::size_t k0, std::size_t k1) {
-            if (remake) remake_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, pr, cy, hc, dn);
+            if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, cy, hc, dn);
             if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
             else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           });

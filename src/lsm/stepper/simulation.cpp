@@ -23,6 +23,17 @@ namespace lsm {
 namespace {
 
 constexpr std::size_t contact_stride = 4;  // order of the contacts within a block (build_contacts)
+
+// A touching pair's contact geometry from its separation (dx, dy), |d|^2 and contact distance:
+// the tangent, e rotated by +90 degrees, and the normal force. One expression for every build
+// (full, refilled, completed), so each gives the same bits.
+inline void pair_contact_geometry(double dx, double dy, double r2, double r0, double k, double& tx,
+                                  double& ty, double& normal) {
+  const double r = std::sqrt(r2);
+  tx = -dy / r;
+  ty = dx / r;
+  normal = k * (r0 - r);
+}
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -564,10 +575,9 @@ std::size_t Simulation::fill_contacts() {
   const std::int8_t* __restrict pprior = pl.prior.data();
   const double* __restrict pfriction = pl.friction.data();
   auto write = [&](std::size_t c, std::size_t q, double dx, double dy, double r2) {
-    const double r = std::sqrt(r2);
-    // t = e rotated by +90 degrees; the friction memory is carried by the pair.
-    ci[c] = pi[q]; cj[c] = pj[q]; ctx[c] = -dy / r; cty[c] = dx / r;
-    nrm[c] = k * (pr0[q] - r);
+    // (the friction memory is carried by the pair)
+    ci[c] = pi[q]; cj[c] = pj[q];
+    pair_contact_geometry(dx, dy, r2, pr0[q], k, ctx[c], cty[c], nrm[c]);
     cms[c] = mu_s; cmd[c] = mu_d; cou[c] = 0.0;
     cprior[c] = pprior[q];
     cforce[c] = pfriction[q];
@@ -666,6 +676,8 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     const std::int8_t* __restrict ix = pl.image_x.data();
     const std::int8_t* __restrict iy = pl.image_y.data();
     const double* __restrict r0 = pl.r0.data();
+    const std::int8_t* __restrict pprior = pl.prior.data();
+    const double* __restrict pfriction = pl.friction.data();
     bool touch = true;
     for (std::size_t c = c0; c < c1; ++c) {
       const auto q = static_cast<std::size_t>(slot[c]);
@@ -674,12 +686,9 @@ bool Simulation::refill_contacts(FrictionShare* share) {
       const double dy = py[j] - py[i] + iy[q] * ly;
       const double r2 = dx * dx + dy * dy;
       touch = touch && r2 < r0[q] * r0[q];
-      const double r = std::sqrt(r2);
-      tx[c] = -dy / r;  // as write() in fill_contacts
-      ty[c] = dx / r;
-      nrm[c] = k * (r0[q] - r);
-      prior[c] = pl.prior[q];
-      force[c] = pl.friction[q];
+      pair_contact_geometry(dx, dy, r2, r0[q], k, tx[c], ty[c], nrm[c]);
+      prior[c] = pprior[q];
+      force[c] = pfriction[q];
     }
     return touch;
   };
@@ -754,10 +763,7 @@ void Simulation::complete_geometry() {
     const Index i = fc.i[c], j = fc.j[c];
     const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
     const double dy = p.y[j] - p.y[i] + pl.image_y[q] * ly;
-    const double r = std::sqrt(dx * dx + dy * dy);
-    fc.tx[c] = -dy / r;
-    fc.ty[c] = dx / r;
-    fc.normal[c] = k * (pl.r0[q] - r);
+    pair_contact_geometry(dx, dy, dx * dx + dy * dy, pl.r0[q], k, fc.tx[c], fc.ty[c], fc.normal[c]);
   }
 }
 

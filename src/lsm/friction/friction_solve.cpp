@@ -280,8 +280,7 @@ struct Solver {
                            const Index* __restrict ci, const Index* __restrict cj,
                            double* __restrict seen, const double* __restrict dn,
                            const double* __restrict us, const double* __restrict ou,
-                      const std::int32_t* __restrict line_of,
-                           std::uint8_t* dirty) {
+                           const std::int32_t* __restrict line_of, std::uint8_t* dirty) {
     double change = 0;
     const std::uint8_t* __restrict seam = S.seam.data();
     const std::size_t k1 = std::min(S.n, (t + 1) * S.tile);
@@ -328,7 +327,7 @@ struct Solver {
                              const Index* __restrict ci, const Index* __restrict cj,
                              double* __restrict seen, const double* __restrict dn,
                              const double* __restrict us, const double* __restrict ou,
-                      const std::int32_t* __restrict line_of,
+                             const std::int32_t* __restrict line_of,
                              std::uint8_t* dirty) {
     double change = 0;
     for (std::size_t t = 0; t < S.tiles(); ++t)

@@ -865,20 +865,16 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   BodyHot* bd = fc.scratch_body.data();
   double* vx = p.vx.data();
   double* vy = p.vy.data();
+  const double* fx = p.fx.data();
+  const double* fy = p.fy.data();
+  const double* nu = p.damping.data();
+  const double* im = p.inv_mass.data();
+  const std::int16_t* group = p.motion_group.data();
   // Velocities at the end of the kick without friction: forces and viscosity (trapezoid). The
   // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
   // differs (bitwise) from the previous particle's, as in damped_kick.
   if (share) plan_shared_contacts(*share);  // (after a resume the first kick plans)
   auto free_velocities = [&](std::size_t k0, std::size_t k1) {
-    // (local restrict pointers: through the captures each store made the compiler reload them)
-    const double* __restrict vx = p.vx.data();
-    const double* __restrict vy = p.vy.data();
-    const double* __restrict fx = p.fx.data();
-    const double* __restrict fy = p.fy.data();
-    const double* __restrict nu = p.damping.data();
-    const double* __restrict im = p.inv_mass.data();
-    const std::int16_t* __restrict group = p.motion_group.data();
-    BodyHot* __restrict bd = fc.scratch_body.data();
     ViscousKick vk(h, 0.0, 1.0);
     std::uint64_t key_nu = 0, key_im = 0;
     bool have = false;
@@ -1049,13 +1045,6 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   block_sum_.assign(blocks, 0.0);
   block_max_.assign(blocks, 0.0);
   auto loss_pass = [&](std::size_t k0, std::size_t k1, std::size_t b) {
-    double* __restrict vx = p.vx.data();
-    double* __restrict vy = p.vy.data();
-    const double* __restrict fx = p.fx.data();
-    const double* __restrict fy = p.fy.data();
-    const double* __restrict nu = p.damping.data();
-    const double* __restrict im = p.inv_mass.data();
-    const BodyHot* __restrict bd = fc.scratch_body.data();
     double l = 0, vm = 0;
     for (std::size_t k = k0; k < k1; ++k) {
       const double ex = bd[k].vx, ey = bd[k].vy, sx = vx[k], sy = vy[k];

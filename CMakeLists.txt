@@ -208,6 +208,16 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2)
     add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
+    # Particles renumbered along the Hilbert curve at every rebuild (neighbour.sort = "always",
+    # model/reorder.hpp): each renumbering splits the blocks among the ranks again, so particles
+    # migrate between them; the friction scenario on 4 ranks and resumed from 4 on 2, the DEM's on 2.
+    set(LSM_MPI_SORTED --set "neighbour.sort=\"always\"")
+    add_test(NAME mpi_sorted_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_np4 --frictional ${LSM_MPI_SORTED})
+    add_test(NAME mpi_sorted_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED})
+    add_test(NAME mpi_sorted_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM}
+             ${CMAKE_BINARY_DIR}/mpi_sorted_dem_np2 ${LSM_MPI_SORTED})
     # dem-compare on 2 ranks (its six runs and the calibration's probes distributed; the table and
     # every run folder the serial ones), shortened: a 16 x 20 block, 3,500 fracture steps.
     add_test(NAME mpi_dem_compare_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/dem-compare.toml
@@ -239,6 +249,7 @@ if(LSM_BUILD_TESTS)
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
                          mpi_friction_packing_resume_np2_np1 mpi_friction_packing_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2
+                         mpi_sorted_friction_np4 mpi_sorted_friction_resume_np4_np2 mpi_sorted_dem_np2
                          mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")

@@ -178,7 +178,7 @@ using lsm::test::read_text;
 using lsm::test::Result;
 
 // summary.json without the wall-clock figures (friction_seconds among them), the invocation's
-// contact_builds (a resumed run's first is a full build) and the provenance (which holds time.steps).
+// contact_builds (a resumed run's first is a full build), particle_sorts (the invocation's) and the provenance (which holds time.steps).
 std::string figures(const fs::path& summary) {
   std::istringstream in(read_text(summary));
   std::string line, out;
@@ -194,7 +194,7 @@ std::string figures(const fs::path& summary) {
       skip_depth = 1;
       continue;
     }
-    if (line.find("wall_seconds") != std::string::npos ||
+    if (line.find("wall_seconds") != std::string::npos || line.find("\"particle_sorts\"") != std::string::npos ||
         line.find("per_second") != std::string::npos)
       continue;
     out += line + "\n";

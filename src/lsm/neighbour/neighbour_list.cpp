@@ -174,8 +174,7 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
   memory_.clear();
   for (std::size_t q = 0; q < pairs_.size(); ++q)
     if (pairs_.prior[q] != 0 || pairs_.friction[q] != 0)
-      memory_.emplace(pair_key(p.gid[pairs_.i[q]], p.gid[pairs_.j[q]]),
-                      Memory{p.gid[pairs_.i[q]], pairs_.prior[q], pairs_.friction[q]});
+      memory_.emplace(pair_key(p.gid[pairs_.i[q]], p.gid[pairs_.j[q]]), Memory{pairs_.prior[q], pairs_.friction[q]});
   // Threads take contiguous ranges of i, each into its own part; the parts are joined in order,
   // so the list is the same for any thread count.
   broken.merge();  // the latest breaks sorted in, so each lookup is a binary search
@@ -203,10 +202,11 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
         double friction = 0.0;
         if (!memory_.empty()) {
           const auto m = memory_.find(pair_key(p.gid[i], p.gid[j]));
-          if (m != memory_.end()) {  // the tangent flips if i and j swapped
-            const int sign = m->second.first == p.gid[i] ? 1 : -1;
-            prior = static_cast<std::int8_t>(sign * m->second.prior);
-            friction = sign * m->second.friction;
+          // (as it is if i and j swapped, after a renumbering: the tangent t and the side that
+          // f t acts on both turn, so f and the slip u = (v_j - v_i) . t do not)
+          if (m != memory_.end()) {
+            prior = m->second.prior;
+            friction = m->second.friction;
           }
         }
         out.i.push_back(i); out.j.push_back(j); out.image_x.push_back(ix); out.image_y.push_back(iy);
@@ -241,6 +241,22 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
   y_ref_.assign(p.y.begin(), p.y.end());
   bound_ = 0;
   ++builds_;
+}
+
+void NeighbourList::renumber(const std::vector<Index>& new_of_old) {
+  auto to = [&](Index& k) { k = new_of_old[static_cast<std::size_t>(k)]; };
+  for (Index& k : pairs_.i) to(k);
+  for (Index& k : pairs_.j) to(k);
+  for (WallCandidates& c : walls_)
+    for (Index& k : c.particle) to(k);
+  pairs_.stamp = new_stamp();
+  std::vector<double> x(x_ref_.size()), y(y_ref_.size());
+  for (std::size_t k = 0; k < x_ref_.size() && k < new_of_old.size(); ++k) {
+    x[static_cast<std::size_t>(new_of_old[k])] = x_ref_[k];
+    y[static_cast<std::size_t>(new_of_old[k])] = y_ref_[k];
+  }
+  x_ref_.swap(x);
+  y_ref_.swap(y);
 }
 
 bool NeighbourList::order_pairs() {

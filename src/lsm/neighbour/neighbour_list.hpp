@@ -57,6 +57,10 @@ class NeighbourList {
   // lattice generation and input checks. Positions must be inside the box for periodic axes.
   static PairList all_pairs_within(const ParticleStore& p, const Box& box, double range);
 
+  // The particles were renumbered (model/reorder.hpp: new_of_old[old] = new) just before a build:
+  // the pairs and wall candidates point at them again, so that build finds their friction memory.
+  void renumber(const std::vector<Index>& new_of_old);
+
   // Called once per step with the largest displacement any particle made in it (an upper bound);
   // returns true when the list must be rebuilt before the next force evaluation.
   bool note_step_displacement(double max_step_displacement);
@@ -95,7 +99,7 @@ class NeighbourList {
   // Reused between builds so a rebuild allocates nothing once sizes settle.
   std::vector<Index> cell_start_, cell_next_, bond_offset_, bond_partner_;
   std::vector<PairList> parts_;  // each thread's pairs during a build
-  struct Memory { GlobalId first; std::int8_t prior; double friction; };  // oriented i -> j
+  struct Memory { std::int8_t prior; double friction; };  // the same whichever end is i
   std::unordered_map<std::uint64_t, Memory> memory_;  // friction memory by pair, during a rebuild
 };
 

@@ -24,6 +24,8 @@ GrainTracker::GrainTracker(const Model& m) {
   std::vector<std::size_t> at(start_.begin(), start_.end() - 1);
   for (std::size_t k = 0; k < p.n_owned; ++k)
     if (p.grain[k] >= 0) member_[at[static_cast<std::size_t>(p.grain[k])]++] = static_cast<Index>(k);
+  member_id_.resize(member_.size());
+  for (std::size_t a = 0; a < member_.size(); ++a) member_id_[a] = p.gid[static_cast<std::size_t>(member_[a])];
   rx_.resize(member_.size());
   ry_.resize(member_.size());
   state_.size.assign(n, 0);
@@ -64,6 +66,9 @@ void GrainTracker::offsets(const Model& m, std::size_t g, std::vector<double>& d
 const GrainState& GrainTracker::measure(const Model& m) {
   const ParticleStore& p = m.particles;
   const std::size_t n = grains();
+  // (by global id: a rebuild may have renumbered the particles, model/reorder.hpp; the members keep
+  // their order, so the sums do not depend on the numbering)
+  for (std::size_t a = 0; a < member_.size(); ++a) member_[a] = p.index_of.at(member_id_[a]);
   for (std::size_t g = 0; g < n; ++g) {
     offsets(m, g, dx_, dy_);
     const std::size_t s0 = start_[g], count = start_[g + 1] - s0;

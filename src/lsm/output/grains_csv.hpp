@@ -38,7 +38,8 @@ class GrainTracker {
   // Offset of member particle k from the grain's first member, through the nearest periodic image.
   void offsets(const Model& m, std::size_t g, std::vector<double>& dx, std::vector<double>& dy) const;
   std::vector<std::size_t> start_;   // members of grain g: member_[start_[g] .. start_[g+1])
-  std::vector<Index> member_;
+  std::vector<Index> member_;        // their present indices
+  std::vector<GlobalId> member_id_;
   std::vector<double> rx_, ry_;      // reference offsets from the centre of mass, by member
   GrainState state_;
   std::vector<double> dx_, dy_;

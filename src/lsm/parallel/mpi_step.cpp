@@ -28,7 +28,16 @@ constexpr int halo_doubles = 4;  // x, y, vx, vy of a ghost (the break's opening
 // bond end's force evaluation. Integer prefix sums: every rank computes the same split. (Fewer
 // blocks than ranks leave some ranks without particles: they take part in the collectives only.)
 DistributedStep::DistributedStep(MPI_Comm comm, const Model& m)
-    : comm_(comm), rank_(comm_rank(comm)), size_(comm_size(comm)), n_(m.particles.size()) {
+    : comm_(comm), rank_(comm_rank(comm)), size_(comm_size(comm)) {
+  counts_.resize(size_);
+  displs_.resize(size_);
+  split(m);
+}
+
+// Each rank's range of whole blocks, the block boundaries nearest to r / size of the work
+// (particles plus bond ends).
+void DistributedStep::split(const Model& m) {
+  n_ = m.particles.size();
   const std::size_t blocks = block_count(n_);
   std::vector<std::uint64_t> work(blocks + 1, 0);
   for (std::size_t b = 0; b < blocks; ++b) work[b + 1] = std::min(n_, (b + 1) * sum_block) - b * sum_block;
@@ -42,7 +51,7 @@ DistributedStep::DistributedStep(MPI_Comm comm, const Model& m)
   block_start_[0] = 0;
   std::size_t b = 0;
   const auto ranks = static_cast<std::uint64_t>(size_);
-  for (int r = 1; r < size_; ++r) {  // the block boundary nearest to r / size of the work
+  for (int r = 1; r < size_; ++r) {
     const std::uint64_t target = static_cast<std::uint64_t>(r) * total;
     while (b < blocks && work[b + 1] * ranks <= target) ++b;
     if (b < blocks && target - work[b] * ranks > work[b + 1] * ranks - target) ++b;
@@ -53,8 +62,19 @@ DistributedStep::DistributedStep(MPI_Comm comm, const Model& m)
     for (std::size_t q = block_start_[r]; q < block_start_[r + 1]; ++q) block_owner_[q] = r;
   k0_ = std::min(n_, first_block() * sum_block);
   k1_ = std::min(n_, last_block() * sum_block);
-  counts_.resize(size_);
-  displs_.resize(size_);
+}
+
+// The renumbered particles are split again, and every list derived from the old numbers is made
+// anew at the next pass (the rebuild that follows gives new pairs; the bonds have a new stamp).
+// The friction share's plan follows the new blocks; the contacts' memory that only another rank
+// held (NaN here) is fetched by key after the next contact build, as after any rebuild.
+void DistributedStep::order_changed(const Model& m) {
+  split(m);
+  bond_stamp_ = 0;
+  builds_seen_ = -1;
+  halo_dirty_ = true;
+  friction_.reset();
+  ++migrations_;
 }
 
 double MpiFrictionShare::max(double v) {
@@ -456,17 +476,17 @@ std::string DistributedStep::report() const {
   const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));
   const double blocks = static_cast<double>(block_count(n_));
   return fmt::format(
-      "lsm: mpi: {} ranks, each integrating a strip of whole sum blocks; owned particles (blocks) / bonds / "
+      "lsm: mpi: {} ranks, each integrating a range of whole sum blocks; owned particles (blocks) / bonds / "
       "pairs evaluated / ghosts per rank at the end: {}; per step and rank: halo {:.1f} kB in ({} bytes a "
       "ghost), block partials at most {:.1f} kB in (8 doubles a block); rank 0 wall clock per pass: "
       "{:.3f} ms halo, {:.3f} ms bonds, {:.3f} ms breaks (with the wait for the others), {:.3f} ms pairs, "
       "{:.3f} ms plates and walls ({} passes, {} chained; {} selections of its bonds, {:.1f} ms each; {} full-state "
-      "syncs, {:.2f} ms each)",
+      "syncs, {:.2f} ms each; {} renumberings of the particles, each a migration between the ranks)",
       size_, per, 8.0 * halo_doubles * static_cast<double>(ghosts_) / 1e3, 8 * halo_doubles,
       64.0 * (blocks - static_cast<double>(last_block() - first_block())) / 1e3, 1e3 * seconds_halo_ / n,
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
-      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_))) +
+      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)), migrations_) +
       (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
                                "{:.1f} kB a pass sent; {} particles needed from other ranks), "
                                "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each",

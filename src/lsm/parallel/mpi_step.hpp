@@ -64,6 +64,7 @@ class DistributedStep final : public StepDistribution {
   void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
                      std::size_t slots_before) override;
   FrictionShare* friction_share() override;
+  void order_changed(const Model& m) override;
 
   // One line for rank 0's log (every rank must call it): the ranges, the bonds, pairs and ghosts
   // of each rank, the halo's bytes per step, and the wall clock of the pass's parts.
@@ -74,6 +75,7 @@ class DistributedStep final : public StepDistribution {
  private:
   int owner(Index k) const { return block_owner_[static_cast<std::size_t>(k) / sum_block]; }
   bool mine(Index k) const { return static_cast<std::size_t>(k) >= k0_ && static_cast<std::size_t>(k) < k1_; }
+  void split(const Model& m);
   void gather_owned(std::initializer_list<std::vector<double>*> arrays);
   void select_bonds(const BondList& b);
   void refresh_bond_images(const BondList& b);
@@ -117,7 +119,7 @@ class DistributedStep final : public StepDistribution {
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;
-  std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0;
+  std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0, migrations_ = 0;
 };
 
 }  // namespace lsm::parallel

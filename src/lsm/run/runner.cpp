@@ -30,6 +30,7 @@ StepParams step_params(const Config& c) {
   StepParams p;
   p.dt = c.dt;
   p.skin = c.skin;
+  p.sort = c.sort == "never" ? SortMode::never : c.sort == "always" ? SortMode::always : SortMode::automatic;
   p.adaptive = c.adaptive;
   p.alpha = c.dt_alpha;
   p.dt_min = c.dt_min;
@@ -93,6 +94,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("step_size_min", ts * sim.dt_min_used());
   t.insert("step_size_max", ts * sim.dt_max_used());
   t.insert("step_size_mean", ts * (sim.step_count() > 0 ? sim.time() / sim.step_count() : sim.dt()));
+  t.insert("particle_sorts", sim.particle_sorts());  // (this invocation's renumberings, neighbour.sort)
   const FrictionTotals& ft = sim.friction_totals();
   t.insert("friction_solves", ft.solves);
   t.insert("friction_sweeps_mean", ft.solves > 0 ? static_cast<double>(ft.sweeps) / ft.solves : 0.0);

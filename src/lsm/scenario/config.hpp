@@ -252,6 +252,7 @@ struct Config {
   std::vector<StageSpec> stages;                    // [[stage]]; empty: one stage of time.steps
 
   double skin = 0.3;                     // [neighbour] skin
+  std::string sort = "auto";             // [neighbour] sort: auto, never, always (StepParams::sort)
   std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows
   std::int64_t series_interval = 100;    // [output] series_interval, steps between series.csv rows
   std::string experiment = "none";       // [experiment] type

@@ -336,6 +336,9 @@ const std::vector<KeyDef>& scenario_schema() {
           .at_least(0).absent_means("unchanged"),
 
       number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
+      choice("neighbour.sort", {"auto", "never", "always"}, "\"auto\"",
+             "renumber the particles along a Hilbert curve at a neighbour rebuild: once their order has scattered "
+             "(auto), never, or at every rebuild; keeps memory access and each MPI rank's region compact"),
 
       choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge", "dem-compare"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),

@@ -40,6 +40,10 @@ class StepDistribution {
   virtual void sync_full_state(Model& m) = 0;
   // Every rank's owned positions to every rank (before a contact build of a shared friction kick).
   virtual void sync_positions(Model& m) { sync_full_state(m); }
+  // The particles were renumbered (model/reorder.hpp, on every rank alike, the state whole): the
+  // ranks' blocks, bonds, pairs and halo are chosen again; a particle now in another rank's range
+  // has migrated there.
+  virtual void order_changed(const Model& m) = 0;
   // The ranks' share of the friction solve (null: every rank runs the whole frictional kick).
   virtual FrictionShare* friction_share() { return nullptr; }
 };

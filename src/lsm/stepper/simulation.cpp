@@ -16,6 +16,7 @@
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/dem/dem_forces.hpp"
+#include "lsm/model/reorder.hpp"
 #include "lsm/physics/interactions.hpp"
 #include "lsm/stepper/forces.hpp"
 
@@ -1216,9 +1217,36 @@ void Simulation::finish_drift(bool gathered) {
 
 void Simulation::refresh_neighbours(double t) {
   const auto t0 = std::chrono::steady_clock::now();
+  sort_particles();
   neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken, model_.walls, t);
   times_.neighbour += seconds_since(t0);
   wall_travel_ = 0;
+}
+
+// Before a rebuild (the state whole on every rank, the last kick's memory in the pair list): the
+// particles renumbered along the Hilbert curve when their order has scattered. The decision and
+// the order come from the positions alone, so every rank and thread count renumber alike.
+void Simulation::sort_particles() {
+  const ParticleStore& p = model_.particles;
+  const std::size_t n = p.size();
+  if (params_.sort == SortMode::never || n < 2) return;
+  const double spacing = model_.typical_spacing > 0 ? model_.typical_spacing : 1.0;
+  if (params_.sort == SortMode::automatic &&
+      (block_count(n) < 4 || order_spread(p, model_.box, spacing) <= sort_threshold(block_count(n))))
+    return;
+  const std::vector<Index> order = hilbert_order(p, model_.box, spacing);
+  bool same = true;
+  for (std::size_t k = 0; k < n && same; ++k) same = order[k] == static_cast<Index>(k);
+  if (!same) apply_order(order);
+}
+
+void Simulation::apply_order(const std::vector<Index>& order) {
+  neighbours_.renumber(renumber(model_, order));
+  ++sorts_;
+  built_.valid = false;  // the contacts name the old numbers
+  geometry_partial_ = geometry_positions_ = false;
+  coefficients_checked_ = false;
+  if (dist_) dist_->order_changed(model_);
 }
 
 // The adaptive step of MODEL.md section 3, chosen between steps: no particle moves more than
@@ -1669,6 +1697,12 @@ void Simulation::displace(const std::vector<GlobalId>& ids, double dx, double dy
 void Simulation::refresh() {
   // Velocities edited by hand change K directly; positions change U, booked as work.
   scripted_change([] {}, 0.0);
+}
+
+void Simulation::renumber_particles(const std::vector<Index>& order) {
+  sync_full_state();
+  apply_order(order);
+  scripted_change([] {}, 0.0);  // (U changes by rounding alone: the sums' order)
 }
 
 GlobalId Simulation::fastest_particle() const {

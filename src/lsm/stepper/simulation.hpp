@@ -1,6 +1,7 @@
 #pragma once
 // The stepper: half-step velocity Verlet of MODEL.md section 3 (kick A, drift, topology + forces,
 // kick B), with the energy accounts booked as it goes. It never writes files.
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -23,6 +24,13 @@ struct Instability {
   std::string what;
 };
 
+// When a neighbour rebuild renumbers the particles along a Hilbert curve (model/reorder.hpp):
+// automatic, once their order has scattered (at least four sum blocks, and order_spread above
+// sort_threshold: a random order's is the block count, a row order's or the curve's about 1);
+// never; at every rebuild (tests).
+enum class SortMode { automatic, never, always };
+inline double sort_threshold(std::size_t blocks) { return std::min(4.0, 0.5 * static_cast<double>(blocks)); }
+
 // How the stepper steps: the step (or its adaptive rule), the skin and the friction solver.
 struct StepParams {
   double dt = 0.2;               // fixed step, or dt_max when adaptive
@@ -31,6 +39,7 @@ struct StepParams {
   double alpha = 0.01;
   double dt_min = 1e-4;
   double refine_fraction = 0.0;  // halve dt while more than this fraction of contacts change state
+  SortMode sort = SortMode::automatic;
   FrictionParams friction;
 };
 
@@ -103,6 +112,10 @@ class Simulation {
   void displace(const std::vector<GlobalId>& ids, double dx, double dy);
   // After positions were edited directly (numpy views): re-evaluates neighbours, forces, contacts.
   void refresh();
+  // Renumbers the particles between steps (particle order[k] becomes k: model/reorder.hpp) as a
+  // rebuild that sorts them does (StepParams::sort), then refreshes: for tests, and scripts that
+  // want an order of their own. Ids do not change. A collective under MPI.
+  void renumber_particles(const std::vector<Index>& order);
 
   // The step distributed over MPI ranks (stepper/distribution.hpp): each rank then integrates its
   // owned particles only, and the others' state is current only after sync_full_state().
@@ -128,6 +141,7 @@ class Simulation {
   const FrictionTotals& friction_totals() const { return friction_totals_; }
   const PhaseTimes& phase_times() const { return times_; }
   const FrictionTimes& friction_times() const { return friction_times_; }
+  std::int64_t particle_sorts() const { return sorts_; }  // renumberings in this invocation
   double dt_min_used() const { return dt_min_used_; }
   double dt_max_used() const { return dt_max_used_; }
   const EnergyAccounts& accounts() const { return accounts_; }
@@ -158,6 +172,8 @@ class Simulation {
   void drift();
   void deform_cell();
   void refresh_neighbours(double t);
+  void sort_particles();  // at a rebuild, when the order has scattered (StepParams::sort)
+  void apply_order(const std::vector<Index>& order);
   void build_contacts();
   std::size_t fill_contacts();                   // the full build: the contacts' count
   bool refill_contacts(FrictionShare* share);    // the last build's contacts again, if they still touch
@@ -229,6 +245,7 @@ class Simulation {
   double dt_min_used_ = 0, dt_max_used_ = 0;
   double time_carry_ = 0;
   std::int64_t step_ = 0;
+  std::int64_t sorts_ = 0;
   std::int64_t broken_total_ = 0;
   double potential_ = 0;
   bool potential_fresh_ = false;

@@ -1,0 +1,226 @@
+// Particles renumbered along the Hilbert curve (model/reorder.hpp, neighbour.sort): the curve's
+// ranges are the box's halves and quadrants, a renumbered model steps as the original does (by
+// global id, to rounding), a sorted run gives the same bits on any thread count, and the automatic
+// rule sorts a scattered order once and a row order never.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "lsm/model/build.hpp"
+#include "lsm/model/reorder.hpp"
+#include "lsm/scenario/scenario.hpp"
+#include "support.hpp"
+
+namespace lsm {
+namespace {
+
+std::vector<Index> shuffled(std::size_t n, unsigned seed) {
+  std::vector<Index> order(n);
+  std::iota(order.begin(), order.end(), Index{0});
+  std::mt19937_64 g(seed);
+  std::shuffle(order.begin(), order.end(), g);
+  return order;
+}
+
+// The MPI friction scenario: a bonded block breaking under a plate at constant pressure that
+// shears it over a frictional moving wall, with gravity, damping and the adaptive step.
+Config friction_shear(const std::string& sort, const std::string& file = "friction_shear.toml") {
+  return load_scenario(std::string(LSM_SOURCE_DIR) + "/tests/mpi/" + file, {"neighbour.sort=\"" + sort + "\""});
+}
+
+TEST(Reorder, HilbertRangesAreTheBoxsQuadrants) {
+  Model m = build_model(test::periodic_lattice(128, 148));  // 128 x 128.2: 2^7 cells a side
+  const ParticleStore& p = m.particles;
+  const double spread_rows = order_spread(p, m.box, m.typical_spacing);
+  renumber(m, hilbert_order(p, m.box, m.typical_spacing));
+  // The curve visits the quadrants (left-bottom, left-top, right-top, right-bottom) one after the other.
+  const double hx = m.box.lo[0] + 0.5 * m.box.length[0], hy = m.box.lo[1] + 0.5 * m.box.length[1];
+  int last = 0, skipped = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double x = m.box.wrap(0, p.x[k]), y = m.box.wrap(1, p.y[k]);
+    if (std::abs(x - hx) < 1e-6 || std::abs(y - hy) < 1e-6) { ++skipped; continue; }  // (on a cell edge)
+    const int quadrant = x < hx ? (y < hy ? 0 : 1) : (y < hy ? 3 : 2);
+    ASSERT_GE(quadrant, last) << "particle " << k << " at (" << x << ", " << y << ")";
+    last = quadrant;
+  }
+  EXPECT_EQ(last, 3);  // all four seen
+  EXPECT_LT(skipped, 300);
+  const double spread_curve = order_spread(p, m.box, m.typical_spacing);
+  renumber(m, shuffled(p.size(), 7));
+  const double spread_random = order_spread(p, m.box, m.typical_spacing);
+  EXPECT_LT(spread_rows, 1.2);
+  EXPECT_LT(spread_curve, 2.0);
+  EXPECT_GT(spread_random, 0.9 * static_cast<double>(block_count(p.size())));  // every block spans the box
+}
+
+// Renumbering changes only the order of sums (forces over bonds and pairs, the solver's sweeps):
+// particles found by id follow the original numbering's to rounding over a short window, both for
+// a model renumbered before it starts and for a run that renumbers at every rebuild (the pairs'
+// and walls' friction memory carried through, the plate's members and the contacts renamed).
+void expect_alike_by_id(const Simulation& sa, const Simulation& sb, std::int64_t min_broken = 100) {
+  const ParticleStore& pa = sa.model().particles;
+  const ParticleStore& pb = sb.model().particles;
+  double dx = 0, dv = 0, dq = 0;
+  for (std::size_t k = 0; k < pa.size(); ++k) {
+    const Index q = pb.index_of.at(pa.gid[k]);
+    dx = std::max({dx, std::abs(pa.x[k] - pb.x[q]), std::abs(pa.y[k] - pb.y[q])});
+    dv = std::max({dv, std::abs(pa.vx[k] - pb.vx[q]), std::abs(pa.vy[k] - pb.vy[q])});
+    dq = std::max(dq, std::abs(pa.heat[k] - pb.heat[q]));
+    if (!pa.omega.empty()) dv = std::max(dv, std::abs(pa.omega[k] - pb.omega[q]));  // (the DEM's spin)
+  }
+  EXPECT_LT(dx, 1e-10);
+  EXPECT_LT(dv, 1e-10);
+  EXPECT_LT(dq, 1e-10);
+  EXPECT_GE(sa.broken_bonds(), min_broken);
+  EXPECT_EQ(sa.broken_bonds(), sb.broken_bonds());
+  EXPECT_GT(sa.accounts().heat, 0.0);
+  EXPECT_NEAR(sb.accounts().heat, sa.accounts().heat, 1e-10 * sa.accounts().heat);
+  EXPECT_NEAR(sb.accounts().work, sa.accounts().work, 1e-10 * std::abs(sa.accounts().work));
+  EXPECT_NEAR(sb.accounts().fracture, sa.accounts().fracture, 1e-10 * sa.accounts().fracture);
+  // (a contact whose slip memory were lost would start again instead of slipping on)
+  for (int k = 0; k < contact_state_count; ++k)
+    EXPECT_EQ(sa.friction_totals().counts[k], sb.friction_totals().counts[k]) << contact_state_names[k];
+  if (sa.model().plates.empty()) return;
+  const auto pl = sa.driver_state("top"), pw = sb.driver_state("top");
+  EXPECT_NEAR(pl.position[1], pw.position[1], 1e-10);
+  EXPECT_NEAR(pl.force[0], pw.force[0], 1e-9);
+  const auto wl = sa.driver_state("bottom"), ww = sb.driver_state("bottom");
+  EXPECT_NEAR(wl.force[0], ww.force[0], 1e-9);
+  EXPECT_NEAR(wl.force[1], ww.force[1], 1e-9);
+}
+
+TEST(Reorder, RenumberedModelStepsAlikeByGlobalId) {
+  const Config c = friction_shear("never");
+  Model a = build_model(c);
+  Model b = build_model(c);
+  renumber(b, shuffled(b.particles.size(), 11));
+  Simulation sa(std::move(a), step_params(c)), sb(std::move(b), step_params(c));
+  for (int n = 0; n < 60; ++n) {
+    sa.step();
+    sb.step();
+  }
+  expect_alike_by_id(sa, sb);
+}
+
+// Mid-run, with every contact's slip memory at stake (the wall's 128 contacts slip): the pairs'
+// and the wall's memory follow their particles' new numbers through the rebuild.
+TEST(Reorder, RunRenumberedMidwayStepsAlikeByGlobalId) {
+  const Config c = friction_shear("never");
+  Simulation sa = make_simulation(c), sb = make_simulation(c);
+  for (int n = 0; n < 30; ++n) {
+    sa.step();
+    sb.step();
+  }
+  sb.renumber_particles(shuffled(sb.model().particles.size(), 5));
+  for (int n = 0; n < 40; ++n) {
+    sa.step();
+    sb.step();
+  }
+  EXPECT_EQ(sb.particle_sorts(), 1);
+  expect_alike_by_id(sa, sb);
+}
+
+// The DEM's bonds keep their orientation (their state is oriented i -> j) and move with their
+// shear and bending state; its contacts' shear springs ride on the pairs' memory.
+TEST(Reorder, DemRunRenumberedMidwayStepsAlikeByGlobalId) {
+  const Config c = friction_shear("never", "dem_shear.toml");
+  Simulation sa = make_simulation(c), sb = make_simulation(c);
+  for (int n = 0; n < 100; ++n) {
+    sa.step();
+    sb.step();
+  }
+  sb.renumber_particles(shuffled(sb.model().particles.size(), 9));
+  for (int n = 0; n < 60; ++n) {
+    sa.step();
+    sb.step();
+  }
+  expect_alike_by_id(sa, sb, 10);
+}
+
+// Later in the shear run many broken pairs slip (hundreds at step 150): their slip memory (its
+// direction, the sign of u = (v_j - v_i) . t) is the same whichever end a renumbering puts first.
+TEST(Reorder, SlippingPairsRenumberedStepAlikeByGlobalId) {
+  const Config c = friction_shear("never");
+  Simulation sa = make_simulation(c), sb = make_simulation(c);
+  for (int n = 0; n < 150; ++n) {
+    sa.step();
+    sb.step();
+  }
+  std::int64_t slipping = 0;
+  for (const auto v : sa.neighbours().pairs().prior) slipping += v != 0;
+  EXPECT_GT(slipping, 200);
+  sb.renumber_particles(shuffled(sb.model().particles.size(), 13));
+  for (int n = 0; n < 30; ++n) {
+    sa.step();
+    sb.step();
+  }
+  expect_alike_by_id(sa, sb);
+}
+
+TEST(Reorder, RunSortedAtEveryRebuildStepsAlikeByGlobalId) {
+  Simulation sa = make_simulation(friction_shear("never"));
+  Simulation sb = make_simulation(friction_shear("always"));
+  for (int n = 0; n < 60; ++n) {
+    sa.step();
+    sb.step();
+  }
+  EXPECT_GT(sb.particle_sorts(), 3);
+  expect_alike_by_id(sa, sb);
+}
+
+TEST(Reorder, SortedRunsAreTheSameOnAnyThreadCount) {
+  const Config c = friction_shear("always");
+  std::string state[2];
+  std::int64_t sorts[2];
+  for (int t = 1; t <= 2; ++t) {
+    set_threads(t);
+    Simulation sim = make_simulation(c);
+    for (int n = 0; n < 150; ++n) sim.step(n % 50 == 49);
+    set_threads(1);
+    state[t - 1] = test::state_bytes(sim);
+    sorts[t - 1] = sim.particle_sorts();
+  }
+  EXPECT_GT(sorts[0], 3);
+  EXPECT_EQ(sorts[0], sorts[1]);
+  EXPECT_TRUE(state[0] == state[1]);
+}
+
+// A scattered order (an imported file's, a mixed gouge's) is sorted at the first rebuild, here the
+// one a simulation starts with; the curve's order then stays (a sort of it changes nothing); a row
+// order is never sorted; `never` keeps the scattered order.
+TEST(Reorder, AutomaticRuleSortsAScatteredOrderOnce) {
+  Config c = friction_shear("auto");
+  Model m = build_model(c);
+  const double threshold = sort_threshold(block_count(m.particles.size()));
+  EXPECT_LT(order_spread(m.particles, m.box, m.typical_spacing), threshold);
+  Simulation rows(Model(m), step_params(c));
+  EXPECT_EQ(rows.particle_sorts(), 0);
+  renumber(m, shuffled(m.particles.size(), 3));
+  EXPECT_GT(order_spread(m.particles, m.box, m.typical_spacing), threshold);
+  Simulation sorted(Model(m), step_params(c));
+  EXPECT_EQ(sorted.particle_sorts(), 1);
+  const Model& s = sorted.model();
+  EXPECT_LT(order_spread(s.particles, s.box, s.typical_spacing), 2.0);
+  for (int n = 0; n < 100; ++n) sorted.step();
+  EXPECT_EQ(sorted.particle_sorts(), 1);
+  EXPECT_GT(sorted.neighbours().builds(), 5);
+  // The bonds follow their particles, sorted by their ends, i < j.
+  const BondList& b = s.bonds;
+  for (std::size_t q = 0; q < b.size(); ++q) {
+    ASSERT_LT(b.i[q], b.j[q]);
+    if (q > 0) ASSERT_LE(b.i[q - 1], b.i[q]);
+  }
+  Config never = c;
+  never.sort = "never";
+  Simulation kept(Model(m), step_params(never));
+  EXPECT_EQ(kept.particle_sorts(), 0);
+  EXPECT_GT(order_spread(kept.model().particles, kept.model().box, kept.model().typical_spacing), threshold);
+}
+
+}  // namespace
+}  // namespace lsm

@@ -4,7 +4,7 @@
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
 //                  [--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]
-//                  [--state FILE] [--threads N]
+//                  [--state FILE] [--hilbert 0|1] [--threads N]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -63,6 +63,7 @@
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/model/build.hpp"
+#include "lsm/model/reorder.hpp"
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
@@ -84,6 +85,7 @@ struct Options {
   long long max_sweeps = -1, polish_max = -1;
   bool line_solves = true;     // FrictionParams::line_solves
   bool trace = false;          // print every timed step of the friction run
+  bool hilbert = false;        // renumber the particles along the Hilbert curve before the timing
   std::string only;            // "", "friction" or "frictionless"
   std::string state;           // checkpoint of the friction run after its warm-up ("": none)
 };
@@ -110,6 +112,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--radius-spread", o.radius_spread, "radii r0/2 (1 + spread u), u in [-1, 1]");
   app.add_option("--trace", o.trace, "print every timed step (0|1)");
   app.add_option("--line-solves", o.line_solves, "line solves between sweeps (0|1)");
+  app.add_option("--hilbert", o.hilbert, "renumber the particles along the Hilbert curve before the timing (0|1)");
   app.add_option("--state", o.state, "checkpoint of the warmed-up friction run (read, or written)");
   lsm::bench::parse_with_threads(app, argc, argv);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.steps < 0 || o.warmup < 0 ||
@@ -241,6 +244,10 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
     }
   }
   lsm::Simulation& sim = *made;
+  if (o.hilbert) {
+    const lsm::Model& m = sim.model();
+    sim.renumber_particles(lsm::hilbert_order(m.particles, m.box, m.typical_spacing));
+  }
   r.particles = sim.model().particles.size();
   const lsm::PhaseTimes ph0 = sim.phase_times();
   const lsm::FrictionTotals ft0 = sim.friction_totals();

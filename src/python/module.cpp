@@ -161,6 +161,9 @@ PYBIND11_MODULE(lsm, m) {
            "Displace particles (ids); the change of potential energy is booked as work.")
       .def("refresh", [](Run& r) { r.sim().refresh(); },
            "Re-evaluate forces and contacts after editing positions through the arrays.")
+      .def("renumber", [](Run& r, const std::vector<lsm::Index>& order) { r.sim().renumber_particles(order); },
+           py::arg("order"),
+           "Renumber the particles: row order[k] becomes row k of every array (ids do not change).")
       .def("set_viscosity", [](Run& r, double nu) { r.sim().set_viscosity(nu); }, py::arg("nu"))
       .def_property("gravity",
            [](Run& r) { return r.sim().model().gravity; },

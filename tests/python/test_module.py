@@ -84,6 +84,24 @@ def test_move_books_work_and_tag_sets_bits():
     assert sim.tags[3] & 0b100 and sim.tags[4] & 0b100 and not sim.tags[5] & 0b100
 
 
+def test_renumber_moves_rows_and_keeps_ids():
+    sim = lsm.Simulation.from_toml(SMALL)
+    sim.step(20)
+    x, ids = sim.x, sim.id
+    before = dict(zip(ids.tolist(), x.tolist()))
+    e0 = sim.energy()
+    order = np.arange(64)[::-1].copy()
+    sim.renumber(order)
+    assert list(ids[:2]) == [63, 62]  # the same views, rows moved
+    assert all(before[i] == xi for i, xi in zip(ids.tolist(), x.tolist()))
+    e1 = sim.energy()
+    assert abs(e1["elastic"] - e0["elastic"]) < 1e-12 * abs(e0["elastic"])
+    sim.step(100)
+    assert sim.summary()["energy_balance_error_max"] < 1e-3
+    with pytest.raises(ValueError, match="renumber"):
+        sim.renumber([0] * 64)
+
+
 def test_bad_scenario_raises_one_line():
     with pytest.raises(ValueError, match="time.dtt"):
         lsm.Simulation.from_toml("[lattice]\n[time]\ndtt = 1\n")

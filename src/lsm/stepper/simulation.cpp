@@ -1700,6 +1700,16 @@ void Simulation::refresh() {
 }
 
 void Simulation::renumber_particles(const std::vector<Index>& order) {
+  const std::size_t n = model_.particles.size();
+  std::vector<std::uint8_t> seen(n, 0);
+  bool permutation = order.size() == n;
+  for (std::size_t k = 0; k < order.size() && permutation; ++k) {
+    const auto o = static_cast<std::size_t>(order[k]);
+    permutation = order[k] >= 0 && o < n && !seen[o];
+    if (permutation) seen[o] = 1;
+  }
+  if (!permutation)
+    throw InputError(fmt::format("renumber: the order must list each of the {} particles' indices 0..{} once", n, n - 1));
   sync_full_state();
   apply_order(order);
   scripted_change([] {}, 0.0);  // (U changes by rounding alone: the sums' order)

@@ -11,9 +11,12 @@
 #include <string>
 #include <vector>
 
+#include "lsm/core/error.hpp"
 #include "lsm/model/build.hpp"
 #include "lsm/model/reorder.hpp"
+#include "lsm/output/checkpoint.hpp"
 #include "lsm/scenario/scenario.hpp"
+#include "process_support.hpp"
 #include "support.hpp"
 
 namespace lsm {
@@ -220,6 +223,56 @@ TEST(Reorder, AutomaticRuleSortsAScatteredOrderOnce) {
   Simulation kept(Model(m), step_params(never));
   EXPECT_EQ(kept.particle_sorts(), 0);
   EXPECT_GT(order_spread(kept.model().particles, kept.model().box, kept.model().typical_spacing), threshold);
+}
+
+// The rule is part of the saved state: a run resumed from a checkpoint renumbers where the
+// uninterrupted one does, and ends in its bits.
+TEST(Reorder, SortingRunResumedFromACheckpointGoesOnBitForBit) {
+  const Config c = friction_shear("always");
+  Simulation whole = make_simulation(c);
+  for (int n = 0; n < 240; ++n) whole.step();
+  Simulation first = make_simulation(c);
+  for (int n = 0; n < 120; ++n) first.step();
+  Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, first, RunProgress{}), "memory");
+  Simulation resumed = std::move(*ck.sim);
+  for (int n = 0; n < 120; ++n) resumed.step();
+  EXPECT_GT(resumed.particle_sorts(), 3);
+  EXPECT_EQ(first.particle_sorts() + resumed.particle_sorts(), whole.particle_sorts());
+  EXPECT_TRUE(test::state_bytes(whole) == test::state_bytes(resumed));
+}
+
+// A script's own order stands: the refresh after renumber_particles does not sort it again.
+TEST(Reorder, RenumberKeepsTheCallersOrderUnderEveryRule) {
+  for (const char* rule : {"auto", "always"}) {
+    Simulation sim = make_simulation(friction_shear(rule));
+    sim.step();
+    const std::vector<GlobalId> before = sim.model().particles.gid;
+    const std::vector<Index> order = shuffled(before.size(), 21);
+    const std::int64_t sorts = sim.particle_sorts();
+    sim.renumber_particles(order);
+    const ParticleStore& p = sim.model().particles;
+    for (std::size_t k = 0; k < p.size(); ++k) ASSERT_EQ(p.gid[k], before[static_cast<std::size_t>(order[k])]) << rule;
+    EXPECT_EQ(sim.particle_sorts(), sorts + 1) << rule;
+    EXPECT_THROW(sim.renumber_particles(std::vector<Index>(p.size(), 0)), InputError);
+  }
+}
+
+class ReorderCli : public test::TempDirTest {};
+
+// The gouge example's grains sorted at every rebuild, resumed from its last checkpoint (step
+// 4,000 of 4,401): grains.csv, measured against the model built again from the scenario, is the
+// uninterrupted run's to the last digit (each grain's members summed in id order).
+TEST_F(ReorderCli, SortedGrainsResumeToTheSameGrainsCsv) {
+  const std::string run = "run " + test::quote(std::string(LSM_SOURCE_DIR) + "/examples/gouge.toml") +
+                          " --set 'neighbour.sort=\"always\"' --set output.checkpoint_interval=2000 --out ";
+  ASSERT_EQ(test::run_lsm(dir(), run + "full").code, 0);
+  ASSERT_EQ(test::run_lsm(dir(), run + "part").code, 0);
+  const test::Result r = test::run_lsm(dir(), "resume part");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_GT(test::json_number(test::read_text(dir() / "part" / "summary.json"), "particle_sorts"), 0);
+  // (compared whole, not through EXPECT_EQ, whose line diff of two large files takes gigabytes)
+  for (const char* file : {"grains.csv", "energy.csv"})
+    EXPECT_TRUE(test::read_text(dir() / "part" / file) == test::read_text(dir() / "full" / file)) << file << " differs";
 }
 
 }  // namespace

@@ -7,6 +7,9 @@
 #include <stdexcept>
 #include <utility>
 
+#include <fmt/format.h>
+
+#include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
 
 namespace lsm {
@@ -106,10 +109,23 @@ std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double 
   return order;
 }
 
+void check_order(const std::vector<Index>& order, std::size_t n) {
+  std::vector<std::uint8_t> seen(n, 0);
+  bool permutation = order.size() == n;
+  for (std::size_t k = 0; k < order.size() && permutation; ++k) {
+    const auto o = static_cast<std::size_t>(order[k]);
+    permutation = order[k] >= 0 && o < n && !seen[o];
+    if (permutation) seen[o] = 1;
+  }
+  if (!permutation)
+    throw InputError(fmt::format("renumber: the order must list each of the {} particles' indices 0..{} once", n,
+                                 static_cast<std::int64_t>(n) - 1));
+}
+
 std::vector<Index> renumber(Model& m, const std::vector<Index>& order) {
   ParticleStore& p = m.particles;
   const std::size_t n = p.size();
-  if (order.size() != n) throw std::logic_error("renumber: the order must list every particle once");
+  check_order(order, n);
   std::vector<Index> new_of_old(n, -1);
   for (std::size_t k = 0; k < n; ++k) new_of_old[static_cast<std::size_t>(order[k])] = static_cast<Index>(k);
   {

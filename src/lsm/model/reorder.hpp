@@ -25,7 +25,10 @@ double order_spread(const ParticleStore& p, const Box& box, double spacing);
 // every rank and for any thread count.
 std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double spacing);
 
-// Renumbers the model's particles: particle order[k] becomes k. Every per-particle array is
+// InputError unless order lists each of 0..n-1 once.
+void check_order(const std::vector<Index>& order, std::size_t n);
+
+// Renumbers the model's particles: particle order[k] becomes k (check_order first). Every per-particle array is
 // permuted in place (numpy views stay valid), the id index, the bonds (ends renumbered, i < j
 // except in the DEM, whose bonds keep their orientation, sorted by their ends; the DEM's bond
 // state moves with them) and the plates' members (ascending) follow.

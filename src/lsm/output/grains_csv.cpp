@@ -24,6 +24,12 @@ GrainTracker::GrainTracker(const Model& m) {
   std::vector<std::size_t> at(start_.begin(), start_.end() - 1);
   for (std::size_t k = 0; k < p.n_owned; ++k)
     if (p.grain[k] >= 0) member_[at[static_cast<std::size_t>(p.grain[k])]++] = static_cast<Index>(k);
+  // Each grain's members by id, so its sums are the same whatever the model's numbering (a
+  // resumed run measures against the model built again, an uninterrupted one against its own,
+  // which a rebuild may have renumbered: model/reorder.hpp).
+  for (std::size_t g = 0; g < n; ++g)
+    std::sort(member_.begin() + static_cast<std::ptrdiff_t>(start_[g]), member_.begin() + static_cast<std::ptrdiff_t>(start_[g + 1]),
+              [&](Index a, Index b) { return p.gid[static_cast<std::size_t>(a)] < p.gid[static_cast<std::size_t>(b)]; });
   member_id_.resize(member_.size());
   for (std::size_t a = 0; a < member_.size(); ++a) member_id_[a] = p.gid[static_cast<std::size_t>(member_[a])];
   rx_.resize(member_.size());

@@ -1229,7 +1229,7 @@ void Simulation::refresh_neighbours(double t) {
 void Simulation::sort_particles() {
   const ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
-  if (params_.sort == SortMode::never || n < 2) return;
+  if (params_.sort == SortMode::never || sorting_held_ || n < 2) return;
   const double spacing = model_.typical_spacing > 0 ? model_.typical_spacing : 1.0;
   if (params_.sort == SortMode::automatic &&
       (block_count(n) < 4 || order_spread(p, model_.box, spacing) <= sort_threshold(block_count(n))))
@@ -1700,18 +1700,15 @@ void Simulation::refresh() {
 }
 
 void Simulation::renumber_particles(const std::vector<Index>& order) {
-  const std::size_t n = model_.particles.size();
-  std::vector<std::uint8_t> seen(n, 0);
-  bool permutation = order.size() == n;
-  for (std::size_t k = 0; k < order.size() && permutation; ++k) {
-    const auto o = static_cast<std::size_t>(order[k]);
-    permutation = order[k] >= 0 && o < n && !seen[o];
-    if (permutation) seen[o] = 1;
-  }
-  if (!permutation)
-    throw InputError(fmt::format("renumber: the order must list each of the {} particles' indices 0..{} once", n, n - 1));
+  check_order(order, model_.particles.size());
+  if (pre_kicked_) throw std::logic_error("renumber_particles between a chained step's passes");
   sync_full_state();
   apply_order(order);
+  sorting_held_ = true;  // (the refresh's rebuild keeps the caller's order)
+  struct Release {
+    bool& held;
+    ~Release() { held = false; }
+  } release{sorting_held_};
   scripted_change([] {}, 0.0);  // (U changes by rounding alone: the sums' order)
 }
 

@@ -246,6 +246,7 @@ class Simulation {
   double time_carry_ = 0;
   std::int64_t step_ = 0;
   std::int64_t sorts_ = 0;
+  bool sorting_held_ = false;  // renumber_particles' refresh: no sort
   std::int64_t broken_total_ = 0;
   double potential_ = 0;
   bool potential_fresh_ = false;

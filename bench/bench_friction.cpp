@@ -4,7 +4,7 @@
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
 //                  [--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]
-//                  [--state FILE] [--hilbert 0|1] [--threads N]
+//                  [--state FILE] [--shuffle 0|1] [--hilbert 0|1] [--threads N]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -54,7 +54,9 @@
 #include <ctime>
 #include <filesystem>
 #include <numbers>
+#include <numeric>
 #include <optional>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -86,6 +88,7 @@ struct Options {
   bool line_solves = true;     // FrictionParams::line_solves
   bool trace = false;          // print every timed step of the friction run
   bool hilbert = false;        // renumber the particles along the Hilbert curve before the timing
+  bool shuffle = false;        // renumber them at random first (a scattered order: an import's)
   std::string only;            // "", "friction" or "frictionless"
   std::string state;           // checkpoint of the friction run after its warm-up ("": none)
 };
@@ -113,6 +116,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--trace", o.trace, "print every timed step (0|1)");
   app.add_option("--line-solves", o.line_solves, "line solves between sweeps (0|1)");
   app.add_option("--hilbert", o.hilbert, "renumber the particles along the Hilbert curve before the timing (0|1)");
+  app.add_option("--shuffle", o.shuffle, "renumber them at random first, before --hilbert (0|1)");
   app.add_option("--state", o.state, "checkpoint of the warmed-up friction run (read, or written)");
   lsm::bench::parse_with_threads(app, argc, argv);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.steps < 0 || o.warmup < 0 ||
@@ -212,6 +216,7 @@ struct RunResult {
   ContactCount contacts;             // at the end
   std::size_t solver_contacts = 0;   // contacts().size() at the end (friction run)
   std::size_t particles = 0;
+  std::int64_t sorts = 0;            // renumberings in the timed steps (neighbour.sort)
   double p10_step = 0;               // 10th percentile of single-step wall times
   double wall_travel = 0;
   std::uint64_t state_hash = 0;      // of positions and velocities at the end: same bits, same run
@@ -244,6 +249,13 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
     }
   }
   lsm::Simulation& sim = *made;
+  if (o.shuffle) {
+    std::vector<lsm::Index> order(sim.model().particles.size());
+    std::iota(order.begin(), order.end(), lsm::Index{0});
+    std::mt19937_64 g(17);
+    std::shuffle(order.begin(), order.end(), g);
+    sim.renumber_particles(order);
+  }
   if (o.hilbert) {
     const lsm::Model& m = sim.model();
     sim.renumber_particles(lsm::hilbert_order(m.particles, m.box, m.typical_spacing));
@@ -252,6 +264,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   const lsm::PhaseTimes ph0 = sim.phase_times();
   const lsm::FrictionTotals ft0 = sim.friction_totals();
   const lsm::FrictionTimes fs0 = sim.friction_times();
+  const std::int64_t sorts0 = sim.particle_sorts();
   std::vector<double> step_seconds;
   const double c0 = thread_cpu_seconds();
   const auto t0 = clock::now();
@@ -299,6 +312,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
   for (int s = 0; s < lsm::contact_state_count; ++s) r.counts[s] = ft.counts[s] - ft0.counts[s];
   r.contacts = count_contacts(sim);
   r.solver_contacts = sim.contacts().size();
+  r.sorts = sim.particle_sorts() - sorts0;
   std::sort(step_seconds.begin(), step_seconds.end());
   r.p10_step = step_seconds[step_seconds.size() / 10];
   r.wall_travel = o.shear_speed * sim.time();
@@ -346,8 +360,9 @@ void report(const char* label, const RunResult& r) {
                 "write-back %.2f\n",
                 f.build * ms, f.start * ms, f.sweeps * ms, sw > 0 ? 1e3 * f.sweeps / sw : 0.0,
                 f.lines * ms, f.line_build * ms, f.polish * ms, f.classify * ms, f.write_back * ms);
-    std::printf("  contact builds       %lld, %lld of them with the last one's contacts (geometry and memory alone)\n",
-                static_cast<long long>(f.builds), static_cast<long long>(f.kept));
+    std::printf("  contact builds       %lld, %lld of them with the last one's contacts (geometry and memory alone); "
+                "%lld renumberings of the particles\n",
+                static_cast<long long>(f.builds), static_cast<long long>(f.kept), static_cast<long long>(r.sorts));
     std::printf("  contact-kicks        ");
     for (int s = 0; s < lsm::contact_state_count; ++s)
       std::printf("%s %.3g%%%s", lsm::contact_state_names[s], 100.0 * r.counts[s] / kicks,

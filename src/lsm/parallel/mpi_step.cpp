@@ -73,6 +73,7 @@ void DistributedStep::order_changed(const Model& m) {
   bond_stamp_ = 0;
   builds_seen_ = -1;
   halo_dirty_ = true;
+  if (friction_) shares_.add(*friction_);
   friction_.reset();
   ++migrations_;
 }
@@ -453,6 +454,8 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
 }
 
 std::string DistributedStep::report() const {
+  SharedFriction fs = shares_;  // the shares dropped at renumberings, and the present one
+  if (friction_) fs.add(*friction_);
   const std::size_t sent = [&] {
     std::size_t s = 0;
     for (const Link& l : links_) s += l.send.size();
@@ -487,13 +490,14 @@ std::string DistributedStep::report() const {
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
       1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)), migrations_) +
-      (friction_ ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
-                               "{:.1f} kB a pass sent; {} particles needed from other ranks), "
-                               "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each",
-                               1e3 * friction_->seconds / n, friction_->messages, friction_->bytes_sent / n / 1e3,
-                               friction_->needed().size(), 1e3 * friction_->seconds_gather / n,
-                               friction_->plans, 1e3 * friction_->seconds_plan / static_cast<double>(std::max<std::int64_t>(1, friction_->plans)))
-                 : std::string());
+      (friction_ || shares_.plans > 0
+           ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
+                         "{:.1f} kB a pass sent; {} particles needed from other ranks), "
+                         "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each",
+                         1e3 * fs.seconds / n, fs.messages, fs.bytes_sent / n / 1e3,
+                         friction_ ? friction_->needed().size() : 0, 1e3 * fs.seconds_gather / n,
+                         fs.plans, 1e3 * fs.seconds_plan / static_cast<double>(std::max<std::int64_t>(1, fs.plans)))
+           : std::string());
 }
 
 }  // namespace lsm::parallel

@@ -116,6 +116,15 @@ class DistributedStep final : public StepDistribution {
   std::vector<std::uint64_t> my_breaks_, all_breaks_;
   std::vector<std::pair<std::uint64_t, double>> sorted_;
   std::unique_ptr<MpiFrictionShare> friction_;  // made by the first frictional kick
+  // The counters of the shares that renumberings dropped (order_changed), for report().
+  struct SharedFriction {
+    double seconds = 0, bytes_sent = 0, seconds_gather = 0, seconds_plan = 0;
+    std::int64_t messages = 0, plans = 0;
+    void add(const MpiFrictionShare& f) {
+      seconds += f.seconds; bytes_sent += f.bytes_sent; seconds_gather += f.seconds_gather;
+      seconds_plan += f.seconds_plan; messages += f.messages; plans += f.plans;
+    }
+  } shares_;
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;

@@ -208,16 +208,18 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2)
     add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
-    # Particles renumbered along the Hilbert curve at every rebuild (neighbour.sort = "always",
-    # model/reorder.hpp): each renumbering splits the blocks among the ranks again, so particles
-    # migrate between them; the friction scenario on 4 ranks and resumed from 4 on 2, the DEM's on 2.
+    # Particles renumbered at every rebuild (neighbour.sort = "always", model/reorder.hpp): each
+    # renumbering splits the blocks among the ranks again, so particles migrate between them; the
+    # friction scenario on 4 ranks in rows of cells, along the Hilbert curve resumed from 4 ranks on
+    # 2, the DEM's on 2 along the curve.
     set(LSM_MPI_SORTED --set "neighbour.sort=\"always\"")
+    set(LSM_MPI_CURVE --set "neighbour.sort_order=\"hilbert\"")
     add_test(NAME mpi_sorted_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_sorted_friction_np4 --frictional ${LSM_MPI_SORTED})
     add_test(NAME mpi_sorted_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
-             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED})
+             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
     add_test(NAME mpi_sorted_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM}
-             ${CMAKE_BINARY_DIR}/mpi_sorted_dem_np2 ${LSM_MPI_SORTED})
+             ${CMAKE_BINARY_DIR}/mpi_sorted_dem_np2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
     # dem-compare on 2 ranks (its six runs and the calibration's probes distributed; the table and
     # every run folder the serial ones), shortened: a 16 x 20 block, 3,500 fracture steps.
     add_test(NAME mpi_dem_compare_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/dem-compare.toml

@@ -4,7 +4,7 @@
 //                  [--viscosity NU] [--dt DT] [--compression C] [--shear-speed V] [--rms V]
 //                  [--tolerance T] [--max-sweeps N] [--polish-max N] [--only friction|frictionless]
 //                  [--wall-mu MU] [--radius-spread S] [--trace 1] [--line-solves 0|1]
-//                  [--state FILE] [--shuffle 0|1] [--hilbert 0|1] [--threads N]
+//                  [--state FILE] [--shuffle 0|1] [--rows 0|1] [--hilbert 0|1] [--threads N]
 //
 // An nx x ny triangular packing (default 256 x 256) of unbonded particles of radius r0/2 at spacing
 // (1 - C) r0 (default C = 0.01: every neighbour pair overlaps by C r0), periodic in x, free in y,
@@ -44,6 +44,8 @@
 // solver options (--tolerance, --max-sweeps, --polish-max, --line-solves) are this run's, not FILE's.
 // --threads N runs the steps on N threads (default LSM_THREADS, else 1; results do not depend on it).
 // --trace 1 prints each timed step of the friction run: its time, sweeps and contact states.
+// --shuffle 1 renumbers the particles at random before the timing, --rows 1 / --hilbert 1 then in
+// rows of cells / along the Hilbert curve (bench_order.hpp): the cost of the particles' order.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -54,18 +56,16 @@
 #include <ctime>
 #include <filesystem>
 #include <numbers>
-#include <numeric>
 #include <optional>
-#include <random>
 #include <string>
 #include <vector>
 
 #include "bench_cli.hpp"
 #include "bench_clock.hpp"
+#include "bench_order.hpp"
 #include "lsm/core/error.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/model/build.hpp"
-#include "lsm/model/reorder.hpp"
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
@@ -87,8 +87,7 @@ struct Options {
   long long max_sweeps = -1, polish_max = -1;
   bool line_solves = true;     // FrictionParams::line_solves
   bool trace = false;          // print every timed step of the friction run
-  bool hilbert = false;        // renumber the particles along the Hilbert curve before the timing
-  bool shuffle = false;        // renumber them at random first (a scattered order: an import's)
+  lsm::bench::OrderOptions order;  // --shuffle, --hilbert
   std::string only;            // "", "friction" or "frictionless"
   std::string state;           // checkpoint of the friction run after its warm-up ("": none)
 };
@@ -115,8 +114,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--radius-spread", o.radius_spread, "radii r0/2 (1 + spread u), u in [-1, 1]");
   app.add_option("--trace", o.trace, "print every timed step (0|1)");
   app.add_option("--line-solves", o.line_solves, "line solves between sweeps (0|1)");
-  app.add_option("--hilbert", o.hilbert, "renumber the particles along the Hilbert curve before the timing (0|1)");
-  app.add_option("--shuffle", o.shuffle, "renumber them at random first, before --hilbert (0|1)");
+  o.order.add_to(app);
   app.add_option("--state", o.state, "checkpoint of the warmed-up friction run (read, or written)");
   lsm::bench::parse_with_threads(app, argc, argv);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.steps < 0 || o.warmup < 0 ||
@@ -249,17 +247,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
     }
   }
   lsm::Simulation& sim = *made;
-  if (o.shuffle) {
-    std::vector<lsm::Index> order(sim.model().particles.size());
-    std::iota(order.begin(), order.end(), lsm::Index{0});
-    std::mt19937_64 g(17);
-    std::shuffle(order.begin(), order.end(), g);
-    sim.renumber_particles(order);
-  }
-  if (o.hilbert) {
-    const lsm::Model& m = sim.model();
-    sim.renumber_particles(lsm::hilbert_order(m.particles, m.box, m.typical_spacing));
-  }
+  o.order.apply(sim);
   r.particles = sim.model().particles.size();
   const lsm::PhaseTimes ph0 = sim.phase_times();
   const lsm::FrictionTotals ft0 = sim.friction_totals();

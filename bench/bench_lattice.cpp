@@ -2,6 +2,7 @@
 //
 //   bench_lattice [--nx N] [--ny N] [--steps N] [--reps N] [--seconds S] [--warmup N]
 //                 [--viscosity NU] [--rms V] [--eps-c E] [--digest N] [--kernels N] [--chain 0|1]
+//                 [--shuffle 0|1] [--rows 0|1] [--hilbert 0|1]
 //
 // Builds an nx x ny lattice (default 512 x 512), warms up 20 steps, then times repetitions of
 // sim.step(false): each lasts at least --seconds of wall time (default 3), or exactly --steps steps
@@ -17,6 +18,9 @@
 // --chain 0|1 (default 1): the steps between samples are chained (Simulation::step's next_follows:
 // the second kick, the next first kick and the drift done block by block inside the force pass),
 // as a run chains them; 0 runs every pass apart. The digest is the same either way.
+//
+// --shuffle 1 renumbers the particles at random before the warm-up (a scattered order, as an
+// imported file's), --rows 1 / --hilbert 1 then in rows of cells / along the Hilbert curve (model/reorder.hpp; bench_order.hpp).
 //
 // --kernels N: after the warm-up, N steps with each bond kernel this CPU runs (scalar, SSE2, AVX2,
 // AVX-512; stepper/bond_kernels.hpp), taken in turn step by step in one simulation (they give the
@@ -36,6 +40,7 @@
 
 #include "bench_cli.hpp"
 #include "bench_clock.hpp"
+#include "bench_order.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/config.hpp"
@@ -57,6 +62,7 @@ struct Options {
   int warmup = 20;
   double viscosity = 0.01, rms = 0.01, eps_c = lsm::unbreakable;
   bool chain = true;
+  lsm::bench::OrderOptions order;  // --shuffle, --hilbert
 };
 
 Options parse(int argc, char** argv) {
@@ -74,6 +80,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--digest", o.digest, "print a state hash after that many steps and exit");
   app.add_option("--kernels", o.kernels, "steps per bond kernel, the kernels in turn");
   app.add_option("--chain", o.chain, "chained steps (0|1)");
+  o.order.add_to(app);
   lsm::bench::parse_with_threads(app, argc, argv);
   if (o.nx < 4 || o.ny < 4 || o.ny % 2 != 0 || o.reps < 1 || o.steps < 0 || o.warmup < 0) {
     std::fprintf(stderr, "bench_lattice: need nx, ny >= 4, ny even, reps >= 1\n");
@@ -213,6 +220,7 @@ int main(int argc, char** argv) {
   used_only = true;
   const MemoryEstimate mem_used = array_bytes(sim);
 
+  o.order.apply(sim);
   for (int w = 0; w < o.warmup; ++w) sim.step(false);
   if (o.kernels > 0) return run_kernels(o, sim);
   std::printf("bond kernel          %s\n", lsm::bond_kernel_name(lsm::bond_kernel()));

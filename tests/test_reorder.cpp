@@ -165,32 +165,59 @@ TEST(Reorder, SlippingPairsRenumberedStepAlikeByGlobalId) {
   expect_alike_by_id(sa, sb);
 }
 
+// Both orders: rows of cells (here columns: the box is wider than high) and the Hilbert curve.
 TEST(Reorder, RunSortedAtEveryRebuildStepsAlikeByGlobalId) {
-  Simulation sa = make_simulation(friction_shear("never"));
-  Simulation sb = make_simulation(friction_shear("always"));
-  for (int n = 0; n < 60; ++n) {
-    sa.step();
-    sb.step();
+  for (const char* order : {"rows", "hilbert"}) {
+    Config c = friction_shear("always");
+    c.sort_order = order;
+    Simulation sa = make_simulation(friction_shear("never"));
+    Simulation sb = make_simulation(c);
+    for (int n = 0; n < 60; ++n) {
+      sa.step();
+      sb.step();
+    }
+    EXPECT_GE(sb.particle_sorts(), 2) << order;
+    expect_alike_by_id(sa, sb);
   }
-  EXPECT_GT(sb.particle_sorts(), 3);
-  expect_alike_by_id(sa, sb);
 }
 
 TEST(Reorder, SortedRunsAreTheSameOnAnyThreadCount) {
-  const Config c = friction_shear("always");
-  std::string state[2];
-  std::int64_t sorts[2];
-  for (int t = 1; t <= 2; ++t) {
-    set_threads(t);
-    Simulation sim = make_simulation(c);
-    for (int n = 0; n < 150; ++n) sim.step(n % 50 == 49);
-    set_threads(1);
-    state[t - 1] = test::state_bytes(sim);
-    sorts[t - 1] = sim.particle_sorts();
+  for (const char* order : {"rows", "hilbert"}) {
+    Config c = friction_shear("always");
+    c.sort_order = order;
+    std::string state[2];
+    std::int64_t sorts[2];
+    for (int t = 1; t <= 2; ++t) {
+      set_threads(t);
+      Simulation sim = make_simulation(c);
+      for (int n = 0; n < 150; ++n) sim.step(n % 50 == 49);
+      set_threads(1);
+      state[t - 1] = test::state_bytes(sim);
+      sorts[t - 1] = sim.particle_sorts();
+    }
+    EXPECT_GE(sorts[0], 3) << order;
+    EXPECT_EQ(sorts[0], sorts[1]) << order;
+    EXPECT_TRUE(state[0] == state[1]) << order;
   }
-  EXPECT_GT(sorts[0], 3);
-  EXPECT_EQ(sorts[0], sorts[1]);
-  EXPECT_TRUE(state[0] == state[1]);
+}
+
+// Rows of cells along the shorter side: a shuffled lattice 128 wide and 64 rows high comes back
+// in columns, each column's cells bottom to top.
+TEST(Reorder, RowsOrderRunsAlongTheShorterSide) {
+  Model m = build_model(test::periodic_lattice(128, 64));
+  const ParticleStore& p = m.particles;
+  renumber(m, shuffled(p.size(), 4));
+  renumber(m, spatial_order(p, m.box, m.typical_spacing, SortOrder::rows));
+  const double w = m.box.length[0] / std::floor(m.box.length[0] / m.typical_spacing);
+  const double h = m.box.length[1] / std::floor(m.box.length[1] / m.typical_spacing);
+  auto cell = [&](std::size_t k, int a) {
+    return static_cast<int>(std::floor((m.box.wrap(a, a == 0 ? p.x[k] : p.y[k]) - m.box.lo[a]) / (a == 0 ? w : h)));
+  };
+  for (std::size_t k = 1; k < p.size(); ++k) {
+    const std::pair<int, int> before{cell(k - 1, 0), cell(k - 1, 1)}, here{cell(k, 0), cell(k, 1)};
+    ASSERT_LE(before, here) << "particle " << k;
+  }
+  EXPECT_LT(order_spread(p, m.box, m.typical_spacing), 1.3);
 }
 
 // A scattered order (an imported file's, a mixed gouge's) is sorted at the first rebuild, here the

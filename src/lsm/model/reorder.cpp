@@ -77,7 +77,7 @@ double order_spread(const ParticleStore& p, const Box& box, double spacing) {
   return sum / whole;
 }
 
-std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double spacing) {
+std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how) {
   const std::size_t n = p.size();
   if (!(spacing > 0)) throw std::invalid_argument("hilbert_order: the cell width must be positive");
   std::array<double, 2> lo{}, width{};
@@ -93,6 +93,9 @@ std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double 
   }
   int bits = 1;
   while ((std::uint32_t{1} << bits) < std::max(cells[0], cells[1])) ++bits;
+  // (rows along the shorter side, so that a range of them is a strip across the longer one; a
+  // square box: along x, as the builders make them)
+  const int long_axis = width[1] * cells[1] > width[0] * cells[0] ? 1 : (width[0] * cells[0] > width[1] * cells[1] ? 0 : 1);
   std::vector<std::pair<std::uint64_t, Index>> key(n);
   for (std::size_t k = 0; k < n; ++k) {
     std::uint32_t c[2];
@@ -101,7 +104,10 @@ std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double 
       const double f = std::floor((q - lo[a]) / width[a]);
       c[a] = static_cast<std::uint32_t>(std::clamp(f, 0.0, static_cast<double>(cells[a] - 1)));
     }
-    key[k] = {hilbert_index(c[0], c[1], bits), static_cast<Index>(k)};
+    key[k] = {how == SortOrder::hilbert ? hilbert_index(c[0], c[1], bits)
+              : long_axis == 1     ? static_cast<std::uint64_t>(c[1]) << 32 | c[0]   // rows along x
+                                   : static_cast<std::uint64_t>(c[0]) << 32 | c[1],  // columns along y
+              static_cast<Index>(k)};
   }
   std::sort(key.begin(), key.end());  // (the index breaks ties: the present order within a cell)
   std::vector<Index> order(n);

@@ -1,12 +1,11 @@
 #pragma once
-// Particles renumbered along a space-filling curve (issue 8's spatial sorting, issue 9's
-// migration). The sum blocks of the particle order (core/threads.hpp) are what threads and MPI
+// Particles renumbered in space (issue 8's spatial sorting, issue 9's migration). The sum blocks of the particle order (core/threads.hpp) are what threads and MPI
 // ranks own, so a block whose particles have spread over the box (a sheared gouge mixes) makes
 // every rank's region and halo grow and every pass read memory out of order. At a neighbour
-// rebuild the stepper may renumber the particles along a Hilbert curve: contiguous ranges of the
-// curve are compact regions (its halves and quarters are the box's halves and quadrants), so each
-// block, and each rank's range of blocks, is a compact patch again, and a particle that moved into
-// another rank's patch now belongs to that rank. Global ids never change.
+// rebuild the stepper may renumber the particles in rows of cells again (or along a Hilbert
+// curve: SortOrder), so each block, and each rank's range of blocks, is a compact strip (or patch)
+// again, and a particle that moved into another rank's range now belongs to that rank. Global ids
+// never change.
 #include <cstdint>
 #include <vector>
 
@@ -20,10 +19,22 @@ namespace lsm {
 // lattice, patches of the curve), up to the block count for a random order.
 double order_spread(const ParticleStore& p, const Box& box, double spacing);
 
-// The particles' order along a Hilbert curve through cells `spacing` wide: order[new] = old
-// (ties in a cell keep their present order). A pure function of the positions, so the same on
-// every rank and for any thread count.
-std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double spacing);
+// The orders a renumbering can give (neighbour.sort_order), over cells `spacing` wide:
+// rows: row after row of cells, each row along the box's shorter side (so the ranks' ranges are
+//   strips across its longer side): the builders' order, whose neighbours one row up are a
+//   regular stream in memory (the fastest on one core: the 1M lattice 11.5 ms a step sorted so,
+//   19-20 along the curve);
+// hilbert: along a Hilbert curve, whose stretches are compact (its halves and quarters are the
+//   box's halves and quadrants): the ranks' regions a grid would give, with a shorter boundary
+//   than strips once there are many ranks, but neighbours across the curve's folds far apart in memory.
+enum class SortOrder { rows, hilbert };
+
+// The particles' order: order[new] = old (ties in a cell keep their present order). A pure
+// function of the positions, so the same on every rank and for any thread count.
+std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how);
+inline std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double spacing) {
+  return spatial_order(p, box, spacing, SortOrder::hilbert);
+}
 
 // InputError unless order lists each of 0..n-1 once.
 void check_order(const std::vector<Index>& order, std::size_t n);

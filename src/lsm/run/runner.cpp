@@ -31,6 +31,7 @@ StepParams step_params(const Config& c) {
   p.dt = c.dt;
   p.skin = c.skin;
   p.sort = c.sort == "never" ? SortMode::never : c.sort == "always" ? SortMode::always : SortMode::automatic;
+  p.sort_order = c.sort_order == "hilbert" ? SortOrder::hilbert : SortOrder::rows;
   p.adaptive = c.adaptive;
   p.alpha = c.dt_alpha;
   p.dt_min = c.dt_min;

@@ -568,6 +568,7 @@ Config to_config(const toml::table& r) {
 
   c.skin = number_of(section_of(r, "neighbour"), "skin");
   c.sort = text_of(section_of(r, "neighbour"), "sort");
+  c.sort_order = text_of(section_of(r, "neighbour"), "sort_order");
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
   c.series_interval = section_of(r, "output")["series_interval"].value<std::int64_t>().value_or(c.energy_interval);
   c.snapshot_interval = integer_of(section_of(r, "output"), "snapshot_interval");

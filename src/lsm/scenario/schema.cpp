@@ -337,8 +337,11 @@ const std::vector<KeyDef>& scenario_schema() {
 
       number("neighbour.skin", length, "0.3", "extra distance kept in the neighbour list").above(0),
       choice("neighbour.sort", {"auto", "never", "always"}, "\"auto\"",
-             "renumber the particles along a Hilbert curve at a neighbour rebuild: once their order has scattered "
+             "renumber the particles in space at a neighbour rebuild: once their order has scattered "
              "(auto), never, or at every rebuild; keeps memory access and each MPI rank's region compact"),
+      choice("neighbour.sort_order", {"rows", "hilbert"}, "\"rows\"",
+             "the order a renumbering gives: rows of cells along the box's shorter side (fastest on one core; "
+             "ranks own strips) or a Hilbert curve (ranks own compact patches: shorter boundaries on many ranks)"),
 
       choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge", "dem-compare"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),

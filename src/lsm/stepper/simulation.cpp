@@ -1224,8 +1224,9 @@ void Simulation::refresh_neighbours(double t) {
 }
 
 // Before a rebuild (the state whole on every rank, the last kick's memory in the pair list): the
-// particles renumbered along the Hilbert curve when their order has scattered. The decision and
-// the order come from the positions alone, so every rank and thread count renumber alike.
+// particles renumbered in rows of cells (or along the Hilbert curve) when their order has
+// scattered. The decision and the order come from the positions alone, so every rank and thread
+// count renumber alike.
 void Simulation::sort_particles() {
   const ParticleStore& p = model_.particles;
   const std::size_t n = p.size();
@@ -1234,7 +1235,7 @@ void Simulation::sort_particles() {
   if (params_.sort == SortMode::automatic &&
       (block_count(n) < 4 || order_spread(p, model_.box, spacing) <= sort_threshold(block_count(n))))
     return;
-  const std::vector<Index> order = hilbert_order(p, model_.box, spacing);
+  const std::vector<Index> order = spatial_order(p, model_.box, spacing, params_.sort_order);
   bool same = true;
   for (std::size_t k = 0; k < n && same; ++k) same = order[k] == static_cast<Index>(k);
   if (!same) apply_order(order);

@@ -10,6 +10,7 @@
 #include "lsm/energy/energy.hpp"
 #include "lsm/friction/friction_solve.hpp"
 #include "lsm/model/model.hpp"
+#include "lsm/model/reorder.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/stepper/distribution.hpp"
@@ -24,7 +25,7 @@ struct Instability {
   std::string what;
 };
 
-// When a neighbour rebuild renumbers the particles along a Hilbert curve (model/reorder.hpp):
+// When a neighbour rebuild renumbers the particles (in the order of sort_order: model/reorder.hpp):
 // automatic, once their order has scattered (at least four sum blocks, and order_spread above
 // sort_threshold: a random order's is the block count, a row order's or the curve's about 1);
 // never; at every rebuild (tests).
@@ -40,6 +41,7 @@ struct StepParams {
   double dt_min = 1e-4;
   double refine_fraction = 0.0;  // halve dt while more than this fraction of contacts change state
   SortMode sort = SortMode::automatic;
+  SortOrder sort_order = SortOrder::rows;  // the order a renumbering gives (model/reorder.hpp)
   FrictionParams friction;
 };
 

@@ -110,59 +110,46 @@ TEST(Reorder, RenumberedModelStepsAlikeByGlobalId) {
   expect_alike_by_id(sa, sb);
 }
 
+// Two runs of c stepped alike; after `before` steps the second is renumbered at random, then both
+// go on `after` steps. `at_renumbering` looks at the first run then.
+template <class Look>
+void renumber_midway(const Config& c, int before, int after, unsigned seed, std::int64_t min_broken,
+                     Look&& at_renumbering) {
+  Simulation sa = make_simulation(c), sb = make_simulation(c);
+  auto step_both = [&](int steps) {
+    for (int n = 0; n < steps; ++n) {
+      sa.step();
+      sb.step();
+    }
+  };
+  step_both(before);
+  at_renumbering(sa);
+  sb.renumber_particles(shuffled(sb.model().particles.size(), seed));
+  step_both(after);
+  EXPECT_EQ(sb.particle_sorts(), 1);
+  expect_alike_by_id(sa, sb, min_broken);
+}
+
 // Mid-run, with every contact's slip memory at stake (the wall's 128 contacts slip): the pairs'
 // and the wall's memory follow their particles' new numbers through the rebuild.
 TEST(Reorder, RunRenumberedMidwayStepsAlikeByGlobalId) {
-  const Config c = friction_shear("never");
-  Simulation sa = make_simulation(c), sb = make_simulation(c);
-  for (int n = 0; n < 30; ++n) {
-    sa.step();
-    sb.step();
-  }
-  sb.renumber_particles(shuffled(sb.model().particles.size(), 5));
-  for (int n = 0; n < 40; ++n) {
-    sa.step();
-    sb.step();
-  }
-  EXPECT_EQ(sb.particle_sorts(), 1);
-  expect_alike_by_id(sa, sb);
+  renumber_midway(friction_shear("never"), 30, 40, 5, 100, [](const Simulation&) {});
 }
 
 // The DEM's bonds keep their orientation (their state is oriented i -> j) and move with their
 // shear and bending state; its contacts' shear springs ride on the pairs' memory.
 TEST(Reorder, DemRunRenumberedMidwayStepsAlikeByGlobalId) {
-  const Config c = friction_shear("never", "dem_shear.toml");
-  Simulation sa = make_simulation(c), sb = make_simulation(c);
-  for (int n = 0; n < 100; ++n) {
-    sa.step();
-    sb.step();
-  }
-  sb.renumber_particles(shuffled(sb.model().particles.size(), 9));
-  for (int n = 0; n < 60; ++n) {
-    sa.step();
-    sb.step();
-  }
-  expect_alike_by_id(sa, sb, 10);
+  renumber_midway(friction_shear("never", "dem_shear.toml"), 100, 60, 9, 10, [](const Simulation&) {});
 }
 
 // Later in the shear run many broken pairs slip (hundreds at step 150): their slip memory (its
 // direction, the sign of u = (v_j - v_i) . t) is the same whichever end a renumbering puts first.
 TEST(Reorder, SlippingPairsRenumberedStepAlikeByGlobalId) {
-  const Config c = friction_shear("never");
-  Simulation sa = make_simulation(c), sb = make_simulation(c);
-  for (int n = 0; n < 150; ++n) {
-    sa.step();
-    sb.step();
-  }
-  std::int64_t slipping = 0;
-  for (const auto v : sa.neighbours().pairs().prior) slipping += v != 0;
-  EXPECT_GT(slipping, 200);
-  sb.renumber_particles(shuffled(sb.model().particles.size(), 13));
-  for (int n = 0; n < 30; ++n) {
-    sa.step();
-    sb.step();
-  }
-  expect_alike_by_id(sa, sb);
+  renumber_midway(friction_shear("never"), 150, 30, 13, 100, [](const Simulation& s) {
+    std::int64_t slipping = 0;
+    for (const auto v : s.neighbours().pairs().prior) slipping += v != 0;
+    EXPECT_GT(slipping, 200);
+  });
 }
 
 // Both orders: rows of cells (here columns: the box is wider than high) and the Hilbert curve.
@@ -221,7 +208,7 @@ TEST(Reorder, RowsOrderRunsAlongTheShorterSide) {
 }
 
 // A scattered order (an imported file's, a mixed gouge's) is sorted at the first rebuild, here the
-// one a simulation starts with; the curve's order then stays (a sort of it changes nothing); a row
+// one a simulation starts with; the sorted order then stays (a sort of it changes nothing); a row
 // order is never sorted; `never` keeps the scattered order.
 TEST(Reorder, AutomaticRuleSortsAScatteredOrderOnce) {
   Config c = friction_shear("auto");

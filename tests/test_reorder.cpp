@@ -239,6 +239,22 @@ TEST(Reorder, AutomaticRuleSortsAScatteredOrderOnce) {
   EXPECT_GT(order_spread(kept.model().particles, kept.model().box, kept.model().typical_spacing), threshold);
 }
 
+// Asked for the curve (neighbour.sort_order = "hilbert"), the automatic rule starts the model
+// along it, as the ranks' compact patches; in rows it keeps the builder's rows.
+TEST(Reorder, AutomaticRuleStartsAlongTheCurveWhenAskedFor) {
+  Config c = friction_shear("auto");
+  c.sort_order = "hilbert";
+  Simulation sim = make_simulation(c);
+  EXPECT_EQ(sim.particle_sorts(), 1);
+  const Model& m = sim.model();
+  const std::vector<Index> order = hilbert_order(m.particles, m.box, m.typical_spacing);
+  for (std::size_t k = 0; k < order.size(); ++k) ASSERT_EQ(order[k], static_cast<Index>(k));
+  for (int n = 0; n < 100; ++n) sim.step();
+  EXPECT_EQ(sim.particle_sorts(), 1);  // (the curve's order has not scattered)
+  c.sort_order = "rows";
+  EXPECT_EQ(make_simulation(c).particle_sorts(), 0);
+}
+
 // The rule is part of the saved state: a run resumed from a checkpoint renumbers where the
 // uninterrupted one does, and ends in its bits.
 TEST(Reorder, SortingRunResumedFromACheckpointGoesOnBitForBit) {

@@ -341,7 +341,8 @@ const std::vector<KeyDef>& scenario_schema() {
              "(auto), never, or at every rebuild; keeps memory access and each MPI rank's region compact"),
       choice("neighbour.sort_order", {"rows", "hilbert"}, "\"rows\"",
              "the order a renumbering gives: rows of cells along the box's shorter side (fastest on one core; "
-             "ranks own strips) or a Hilbert curve (ranks own compact patches: shorter boundaries on many ranks)"),
+             "ranks own strips) or a Hilbert curve (ranks own compact patches: shorter boundaries on many ranks; "
+             "with sort = auto the model also starts along it)"),
 
       choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge", "dem-compare"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),

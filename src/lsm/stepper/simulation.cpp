@@ -73,7 +73,10 @@ Simulation::Simulation(Model model, const StepParams& params)
       model_.particles.vy[i] = g.imposed[1] + g.load.speed * g.normal[1];
     }
   }
+  // Asked for the curve, a model starts along it (the builders give rows, which the rule keeps).
+  sort_at_start_ = params_.sort == SortMode::automatic && params_.sort_order == SortOrder::hilbert;
   refresh_neighbours(0.0);
+  sort_at_start_ = false;
   const ForcePass f = compute_forces(model_, neighbours_, 0.0, true, false);
   potential_ = f.potential;
   potential_fresh_ = true;
@@ -1232,7 +1235,7 @@ void Simulation::sort_particles() {
   const std::size_t n = p.size();
   if (params_.sort == SortMode::never || sorting_held_ || n < 2) return;
   const double spacing = model_.typical_spacing > 0 ? model_.typical_spacing : 1.0;
-  if (params_.sort == SortMode::automatic &&
+  if (params_.sort == SortMode::automatic && !sort_at_start_ &&
       (block_count(n) < 4 || order_spread(p, model_.box, spacing) <= sort_threshold(block_count(n))))
     return;
   const std::vector<Index> order = spatial_order(p, model_.box, spacing, params_.sort_order);

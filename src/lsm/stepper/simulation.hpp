@@ -27,8 +27,8 @@ struct Instability {
 
 // When a neighbour rebuild renumbers the particles (in the order of sort_order: model/reorder.hpp):
 // automatic, once their order has scattered (at least four sum blocks, and order_spread above
-// sort_threshold: a random order's is the block count, a row order's or the curve's about 1);
-// never; at every rebuild (tests).
+// sort_threshold: a random order's is the block count, a row order's or the curve's about 1), and
+// along the curve at the start too (the builders give rows); never; at every rebuild (tests).
 enum class SortMode { automatic, never, always };
 inline double sort_threshold(std::size_t blocks) { return std::min(4.0, 0.5 * static_cast<double>(blocks)); }
 
@@ -249,6 +249,7 @@ class Simulation {
   std::int64_t step_ = 0;
   std::int64_t sorts_ = 0;
   bool sorting_held_ = false;  // renumber_particles' refresh: no sort
+  bool sort_at_start_ = false;  // the constructor's rebuild, auto along the curve: sort
   std::int64_t broken_total_ = 0;
   double potential_ = 0;
   bool potential_fresh_ = false;

@@ -79,7 +79,7 @@ double order_spread(const ParticleStore& p, const Box& box, double spacing) {
 
 std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how) {
   const std::size_t n = p.size();
-  if (!(spacing > 0)) throw std::invalid_argument("hilbert_order: the cell width must be positive");
+  if (!(spacing > 0)) throw std::invalid_argument("spatial_order: the cell width must be positive");
   std::array<double, 2> lo{}, width{};
   std::array<std::uint32_t, 2> cells{};
   for (int a = 0; a < 2; ++a) {
@@ -95,7 +95,7 @@ std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double 
   while ((std::uint32_t{1} << bits) < std::max(cells[0], cells[1])) ++bits;
   // (rows along the shorter side, so that a range of them is a strip across the longer one; a
   // square box: along x, as the builders make them)
-  const int long_axis = width[1] * cells[1] > width[0] * cells[0] ? 1 : (width[0] * cells[0] > width[1] * cells[1] ? 0 : 1);
+  const int long_axis = width[0] * cells[0] > width[1] * cells[1] ? 0 : 1;
   std::vector<std::pair<std::uint64_t, Index>> key(n);
   for (std::size_t k = 0; k < n; ++k) {
     std::uint32_t c[2];

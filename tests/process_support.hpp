@@ -30,6 +30,20 @@ inline void write_text(const std::filesystem::path& p, const std::string& text) 
   out << text;
 }
 
+// Two files byte for byte; on a difference, its first differing line of each (gtest's own
+// EXPECT_EQ on two large strings computes a line diff that can take all the memory).
+inline ::testing::AssertionResult same_file(const std::filesystem::path& a, const std::filesystem::path& b) {
+  const std::string x = read_text(a), y = read_text(b);
+  if (x == y) return ::testing::AssertionSuccess();
+  std::size_t at = 0;
+  while (at < x.size() && at < y.size() && x[at] == y[at]) ++at;
+  const std::size_t start = at == 0 ? 0 : x.rfind('\n', at - 1) + 1;  // (npos + 1 = 0: the first line)
+  auto line = [&](const std::string& t) { return t.substr(start, t.find('\n', start) - start); };
+  return ::testing::AssertionFailure() << a << " and " << b << " differ at byte " << at << " (" << x.size()
+                                       << " and " << y.size() << " bytes): '" << line(x) << "' against '"
+                                       << line(y) << "'";
+}
+
 // Single-quoted for sh, with embedded quotes escaped.
 inline std::string quote(const std::string& s) {
   std::string q = "'";

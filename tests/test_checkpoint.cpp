@@ -175,6 +175,7 @@ TEST(Checkpoint, KeptContactsGiveTheBitsOfFullBuilds) {
 
 using lsm::test::quote;
 using lsm::test::read_text;
+using lsm::test::same_file;
 using lsm::test::Result;
 
 // summary.json without the wall-clock figures (friction_seconds among them), the invocation's
@@ -249,8 +250,8 @@ TEST_F(CheckpointCli, ResumeGivesTheOutputsOfAnUninterruptedRun) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(figures(dir() / "part" / "summary.json"), figures(dir() / "full" / "summary.json"));
   EXPECT_NE(figures(dir() / "full" / "summary.json").find("\"steps\" : 4000"), std::string::npos);
-  EXPECT_EQ(read_text(dir() / "part" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
-  EXPECT_EQ(read_text(dir() / "part" / "contacts.csv"), read_text(dir() / "full" / "contacts.csv"));
+  EXPECT_TRUE(same_file(dir() / "part" / "energy.csv", dir() / "full" / "energy.csv"));
+  EXPECT_TRUE(same_file(dir() / "part" / "contacts.csv", dir() / "full" / "contacts.csv"));
   // The resumed run's speed is of the 2,000 steps it made, in its own wall time.
   const std::string summary = read_text(dir() / "part" / "summary.json");
   auto number = [&](const std::string& key) {
@@ -332,7 +333,7 @@ TEST_F(CheckpointCli, SigtermWritesACheckpointAndResumeFinishesTheRun) {
                           " --set output.energy_interval=1000");
   ASSERT_EQ(full.code, 0) << full.err;
   EXPECT_EQ(figures(dir() / "long" / "summary.json"), figures(dir() / "full" / "summary.json"));
-  EXPECT_EQ(read_text(dir() / "long" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
+  EXPECT_TRUE(same_file(dir() / "long" / "energy.csv", dir() / "full" / "energy.csv"));
 }
 
 // An experiment's own series (the elastic one's series.csv) is on disk at each checkpoint, and a
@@ -354,8 +355,8 @@ TEST_F(CheckpointCli, SigkilledElasticRunResumesToTheSameSeries) {
   ASSERT_TRUE(fs::exists(ck));
   const Result r = lsm("resume killed");
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(read_text(dir() / "killed" / "series.csv"), read_text(dir() / "full" / "series.csv"));
-  EXPECT_EQ(read_text(dir() / "killed" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
+  EXPECT_TRUE(same_file(dir() / "killed" / "series.csv", dir() / "full" / "series.csv"));
+  EXPECT_TRUE(same_file(dir() / "killed" / "energy.csv", dir() / "full" / "energy.csv"));
 }
 
 TEST_F(CheckpointCli, SigkillLosesOnlyTheStepsAfterTheLastCheckpoint) {
@@ -385,8 +386,8 @@ TEST_F(CheckpointCli, SigkillLosesOnlyTheStepsAfterTheLastCheckpoint) {
   ASSERT_EQ(full.code, 0) << full.err;
   EXPECT_EQ(figures(dir() / "killed" / "summary.json"), figures(dir() / "full" / "summary.json"));
   // The rows the killed run wrote after its checkpoint are gone.
-  EXPECT_EQ(read_text(dir() / "killed" / "energy.csv"), read_text(dir() / "full" / "energy.csv"));
-  EXPECT_EQ(read_text(dir() / "killed" / "contacts.csv"), read_text(dir() / "full" / "contacts.csv"));
+  EXPECT_TRUE(same_file(dir() / "killed" / "energy.csv", dir() / "full" / "energy.csv"));
+  EXPECT_TRUE(same_file(dir() / "killed" / "contacts.csv", dir() / "full" / "contacts.csv"));
 }
 
 }  // namespace

@@ -18,6 +18,7 @@ using test::quote;
 using test::read_columns;
 using test::read_text;
 using test::run_lsm;
+using test::same_file;
 
 class FaultExperiment : public test::TempDirTest {};
 
@@ -163,7 +164,7 @@ TEST_F(FaultExperiment, GougeReachesASteadyFrictionWithItsBudgetClosed) {
   std::printf("[ figures ] gouge resumed from step %lld\n", static_cast<long long>(from));
   EXPECT_EQ(from, 3000);
   for (const char* f : {"series.csv", "profile.csv", "profiles.csv", "events.csv", "plates.csv", "energy.csv", "grains.csv"})
-    EXPECT_EQ(read_text(dir() / "again" / f), read_text(dir() / "out" / f)) << f;
+    EXPECT_TRUE(same_file(dir() / "again" / f, dir() / "out" / f));
   const std::string again = read_text(dir() / "again" / "summary.json");
   for (const char* key : {"friction_steady", "friction_steady_std", "localisation_width", "heat_over_work"})
     EXPECT_EQ(json_number(again, key), json_number(json, key)) << key;
@@ -222,7 +223,7 @@ TEST_F(FaultExperiment, StagedRunResumedFromAMidRunCheckpointGivesTheSameOutputs
   std::printf("[ figures ] stick-slip resumed from step %lld\n", static_cast<long long>(from));
   EXPECT_EQ(from, 40000);  // the run has 51,540 steps, its shear stage starts at 1,040
   for (const char* f : {"series.csv", "plates.csv", "events.csv", "energy.csv", "contacts.csv"})
-    EXPECT_EQ(read_text(dir() / "part" / f), read_text(dir() / "full" / f)) << f;
+    EXPECT_TRUE(same_file(dir() / "part" / f, dir() / "full" / f));
   EXPECT_EQ(json_number(read_text(dir() / "part" / "summary.json"), "loading_stiffness"),
             json_number(read_text(dir() / "full" / "summary.json"), "loading_stiffness"));
 }

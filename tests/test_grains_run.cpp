@@ -57,7 +57,7 @@ TEST_F(GrainsRun, GrainsCsvFollowsEveryGrainAndResumesToTheSameFile) {
   const test::Result r = run_lsm(dir(), "resume part --steps 2000");
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string full = read_text(dir() / "full" / "grains.csv");
-  EXPECT_EQ(read_text(dir() / "part" / "grains.csv"), full);
+  EXPECT_TRUE(test::same_file(dir() / "part" / "grains.csv", dir() / "full" / "grains.csv"));
 
   std::string header;
   const auto rows = rows_of(full, header);

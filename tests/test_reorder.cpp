@@ -300,9 +300,7 @@ TEST_F(ReorderCli, SortedGrainsResumeToTheSameGrainsCsv) {
   const test::Result r = test::run_lsm(dir(), "resume part");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_GT(test::json_number(test::read_text(dir() / "part" / "summary.json"), "particle_sorts"), 0);
-  // (compared whole, not through EXPECT_EQ, whose line diff of two large files takes gigabytes)
-  for (const char* file : {"grains.csv", "energy.csv"})
-    EXPECT_TRUE(test::read_text(dir() / "part" / file) == test::read_text(dir() / "full" / file)) << file << " differs";
+  for (const char* file : {"grains.csv", "energy.csv"}) EXPECT_TRUE(test::same_file(dir() / "part" / file, dir() / "full" / file));
 }
 
 }  // namespace

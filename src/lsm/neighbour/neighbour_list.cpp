@@ -249,14 +249,7 @@ void NeighbourList::renumber(const std::vector<Index>& new_of_old) {
   for (Index& k : pairs_.j) to(k);
   for (WallCandidates& c : walls_)
     for (Index& k : c.particle) to(k);
-  pairs_.stamp = new_stamp();
-  std::vector<double> x(x_ref_.size()), y(y_ref_.size());
-  for (std::size_t k = 0; k < x_ref_.size() && k < new_of_old.size(); ++k) {
-    x[static_cast<std::size_t>(new_of_old[k])] = x_ref_[k];
-    y[static_cast<std::size_t>(new_of_old[k])] = y_ref_[k];
-  }
-  x_ref_.swap(x);
-  y_ref_.swap(y);
+  pairs_.stamp = new_stamp();  // (the reference positions: the build that follows takes them anew)
 }
 
 bool NeighbourList::order_pairs() {

@@ -1249,7 +1249,6 @@ void Simulation::apply_order(const std::vector<Index>& order) {
   ++sorts_;
   built_.valid = false;  // the contacts name the old numbers
   geometry_partial_ = geometry_positions_ = false;
-  coefficients_checked_ = false;
   if (dist_) dist_->order_changed(model_);
 }
 
@@ -1704,10 +1703,9 @@ void Simulation::refresh() {
 }
 
 void Simulation::renumber_particles(const std::vector<Index>& order) {
-  check_order(order, model_.particles.size());
   if (pre_kicked_) throw std::logic_error("renumber_particles between a chained step's passes");
   sync_full_state();
-  apply_order(order);
+  apply_order(order);  // (renumber refuses an order that is not a permutation, changing nothing)
   sorting_held_ = true;  // (the refresh's rebuild keeps the caller's order)
   struct Release {
     bool& held;

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <numbers>
+#include <random>
 
 #include "lsm/model/build.hpp"
 #include "lsm/physics/interactions.hpp"
@@ -10,6 +12,8 @@
 
 namespace lsm {
 namespace {
+
+constexpr double h_kick_packing = 0.1;  // the half step of the solves made by hand
 
 // The dense packing (test::dense_packing) at a tight tolerance.
 Config dense_packing() {
@@ -74,6 +78,71 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   // solve where the held clusters are nearly singular), so every step is checked.
   EXPECT_EQ(sim.friction_totals().unconverged, 0);
   EXPECT_EQ(checked, 1000);
+}
+
+// A held network larger than the old limit of the exact solve (8,192 contacts off their bounds):
+// a 64 x 64 triangular lattice of touching particles, a third of its contacts slipping before the
+// kick, kicked by small random velocities, so most contacts hold and a few start or stop. The
+// sweeps alone crawl on such a network (its held set is nearly singular, as in a collapsing
+// granular column of 9,600 particles, whose solves failed so by the hundred); with the scenario's
+// defaults the solve must converge and every contact satisfy Coulomb's law at the end.
+TEST(FrictionPacking, LargeHeldNetworkConvergesWithTheDefaults) {
+  constexpr int nx = 64, ny = 64;
+  const auto np = static_cast<std::size_t>(nx * ny);
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> U01(0.0, 1.0);
+  auto uni = [&](double a, double b) { return a + (b - a) * U01(rng); };
+  const double mob = 0.1, mu_s = 0.5, mu_d = 0.4;
+  FrictionContacts c;
+  auto at = [&](int x, int y) { return static_cast<Index>(y * nx + x); };
+  for (int y = 0; y < ny; ++y)
+    for (int x = 0; x < nx; ++x) {
+      // Right, up-right and up-left neighbours of a triangular lattice (odd rows shifted right).
+      const int shift = y % 2;
+      const std::pair<int, int> ends[3] = {{x + 1, y}, {x + shift, y + 1}, {x + shift - 1, y + 1}};
+      for (int e = 0; e < 3; ++e) {
+        const auto [ex, ey] = ends[e];
+        if (ex < 0 || ex >= nx || ey >= ny) continue;
+        const double angle = std::numbers::pi / 3 * e;  // bond direction 0, 60, 120 degrees
+        const double r = U01(rng);
+        const std::int8_t prior = r < 2.0 / 3 ? 0 : (r < 5.0 / 6 ? 1 : -1);
+        c.add(at(x, y), at(ex, ey), -std::sin(angle), std::cos(angle), uni(0.2, 1.0), mu_s, mu_d, 0.0, prior,
+              prior * uni(1e-4, 1e-3), 0.0);
+      }
+    }
+  std::vector<double> vx(np), vy(np), m(np, mob);
+  for (std::size_t q = 0; q < np; ++q) {
+    vx[q] = uni(-1, 1) * 2e-3;
+    vy[q] = uni(-1, 1) * 2e-3;
+  }
+  const std::vector<double> sx = vx, sy = vy;
+  FrictionParams fp;  // the scenario's defaults (friction.tolerance, max_sweeps, polish_max)
+  fp.tolerance = 1e-10;
+  fp.max_sweeps = 1000;
+  const FrictionStats st = friction_solve(c, vx.data(), vy.data(), m.data(), h_kick_packing, fp);
+  std::size_t inside = 0;  // held strictly inside the static cone
+  double worst_held = 0, worst_slip = 0;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    const Index i = c.i[k], j = c.j[k];
+    const double u = (vx[j] - vx[i]) * c.tx[k] + (vy[j] - vy[i]) * c.ty[k];
+    const double f = c.force[k], N = c.normal[k];
+    const ContactState s = c.state[k];
+    if (s == ContactState::stick || s == ContactState::stop) {
+      worst_held = std::max(worst_held, std::abs(u));
+      EXPECT_LE(std::abs(f), mu_s * N * (1 + 1e-12)) << k;
+      inside += std::abs(f) < 0.999 * mu_s * N;
+    } else if (s == ContactState::slip || s == ContactState::start) {
+      worst_slip = std::max(worst_slip, std::abs(std::abs(f) - mu_d * N) * 2 * mob);
+      EXPECT_LE(u * (f > 0 ? 1 : -1), fp.tolerance) << k;  // the force opposes the slip
+    }
+  }
+  std::printf("[ figures ] held network: %zu contacts, %zu held inside the cone, %d sweeps, %d passes, "
+              "residual %.2e, largest |u_end| held %.2e, largest W_kk |f - mu_d N| slipping %.2e\n",
+              c.size(), inside, st.sweeps, st.passes, st.residual, worst_held, worst_slip);
+  EXPECT_GT(inside, std::size_t{8192});  // above the old limit of the exact solve
+  EXPECT_TRUE(st.converged);
+  EXPECT_LE(worst_held, fp.tolerance);
+  EXPECT_LE(worst_slip, fp.tolerance);
 }
 
 // The kick that starts a step solves on the contacts of the one that ended the last (same

@@ -97,17 +97,19 @@ constexpr double lines_after_first_above = 100.0;
 // 460 -> 401 ms (69 sweeps a solve instead of 56, as many unconverged). 3 gave 14.5, 14.9, 425.
 constexpr double lines_after_later_above = 10.0;
 
+// The free set the exact solve takes on after FrictionParams::polish_after sweeps of a pass that
+// still converges (Solver::sweeps' caller; in proportion after more).
+constexpr std::size_t polish_free_per_sweeps = 8192;
+
 }  // namespace
 
-// W's sparsity pattern over the contacts (two contacts that share a particle) and its symbolic
-// analysis (the fill-reducing order of the factorisation), kept on the contacts across solves:
-// both are functions of i and j alone, so a solve that finds them kept gives the bits of one that
-// makes them (a resumed run), and the two kicks that share contacts, or steps whose contacts did
-// not change, analyse once.
+// W's sparsity pattern over the contacts (two contacts that share a particle), kept on the
+// contacts across solves: a function of i and j alone, so a solve that finds it kept gives the
+// bits of one that makes it (a resumed run), and the two kicks that share contacts, or steps whose
+// contacts did not change, make it once. (Each factorisation orders its free contacts afresh.)
 struct PolishPattern {
   std::vector<Index> i, j;
   Eigen::SparseMatrix<double> w;
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
 
   bool matches(const FrictionContacts& c) const { return c.i == i && c.j == j; }
   void make(const FrictionContacts& c) {
@@ -158,7 +160,6 @@ struct PolishPattern {
     std::copy(outer.begin(), outer.end(), w.outerIndexPtr());
     std::copy(inner.begin(), inner.end(), w.innerIndexPtr());
     std::fill(w.valuePtr(), w.valuePtr() + inner.size(), 1.0);
-    ldlt.analyzePattern(w);
   }
 };
 
@@ -683,7 +684,11 @@ struct Solver {
   std::vector<Member> members;
   std::vector<int> member_r, member_a;    // per contact: its Member of R / of A, or -1
   Eigen::MatrixXd gram;                   // g_p^T K0^-1 g_q between Members
-  std::vector<int> parent, perm;          // L's elimination tree; P (row k of W is row perm[k] of K0)
+  Eigen::SparseMatrix<double> k0;         // K0 (V's rows and columns alone)
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;  // its factorisation
+  std::size_t k0_size = 0;
+  std::vector<int> parent, perm;          // L's elimination tree; P (row of K0 of contact k, -1
+                                          // off V)
   std::vector<int> tag, reach, R, A;
   std::vector<double> dense, inv_d;
   int stamp = 0;
@@ -696,7 +701,7 @@ struct Solver {
   // y = L^-1 P g for g with rows `rows`, values `vals` (L unit lower, columns' rows ascending):
   // the rows reachable from g's through the elimination tree, in ascending order (topological).
   void sparse_forward(const std::vector<int>& rows, const std::vector<double>& vals, Member& out) {
-    const auto& L = pat->ldlt.matrixL().nestedExpression();
+    const auto& L = ldlt.matrixL().nestedExpression();
     const int* Lp = L.outerIndexPtr();
     const int* Li = L.innerIndexPtr();
     const double* Lx = L.valuePtr();
@@ -785,35 +790,63 @@ struct Solver {
           in_k0[k] = 1;
           d2_k0[k] = d2[k];
         }
-      double* val = pat->w.valuePtr();
+      // K0 over V alone, with a pattern and fill-reducing order of its own: the rows of the
+      // other contacts, identity rows in W's pattern, would keep all of W's fill (a collapsing
+      // column of 9,600 particles: 10,400 of 19,900 contacts free).
       const int* inner = pat->w.innerIndexPtr();
       const int* outer = pat->w.outerIndexPtr();
-      for (Eigen::Index col = 0; col < pat->w.outerSize(); ++col)
-        for (int e = outer[col]; e < outer[col + 1]; ++e) {
-          const int row = inner[e];
-          if (in_k0[row] && in_k0[col]) val[e] = wbase[e] + (row == col ? d2_k0[row] + eps : 0.0);
-          else val[e] = row == col ? 1.0 : 0.0;
+      perm.assign(n, -1);  // (here V's numbering; below K0's rows)
+      int n0 = 0;
+      std::size_t nnz = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (!in_k0[k]) continue;
+        perm[k] = n0++;
+        for (int e = outer[k]; e < outer[k + 1]; ++e) nnz += in_k0[static_cast<std::size_t>(inner[e])];
+      }
+      k0.resize(n0, n0);
+      k0.resizeNonZeros(static_cast<Eigen::Index>(nnz));
+      {
+        int* ko = k0.outerIndexPtr();
+        int* ki = k0.innerIndexPtr();
+        double* kv = k0.valuePtr();
+        int at = 0;
+        ko[0] = 0;
+        for (std::size_t k = 0; k < n; ++k) {
+          if (!in_k0[k]) continue;
+          for (int e = outer[k]; e < outer[k + 1]; ++e) {
+            const auto row = static_cast<std::size_t>(inner[e]);
+            if (!in_k0[row]) continue;
+            ki[at] = perm[row];  // (ascending with the contacts)
+            kv[at++] = wbase[static_cast<std::size_t>(e)] + (row == k ? d2_k0[k] + eps : 0.0);
+          }
+          ko[perm[k] + 1] = at;
         }
+      }
       have_k0 = false;
-      pat->ldlt.factorize(pat->w);
-      if (pat->ldlt.info() != Eigen::Success) return false;
+      if (n0 > 0) {
+        ldlt.compute(k0);
+        if (ldlt.info() != Eigen::Success) return false;
+      }
       have_k0 = true;
       refactor = false;
       eps_k0 = eps;
+      k0_size = static_cast<std::size_t>(n0);
       // The elimination tree (the first row below the diagonal of each column of L), P and D^-1.
-      const auto& L = pat->ldlt.matrixL().nestedExpression();
-      parent.resize(n);
-      for (std::size_t r = 0; r < n; ++r)
-        parent[r] = L.outerIndexPtr()[r] < L.outerIndexPtr()[r + 1] ? L.innerIndexPtr()[L.outerIndexPtr()[r]] : -1;
-      perm.resize(n);
-      const auto& P = pat->ldlt.permutationP().indices();
-      for (std::size_t k = 0; k < n; ++k) perm[k] = P.size() > 0 ? P[static_cast<Eigen::Index>(k)] : static_cast<int>(k);
-      const Eigen::VectorXd D = pat->ldlt.vectorD();  // (a copy: taken once)
-      inv_d.resize(n);
-      for (std::size_t r = 0; r < n; ++r) inv_d[r] = 1.0 / D[static_cast<Eigen::Index>(r)];
-      tag.assign(n, 0);
+      parent.assign(k0_size, -1);
+      inv_d.resize(k0_size);
+      if (n0 > 0) {
+        const auto& L = ldlt.matrixL().nestedExpression();
+        for (std::size_t r = 0; r < k0_size; ++r)
+          parent[r] = L.outerIndexPtr()[r] < L.outerIndexPtr()[r + 1] ? L.innerIndexPtr()[L.outerIndexPtr()[r]] : -1;
+        const auto& P = ldlt.permutationP().indices();
+        for (std::size_t k = 0; k < n; ++k)
+          if (perm[k] >= 0 && P.size() > 0) perm[k] = P[perm[k]];
+        const Eigen::VectorXd D = ldlt.vectorD();  // (a copy: taken once)
+        for (std::size_t r = 0; r < k0_size; ++r) inv_d[r] = 1.0 / D[static_cast<Eigen::Index>(r)];
+      }
+      tag.assign(k0_size, 0);
       stamp = 0;
-      dense.assign(n, 0.0);
+      dense.assign(k0_size, 0.0);
       members.clear();
       member_r.assign(n, -1);
       member_a.assign(n, -1);
@@ -822,10 +855,11 @@ struct Solver {
       sets();
     }
     // t = L^-1 P b0
-    t.setZero(size);
+    const auto size0 = static_cast<Eigen::Index>(k0_size);
+    t.setZero(size0);
     for (std::size_t k = 0; k < n; ++k)
       if (same(k)) t[perm[k]] = rhs[k];
-    pat->ldlt.matrixL().solveInPlace(t);
+    if (size0 > 0) ldlt.matrixL().solveInPlace(t);
     const std::size_t nr = R.size(), na = A.size(), m = nr + na;
     used_schur = m > 0;
     if (m > 0) {
@@ -861,14 +895,92 @@ struct Solver {
       }
     }
     // x = P^-1 L^-T D^-1 t
-    for (Eigen::Index r = 0; r < size; ++r) t[r] *= inv_d[r];
-    pat->ldlt.matrixU().solveInPlace(t);
+    for (Eigen::Index r = 0; r < size0; ++r) t[r] *= inv_d[r];
+    if (size0 > 0) ldlt.matrixU().solveInPlace(t);
     df.resize(size);
-    for (std::size_t k = 0; k < n; ++k) df[k] = t[perm[k]];
+    for (std::size_t k = 0; k < n; ++k) df[k] = perm[k] >= 0 ? t[perm[k]] : 0.0;
     for (std::size_t i = 0; i < na; ++i) df[A[i]] = lambda[nr + i];
     for (std::size_t k = 0; k < n; ++k)
       if (role[k] != 0) df[k] = 0;
     return df.allFinite();
+  }
+
+  // The projected path of the Newton step df from the present forces, x(t) = P[x + t dx] on the
+  // free contacts (x = s f, dx = s df), up to t_end: the smallest t at which Phi's quadratic
+  // model (W + phi'' + eps, gradient -rhs) stops falling along it, walking its breakpoints in
+  // order (where a contact meets its bound and leaves the direction), as for the Cauchy point of
+  // box-constrained quadratic programs. pin_time[k]: when contact k met its bound (infinity: it
+  // did not). The model's slope and curvature are updated at each breakpoint from the column of
+  // W of its contact alone.
+  std::vector<double> pin_time;
+  std::vector<std::pair<double, std::int32_t>> breaks;
+  double cauchy_walk(const std::vector<std::int8_t>& role, const std::vector<double>& d2,
+                     const Eigen::VectorXd& rhs, double eps, double t_end) {
+    const std::size_t n = c.size();
+    const int* outer = pat->w.outerIndexPtr();
+    const int* inner = pat->w.innerIndexPtr();
+    const double inf = std::numeric_limits<double>::infinity();
+    pin_time.assign(n, inf);
+    breaks.clear();
+    double slope = 0, curve = 0;  // along dx: the model's first and second derivative
+    for (std::size_t k = 0; k < n; ++k) {
+      if (role[k] != 0 || df[k] == 0) continue;
+      const Limits& l = lim[k];
+      const int s = dir(hot[k].prior);
+      const double x = s * force[k], dx = s * df[k];
+      double t = inf;
+      if (dx < 0) t = (l.lo - x) / dx;
+      if (dx > 0 && !l.open) t = (l.hi - x) / dx;
+      if (t < t_end) breaks.emplace_back(std::max(t, 0.0), static_cast<std::int32_t>(k));
+      slope -= rhs[static_cast<Eigen::Index>(k)] * df[k];
+      double wd = 0;  // (W df)_k over the free contacts
+      for (int e = outer[k]; e < outer[k + 1]; ++e) {
+        const auto q = static_cast<std::size_t>(inner[e]);
+        if (role[q] == 0) wd += wbase[static_cast<std::size_t>(e)] * df[q];
+      }
+      curve += df[k] * wd + (d2[k] + eps) * df[k] * df[k];
+    }
+    std::sort(breaks.begin(), breaks.end());
+    double t = 0;
+    for (const auto& [tb, b] : breaks) {
+      if (slope >= 0) return t;
+      if (curve > 0 && -slope / curve < tb - t) return t - slope / curve;
+      slope += (tb - t) * curve;
+      t = tb;
+      // b leaves the direction: its part of the slope (its gradient at the present point) and of
+      // the curvature go.
+      const auto k = static_cast<std::size_t>(b);
+      double hz = 0, hp = 0;
+      for (int e = outer[k]; e < outer[k + 1]; ++e) {
+        const auto q = static_cast<std::size_t>(inner[e]);
+        if (role[q] != 0) continue;
+        const double wq = wbase[static_cast<std::size_t>(e)] * df[q];
+        hz += wq * std::min(t, pin_time[q]);
+        if (pin_time[q] == inf) hp += wq;
+      }
+      const double dk = df[k], diag = d2[k] + eps;
+      hz += diag * dk * t;
+      hp += diag * dk;
+      slope -= dk * (-rhs[static_cast<Eigen::Index>(k)] + hz);
+      curve += dk * dk * (w(k) + diag) - 2 * dk * hp;
+      pin_time[k] = t;
+    }
+    if (slope >= 0) return t;
+    if (curve > 0) return std::min(t_end, t - slope / curve);
+    return t_end;
+  }
+
+  // The contacts the exact solve would take as free (off their bounds), as polish counts them.
+  std::size_t count_free() const {
+    std::size_t nfree = 0;
+    for (std::size_t k = 0; k < c.size(); ++k) {
+      if (w(k) <= 0) continue;
+      const Limits l = limits(k);
+      if (!(l.hi > l.lo)) continue;
+      const double x = dir(hot[k].prior) * force[k], near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
+      nfree += x > l.lo + near && (l.open || x < l.hi - near);
+    }
+    return nfree;
   }
 
   // The active-set method from the present forces; true when every contact is then a fixed point
@@ -968,30 +1080,40 @@ struct Solver {
         if (dx > 0 && !l.open && x >= l.hi) { role[k] = 1; rebound = true; }
       }
       if (rebound) continue;
-      // The step is cut at the first bound (its contact is held there from now on), where a
-      // contact enters its curved part (the Hessian changes) and halfway to an asymptote.
-      double alpha = 1.0;
-      std::size_t block = n, bend = n;
-      int side = 0;
+      // The step stops where a contact enters its curved part (the Hessian changes) and halfway
+      // to an asymptote; before that, it walks the projected path: each contact that meets a
+      // bound is held there (from now on) and the others go on while Phi's quadratic model still
+      // falls along the path (cauchy_walk). One bound at a time, a dense packing's active set
+      // took a hundred steps (a collapsing column of 9,600 particles); the walk takes most of the
+      // contacts that give way in one.
+      double alpha = 1.0, first_bound = std::numeric_limits<double>::infinity();
+      std::size_t bend = n;
       for (std::size_t k = 0; k < n; ++k) {
         if (role[k] != 0 || df[k] == 0) continue;
         const Limits& l = lim[k];
         const int s = dir(hot[k].prior);
         const double x = s * force[k], dx = s * df[k];
-        if (dx < 0 && x + alpha * dx < l.lo) { alpha = (l.lo - x) / dx; block = k; side = -1; bend = n; }
-        if (dx > 0 && !l.open && x + alpha * dx > l.hi) { alpha = (l.hi - x) / dx; block = k; side = 1; bend = n; }
+        if (dx < 0) first_bound = std::min(first_bound, (l.lo - x) / dx);
+        if (dx > 0 && !l.open) first_bound = std::min(first_bound, (l.hi - x) / dx);
         if (dx > 0 && l.open) {
-          if (x <= l.c && x + alpha * dx > l.c) { alpha = (l.c - x) / dx; block = n; bend = k; }
-          if (x + alpha * dx > 0.5 * (x + l.hi)) { alpha = 0.5 * (l.hi - x) / dx; block = bend = n; }
+          if (x <= l.c && x + alpha * dx > l.c) { alpha = (l.c - x) / dx; bend = k; }
+          if (x + alpha * dx > 0.5 * (x + l.hi)) { alpha = 0.5 * (l.hi - x) / dx; bend = n; }
         }
       }
       alpha = std::max(alpha, 0.0);
-      full_step = alpha == 1.0;
+      const bool walked = first_bound < alpha;
+      if (walked) {
+        const double reached = cauchy_walk(role, d2, rhs, eps, alpha);
+        if (reached < alpha) bend = n;
+        alpha = reached;
+      }
+      full_step = alpha == 1.0 && !walked;
       for (std::size_t k = 0; k < n; ++k) {
         if (role[k] != 0) continue;
         double step = alpha * df[k];
-        if (k == block) {  // exactly onto the bound
+        if (walked && pin_time[k] <= alpha) {  // exactly onto the bound it met
           const Limits& l = lim[k];
+          const int side = dir(hot[k].prior) * df[k] < 0 ? -1 : 1;
           step = dir(hot[k].prior) * (side < 0 ? l.lo : l.hi) - force[k];
           role[k] = static_cast<std::int8_t>(side);
         }
@@ -1494,6 +1616,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   }
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
+  bool polished_last = false;  // the last pass ended by the exact solve
   for (int round = 0;; ++round) {
   double worst = 0;
   for (;;) {
@@ -1509,6 +1632,17 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     constexpr int batch = 50;
     constexpr double far_above = 10, slow_cut = 10;
     bool ok = false;
+    // A pass after a release that the exact solve finished: straight to it (the few contacts
+    // that gave way change a solution the sweeps could not reach; the factorisation is kept).
+    if (polished_last && params.polish_max > 0) {
+      const auto t0 = wall_seconds();
+      double left = 0;
+      s.make_whole(false);
+      ok = s.polish(params, left);
+      if (ok) st.residual = left;
+      st.seconds_polish += since(t0);
+    }
+    polished_last = false;
     double last_batch = std::numeric_limits<double>::infinity();
     for (int done = 0; done < params.max_sweeps && !ok;) {
       const int count = std::min(batch, params.max_sweeps - done);
@@ -1521,8 +1655,20 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
         const auto t0 = wall_seconds();
         double left = 0;
         s.make_whole(false);
+        // Sweeps that still converge steadily go on where the exact solve would cost more than
+        // they do: its factorisations grow faster than the free set. 8,192 free contacts after
+        // polish_after sweeps, twice as many after twice as many, and so on (a consolidating
+        // gouge of 20,480 particles, 15,000 free and more, whose sweeps converge in 272 a solve:
+        // 50 s, 76 s with the exact solve after 200).
+        const bool steady = !stalled && done < params.max_sweeps;
+        if (steady && s.count_free() * static_cast<std::size_t>(params.polish_after) >
+                          polish_free_per_sweeps * static_cast<std::size_t>(done)) {
+          st.seconds_polish += since(t0);
+          continue;
+        }
         ok = s.polish(params, left);
         if (ok) st.residual = left;
+        polished_last = ok;
         st.seconds_polish += since(t0);
       }
     }

@@ -108,7 +108,7 @@ struct FrictionParams {
   double tolerance = 1e-11;       // on end velocities, r0/sqrt(m/k)
   int max_sweeps = 2000;          // Gauss-Seidel sweeps per pass
   bool line_solves = true;        // exact solves of held chains (ContactLines) between sweeps
-  std::size_t polish_max = 8192;  // exact solve (active-set Newton) between sweep batches when at
+  std::size_t polish_max = 65536; // exact solve (active-set Newton) between sweep batches when at
                                   // most this many contacts are off their bounds (0: never)
   int polish_after = 200;         // sweeps of a pass before the exact solve is tried after every
                                   // batch; before, only after a batch that stalled far from the

@@ -230,7 +230,7 @@ struct Config {
   double mu_d = 0.0;                     // [friction] mu_d
   double friction_tolerance = 1e-10;     // [friction] tolerance, end-velocity tolerance of the solve
   std::int64_t friction_max_sweeps = 1000;  // [friction] max_sweeps
-  std::int64_t friction_polish_max = 8192;  // [friction] polish_max (0: never polish)
+  std::int64_t friction_polish_max = 65536;  // [friction] polish_max (0: never polish)
   std::vector<WallSpec> walls;           // [[wall]]
 
   double viscosity = 0.0;                // [viscosity] nu

@@ -764,14 +764,14 @@ struct Solver {
     const std::size_t n = c.size();
     const auto size = static_cast<Eigen::Index>(n);
     auto same = [&](std::size_t k) { return in_k0[k] && role[k] == 0 && d2[k] == d2_k0[k]; };
-    auto sets = [&] {
+    auto sets = [&] {  // (each ascending)
       R.clear();
       A.clear();
-      for (std::size_t k = 0; k < n; ++k) {
-        const bool kept = have_k0 && same(k);
-        if (have_k0 && in_k0[k] && !kept) R.push_back(static_cast<int>(k));
-        if (role[k] == 0 && !kept) A.push_back(static_cast<int>(k));
-      }
+      if (have_k0)
+        for (const std::int32_t k : k0_list)
+          if (!same(static_cast<std::size_t>(k))) R.push_back(k);
+      for (const std::int32_t k : free_list)
+        if (!(have_k0 && same(static_cast<std::size_t>(k)))) A.push_back(k);
     };
     sets();
     std::size_t fresh = 0;  // Members still to make
@@ -782,14 +782,18 @@ struct Solver {
     if (!have_k0 || refactor || eps != eps_k0 || R.size() + A.size() > max_schur ||
         members.size() + fresh > max_members) {
       std::size_t curved = 0;
-      for (std::size_t k = 0; k < n; ++k) curved += role[k] == 0 && d2[k] != 0;
+      for (const std::int32_t k : free_list) curved += d2[static_cast<std::size_t>(k)] != 0;
       in_k0.assign(n, 0);
       d2_k0.assign(n, 0.0);
-      for (std::size_t k = 0; k < n; ++k)
-        if (role[k] == 0 && (d2[k] == 0 || 2 * curved > max_schur)) {
+      k0_list.clear();
+      for (const std::int32_t fk : free_list) {
+        const auto k = static_cast<std::size_t>(fk);
+        if (d2[k] == 0 || 2 * curved > max_schur) {
           in_k0[k] = 1;
           d2_k0[k] = d2[k];
+          k0_list.push_back(fk);
         }
+      }
       // K0 over V alone, with a pattern and fill-reducing order of its own: the rows of the
       // other contacts, identity rows in W's pattern, would keep all of W's fill (a collapsing
       // column of 9,600 particles: 10,400 of 19,900 contacts free).
@@ -798,8 +802,8 @@ struct Solver {
       perm.assign(n, -1);  // (here V's numbering; below K0's rows)
       int n0 = 0;
       std::size_t nnz = 0;
-      for (std::size_t k = 0; k < n; ++k) {
-        if (!in_k0[k]) continue;
+      for (const std::int32_t fk : k0_list) {
+        const auto k = static_cast<std::size_t>(fk);
         perm[k] = n0++;
         for (int e = outer[k]; e < outer[k + 1]; ++e) nnz += in_k0[static_cast<std::size_t>(inner[e])];
       }
@@ -811,8 +815,8 @@ struct Solver {
         double* kv = k0.valuePtr();
         int at = 0;
         ko[0] = 0;
-        for (std::size_t k = 0; k < n; ++k) {
-          if (!in_k0[k]) continue;
+        for (const std::int32_t fk : k0_list) {
+          const auto k = static_cast<std::size_t>(fk);
           for (int e = outer[k]; e < outer[k + 1]; ++e) {
             const auto row = static_cast<std::size_t>(inner[e]);
             if (!in_k0[row]) continue;
@@ -839,8 +843,8 @@ struct Solver {
         for (std::size_t r = 0; r < k0_size; ++r)
           parent[r] = L.outerIndexPtr()[r] < L.outerIndexPtr()[r + 1] ? L.innerIndexPtr()[L.outerIndexPtr()[r]] : -1;
         const auto& P = ldlt.permutationP().indices();
-        for (std::size_t k = 0; k < n; ++k)
-          if (perm[k] >= 0 && P.size() > 0) perm[k] = P[perm[k]];
+        if (P.size() > 0)
+          for (const std::int32_t k : k0_list) perm[static_cast<std::size_t>(k)] = P[perm[static_cast<std::size_t>(k)]];
         const Eigen::VectorXd D = ldlt.vectorD();  // (a copy: taken once)
         for (std::size_t r = 0; r < k0_size; ++r) inv_d[r] = 1.0 / D[static_cast<Eigen::Index>(r)];
       }
@@ -857,8 +861,10 @@ struct Solver {
     // t = L^-1 P b0
     const auto size0 = static_cast<Eigen::Index>(k0_size);
     t.setZero(size0);
-    for (std::size_t k = 0; k < n; ++k)
+    for (const std::int32_t fk : k0_list) {
+      const auto k = static_cast<std::size_t>(fk);
       if (same(k)) t[perm[k]] = rhs[k];
+    }
     if (size0 > 0) ldlt.matrixL().solveInPlace(t);
     const std::size_t nr = R.size(), na = A.size(), m = nr + na;
     used_schur = m > 0;
@@ -897,11 +903,12 @@ struct Solver {
     // x = P^-1 L^-T D^-1 t
     for (Eigen::Index r = 0; r < size0; ++r) t[r] *= inv_d[r];
     if (size0 > 0) ldlt.matrixU().solveInPlace(t);
-    df.resize(size);
-    for (std::size_t k = 0; k < n; ++k) df[k] = perm[k] >= 0 ? t[perm[k]] : 0.0;
+    df.setZero(size);  // (zero off the free contacts)
+    for (const std::int32_t fk : k0_list) {
+      const auto k = static_cast<std::size_t>(fk);
+      if (role[k] == 0) df[fk] = t[perm[k]];
+    }
     for (std::size_t i = 0; i < na; ++i) df[A[i]] = lambda[nr + i];
-    for (std::size_t k = 0; k < n; ++k)
-      if (role[k] != 0) df[k] = 0;
     return df.allFinite();
   }
 
@@ -914,6 +921,8 @@ struct Solver {
   // W of its contact alone.
   std::vector<double> pin_time;
   std::vector<std::pair<double, std::int32_t>> breaks;
+  std::vector<std::int32_t> free_list;  // polish's: the contacts of role 0, ascending
+  std::vector<std::int32_t> k0_list;    // the contacts of K0 (in_k0), ascending
   double cauchy_walk(const std::vector<std::int8_t>& role, const std::vector<double>& d2,
                      const Eigen::VectorXd& rhs, double eps, double t_end) {
     const std::size_t n = c.size();
@@ -923,8 +932,9 @@ struct Solver {
     pin_time.assign(n, inf);
     breaks.clear();
     double slope = 0, curve = 0;  // along dx: the model's first and second derivative
-    for (std::size_t k = 0; k < n; ++k) {
-      if (role[k] != 0 || df[k] == 0) continue;
+    for (const std::int32_t fk : free_list) {
+      const auto k = static_cast<std::size_t>(fk);
+      if (df[k] == 0) continue;
       const Limits& l = lim[k];
       const int s = dir(hot[k].prior);
       const double x = s * force[k], dx = s * df[k];
@@ -1019,6 +1029,20 @@ struct Solver {
     }
     if (nfree > p.polish_max) return false;
     if (!pat) build_matrix();
+    // The free contacts in ascending order (the loops of every step run over them alone: over
+    // all contacts, testing each role, they were most of a step's time).
+    auto list_free = [&] {
+      free_list.clear();
+      for (std::size_t k = 0; k < n; ++k)
+        if (role[k] == 0) free_list.push_back(static_cast<std::int32_t>(k));
+    };
+    auto drop_bound = [&] {  // (the order kept)
+      std::size_t at = 0;
+      for (const std::int32_t k : free_list)
+        if (role[static_cast<std::size_t>(k)] == 0) free_list[at++] = k;
+      free_list.resize(at);
+    };
+    list_free();
     // The shift keeps round-off in W's null space (redundant contacts) from growing.
     const double eps = 1e-10 * diag;
     const double target = 0.25 * p.tolerance;
@@ -1033,11 +1057,10 @@ struct Solver {
     int stalls = 0;
     for (int it = 0; it < 200 && !done; ++it) {
       // The gradient of Phi on the free contacts.
+      // (rhs and d2 are read on the free contacts alone)
       double gmax = 0;
-      for (std::size_t k = 0; k < n; ++k) {
-        rhs[k] = 0;
-        d2[k] = 0;
-        if (role[k] != 0) continue;
+      for (const std::int32_t fk : free_list) {
+        const auto k = static_cast<std::size_t>(fk);
         const int s = dir(hot[k].prior);
         double d1;
         curve(k, lim[k], s * force[k], d1, d2[k]);
@@ -1065,21 +1088,25 @@ struct Solver {
           }
         }
         if (!freed) done = true;
+        else list_free();
         continue;
       }
       if (!newton_step(role, d2, rhs, eps)) return false;
       // Contacts freed on their bound that the step pushes out again go back on it, together,
       // and the step is solved again without them (freeing several at once may overshoot).
       bool rebound = false;
-      for (std::size_t k = 0; k < n; ++k) {
-        if (role[k] != 0) continue;
+      for (const std::int32_t fk : free_list) {
+        const auto k = static_cast<std::size_t>(fk);
         const Limits& l = lim[k];
         const int s = dir(hot[k].prior);
         const double x = s * force[k], dx = s * df[k];
         if (dx < 0 && x <= l.lo) { role[k] = -1; rebound = true; }
         if (dx > 0 && !l.open && x >= l.hi) { role[k] = 1; rebound = true; }
       }
-      if (rebound) continue;
+      if (rebound) {
+        drop_bound();
+        continue;
+      }
       // The step stops where a contact enters its curved part (the Hessian changes) and halfway
       // to an asymptote; before that, it walks the projected path: each contact that meets a
       // bound is held there (from now on) and the others go on while Phi's quadratic model still
@@ -1088,8 +1115,9 @@ struct Solver {
       // contacts that give way in one.
       double alpha = 1.0, first_bound = std::numeric_limits<double>::infinity();
       std::size_t bend = n;
-      for (std::size_t k = 0; k < n; ++k) {
-        if (role[k] != 0 || df[k] == 0) continue;
+      for (const std::int32_t fk : free_list) {
+        const auto k = static_cast<std::size_t>(fk);
+        if (df[k] == 0) continue;
         const Limits& l = lim[k];
         const int s = dir(hot[k].prior);
         const double x = s * force[k], dx = s * df[k];
@@ -1108,8 +1136,8 @@ struct Solver {
         alpha = reached;
       }
       full_step = alpha == 1.0 && !walked;
-      for (std::size_t k = 0; k < n; ++k) {
-        if (role[k] != 0) continue;
+      for (const std::int32_t fk : free_list) {
+        const auto k = static_cast<std::size_t>(fk);
         double step = alpha * df[k];
         if (walked && pin_time[k] <= alpha) {  // exactly onto the bound it met
           const Limits& l = lim[k];
@@ -1126,6 +1154,7 @@ struct Solver {
           force[k] += step;
         }
       }
+      if (walked) drop_bound();
     }
     if (!done) return false;
     worst = 0;

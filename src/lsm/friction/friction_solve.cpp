@@ -1645,7 +1645,6 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   }
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
-  bool polished_last = false;  // the last pass ended by the exact solve
   for (int round = 0;; ++round) {
   double worst = 0;
   for (;;) {
@@ -1661,17 +1660,6 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     constexpr int batch = 50;
     constexpr double far_above = 10, slow_cut = 10;
     bool ok = false;
-    // A pass after a release that the exact solve finished: straight to it (the few contacts
-    // that gave way change a solution the sweeps could not reach; the factorisation is kept).
-    if (polished_last && params.polish_max > 0) {
-      const auto t0 = wall_seconds();
-      double left = 0;
-      s.make_whole(false);
-      ok = s.polish(params, left);
-      if (ok) st.residual = left;
-      st.seconds_polish += since(t0);
-    }
-    polished_last = false;
     double last_batch = std::numeric_limits<double>::infinity();
     for (int done = 0; done < params.max_sweeps && !ok;) {
       const int count = std::min(batch, params.max_sweeps - done);
@@ -1697,7 +1685,6 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
         }
         ok = s.polish(params, left);
         if (ok) st.residual = left;
-        polished_last = ok;
         st.seconds_polish += since(t0);
       }
     }

@@ -701,6 +701,9 @@ struct Solver {
   // y = L^-1 P g for g with rows `rows`, values `vals` (L unit lower, columns' rows ascending):
   // the rows reachable from g's through the elimination tree, in ascending order (topological).
   void sparse_forward(const std::vector<int>& rows, const std::vector<double>& vals, Member& out) {
+    out.idx.clear();
+    out.val.clear();
+    if (k0_size == 0) return;  // (K0 empty: every free contact curved and in the Schur set; no L)
     const auto& L = ldlt.matrixL().nestedExpression();
     const int* Lp = L.outerIndexPtr();
     const int* Li = L.innerIndexPtr();
@@ -1129,7 +1132,7 @@ struct Solver {
         }
       }
       alpha = std::max(alpha, 0.0);
-      const bool walked = first_bound < alpha;
+      const bool walked = first_bound <= alpha;  // (a bound met at alpha itself: onto it exactly)
       if (walked) {
         const double reached = cauchy_walk(role, d2, rhs, eps, alpha);
         if (reached < alpha) bend = n;

@@ -1648,6 +1648,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   }
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
+  bool polished_stalled = false;  // the last pass ended by the exact solve after stalled sweeps
   for (int round = 0;; ++round) {
   double worst = 0;
   for (;;) {
@@ -1663,6 +1664,21 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     constexpr int batch = 50;
     constexpr double far_above = 10, slow_cut = 10;
     bool ok = false;
+    // A pass after a release whose last pass the exact solve finished where the sweeps had
+    // stalled tries it first: the few contacts that gave way leave a solution the sweeps cannot
+    // reach either. Once: the pass after that one sweeps first again (a collapsing column of
+    // 9,600 particles, 1,000 steps: 5 min 20 s with no such try, 4 min 41 s trying it in every
+    // pass, 3 min 39 s so; not after sweeps that were merely slow: examples/gouge.toml, 10%
+    // slower so).
+    if (polished_stalled && params.polish_max > 0) {
+      const auto t0 = wall_seconds();
+      double left = 0;
+      s.make_whole(false);
+      ok = s.polish(params, left);
+      if (ok) st.residual = left;
+      st.seconds_polish += since(t0);
+    }
+    polished_stalled = false;
     double last_batch = std::numeric_limits<double>::infinity();
     for (int done = 0; done < params.max_sweeps && !ok;) {
       const int count = std::min(batch, params.max_sweeps - done);
@@ -1688,6 +1704,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
         }
         ok = s.polish(params, left);
         if (ok) st.residual = left;
+        polished_stalled = ok && stalled;
         st.seconds_polish += since(t0);
       }
     }

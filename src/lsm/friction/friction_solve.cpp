@@ -922,6 +922,16 @@ struct Solver {
   // box-constrained quadratic programs. pin_time[k]: when contact k met its bound (infinity: it
   // did not). The model's slope and curvature are updated at each breakpoint from the column of
   // W of its contact alone.
+  // When contact k meets a bound of its own along the step df from the present forces (in
+  // steps; infinity when it moves towards none, or towards an asymptote).
+  double time_to_bound(std::size_t k) const {
+    const Limits& l = lim[k];
+    const int s = dir(hot[k].prior);
+    const double x = s * force[k], dx = s * df[k];
+    if (dx < 0) return (l.lo - x) / dx;
+    if (dx > 0 && !l.open) return (l.hi - x) / dx;
+    return std::numeric_limits<double>::infinity();
+  }
   std::vector<double> pin_time;
   std::vector<std::pair<double, std::int32_t>> breaks;
   std::vector<std::int32_t> free_list;  // polish's: the contacts of role 0, ascending
@@ -938,12 +948,7 @@ struct Solver {
     for (const std::int32_t fk : free_list) {
       const auto k = static_cast<std::size_t>(fk);
       if (df[k] == 0) continue;
-      const Limits& l = lim[k];
-      const int s = dir(hot[k].prior);
-      const double x = s * force[k], dx = s * df[k];
-      double t = inf;
-      if (dx < 0) t = (l.lo - x) / dx;
-      if (dx > 0 && !l.open) t = (l.hi - x) / dx;
+      const double t = time_to_bound(k);
       if (t < t_end) breaks.emplace_back(std::max(t, 0.0), static_cast<std::int32_t>(k));
       slope -= rhs[static_cast<Eigen::Index>(k)] * df[k];
       double wd = 0;  // (W df)_k over the free contacts
@@ -1121,11 +1126,10 @@ struct Solver {
       for (const std::int32_t fk : free_list) {
         const auto k = static_cast<std::size_t>(fk);
         if (df[k] == 0) continue;
+        first_bound = std::min(first_bound, time_to_bound(k));
         const Limits& l = lim[k];
         const int s = dir(hot[k].prior);
         const double x = s * force[k], dx = s * df[k];
-        if (dx < 0) first_bound = std::min(first_bound, (l.lo - x) / dx);
-        if (dx > 0 && !l.open) first_bound = std::min(first_bound, (l.hi - x) / dx);
         if (dx > 0 && l.open) {
           if (x <= l.c && x + alpha * dx > l.c) { alpha = (l.c - x) / dx; bend = k; }
           if (x + alpha * dx > 0.5 * (x + l.hi)) { alpha = 0.5 * (l.hi - x) / dx; bend = n; }

@@ -915,13 +915,6 @@ struct Solver {
     return df.allFinite();
   }
 
-  // The projected path of the Newton step df from the present forces, x(t) = P[x + t dx] on the
-  // free contacts (x = s f, dx = s df), up to t_end: the smallest t at which Phi's quadratic
-  // model (W + phi'' + eps, gradient -rhs) stops falling along it, walking its breakpoints in
-  // order (where a contact meets its bound and leaves the direction), as for the Cauchy point of
-  // box-constrained quadratic programs. pin_time[k]: when contact k met its bound (infinity: it
-  // did not). The model's slope and curvature are updated at each breakpoint from the column of
-  // W of its contact alone.
   // When contact k meets a bound of its own along the step df from the present forces (in
   // steps; infinity when it moves towards none, or towards an asymptote).
   double time_to_bound(std::size_t k) const {
@@ -936,6 +929,13 @@ struct Solver {
   std::vector<std::pair<double, std::int32_t>> breaks;
   std::vector<std::int32_t> free_list;  // polish's: the contacts of role 0, ascending
   std::vector<std::int32_t> k0_list;    // the contacts of K0 (in_k0), ascending
+  // The projected path of the Newton step df from the present forces, x(t) = P[x + t dx] on the
+  // free contacts (x = s f, dx = s df), up to t_end: the smallest t at which Phi's quadratic
+  // model (W + phi'' + eps, gradient -rhs) stops falling along it, walking its breakpoints in
+  // order (where a contact meets its bound and leaves the direction), as for the Cauchy point of
+  // box-constrained quadratic programs. pin_time[k]: when contact k met its bound (infinity: it
+  // did not). The model's slope and curvature are updated at each breakpoint from the column of
+  // W of its contact alone.
   double cauchy_walk(const std::vector<std::int8_t>& role, const std::vector<double>& d2,
                      const Eigen::VectorXd& rhs, double eps, double t_end) {
     const std::size_t n = c.size();
@@ -988,16 +988,31 @@ struct Solver {
     return t_end;
   }
 
-  // The contacts the exact solve would take as free (off their bounds), as polish counts them.
+  // Contact k's role in the exact solve from its present force: 2 out of the problem (no
+  // mobility, or an empty box), -1 / +1 on the lower / upper bound of x, 0 free; x_new: x = s f
+  // put exactly on that bound (or off an asymptote it reached by round-off).
+  std::int8_t role_of(std::size_t k, double& x_new) const {
+    x_new = dir(hot[k].prior) * force[k];
+    if (w(k) <= 0) return 2;
+    const Limits l = limits(k);
+    if (!(l.hi > l.lo)) return 2;
+    const double near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
+    if (x_new <= l.lo + near) {
+      x_new = l.lo;
+      return -1;
+    }
+    if (!l.open && x_new >= l.hi - near) {
+      x_new = l.hi;
+      return 1;
+    }
+    if (l.open && x_new >= l.hi) x_new = 0.5 * (l.c + l.hi);
+    return 0;
+  }
+  // The contacts the exact solve would take as free.
   std::size_t count_free() const {
     std::size_t nfree = 0;
-    for (std::size_t k = 0; k < c.size(); ++k) {
-      if (w(k) <= 0) continue;
-      const Limits l = limits(k);
-      if (!(l.hi > l.lo)) continue;
-      const double x = dir(hot[k].prior) * force[k], near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
-      nfree += x > l.lo + near && (l.open || x < l.hi - near);
-    }
+    double x;
+    for (std::size_t k = 0; k < c.size(); ++k) nfree += role_of(k, x) == 0;
     return nfree;
   }
 
@@ -1011,25 +1026,13 @@ struct Solver {
     std::size_t nfree = 0;
     double diag = 0;
     for (std::size_t k = 0; k < n; ++k) {
-      const double wk = w(k);
-      if (wk <= 0) continue;
-      const Limits l = limits(k);
-      if (!(l.hi > l.lo)) continue;
-      diag = std::max(diag, wk);
+      double x_new;
+      role[k] = role_of(k, x_new);
+      if (role[k] == 2) continue;
+      diag = std::max(diag, w(k));
+      nfree += role[k] == 0;
       const int s = dir(hot[k].prior);
-      const double x = s * force[k], near = 1e-12 * std::max(std::abs(l.lo), std::abs(l.hi));
-      double x_new = x;
-      if (x <= l.lo + near) {
-        role[k] = -1;
-        x_new = l.lo;
-      } else if (!l.open && x >= l.hi - near) {
-        role[k] = 1;
-        x_new = l.hi;
-      } else {
-        role[k] = 0;
-        ++nfree;
-        if (l.open && x >= l.hi) x_new = 0.5 * (l.c + l.hi);  // on the asymptote by round-off
-      }
+      const double x = s * force[k];
       if (x_new != x) {
         apply(k, s * x_new - force[k]);
         force[k] = s * x_new;
@@ -1118,9 +1121,8 @@ struct Solver {
       // The step stops where a contact enters its curved part (the Hessian changes) and halfway
       // to an asymptote; before that, it walks the projected path: each contact that meets a
       // bound is held there (from now on) and the others go on while Phi's quadratic model still
-      // falls along the path (cauchy_walk). One bound at a time, a dense packing's active set
-      // took a hundred steps (a collapsing column of 9,600 particles); the walk takes most of the
-      // contacts that give way in one.
+      // falls along the path (cauchy_walk): several a step where one at a time took a hundred
+      // steps (a collapsing column of 9,600 particles: about a tenth fewer).
       double alpha = 1.0, first_bound = std::numeric_limits<double>::infinity();
       std::size_t bend = n;
       for (const std::int32_t fk : free_list) {

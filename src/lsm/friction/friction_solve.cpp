@@ -1655,6 +1655,14 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
   st.seconds_start = since(t_part);
   t_part = wall_seconds();
   bool polished_stalled = false;  // the last pass ended by the exact solve after stalled sweeps
+  auto try_polish = [&] {  // the exact solve from the present forces (whole on every rank)
+    const auto t0 = wall_seconds();
+    double left = 0;
+    const bool ok = s.polish(params, left);
+    if (ok) st.residual = left;
+    st.seconds_polish += since(t0);
+    return ok;
+  };
   for (int round = 0;; ++round) {
   double worst = 0;
   for (;;) {
@@ -1674,15 +1682,11 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     // stalled tries it first: the few contacts that gave way leave a solution the sweeps cannot
     // reach either. Once: the pass after that one sweeps first again (a collapsing column of
     // 9,600 particles, 1,000 steps: 5 min 20 s with no such try, 4 min 41 s trying it in every
-    // pass, 3 min 39 s so; not after sweeps that were merely slow: examples/gouge.toml, 10%
+    // pass, 3 min 43 s so; not after sweeps that were merely slow: examples/gouge.toml, 10%
     // slower so).
     if (polished_stalled && params.polish_max > 0) {
-      const auto t0 = wall_seconds();
-      double left = 0;
       s.make_whole(false);
-      ok = s.polish(params, left);
-      if (ok) st.residual = left;
-      st.seconds_polish += since(t0);
+      ok = try_polish();
     }
     polished_stalled = false;
     double last_batch = std::numeric_limits<double>::infinity();
@@ -1694,24 +1698,18 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       const bool slow = stalled || done >= params.polish_after || done >= params.max_sweeps;
       last_batch = st.residual;
       if (!ok && params.polish_max > 0 && slow) {
-        const auto t0 = wall_seconds();
-        double left = 0;
-        s.make_whole(false);
         // Sweeps that still converge steadily go on where the exact solve would cost more than
         // they do: its factorisations grow faster than the free set. 8,192 free contacts after
         // polish_after sweeps, twice as many after twice as many, and so on (a consolidating
         // gouge of 20,480 particles, 15,000 free and more, whose sweeps converge in 272 a solve:
         // 50 s, 76 s with the exact solve after 200).
+        s.make_whole(false);
         const bool steady = !stalled && done < params.max_sweeps;
         if (steady && s.count_free() * static_cast<std::size_t>(params.polish_after) >
-                          polish_free_per_sweeps * static_cast<std::size_t>(done)) {
-          st.seconds_polish += since(t0);
+                          polish_free_per_sweeps * static_cast<std::size_t>(done))
           continue;
-        }
-        ok = s.polish(params, left);
-        if (ok) st.residual = left;
+        ok = try_polish();
         polished_stalled = ok && stalled;
-        st.seconds_polish += since(t0);
       }
     }
     if (!ok) st.converged = false;

@@ -684,10 +684,19 @@ struct Solver {
   std::vector<Member> members;
   std::vector<int> member_r, member_a;    // per contact: its Member of R / of A, or -1
   Eigen::MatrixXd gram;                   // g_p^T K0^-1 g_q between Members
-  Eigen::SparseMatrix<double> k0;         // K0 (V's rows and columns alone)
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;  // its factorisation
+  // K0 (V's rows and columns alone), with Eigen::Index indices: then the factorisation in the
+  // given order reads it in place (with int, Eigen copies it twice to order it naturally)
+  Eigen::SparseMatrix<double, Eigen::ColMajor, Eigen::Index> k0;
+  // its factorisation, in the order of K0's rows
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double, Eigen::ColMajor, Eigen::Index>, Eigen::Upper,
+                        Eigen::NaturalOrdering<Eigen::Index>> ldlt;
+  std::vector<std::int32_t> k0_order, order_next;  // V's contacts in K0's row order
+  std::vector<Eigen::Index> col_r;  // a column of K0 while it is made
+  std::vector<double> col_v;
+  std::size_t order_drift = 0;  // contacts that joined or left V since it was ordered afresh
+  double fresh_fill = 0;        // L's entries a row then
   std::size_t k0_size = 0;
-  std::vector<int> parent, perm;          // L's elimination tree; P (row of K0 of contact k, -1
+  std::vector<int> parent, perm;          // L's elimination tree; K0's row of each contact (-1
                                           // off V)
   std::vector<int> tag, reach, R, A;
   std::vector<double> dense, inv_d;
@@ -705,8 +714,8 @@ struct Solver {
     out.val.clear();
     if (k0_size == 0) return;  // (K0 empty: every free contact curved and in the Schur set; no L)
     const auto& L = ldlt.matrixL().nestedExpression();
-    const int* Lp = L.outerIndexPtr();
-    const int* Li = L.innerIndexPtr();
+    const Eigen::Index* Lp = L.outerIndexPtr();
+    const Eigen::Index* Li = L.innerIndexPtr();
     const double* Lx = L.valuePtr();
     ++stamp;
     reach.clear();
@@ -802,52 +811,119 @@ struct Solver {
       // column of 9,600 particles: 10,400 of 19,900 contacts free).
       const int* inner = pat->w.innerIndexPtr();
       const int* outer = pat->w.outerIndexPtr();
-      perm.assign(n, -1);  // (here V's numbering; below K0's rows)
-      int n0 = 0;
-      std::size_t nnz = 0;
-      for (const std::int32_t fk : k0_list) {
-        const auto k = static_cast<std::size_t>(fk);
-        perm[k] = n0++;
-        for (int e = outer[k]; e < outer[k + 1]; ++e) nnz += in_k0[static_cast<std::size_t>(inner[e])];
-      }
-      k0.resize(n0, n0);
-      k0.resizeNonZeros(static_cast<Eigen::Index>(nnz));
-      {
-        int* ko = k0.outerIndexPtr();
-        int* ki = k0.innerIndexPtr();
-        double* kv = k0.valuePtr();
-        int at = 0;
-        ko[0] = 0;
-        for (const std::int32_t fk : k0_list) {
+      // K0 with its rows in the order of `rows` (perm: each contact's row; a column's entries
+      // put in ascending order by insertion, a column holding a few).
+      auto build_k0 = [&](const std::vector<std::int32_t>& rows) {
+        perm.assign(n, -1);
+        int n0 = 0;
+        std::size_t nnz = 0;
+        for (const std::int32_t fk : rows) {
           const auto k = static_cast<std::size_t>(fk);
-          for (int e = outer[k]; e < outer[k + 1]; ++e) {
-            const auto row = static_cast<std::size_t>(inner[e]);
-            if (!in_k0[row]) continue;
-            ki[at] = perm[row];  // (ascending with the contacts)
-            kv[at++] = wbase[static_cast<std::size_t>(e)] + (row == k ? d2_k0[k] + eps : 0.0);
+          perm[k] = n0++;
+          for (int e = outer[k]; e < outer[k + 1]; ++e) nnz += in_k0[static_cast<std::size_t>(inner[e])];
+        }
+        k0.resize(n0, n0);
+        k0.resizeNonZeros(static_cast<Eigen::Index>(nnz));
+        Eigen::Index* ko = k0.outerIndexPtr();
+        Eigen::Index* ki = k0.innerIndexPtr();
+        double* kv = k0.valuePtr();
+        Eigen::Index at = 0;
+        ko[0] = 0;
+        for (const std::int32_t fk : rows) {
+          const auto k = static_cast<std::size_t>(fk);
+          // Into a scratch column without a branch on the row's membership (half of W's rows are
+          // out of V, in no pattern a predictor learns), then ascending (a column holds a few).
+          const int deg = outer[k + 1] - outer[k];
+          if (col_r.size() < static_cast<std::size_t>(deg)) {
+            col_r.resize(static_cast<std::size_t>(deg));
+            col_v.resize(static_cast<std::size_t>(deg));
           }
+          Eigen::Index* __restrict cr = col_r.data();
+          double* __restrict cv = col_v.data();
+          int m = 0;
+          for (int e = outer[k]; e < outer[k + 1]; ++e) {
+            const int r = perm[static_cast<std::size_t>(inner[e])];
+            cr[m] = r;
+            cv[m] = wbase[static_cast<std::size_t>(e)];
+            m += r >= 0;
+          }
+          for (int q = 1; q < m; ++q) {
+            const Eigen::Index r = cr[q];
+            const double v = cv[q];
+            int to = q;
+            for (; to > 0 && cr[to - 1] > r; --to) {
+              cr[to] = cr[to - 1];
+              cv[to] = cv[to - 1];
+            }
+            cr[to] = r;
+            cv[to] = v;
+          }
+          cv[std::lower_bound(cr, cr + m, static_cast<Eigen::Index>(perm[k])) - cr] += d2_k0[k] + eps;
+          std::copy(cr, cr + m, ki + at);
+          std::copy(cv, cv + m, kv + at);
+          at += m;
           ko[perm[k] + 1] = at;
         }
+        return n0;
+      };
+      // The fill-reducing order: the last one's for the contacts still in V, the new ones after
+      // them, while the contacts changed since V was last ordered afresh (AMD) are at most an
+      // eighth of V and L's fill stays within 1.3 times that ordering's. A collapsing column of
+      // 9,600 particles refactorises 13 times a kick, each V a few dozen contacts from the last:
+      // ordering each afresh took more than the factorisations (40 steps from step 800: exact
+      // solves 9.7 -> 6.7 s). Within one solve: a resumed run orders as the uninterrupted one.
+      std::size_t changed = 0;
+      if (!k0_order.empty()) {
+        order_next.clear();
+        for (const std::int32_t k : k0_order) {
+          if (in_k0[static_cast<std::size_t>(k)]) order_next.push_back(k);
+          else ++changed;
+          in_k0[static_cast<std::size_t>(k)] |= 2;  // (listed: the bit cleared below)
+        }
+        for (const std::int32_t k : k0_list)
+          if (!(in_k0[static_cast<std::size_t>(k)] & 2)) {
+            order_next.push_back(k);
+            ++changed;
+          }
+        for (const std::int32_t k : k0_order) in_k0[static_cast<std::size_t>(k)] &= 1;
       }
+      const bool fresh = k0_order.empty() || 8 * (order_drift + changed) > k0_list.size();
+      int n0;
+      if (fresh) {
+        n0 = build_k0(k0_list);
+        Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, Eigen::Index> pinv;
+        if (n0 > 0) {
+          Eigen::AMDOrdering<Eigen::Index> amd;
+          amd(k0, pinv);
+        }
+        order_next.resize(k0_list.size());
+        for (std::size_t r = 0; r < k0_list.size(); ++r)
+          order_next[r] = pinv.size() > 0 ? k0_list[static_cast<std::size_t>(pinv.indices()[static_cast<Eigen::Index>(r)])] : k0_list[r];
+        order_drift = 0;
+      } else {
+        order_drift += changed;
+      }
+      std::swap(k0_order, order_next);
+      n0 = build_k0(k0_order);
       have_k0 = false;
       if (n0 > 0) {
         ldlt.compute(k0);
         if (ldlt.info() != Eigen::Success) return false;
+        const double fill = static_cast<double>(ldlt.matrixL().nestedExpression().nonZeros()) / n0;
+        if (fresh) fresh_fill = fill;
+        else if (fill > 1.3 * fresh_fill) order_drift = k0_list.size();  // (afresh the next time)
       }
       have_k0 = true;
       refactor = false;
       eps_k0 = eps;
       k0_size = static_cast<std::size_t>(n0);
-      // The elimination tree (the first row below the diagonal of each column of L), P and D^-1.
+      // The elimination tree (the first row below the diagonal of each column of L) and D^-1.
       parent.assign(k0_size, -1);
       inv_d.resize(k0_size);
       if (n0 > 0) {
         const auto& L = ldlt.matrixL().nestedExpression();
         for (std::size_t r = 0; r < k0_size; ++r)
-          parent[r] = L.outerIndexPtr()[r] < L.outerIndexPtr()[r + 1] ? L.innerIndexPtr()[L.outerIndexPtr()[r]] : -1;
-        const auto& P = ldlt.permutationP().indices();
-        if (P.size() > 0)
-          for (const std::int32_t k : k0_list) perm[static_cast<std::size_t>(k)] = P[perm[static_cast<std::size_t>(k)]];
+          parent[r] = L.outerIndexPtr()[r] < L.outerIndexPtr()[r + 1] ? static_cast<int>(L.innerIndexPtr()[L.outerIndexPtr()[r]]) : -1;
         const Eigen::VectorXd D = ldlt.vectorD();  // (a copy: taken once)
         for (std::size_t r = 0; r < k0_size; ++r) inv_d[r] = 1.0 / D[static_cast<Eigen::Index>(r)];
       }

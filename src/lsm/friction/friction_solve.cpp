@@ -674,6 +674,7 @@ struct Solver {
   std::vector<std::int8_t> in_k0;         // row of V
   std::vector<double> d2_k0;              // its curvature in K0
   bool have_k0 = false, refactor = false, used_schur = false;
+  bool refactored = false;  // the last step's K0 was made for it
   double eps_k0 = 0;
   struct Member {
     bool extra;                // of A (G's column B_k), else of R (e_k)
@@ -786,6 +787,7 @@ struct Solver {
         if (!(have_k0 && same(static_cast<std::size_t>(k)))) A.push_back(k);
     };
     sets();
+    refactored = false;
     std::size_t fresh = 0;  // Members still to make
     if (have_k0) {
       for (int k : R) fresh += member_r[k] < 0;
@@ -915,6 +917,7 @@ struct Solver {
       }
       have_k0 = true;
       refactor = false;
+      refactored = true;
       eps_k0 = eps;
       k0_size = static_cast<std::size_t>(n0);
       // The elimination tree (the first row below the diagonal of each column of L) and D^-1.
@@ -1140,8 +1143,9 @@ struct Solver {
     Eigen::VectorXd rhs(static_cast<Eigen::Index>(n));
     std::vector<double> d2(n, 0.0);
     bool done = false, full_step = false;
-    double last_gmax = 0;
-    int stalls = 0;
+    double last_gmax = 0, best_gmax = std::numeric_limits<double>::infinity();
+    int stalls = 0, idle = 0, futile = 0;
+    bool just_freed = false;
     for (int it = 0; it < 200 && !done; ++it) {
       // The gradient of Phi on the free contacts.
       // (rhs and d2 are read on the free contacts alone)
@@ -1156,9 +1160,10 @@ struct Solver {
         gmax = std::max(gmax, std::abs(g));
       }
       // A full step that did not halve the gradient: the Schur complement lost accuracy (then
-      // factorise afresh), or round-off is reached.
+      // factorise afresh), or round-off is reached (also when K0 was just made for it: curved
+      // contacts kept out of K0 then refactorised it at every step until the iterations ran out).
       if (full_step && gmax > 0.5 * last_gmax) {
-        if (used_schur) refactor = true;
+        if (used_schur && !refactored) refactor = true;
         else if (++stalls >= 3) break;
       }
       full_step = false;
@@ -1176,7 +1181,17 @@ struct Solver {
         }
         if (!freed) done = true;
         else list_free();
+        best_gmax = std::numeric_limits<double>::infinity();  // (a new free set: progress afresh)
+        just_freed = freed;
         continue;
+      }
+      // No progress on this free set in 25 iterations (steps of length zero, the same contacts
+      // pinned and freed again): the iterations left would end the same way.
+      if (gmax < best_gmax) {
+        best_gmax = gmax;
+        idle = 0;
+      } else if (++idle >= 25) {
+        break;
       }
       if (!newton_step(role, d2, rhs, eps)) return false;
       // Contacts freed on their bound that the step pushes out again go back on it, together,
@@ -1191,9 +1206,15 @@ struct Solver {
         if (dx > 0 && !l.open && x >= l.hi) { role[k] = 1; rebound = true; }
       }
       if (rebound) {
+        // The step after a freeing pushed freed contacts back (round-off in W's null space
+        // gives a redundant contact's step either sign): three times, and the cycle is all
+        // that is left.
+        if (just_freed && ++futile >= 3) break;
+        just_freed = false;
         drop_bound();
         continue;
       }
+      just_freed = false;
       // The step stops where a contact enters its curved part (the Hessian changes) and halfway
       // to an asymptote; before that, it walks the projected path: each contact that meets a
       // bound is held there (from now on) and the others go on while Phi's quadratic model still

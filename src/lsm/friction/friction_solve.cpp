@@ -106,7 +106,8 @@ constexpr std::size_t polish_free_per_sweeps = 8192;
 // W's sparsity pattern over the contacts (two contacts that share a particle), kept on the
 // contacts across solves: a function of i and j alone, so a solve that finds it kept gives the
 // bits of one that makes it (a resumed run), and the two kicks that share contacts, or steps whose
-// contacts did not change, make it once. (Each factorisation orders its free contacts afresh.)
+// contacts did not change, make it once. (Each solve orders its free contacts afresh at its first
+// factorisation: Solver::newton_step.)
 struct PolishPattern {
   std::vector<Index> i, j;
   Eigen::SparseMatrix<double> w;
@@ -657,7 +658,8 @@ struct Solver {
   }
 
   // The Newton step: (W_FF + phi''_F + eps) df_F = rhs_F on the free set F, df = 0 off it.
-  // A factorisation K0 = P^T L D L^T P of that matrix for an earlier free set V is kept (through
+  // A factorisation K0 = P^T L D L^T P of that matrix for an earlier free set V (P: K0's rows in a
+  // fill-reducing order, perm) is kept (through
   // the passes of the kick too), and the step for the present set comes from it by a Schur
   // complement, as in active-set QP solvers: contacts of V no longer free or whose curvature
   // changed are held at df = 0 by multipliers (set R), free contacts that K0 does not represent
@@ -1143,9 +1145,10 @@ struct Solver {
     Eigen::VectorXd rhs(static_cast<Eigen::Index>(n));
     std::vector<double> d2(n, 0.0);
     bool done = false, full_step = false;
-    double last_gmax = 0, best_gmax = std::numeric_limits<double>::infinity();
+    double last_gmax = 0, best_gmax = std::numeric_limits<double>::infinity();  // (best: since the last freeing)
     int stalls = 0, idle = 0, futile = 0;
     bool just_freed = false;
+    std::size_t free_before = 0;  // free contacts before the last freeing
     for (int it = 0; it < 200 && !done; ++it) {
       // The gradient of Phi on the free contacts.
       // (rhs and d2 are read on the free contacts alone)
@@ -1162,7 +1165,7 @@ struct Solver {
       // A full step that did not halve the gradient: the Schur complement lost accuracy (then
       // factorise afresh), or round-off is reached (also when K0 was just made for it: curved
       // contacts kept out of K0 then refactorised it at every step until the iterations ran out).
-      if (full_step && gmax > 0.5 * last_gmax) {
+      if (full_step && gmax > 0.5 * last_gmax && gmax > target) {
         if (used_schur && !refactored) refactor = true;
         else if (++stalls >= 3) break;
       }
@@ -1179,14 +1182,19 @@ struct Solver {
             freed = true;
           }
         }
+        free_before = free_list.size();
+        best_gmax = std::numeric_limits<double>::infinity();
         if (!freed) done = true;
         else list_free();
-        best_gmax = std::numeric_limits<double>::infinity();  // (a new free set: progress afresh)
         just_freed = freed;
         continue;
       }
-      // No progress on this free set in 25 iterations (steps of length zero, the same contacts
-      // pinned and freed again): the iterations left would end the same way.
+      // No new lowest largest gradient in 25 iterations since the last freeing (steps of length
+      // zero, the same contacts pinned and freed again): the iterations left mostly end the same
+      // way. A heuristic (the largest gradient may rise while Phi falls), but giving up is safe:
+      // the sweeps go on and the exact solve is tried again after them (counting only an
+      // unchanged gradient as no progress: the column's 60 steps from 600, 700, 800 took 37.5 s
+      // against 33.9 s so).
       if (gmax < best_gmax) {
         best_gmax = gmax;
         idle = 0;
@@ -1206,12 +1214,12 @@ struct Solver {
         if (dx > 0 && !l.open && x >= l.hi) { role[k] = 1; rebound = true; }
       }
       if (rebound) {
-        // The step after a freeing pushed freed contacts back (round-off in W's null space
+        // The step after a freeing pushed every freed contact back (round-off in W's null space
         // gives a redundant contact's step either sign): three times, and the cycle is all
-        // that is left.
-        if (just_freed && ++futile >= 3) break;
-        just_freed = false;
+        // that is left. (Some freed contacts staying free is progress.)
         drop_bound();
+        if (just_freed && free_list.size() <= free_before && ++futile >= 3) break;
+        just_freed = false;
         continue;
       }
       just_freed = false;

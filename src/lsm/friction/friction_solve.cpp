@@ -1017,7 +1017,7 @@ struct Solver {
   // box-constrained quadratic programs. pin_time[k]: when contact k met its bound (infinity: it
   // did not). The model's slope and curvature are updated at each breakpoint from the column of
   // W of its contact alone.
-  double cauchy_walk(const std::vector<std::int8_t>& role, const std::vector<double>& d2,
+  double cauchy_walk(const std::vector<double>& d2,
                      const Eigen::VectorXd& rhs, double eps, double t_end) {
     const std::size_t n = c.size();
     const int* outer = pat->w.outerIndexPtr();
@@ -1032,11 +1032,10 @@ struct Solver {
       const double t = time_to_bound(k);
       if (t < t_end) breaks.emplace_back(std::max(t, 0.0), static_cast<std::int32_t>(k));
       slope -= rhs[static_cast<Eigen::Index>(k)] * df[k];
-      double wd = 0;  // (W df)_k over the free contacts
-      for (int e = outer[k]; e < outer[k + 1]; ++e) {
-        const auto q = static_cast<std::size_t>(inner[e]);
-        if (role[q] == 0) wd += wbase[static_cast<std::size_t>(e)] * df[q];
-      }
+      // (W df)_k over the free contacts: df is zero off them (no test of each one's role, a
+      // branch no predictor learns)
+      double wd = 0;
+      for (int e = outer[k]; e < outer[k + 1]; ++e) wd += wbase[static_cast<std::size_t>(e)] * df[inner[e]];
       curve += df[k] * wd + (d2[k] + eps) * df[k] * df[k];
     }
     std::sort(breaks.begin(), breaks.end());
@@ -1052,8 +1051,7 @@ struct Solver {
       double hz = 0, hp = 0;
       for (int e = outer[k]; e < outer[k + 1]; ++e) {
         const auto q = static_cast<std::size_t>(inner[e]);
-        if (role[q] != 0) continue;
-        const double wq = wbase[static_cast<std::size_t>(e)] * df[q];
+        const double wq = wbase[static_cast<std::size_t>(e)] * df[q];  // (zero off the free set)
         hz += wq * std::min(t, pin_time[q]);
         if (pin_time[q] == inf) hp += wq;
       }
@@ -1245,7 +1243,7 @@ struct Solver {
       alpha = std::max(alpha, 0.0);
       const bool walked = first_bound <= alpha;  // (a bound met at alpha itself: onto it exactly)
       if (walked) {
-        const double reached = cauchy_walk(role, d2, rhs, eps, alpha);
+        const double reached = cauchy_walk(d2, rhs, eps, alpha);
         if (reached < alpha) bend = n;
         alpha = reached;
       }

@@ -1187,16 +1187,17 @@ struct Solver {
         just_freed = freed;
         continue;
       }
-      // No new lowest largest gradient in 25 iterations since the last freeing (steps of length
+      // No new lowest largest gradient in 50 iterations since the last freeing (steps of length
       // zero, the same contacts pinned and freed again): the iterations left mostly end the same
       // way. A heuristic (the largest gradient may rise while Phi falls), but giving up is safe:
-      // the sweeps go on and the exact solve is tried again after them (counting only an
+      // the sweeps go on and the exact solve is tried again after them. (Counting only an
       // unchanged gradient as no progress: the column's 60 steps from 600, 700, 800 took 37.5 s
-      // against 33.9 s so).
+      // against 33.9 s; after 25 iterations, examples/gouge.toml took 6.9 s against 5.3 s, the
+      // column alike.)
       if (gmax < best_gmax) {
         best_gmax = gmax;
         idle = 0;
-      } else if (++idle >= 25) {
+      } else if (++idle >= 50) {
         break;
       }
       if (!newton_step(role, d2, rhs, eps)) return false;

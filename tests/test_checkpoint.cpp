@@ -151,6 +151,29 @@ TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
   EXPECT_EQ(whole.friction_totals().sweeps, resumed.friction_totals().sweeps);
 }
 
+// Solves cut off before they converge (two sweeps a pass, no exact solve): the run counts them and
+// keeps the largest residual they left (summary.json's friction_unconverged_residual_max), and a
+// checkpoint keeps both, so that a resumed run reports the uninterrupted run's figures.
+TEST(Checkpoint, UnconvergedSolvesAndTheirResidualSurviveACheckpoint) {
+  Config c = test::dense_packing();
+  c.friction_max_sweeps = 2;
+  c.friction_polish_max = 0;
+  Simulation whole = make_simulation(c);
+  run_steps(whole, 20);
+  const FrictionTotals& w = whole.friction_totals();
+  EXPECT_GT(w.unconverged, 0);
+  EXPECT_GT(w.unconverged_residual, c.friction_tolerance);
+  Simulation first = make_simulation(c);
+  run_steps(first, 10);
+  const RunProgress progress;
+  Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, first, progress), "memory");
+  EXPECT_EQ(ck.sim->friction_totals().unconverged_residual, first.friction_totals().unconverged_residual);
+  Simulation resumed = std::move(*ck.sim);
+  run_steps(resumed, 20);
+  EXPECT_EQ(resumed.friction_totals().unconverged, w.unconverged);
+  EXPECT_EQ(resumed.friction_totals().unconverged_residual, w.unconverged_residual);
+}
+
 // A build that finds the last one's contacts still touching rewrites their geometry and memory
 // alone (refill_contacts); a checkpoint read back makes the next build a full one. Resumed from a
 // checkpoint before every step, the packing takes only full builds and must reach the bits of the

@@ -2,6 +2,7 @@
 // budget of a rough fault sheared with breaking and friction on.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <numbers>
 #include <random>
@@ -86,14 +87,19 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
 // sweeps alone crawl on such a network (its held set is nearly singular, as in a collapsing
 // granular column of 9,600 particles, whose solves failed so by the hundred); with the scenario's
 // defaults the solve must converge and every contact satisfy Coulomb's law at the end.
-TEST(FrictionPacking, LargeHeldNetworkConvergesWithTheDefaults) {
-  constexpr int nx = 64, ny = 64;
+// A nx x ny triangular lattice of touching particles of mobility `mob` (seed 2026): normal forces
+// in [0.2, 1], random velocities of 2e-3, and a share `slipping` of its contacts slipping before
+// the kick (half each way, with u_start of 1e-4 to 1e-3), the others held.
+struct HeldNetwork {
+  FrictionContacts c;
+  std::vector<double> vx, vy, m;
+};
+HeldNetwork held_network(int nx, int ny, double mob, double mu_s, double mu_d, double slipping) {
   const auto np = static_cast<std::size_t>(nx * ny);
   std::mt19937_64 rng(2026);
   std::uniform_real_distribution<double> U01(0.0, 1.0);
   auto uni = [&](double a, double b) { return a + (b - a) * U01(rng); };
-  const double mob = 0.1, mu_s = 0.5, mu_d = 0.4;
-  FrictionContacts c;
+  HeldNetwork net;
   auto at = [&](int x, int y) { return static_cast<Index>(y * nx + x); };
   for (int y = 0; y < ny; ++y)
     for (int x = 0; x < nx; ++x) {
@@ -105,17 +111,26 @@ TEST(FrictionPacking, LargeHeldNetworkConvergesWithTheDefaults) {
         if (ex < 0 || ex >= nx || ey >= ny) continue;
         const double angle = std::numbers::pi / 3 * e;  // bond direction 0, 60, 120 degrees
         const double r = U01(rng);
-        const std::int8_t prior = r < 2.0 / 3 ? 0 : (r < 5.0 / 6 ? 1 : -1);
-        c.add(at(x, y), at(ex, ey), -std::sin(angle), std::cos(angle), uni(0.2, 1.0), mu_s, mu_d, 0.0, prior,
-              prior * uni(1e-4, 1e-3), 0.0);
+        const std::int8_t prior = r < 1 - slipping ? 0 : (r < 1 - slipping / 2 ? 1 : -1);
+        net.c.add(at(x, y), at(ex, ey), -std::sin(angle), std::cos(angle), uni(0.2, 1.0), mu_s, mu_d, 0.0, prior,
+                  prior * uni(1e-4, 1e-3), 0.0);
       }
     }
-  std::vector<double> vx(np), vy(np), m(np, mob);
+  net.vx.resize(np);
+  net.vy.resize(np);
+  net.m.assign(np, mob);
   for (std::size_t q = 0; q < np; ++q) {
-    vx[q] = uni(-1, 1) * 2e-3;
-    vy[q] = uni(-1, 1) * 2e-3;
+    net.vx[q] = uni(-1, 1) * 2e-3;
+    net.vy[q] = uni(-1, 1) * 2e-3;
   }
-  const std::vector<double> sx = vx, sy = vy;
+  return net;
+}
+
+TEST(FrictionPacking, LargeHeldNetworkConvergesWithTheDefaults) {
+  const double mob = 0.1, mu_s = 0.5, mu_d = 0.4;
+  HeldNetwork net = held_network(64, 64, mob, mu_s, mu_d, 1.0 / 3);
+  FrictionContacts& c = net.c;
+  std::vector<double>&vx = net.vx, &vy = net.vy, &m = net.m;
   FrictionParams fp;  // the scenario's defaults (friction.tolerance, max_sweeps, polish_max)
   fp.tolerance = 1e-10;
   fp.max_sweeps = 1000;
@@ -143,6 +158,40 @@ TEST(FrictionPacking, LargeHeldNetworkConvergesWithTheDefaults) {
   EXPECT_TRUE(st.converged);
   EXPECT_LE(worst_held, fp.tolerance);
   EXPECT_LE(worst_slip, fp.tolerance);
+}
+
+// A solve cut off before it converges reports how far it ended from the tolerance: its residual
+// is the largest velocity change a sweep would still make at any contact, at the end velocities
+// and forces it returns. Every contact held before the kick with mu_s = mu_d, so that local rule
+// is u = 0 clamped to the cone: recomputed here from the returned state, it must be the solve's.
+TEST(FrictionPacking, AnUnconvergedSolveReportsTheResidualItLeft) {
+  const double mob = 0.1, mu = 0.5;
+  HeldNetwork net = held_network(32, 32, mob, mu, mu, 0.0);
+  FrictionParams fp;
+  fp.tolerance = 1e-12;
+  fp.max_sweeps = 3;  // far too few for this network, and no exact solve or line solves to finish it
+  fp.polish_max = 0;
+  fp.line_solves = false;
+  const FrictionStats st = friction_solve(net.c, net.vx.data(), net.vy.data(), net.m.data(), h_kick_packing, fp);
+  ASSERT_FALSE(st.converged);
+  const FrictionContacts& c = net.c;
+  double worst = 0;
+  std::size_t at = 0;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    const Index i = c.i[k], j = c.j[k];
+    const double u = (net.vx[j] - net.vx[i]) * c.tx[k] + (net.vy[j] - net.vy[i]) * c.ty[k];
+    const double w = 2 * mob, bound = mu * c.normal[k], f = c.force[k];
+    const double change = std::abs(std::clamp(f - u / w, -bound, bound) - f) * w;
+    if (change > worst) {
+      worst = change;
+      at = k;
+    }
+  }
+  std::printf("[ figures ] unconverged held network (%zu contacts, %d sweeps): residual %.6e, recomputed "
+              "%.6e (contact %zu), tolerance %.0e\n",
+              c.size(), st.sweeps, st.residual, worst, at, fp.tolerance);
+  EXPECT_GT(worst, 100 * fp.tolerance);
+  EXPECT_NEAR(st.residual, worst, 1e-12 * worst);
 }
 
 // The kick that starts a step solves on the contacts of the one that ended the last (same

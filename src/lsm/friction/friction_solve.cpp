@@ -1830,7 +1830,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       break;
     }
   }
-    if (!st.converged) break;
+    if (!st.converged) { st.residual = worst; break; }  // (how far from the tolerance it ended)
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }
   }

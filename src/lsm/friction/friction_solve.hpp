@@ -121,7 +121,8 @@ struct FrictionStats {
   bool converged = true;
   bool carried = false;           // the first pass reused the last solve's warm start (FrictionCarry)
   double residual = 0;            // largest velocity change of the last sweep, or the largest
-                                  // local-rule residual after an exact solve that finished it
+                                  // local-rule residual after an exact solve that finished it or
+                                  // at the end of a solve that did not converge
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};
   // Wall time in each part of the solve: the first pass (copies in, start velocities, warm
   // start), sweeps, line passes (with the line build), exact solves, classification (and copy out).

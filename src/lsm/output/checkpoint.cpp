@@ -54,6 +54,7 @@ struct Writer {
     std::memset(static_cast<void*>(&z), 0, sizeof z);
     for (int k = 0; k < contact_state_count; ++k) z.counts[k] = v.counts[k];
     z.solves = v.solves; z.unconverged = v.unconverged; z.sweeps = v.sweeps; z.sweeps_max = v.sweeps_max;
+    z.unconverged_residual = v.unconverged_residual;
     raw(z);
   }
   void pod(const DemParams& v) {

@@ -101,6 +101,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("friction_sweeps_mean", ft.solves > 0 ? static_cast<double>(ft.sweeps) / ft.solves : 0.0);
   t.insert("friction_sweeps_max", ft.sweeps_max);
   t.insert("friction_unconverged", ft.unconverged);
+  t.insert("friction_unconverged_residual_max", ft.unconverged_residual);  // (0 when none)
   if (ft.solves > 0) {  // where the friction path's wall time went, in this invocation
     const FrictionTimes& fw = sim.friction_times();
     toml::table secs;
@@ -321,9 +322,9 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
                        ft.unconverged - reported.unconverged);
     if (ft.unconverged > reported.unconverged)
       fmt::print(stderr, "lsm: warning: {} friction solves did not converge by step {} "
-                 "(friction.max_sweeps = {}, tolerance {:.2g})\n",
+                 "(friction.max_sweeps = {}, tolerance {:.2g}; largest residual left so far {:.2g})\n",
                  ft.unconverged - reported.unconverged, sim.step_count(), c.friction_max_sweeps,
-                 c.friction_tolerance);
+                 c.friction_tolerance, ft.unconverged_residual);
     reported = ft;
     return std::make_pair(s, e);
   };

@@ -924,7 +924,10 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;
   friction_totals_.sweeps_max = std::max(friction_totals_.sweeps_max, st.sweeps);
-  if (!st.converged) ++friction_totals_.unconverged;
+  if (!st.converged) {
+    ++friction_totals_.unconverged;
+    friction_totals_.unconverged_residual = std::max(friction_totals_.unconverged_residual, st.residual);
+  }
   for (int s = 0; s < contact_state_count; ++s) friction_totals_.counts[s] += st.counts[s];
   changed_ += st.counts[static_cast<int>(ContactState::start)] +
               st.counts[static_cast<int>(ContactState::stop)] +

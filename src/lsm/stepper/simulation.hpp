@@ -56,6 +56,7 @@ struct FrictionTotals {
   std::int64_t counts[contact_state_count] = {0, 0, 0, 0, 0};  // contact-kicks in each state
   std::int64_t solves = 0, unconverged = 0, sweeps = 0;
   int sweeps_max = 0;
+  double unconverged_residual = 0;  // the largest end residual of those (units of friction.tolerance)
 };
 
 // Wall time in the parts of the friction path over the run (for the benchmark; not checkpointed):

@@ -5,10 +5,14 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <string>
+#include <utility>
 #include <vector>
 
+#include "lsm/core/threads.hpp"
 #include "lsm/energy/energy.hpp"
 #include "lsm/output/checkpoint.hpp"
+#include "lsm/scenario/scenario.hpp"
 #include "support.hpp"
 
 namespace lsm {
@@ -224,6 +228,74 @@ TEST(Dem, CheckpointResumesSpinShearSpringsAndBondsExactly) {
   EXPECT_EQ(a.energy().total(), b.energy().total());
   std::printf("[ figures ] DEM checkpoint: %zu particles, %lld bonds broken, largest spin %.3e; resumed run identical\n",
               pa.size(), static_cast<long long>(a.broken_bonds()), spin);
+}
+
+// The DEM's bond and contact passes (parallel bonds' shear and bending, the contacts' shear
+// springs) run on the threads: each bond's and pair's part made apart, then added in bond and pair
+// order. A bonded block sheared by a pressed plate over a moving frictional floor, its bonds
+// breaking into contacts whose springs slip: 1, 2 and 3 threads end in the same bits (positions,
+// velocities, forces, spins, angles, the springs' forces, energy accounts).
+TEST(Dem, ThreadCountDoesNotChangeTheBits) {
+  const Config c = parse_scenario_string(R"(
+model = "dem"
+seed = 3
+[lattice]
+nx = 96
+ny = 48
+origin = [0.0, 0.5]
+[boundary]
+x = "periodic"
+[dem]
+kn = 1.0
+ks = 0.5
+mu = 0.5
+tensile = 0.02
+[bond]
+weibull_shape = 3.0
+eps_c = 0.02
+[viscosity]
+nu = 0.01
+[gravity]
+g = [0.0, -0.001]
+[time]
+dt = 0.2
+adaptive = true
+[[plate]]
+name = "top"
+region = [-1.0, 40.0, 97.0, 43.0]
+velocity = [0.05, 0.0]
+ramp_time = 5.0
+pressure = 0.01
+normal = [0.0, -1.0]
+[[wall]]
+name = "floor"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+k = 1.0
+mu_s = 0.5
+mu_d = 0.5
+velocity = [-0.02, 0.0]
+)");
+  auto run = [&](int threads) {
+    set_threads(threads);
+    Simulation sim = make_simulation(c);
+    for (int n = 1; n <= 400; ++n) sim.step(n % 50 == 0);
+    set_threads(1);
+    std::string bytes = test::state_bytes(sim);
+    const ParticleStore& p = sim.model().particles;
+    for (const auto* v : {&p.omega, &p.theta, &p.torque})
+      bytes.append(reinterpret_cast<const char*>(v->data()), v->size() * sizeof(double));
+    return std::make_pair(bytes, sim.broken_bonds());
+  };
+  const auto one = run(1);
+  EXPECT_GT(one.second, 0);  // bonds broke, and their contacts' springs took over
+  for (const int threads : {2, 3}) {
+    const auto more = run(threads);
+    EXPECT_EQ(more.second, one.second) << threads << " threads";
+    EXPECT_TRUE(more.first == one.first) << threads << " threads: the state differs";
+  }
+  std::printf("[ figures ] DEM on 1, 2, 3 threads: %lld bonds broken in 400 steps, states identical\n",
+              static_cast<long long>(one.second));
 }
 
 }  // namespace

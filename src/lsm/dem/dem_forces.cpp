@@ -4,6 +4,7 @@
 #include <cmath>
 #include <vector>
 
+#include "lsm/core/threads.hpp"
 #include "lsm/dem/contact_laws.hpp"
 #include "lsm/stepper/forces.hpp"
 
@@ -48,6 +49,50 @@ BondState bond_state(const Model& m, std::size_t q) {
   return st;
 }
 
+// What a bond or pair adds to its particles: made for every one on the threads (each independent
+// of the others), then added in bond / pair order on one thread, as one loop adds them, so any
+// thread count gives the same bits; on one thread made and added in one loop. The making is the
+// cost (atan2, sqrt and divisions), the adding a few adds.
+// A part of kind 0 adds nothing (its other fields unset).
+struct Part {
+  double fx, fy, ti, tj, energy, heat;
+  std::uint8_t kind;
+};
+// The parts of a pass, as arrays: most pairs of a list do not touch, and the adding reads their
+// kind alone.
+struct Parts {
+  std::vector<double> fx, fy, ti, tj, energy, heat;
+  std::vector<std::uint8_t> kind;
+};
+Parts& parts() {
+  static thread_local Parts s;  // (kept: a pass allocates nothing once sizes settle)
+  return s;
+}
+template <class Make, class Add>
+void make_then_add(std::size_t n, Make&& make, Add&& add) {
+  if (threads() == 1 || n <= sum_block) {
+    for (std::size_t q = 0; q < n; ++q) {
+      const Part w = make(q);
+      if (w.kind) add(q, w);
+    }
+    return;
+  }
+  Parts& w = parts();
+  for (auto* v : {&w.fx, &w.fy, &w.ti, &w.tj, &w.energy, &w.heat}) v->resize(n);
+  w.kind.resize(n);
+  for_blocks(n, [&](std::size_t q0, std::size_t q1, std::size_t) {
+    for (std::size_t q = q0; q < q1; ++q) {
+      const Part made = make(q);
+      w.kind[q] = made.kind;
+      if (!made.kind) continue;
+      w.fx[q] = made.fx; w.fy[q] = made.fy; w.ti[q] = made.ti; w.tj[q] = made.tj;
+      w.energy[q] = made.energy; w.heat[q] = made.heat;
+    }
+  });
+  for (std::size_t q = 0; q < n; ++q)
+    if (w.kind[q]) add(q, Part{w.fx[q], w.fy[q], w.ti[q], w.tj[q], w.energy[q], w.heat[q], w.kind[q]});
+}
+
 }  // namespace
 
 void dem_setup(Model& m) {
@@ -82,23 +127,30 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
   DemBonds& d = m.dem.bonds;
   static thread_local std::vector<std::size_t> to_break;
   to_break.clear();
-  for (std::size_t q = 0; q < b.size(); ++q) {
+  auto make = [&](std::size_t q) {
     const BondState st = bond_state(m, q);
-    const Index i = b.i[q], j = b.j[q];
+    bool breaks = false;
     if (breaking && std::isfinite(d.tensile[q] + d.shear[q])) {
       const double fn = b.k(q) * (st.r - b.r0[q]);
-      if (bond_failure_index(fn, m.dem.params.ks * st.s, st.kb * st.beta, d.width[q], d.tensile[q],
-                             d.shear[q]) >= 1.0) [[unlikely]] {
-        to_break.push_back(q);
-        continue;
-      }
+      breaks = bond_failure_index(fn, m.dem.params.ks * st.s, st.kb * st.beta, d.width[q], d.tensile[q],
+                                  d.shear[q]) >= 1.0;
     }
-    p.fx[i] += st.fshear * st.tx; p.fy[i] += st.fshear * st.ty;
-    p.fx[j] -= st.fshear * st.tx; p.fy[j] -= st.fshear * st.ty;
-    p.torque[i] += st.tau_i;
-    p.torque[j] += st.tau_j;
-    out.potential += st.energy;
-  }
+    return Part{st.fshear * st.tx, st.fshear * st.ty, st.tau_i, st.tau_j, st.energy, 0.0,
+                static_cast<std::uint8_t>(breaks ? 2 : 1)};  // (2: it breaks)
+  };
+  auto add = [&](std::size_t q, const Part& w) {
+    if (w.kind == 2) [[unlikely]] {
+      to_break.push_back(q);
+      return;
+    }
+    const Index i = b.i[q], j = b.j[q];
+    p.fx[i] += w.fx; p.fy[i] += w.fy;
+    p.fx[j] -= w.fx; p.fy[j] -= w.fy;
+    p.torque[i] += w.ti;
+    p.torque[j] += w.tj;
+    out.potential += w.energy;
+  };
+  make_then_add(b.size(), make, add);
   for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
     const std::size_t q = to_break[t];
     const BondState st = bond_state(m, q);
@@ -119,14 +171,18 @@ void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out)
   const DemParams& prm = m.dem.params;
   const double lx = m.box.length[0], ly = m.box.length[1], kn = prm.kn, ks = prm.ks, mu = prm.mu;
   const bool advance = dt_advance > 0;
-  for (std::size_t q = 0; q < pl.size(); ++q) {
+  // What each pair adds: nothing, heat alone (it opened), or forces, torques and energy, after
+  // its heat when the springs advance.
+  enum : std::uint8_t { none = 0, heat_only = 1, pushes = 2 };
+  auto make = [&](std::size_t q) {
+    Part w{0, 0, 0, 0, 0, 0, none};
     const Index i = pl.i[q], j = pl.j[q];
     const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
     const double dy = p.y[j] - p.y[i] + pl.image_y[q] * ly;
     const double r2 = dx * dx + dy * dy, r0 = pl.r0[q];
     const bool touching = r2 < r0 * r0;
     double f = pl.friction[q];  // shear force on j along t, at the last positions
-    if (!touching && f == 0) continue;
+    if (!touching && f == 0) return w;
     const double r = std::sqrt(r2);
     const double tx = -dy / r, ty = dx / r;
     const double ri = p.radius[i], rj = p.radius[j];
@@ -136,26 +192,41 @@ void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out)
       const double ds = dt_advance * u;
       if (!touching) {
         // The contact opened: its spring lets go, the particles' last work on it and its energy are heat.
-        out.heat += shear_spring_energy(f, ks) - 0.5 * f * ds;
+        w.kind = heat_only;
+        w.heat = shear_spring_energy(f, ks) - 0.5 * f * ds;
         pl.friction[q] = 0.0;
-        continue;
+        return w;
       }
       const ShearUpdate up = shear_spring_update(f, ds, ks, mu * kn * (r0 - r));
       f = up.force;
-      out.heat += up.heat;
+      w.kind = heat_only | pushes;
+      w.heat = up.heat;
       pl.friction[q] = f;
     } else if (!touching) {
-      continue;
+      return w;
+    } else {
+      w.kind = pushes;
     }
     const double fn = kn * (r0 - r);  // pushes j along e, i against it
     const double ex = dx / r, ey = dy / r;
-    const double fxj = fn * ex + f * tx, fyj = fn * ey + f * ty;
-    p.fx[j] += fxj; p.fy[j] += fyj;
-    p.fx[i] -= fxj; p.fy[i] -= fyj;
-    p.torque[i] -= ai * f;
-    p.torque[j] -= aj * f;
-    out.potential += 0.5 * kn * (r0 - r) * (r0 - r) + shear_spring_energy(f, ks);
-  }
+    w.fx = fn * ex + f * tx;
+    w.fy = fn * ey + f * ty;
+    w.ti = ai * f;
+    w.tj = aj * f;
+    w.energy = 0.5 * kn * (r0 - r) * (r0 - r) + shear_spring_energy(f, ks);
+    return w;
+  };
+  auto add = [&](std::size_t q, const Part& w) {
+    if (w.kind & heat_only) out.heat += w.heat;
+    if (!(w.kind & pushes)) return;
+    const Index i = pl.i[q], j = pl.j[q];
+    p.fx[j] += w.fx; p.fy[j] += w.fy;
+    p.fx[i] -= w.fx; p.fy[i] -= w.fy;
+    p.torque[i] -= w.ti;
+    p.torque[j] -= w.tj;
+    out.potential += w.energy;
+  };
+  make_then_add(pl.size(), make, add);
 }
 
 void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, double dt_advance,
@@ -214,12 +285,16 @@ void dem_prepare_rotation(ParticleStore& p) {
 }
 
 void dem_kick_rotation(ParticleStore& p, double h) {
-  for (std::size_t k = 0; k < p.size(); ++k)
-    p.omega[k] = p.motion_group[k] == free_motion ? p.omega[k] + h * p.torque[k] / p.inertia[k] : 0.0;
+  for_blocks(p.size(), [&](std::size_t k0, std::size_t k1, std::size_t) {
+    for (std::size_t k = k0; k < k1; ++k)
+      p.omega[k] = p.motion_group[k] == free_motion ? p.omega[k] + h * p.torque[k] / p.inertia[k] : 0.0;
+  });
 }
 
 void dem_drift_rotation(ParticleStore& p, double dt) {
-  for (std::size_t k = 0; k < p.size(); ++k) p.theta[k] += dt * p.omega[k];
+  for_blocks(p.size(), [&](std::size_t k0, std::size_t k1, std::size_t) {
+    for (std::size_t k = k0; k < k1; ++k) p.theta[k] += dt * p.omega[k];
+  });
 }
 
 double rotational_kinetic_energy(const ParticleStore& p) {

@@ -47,6 +47,9 @@ add_library(lsm_core STATIC ${LSM_CORE_SOURCES})
 # The bond kernels of every SIMD width give the scalar code's bits only without contracted
 # multiply-adds (their AVX-512 target has FMA even in the portable build).
 set_source_files_properties(src/lsm/stepper/bond_kernels.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# (the DEM's passes add on one thread what the threads made, or make and add in one loop: no fused
+# multiply-add may join a product to its sum in one of the two ways)
+set_source_files_properties(src/lsm/dem/dem_forces.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(lsm_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(lsm_core PUBLIC fmt::fmt tomlplusplus::tomlplusplus Eigen3::Eigen OpenMP::OpenMP_CXX)
 target_compile_definitions(lsm_core PUBLIC TOML_HEADER_ONLY=0 TOML_SHARED_LIB=1

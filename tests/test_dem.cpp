@@ -236,6 +236,7 @@ TEST(Dem, CheckpointResumesSpinShearSpringsAndBondsExactly) {
 // breaking into contacts whose springs slip: 1, 2 and 3 threads end in the same bits (positions,
 // velocities, forces, spins, angles, the springs' forces, energy accounts).
 TEST(Dem, ThreadCountDoesNotChangeTheBits) {
+  if (!threads_available()) GTEST_SKIP() << "built without OpenMP: one thread only";
   const Config c = parse_scenario_string(R"(
 model = "dem"
 seed = 3
@@ -279,9 +280,17 @@ velocity = [-0.02, 0.0]
   auto run = [&](int threads) {
     set_threads(threads);
     Simulation sim = make_simulation(c);
-    for (int n = 1; n <= 400; ++n) sim.step(n % 50 == 0);
+    std::string bytes;
+    for (int n = 1; n <= 400; ++n) {
+      sim.step(n % 50 == 0);
+      if (n % 50 == 0) {  // (the energy's passes run on the threads too)
+        const EnergySample e = sim.energy();
+        const double u[] = {e.kinetic, e.elastic, e.kinetic_rotational};
+        bytes.append(reinterpret_cast<const char*>(u), sizeof u);
+      }
+    }
     set_threads(1);
-    std::string bytes = test::state_bytes(sim);
+    bytes += test::state_bytes(sim);
     const ParticleStore& p = sim.model().particles;
     for (const auto* v : {&p.omega, &p.theta, &p.torque})
       bytes.append(reinterpret_cast<const char*>(v->data()), v->size() * sizeof(double));

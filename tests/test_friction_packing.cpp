@@ -81,12 +81,6 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
   EXPECT_EQ(checked, 1000);
 }
 
-// A held network larger than the old limit of the exact solve (8,192 contacts off their bounds):
-// a 64 x 64 triangular lattice of touching particles, a third of its contacts slipping before the
-// kick, kicked by small random velocities, so most contacts hold and a few start or stop. The
-// sweeps alone crawl on such a network (its held set is nearly singular, as in a collapsing
-// granular column of 9,600 particles, whose solves failed so by the hundred); with the scenario's
-// defaults the solve must converge and every contact satisfy Coulomb's law at the end.
 // A nx x ny triangular lattice of touching particles of mobility `mob` (seed 2026): normal forces
 // in [0.2, 1], random velocities of 2e-3, and a share `slipping` of its contacts slipping before
 // the kick (half each way, with u_start of 1e-4 to 1e-3), the others held.
@@ -126,6 +120,12 @@ HeldNetwork held_network(int nx, int ny, double mob, double mu_s, double mu_d, d
   return net;
 }
 
+// A held network larger than the old limit of the exact solve (8,192 contacts off their bounds):
+// a 64 x 64 triangular lattice of touching particles, a third of its contacts slipping before the
+// kick, kicked by small random velocities, so most contacts hold and a few start or stop. The
+// sweeps alone crawl on such a network (its held set is nearly singular, as in a collapsing
+// granular column of 9,600 particles, whose solves failed so by the hundred); with the scenario's
+// defaults the solve must converge and every contact satisfy Coulomb's law at the end.
 TEST(FrictionPacking, LargeHeldNetworkConvergesWithTheDefaults) {
   const double mob = 0.1, mu_s = 0.5, mu_d = 0.4;
   HeldNetwork net = held_network(64, 64, mob, mu_s, mu_d, 1.0 / 3);

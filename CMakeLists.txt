@@ -194,10 +194,11 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional)
     # A dense frictional packing (bench_friction's, 64 x 64, written by bench/mpi_friction_packing.py)
     # on 2 ranks, its checkpoint resumed on 1: about three contacts a particle, so every step's
-    # first kick reuses the last kick's warm start (FrictionCarry), and the checkpoint carries it.
+    # first kick reuses the last kick's warm start (FrictionCarry), and the checkpoint carries it;
+    # its contact builds keep the contacts from the positions each rank holds (--local-builds).
     set(LSM_MPI_PACKING ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np2_np1)
     add_test(NAME mpi_friction_packing_resume_np2_np1 COMMAND /bin/sh -c
-             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --set time.steps=60 --resume-ranks 1")
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --local-builds --set time.steps=60 --resume-ranks 1")
     # The same packing from rest on 4 ranks, its checkpoint resumed on 2: the shared friction solve
     # (FrictionShare) with line passes and exact solves on the gathered state, and a new owner
     # fetching a contact's memory.

@@ -93,6 +93,21 @@ def check_friction(a, s):
     assert sum(int(r[3]) for r in rows) > 0 and sum(int(r[4]) for r in rows) > 0, "no contact held and slipped"
 
 
+def local_builds(a, stderr):
+    """With --local-builds: the report line counts contact builds kept from the positions each rank
+    holds (its own, its ghosts', its contacts' particles', the wall candidates'), and builds after a
+    gather of every position; some of the first must have kept the contacts."""
+    m = re.search(r"(\d+) of (\d+) contact builds tried from the positions the rank holds kept the contacts, "
+                  r"(\d+) gathers of every position", stderr)
+    if not a.local_builds:
+        return
+    assert m, stderr
+    kept, tried, gathered = int(m.group(1)), int(m.group(2)), int(m.group(3))
+    assert kept > 0, m.group(0)
+    print(f"[ figures ] shared contact builds: {kept} of {tried} tried from the positions each rank holds "
+          f"kept the contacts; {gathered} gathers of every position")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("lsm")
@@ -106,6 +121,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
     ap.add_argument("--frictional", action="store_true", help="friction must make heat")
+    ap.add_argument("--local-builds", action="store_true",
+                    help="some shared contact builds must keep the contacts from the positions each rank holds")
     ap.add_argument("--chained", action="store_true",
                     help="the ranks must chain steps (Simulation::step's next_follows; the split's report line)")
     ap.add_argument("--dem-compare", action="store_true",
@@ -160,6 +177,7 @@ def main():
         assert not a.chained or int(chained.group(2)) > 0, f"no step was chained: {chained.group(0)}"
         assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
         check_friction(a, s)
+        local_builds(a, r.stderr)
         compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps ({chained.group(0)}), {s['broken_bonds']} bonds broken"
                 + (f", {s['friction_solves']} friction solves, heat {s['heat']:.4g}" if a.frictional else ""))
         return
@@ -172,7 +190,8 @@ def main():
     run([a.lsm, "run", a.scenario, "-o", work / "serial"] + sets + half + env_threads)
     run([a.lsm, "resume", work / "serial"] + rest + env_threads)
     out = work / f"np{a.np}_then_np{a.resume_ranks}"
-    run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + half + env_threads)
+    r = run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + half + env_threads)
+    local_builds(a, r.stderr)
     run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
     check_friction(a, json.loads((out / "summary.json").read_text()))
     compare(work / "serial", out, f"checkpoint of {a.np} ranks resumed on {a.resume_ranks}")

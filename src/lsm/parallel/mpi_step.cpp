@@ -163,6 +163,34 @@ void DistributedStep::sync_positions(Model& m) {
   const double t0 = MPI_Wtime();
   gather_owned({&m.particles.x, &m.particles.y});
   seconds_sync_ += MPI_Wtime() - t0;
+  ++position_syncs_;
+}
+
+void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& particles) {
+  const double t0 = MPI_Wtime();
+  // Ascending, so each rank's owned ones are one stretch of the list (ranks own ascending ranges).
+  ParticleStore& p = m.particles;
+  std::vector<double>& all = positions_of_;
+  all.resize(2 * particles.size());
+  std::size_t at = 0;
+  for (int r = 0; r < size_; ++r) {
+    const auto b = static_cast<Index>(std::min(n_, block_start_[r + 1] * sum_block));
+    const std::size_t from = at;
+    while (at < particles.size() && particles[at] < b) ++at;
+    counts_[r] = static_cast<int>(2 * (at - from));
+    displs_[r] = static_cast<int>(2 * from);
+  }
+  for (int q = displs_[rank_] / 2; q < (displs_[rank_] + counts_[rank_]) / 2; ++q) {
+    all[2 * static_cast<std::size_t>(q)] = p.x[particles[static_cast<std::size_t>(q)]];
+    all[2 * static_cast<std::size_t>(q) + 1] = p.y[particles[static_cast<std::size_t>(q)]];
+  }
+  MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, all.data(), counts_.data(), displs_.data(), MPI_DOUBLE, comm_);
+  for (std::size_t q = 0; q < particles.size(); ++q) {
+    p.x[particles[q]] = all[2 * q];
+    p.y[particles[q]] = all[2 * q + 1];
+  }
+  seconds_sync_ += MPI_Wtime() - t0;
+  ++local_syncs_;
 }
 
 void DistributedStep::sync_full_state(Model& m) {
@@ -493,10 +521,13 @@ std::string DistributedStep::report() const {
       (friction_ || shares_.plans > 0
            ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
                          "{:.1f} kB a pass sent; {} particles needed from other ranks), "
-                         "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each",
+                         "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each; "
+                         "{} of {} contact builds tried from the positions the rank holds kept the contacts, "
+                         "{} gathers of every position",
                          1e3 * fs.seconds / n, fs.messages, fs.bytes_sent / n / 1e3,
                          friction_ ? friction_->needed().size() : 0, 1e3 * fs.seconds_gather / n,
-                         fs.plans, 1e3 * fs.seconds_plan / static_cast<double>(std::max<std::int64_t>(1, fs.plans)))
+                         fs.plans, 1e3 * fs.seconds_plan / static_cast<double>(std::max<std::int64_t>(1, fs.plans)),
+                         local_kept_, local_syncs_, position_syncs_)
            : std::string());
 }
 

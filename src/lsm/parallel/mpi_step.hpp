@@ -61,6 +61,8 @@ class DistributedStep final : public StepDistribution {
                        BlockFinisher* done = nullptr) override;
   void sync_full_state(Model& m) override;
   void sync_positions(Model& m) override;
+  void sync_positions_of(Model& m, const std::vector<Index>& particles) override;
+  void kept_contacts_locally() override { ++local_kept_; }
   void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
                      std::size_t slots_before) override;
   FrictionShare* friction_share() override;
@@ -92,6 +94,7 @@ class DistributedStep final : public StepDistribution {
   std::vector<std::size_t> block_start_;   // rank r: blocks [block_start[r], block_start[r + 1])
   std::vector<int> block_owner_;
   std::vector<int> counts_, displs_;       // scratch of the collectives
+  std::vector<double> positions_of_;       // sync_positions_of's
   // This rank's bonds and pairs (touching an owned particle), in model order.
   BondList bonds_;
   std::vector<std::size_t> bond_of_;       // their indices in the model's list
@@ -129,6 +132,8 @@ class DistributedStep final : public StepDistribution {
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;
   std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0, migrations_ = 0;
+  std::int64_t position_syncs_ = 0, local_syncs_ = 0;  // every position gathered; some (sync_positions_of)
+  std::int64_t local_kept_ = 0;                        // builds after the second that kept the contacts
 };
 
 }  // namespace lsm::parallel

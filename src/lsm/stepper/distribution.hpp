@@ -40,6 +40,12 @@ class StepDistribution {
   virtual void sync_full_state(Model& m) = 0;
   // Every rank's owned positions to every rank (before a contact build of a shared friction kick).
   virtual void sync_positions(Model& m) { sync_full_state(m); }
+  // The positions of these particles (ascending) from their owners to every rank.
+  virtual void sync_positions_of(Model& m, const std::vector<Index>& particles) {
+    (void)particles;
+    sync_positions(m);
+  }
+  virtual void kept_contacts_locally() {}  // a contact build after sync_positions_of kept the contacts
   // The particles were renumbered (model/reorder.hpp, on every rank alike, the state whole): the
   // ranks' blocks, bonds, pairs and halo are chosen again; a particle now in another rank's range
   // has migrated there.

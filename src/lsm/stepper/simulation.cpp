@@ -471,6 +471,9 @@ void Simulation::build_contacts() {
   FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
   geometry_positions_ = true;
   const bool kept = refill_contacts(share);
+  if (!kept && local_refill_) dist_->sync_positions(model_);  // (the full build reads every position)
+  if (kept && local_refill_) dist_->kept_contacts_locally();
+  local_refill_ = false;
   ++friction_times_.builds;
   friction_times_.kept += kept;
   if (!kept) {
@@ -647,21 +650,41 @@ std::size_t Simulation::fill_contacts() {
 // geometry of the others' contacts is made when something reads it (complete_geometry,
 // FrictionShare::whole). False,
 // on every rank alike, when the full build must follow.
+bool Simulation::refill_matches() const {
+  const PairList& pl = neighbours_.pairs();
+  return built_.valid && built_.pairs_stamp == pl.stamp && built_.k == model_.contact_k &&
+         built_.mu_s == model_.mu_s && built_.mu_d == model_.mu_d && built_.particles == model_.particles.size() &&
+         contacts_.size() == built_.contacts && contacts_.schedule_built;
+}
+
+const std::vector<Index>& Simulation::wall_particles() {
+  if (wall_particles_builds_ != neighbours_.builds()) {
+    wall_particles_.clear();
+    for (const WallCandidates& c : neighbours_.walls())
+      wall_particles_.insert(wall_particles_.end(), c.particle.begin(), c.particle.end());
+    std::sort(wall_particles_.begin(), wall_particles_.end());
+    wall_particles_.erase(std::unique(wall_particles_.begin(), wall_particles_.end()), wall_particles_.end());
+    wall_particles_builds_ = neighbours_.builds();
+  }
+  return wall_particles_;
+}
+
 bool Simulation::refill_contacts(FrictionShare* share) {
-  const ParticleStore& p = model_.particles;
+  ParticleStore& p = model_.particles;
   const PairList& pl = neighbours_.pairs();
   FrictionContacts& fc = contacts_;
   const double k = model_.contact_k;
-  if (!built_.valid || built_.pairs_stamp != pl.stamp || built_.k != k || built_.mu_s != model_.mu_s ||
-      built_.mu_d != model_.mu_d || built_.particles != p.size() || fc.size() != built_.contacts ||
-      !fc.schedule_built)
-    return false;
+  if (!refill_matches()) return false;
   // Where contacts change at most builds (a gouge, a fracture) a failed try costs a pass over the
   // contacts: after one, the next 1, 2, 4, ... 16 builds do not try (the same on every rank: the
   // ranks agree on each outcome).
   if (refill_wait_ > 0) {
     --refill_wait_;
     return false;
+  }
+  if (share && local_refill_) {  // the positions of the particles of this rank's contacts, from their owners
+    double* xy[2] = {p.x.data(), p.y.data()};
+    share->exchange_needed(xy, 2);
   }
   const double lx = model_.box.length[0], ly = model_.box.length[1];
   const double* px = p.x.data();
@@ -696,13 +719,15 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     }
     return touch;
   };
-  // The pairs block b found apart: false when one of them touches now.
-  auto still_apart = [&](std::size_t b) {
+  // The pairs block b found apart: false when one of them touches now. With `owned`, those with
+  // an end this rank owns (the other is its ghost: both positions are current here).
+  auto still_apart = [&](std::size_t b, bool owned = false) {
     const std::int32_t* list = apart_.data() + b * sum_block;
     bool apart = true;
     for (std::int32_t a = 0; a < apart_count_[b]; ++a) {
       const auto q = static_cast<std::size_t>(list[a]);
       const Index i = pl.i[q], j = pl.j[q];
+      if (owned && !share->owns(i) && !share->owns(j)) continue;
       const double dx = px[j] - px[i] + pl.image_x[q] * lx;
       const double dy = py[j] - py[i] + pl.image_y[q] * ly;
       apart = apart && dx * dx + dy * dy >= pl.r0[q] * pl.r0[q];
@@ -718,8 +743,12 @@ bool Simulation::refill_contacts(FrictionShare* share) {
       if (share->owns_tile(t)) same = refill(std::min(npc, t * tile), std::min(npc, (t + 1) * tile)) && same;
     for (const auto& [k0, k1] : share->ranges)
       same = refill(std::min(npc, static_cast<std::size_t>(k0)), std::min(npc, static_cast<std::size_t>(k1))) && same;
-    for (std::size_t b = static_cast<std::size_t>(share->rank()); b < blocks; b += static_cast<std::size_t>(share->ranks()))
-      same = still_apart(b) && same;
+    if (local_refill_) {
+      for (std::size_t b = 0; b < blocks; ++b) same = still_apart(b, true) && same;
+    } else {
+      for (std::size_t b = static_cast<std::size_t>(share->rank()); b < blocks; b += static_cast<std::size_t>(share->ranks()))
+        same = still_apart(b) && same;
+    }
   } else {
     const std::size_t cblocks = block_count(npc);
     if (threads() == 1) {  // (stops at the first block that finds a change)
@@ -1447,9 +1476,13 @@ void Simulation::step(bool want_energy, bool next_follows) {
   // The contacts are built from, and the frictional kick runs on, the whole state on every rank.
   // Under a friction share the build needs every position, the kick the needed particles alone
   // (exchanged once the contacts are planned: build_contacts); else the whole state.
+  // A shared build that may keep the last contacts needs the positions of its own contacts'
+  // particles and the wall candidates' alone (and the rest only if the contacts changed).
   FrictionShare* share = dist_ && friction_on_ ? dist_->friction_share() : nullptr;
   exchange_after_build_ = share && !full_current_;
-  if (exchange_after_build_) dist_->sync_positions(model_);
+  local_refill_ = exchange_after_build_ && refill_matches() && refill_wait_ == 0;
+  if (local_refill_) dist_->sync_positions_of(model_, wall_particles());
+  else if (exchange_after_build_) dist_->sync_positions(model_);
   else if (friction_on_) sync_full_state();
   build_contacts();
   times_.friction += seconds_since(t_contacts);

@@ -180,6 +180,8 @@ class Simulation {
   void build_contacts();
   std::size_t fill_contacts();                   // the full build: the contacts' count
   bool refill_contacts(FrictionShare* share);    // the last build's contacts again, if they still touch
+  bool refill_matches() const;                   // the last build's pairs, laws and particles are the ones now
+  const std::vector<Index>& wall_particles();    // every wall's candidates, ascending
   std::size_t fill_wall_contacts(std::size_t n, bool& same);
   void complete_geometry();                      // every contact's geometry (after a shared refill)
   void choose_dt();
@@ -214,6 +216,11 @@ class Simulation {
   bool friction_partial_ = false;
   bool memory_pending_ = false;       // the last shared kick's memory is not in the pair list yet
   bool exchange_after_build_ = false;  // the build's sync gave the positions alone (FrictionShare)
+  // A shared build that tries the refill first from the positions this rank holds (its own, its
+  // ghosts', its contacts' particles', the wall candidates'): the positions of all only if it fails.
+  bool local_refill_ = false;
+  std::vector<Index> wall_particles_;
+  std::int64_t wall_particles_builds_ = -1;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   void store_contact_memory(const FrictionShare* share = nullptr);  // contacts' memory to the pairs, walls
   bool plan_shared_contacts(FrictionShare& share);

@@ -167,6 +167,8 @@ void DistributedStep::sync_positions(Model& m) {
 }
 
 void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& particles) {
+  ++local_syncs_;
+  if (particles.empty()) return;  // (the same list on every rank: none calls the collective)
   const double t0 = MPI_Wtime();
   // Ascending, so each rank's owned ones are one stretch of the list (ranks own ascending ranges).
   ParticleStore& p = m.particles;
@@ -190,7 +192,6 @@ void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& part
     p.y[particles[q]] = all[2 * q + 1];
   }
   seconds_sync_ += MPI_Wtime() - t0;
-  ++local_syncs_;
 }
 
 void DistributedStep::sync_full_state(Model& m) {

@@ -133,7 +133,7 @@ class DistributedStep final : public StepDistribution {
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;
   std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0, migrations_ = 0;
   std::int64_t position_syncs_ = 0, local_syncs_ = 0;  // every position gathered; some (sync_positions_of)
-  std::int64_t local_kept_ = 0;                        // builds after the second that kept the contacts
+  std::int64_t local_kept_ = 0;                        // builds after sync_positions_of that kept the contacts
 };
 
 }  // namespace lsm::parallel

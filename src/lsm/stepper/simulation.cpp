@@ -641,15 +641,8 @@ std::size_t Simulation::fill_contacts() {
   return n;
 }
 
-// The last build's contacts again, when its pair list, laws and particles are the ones now and
-// every contact's pair still touches, no pair it found apart touches, and the walls touch the
-// same candidates: each pair contact's geometry and memory rewritten in place (the same values as
-// a full build's), its ends, laws and slots kept, so the sweeps' order (a function of the ends)
-// and the ranks' plan are kept too. Under ranks each rank rewrites the contacts it solves or
-// accounts and tests its share of the pairs apart, and the ranks agree (one reduction); the
-// geometry of the others' contacts is made when something reads it (complete_geometry,
-// FrictionShare::whole). False,
-// on every rank alike, when the full build must follow.
+// The last build's pair list, laws and particles are the ones now (refill_contacts may keep its
+// contacts); a function of the replicated state, so the same on every rank.
 bool Simulation::refill_matches() const {
   const PairList& pl = neighbours_.pairs();
   return built_.valid && built_.pairs_stamp == pl.stamp && built_.k == model_.contact_k &&
@@ -669,6 +662,17 @@ const std::vector<Index>& Simulation::wall_particles() {
   return wall_particles_;
 }
 
+// The last build's contacts again, when its pair list, laws and particles are the ones now and
+// every contact's pair still touches, no pair it found apart touches, and the walls touch the
+// same candidates: each pair contact's geometry and memory rewritten in place (the same values as
+// a full build's), its ends, laws and slots kept, so the sweeps' order (a function of the ends)
+// and the ranks' plan are kept too. Under ranks each rank rewrites the contacts it solves or
+// accounts and tests its share of the pairs apart (after sync_positions_of, local_refill_: those
+// with an end it owns, the positions of its contacts' particles taken from their owners), and the
+// ranks agree (one reduction); the
+// geometry of the others' contacts is made when something reads it (complete_geometry,
+// FrictionShare::whole). False,
+// on every rank alike, when the full build must follow.
 bool Simulation::refill_contacts(FrictionShare* share) {
   ParticleStore& p = model_.particles;
   const PairList& pl = neighbours_.pairs();

@@ -601,9 +601,12 @@ std::size_t Simulation::fill_contacts() {
   touching_start_.assign(blocks + 1, 0);
   apart_.resize(pairs);
   apart_count_.assign(blocks, 0);
+  apart_lo_.assign(blocks, 0);
+  apart_hi_.assign(blocks, -1);
   std::size_t written = 0;
   over_blocks(pairs, [&](std::size_t e0, std::size_t e1, std::size_t b) {
     std::size_t m = 0, a = 0;
+    Index lo = std::numeric_limits<Index>::max(), hi = -1;
     for (std::size_t e = e0; e < e1; ++e) {
       const std::size_t q = pair_at(e);
       const Index i = pl.i[q], j = pl.j[q];
@@ -612,6 +615,8 @@ std::size_t Simulation::fill_contacts() {
       const double r2 = dx * dx + dy * dy;
       if (r2 >= pl.r0[q] * pl.r0[q]) {
         apart_[e0 + a++] = static_cast<std::int32_t>(q);
+        lo = std::min({lo, i, j});
+        hi = std::max({hi, i, j});
         continue;
       }
       if (in_order) write(written + m, q, dx, dy, r2);
@@ -620,6 +625,8 @@ std::size_t Simulation::fill_contacts() {
     }
     touching_start_[b + 1] = m;
     apart_count_[b] = static_cast<std::int32_t>(a);
+    apart_lo_[b] = lo;
+    apart_hi_[b] = hi;
     if (in_order) written += m;
   });
   for (std::size_t b = 0; b < blocks; ++b) touching_start_[b + 1] += touching_start_[b];
@@ -747,8 +754,10 @@ bool Simulation::refill_contacts(FrictionShare* share) {
       if (share->owns_tile(t)) same = refill(std::min(npc, t * tile), std::min(npc, (t + 1) * tile)) && same;
     for (const auto& [k0, k1] : share->ranges)
       same = refill(std::min(npc, static_cast<std::size_t>(k0)), std::min(npc, static_cast<std::size_t>(k1))) && same;
-    if (local_refill_) {
-      for (std::size_t b = 0; b < blocks; ++b) same = still_apart(b, true) && same;
+    if (local_refill_) {  // (the blocks whose pairs apart reach this rank's particles)
+      const auto lo = static_cast<Index>(share->owned_first()), hi = static_cast<Index>(share->owned_last());
+      for (std::size_t b = 0; b < blocks; ++b)
+        if (apart_hi_[b] >= lo && apart_lo_[b] < hi) same = still_apart(b, true) && same;
     } else {
       for (std::size_t b = static_cast<std::size_t>(share->rank()); b < blocks; b += static_cast<std::size_t>(share->ranks()))
         same = still_apart(b) && same;

@@ -242,6 +242,7 @@ class Simulation {
   } built_;
   std::vector<std::int32_t> apart_;
   std::vector<std::int32_t> apart_count_;
+  std::vector<Index> apart_lo_, apart_hi_;  // per block: the lowest and highest particle of its pairs apart
   int refill_wait_ = 0, refill_backoff_ = 0;  // builds left before refill_contacts tries again
   bool geometry_partial_ = false;  // a shared refill left the geometry of others' contacts stale
   bool geometry_positions_ = false;  // the positions are still those of the last build

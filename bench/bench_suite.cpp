@@ -15,7 +15,8 @@
 //
 // Sizes: 64k = 256 x 256, 256k = 512 x 512, 1M = 1024 x 1024 particles; the friction case runs
 // at --friction-sizes (default 64k only: its first solves start from rest and take minutes above
-// that; --friction-warmup steps, default 20, before timing). Each case warms up, then
+// that; --friction-warmup steps, default 160, before timing: with fewer the larger packings are
+// still settling from rest and take many more sweeps a solve). Each case warms up, then
 // steps for --seconds of wall time (default 3; at least 3 steps) with an energy sample written to
 // a file every --output-interval steps (default 100, as output.energy_interval), as a run does.
 // Per case it prints: particle-steps/s by wall time, per core (divided by the threads), memory per
@@ -68,8 +69,9 @@ struct Options {
   bool speedup = true;
   std::int64_t output_interval = 100;
   // The friction packing's first solves start from rest (at 64k: 26 and 13 cpu seconds, then
-  // ~170 sweeps per solve for a few steps), so it warms up longer and runs at 64k unless asked.
-  int friction_warmup = 20;
+  // ~170 sweeps per solve for a few steps), so it warms up longer and runs at 64k unless asked;
+  // 160 steps let even the 1M packing shear steadily (after 60 it took 8x the sweeps a solve).
+  int friction_warmup = 160;
   std::vector<int> friction_sides{256};
   bool chain = true;  // steps between samples chained (Simulation::step's next_follows)
 };

@@ -676,10 +676,9 @@ const std::vector<Index>& Simulation::wall_particles() {
 // and the ranks' plan are kept too. Under ranks each rank rewrites the contacts it solves or
 // accounts and tests its share of the pairs apart (after sync_positions_of, local_refill_: those
 // with an end it owns, the positions of its contacts' particles taken from their owners), and the
-// ranks agree (one reduction); the
-// geometry of the others' contacts is made when something reads it (complete_geometry,
-// FrictionShare::whole). False,
-// on every rank alike, when the full build must follow.
+// ranks agree (one reduction); the geometry of the others' contacts is made when something reads
+// it (complete_geometry, FrictionShare::whole). False, on every rank alike, when the full build
+// must follow.
 bool Simulation::refill_contacts(FrictionShare* share) {
   ParticleStore& p = model_.particles;
   const PairList& pl = neighbours_.pairs();

@@ -120,14 +120,18 @@ void dem_setup(Model& m) {
   b.stamp = b.ends_stamp = new_stamp();  // values changed in place
 }
 
-void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step, DemPass& out) {
+void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step, DemPass& out,
+                     const DemShare* share) {
   ParticleStore& p = m.particles;
   std::fill(p.torque.begin(), p.torque.end(), 0.0);
   BondList& b = m.bonds;
   DemBonds& d = m.dem.bonds;
   static thread_local std::vector<std::size_t> to_break;
   to_break.clear();
-  auto make = [&](std::size_t q) {
+  std::vector<std::size_t>& broken = share ? *share->breaks : to_break;
+  const std::size_t* only = share ? share->bonds->data() : nullptr;
+  auto make = [&](std::size_t t) {
+    const std::size_t q = only ? only[t] : t;
     const BondState st = bond_state(m, q);
     bool breaks = false;
     if (breaking && std::isfinite(d.tensile[q] + d.shear[q])) {
@@ -138,9 +142,10 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
     return Part{st.fshear * st.tx, st.fshear * st.ty, st.tau_i, st.tau_j, st.energy, 0.0,
                 static_cast<std::uint8_t>(breaks ? 2 : 1)};  // (2: it breaks)
   };
-  auto add = [&](std::size_t q, const Part& w) {
+  auto add = [&](std::size_t t, const Part& w) {
+    const std::size_t q = only ? only[t] : t;
     if (w.kind == 2) [[unlikely]] {
-      to_break.push_back(q);
+      broken.push_back(q);
       return;
     }
     const Index i = b.i[q], j = b.j[q];
@@ -150,31 +155,54 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
     p.torque[j] += w.tj;
     out.potential += w.energy;
   };
-  make_then_add(b.size(), make, add);
+  make_then_add(only ? share->bonds->size() : b.size(), make, add);
+  if (share) return;
   for (std::size_t t = to_break.size(); t-- > 0;) {  // descending: swap-remove keeps indices valid
     const std::size_t q = to_break[t];
-    const BondState st = bond_state(m, q);
-    const Index i = b.i[q], j = b.j[q];
-    const double fn = b.k(q) * (st.r - b.r0[q]);  // tension positive; F_i = fn e
-    const double dvx = p.vx[j] - p.vx[i], dvy = p.vy[j] - p.vy[i];
-    const double power = -fn * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
-                         st.tau_i * p.omega[i] + st.tau_j * p.omega[j];
-    out.fracture += 0.5 * b.k(q) * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
-    retire_broken_bond(m, pairs, q);
-    d.remove(q);
+    out.fracture += dem_break_fracture(m, q, half_step);
+    dem_retire_bond(m, pairs, q);
     ++out.broken;
   }
 }
 
-void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out) {
+double dem_break_fracture(const Model& m, std::size_t q, double half_step) {
+  const ParticleStore& p = m.particles;
+  const BondList& b = m.bonds;
+  const BondState st = bond_state(m, q);
+  const Index i = b.i[q], j = b.j[q];
+  const double fn = b.k(q) * (st.r - b.r0[q]);  // tension positive; F_i = fn e
+  const double dvx = p.vx[j] - p.vx[i], dvy = p.vy[j] - p.vy[i];
+  const double power = -fn * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
+                       st.tau_i * p.omega[i] + st.tau_j * p.omega[j];
+  return 0.5 * b.k(q) * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
+}
+
+void dem_retire_bond(Model& m, PairList& pairs, std::size_t q) {
+  retire_broken_bond(m, pairs, q);
+  m.dem.bonds.remove(q);
+}
+
+void dem_heat_blocks(const Model& m, DemPass& out) { out.heat_blocks.assign(block_count(m.particles.size()), 0.0); }
+
+double dem_heat_total(const std::vector<double>& heat_blocks) {
+  double s = 0;
+  for (const double h : heat_blocks) s += h;
+  return s;
+}
+
+void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out, const DemShare* share) {
   ParticleStore& p = m.particles;
+  const std::size_t* only = share ? share->pairs->data() : nullptr;
+  const Index lo = share ? share->lo : 0, hi = share ? share->hi : static_cast<Index>(p.size());
+  double* heat_blocks = out.heat_blocks.data();
   const DemParams& prm = m.dem.params;
   const double lx = m.box.length[0], ly = m.box.length[1], kn = prm.kn, ks = prm.ks, mu = prm.mu;
   const bool advance = dt_advance > 0;
   // What each pair adds: nothing, heat alone (it opened), or forces, torques and energy, after
   // its heat when the springs advance.
   enum : std::uint8_t { none = 0, heat_only = 1, pushes = 2 };
-  auto make = [&](std::size_t q) {
+  auto make = [&](std::size_t t) {
+    const std::size_t q = only ? only[t] : t;
     Part w{0, 0, 0, 0, 0, 0, none};
     const Index i = pl.i[q], j = pl.j[q];
     const double dx = p.x[j] - p.x[i] + pl.image_x[q] * lx;
@@ -216,24 +244,28 @@ void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out)
     w.energy = 0.5 * kn * (r0 - r) * (r0 - r) + shear_spring_energy(f, ks);
     return w;
   };
-  auto add = [&](std::size_t q, const Part& w) {
-    if (w.kind & heat_only) out.heat += w.heat;
-    if (!(w.kind & pushes)) return;
+  auto add = [&](std::size_t t, const Part& w) {
+    const std::size_t q = only ? only[t] : t;
     const Index i = pl.i[q], j = pl.j[q];
+    if ((w.kind & heat_only) && i >= lo && i < hi) heat_blocks[static_cast<std::size_t>(i) / sum_block] += w.heat;
+    if (!(w.kind & pushes)) return;
     p.fx[j] += w.fx; p.fy[j] += w.fy;
     p.fx[i] -= w.fx; p.fy[i] -= w.fy;
     p.torque[i] -= w.ti;
     p.torque[j] -= w.tj;
     out.potential += w.energy;
   };
-  make_then_add(pl.size(), make, add);
+  make_then_add(only ? share->pairs->size() : pl.size(), make, add);
 }
 
 void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, double dt_advance,
-                     DemPass& out) {
+                     DemPass& out, const DemShare* share) {
   ParticleStore& p = m.particles;
   const DemParams& prm = m.dem.params;
   const bool advance = dt_advance > 0;
+  const Index lo = share ? share->lo : 0, hi = share ? share->hi : static_cast<Index>(p.size());
+  double* heat_blocks = out.heat_blocks.data();
+  double* slot = share ? share->candidate_forces : nullptr;  // (advanced past every candidate)
   for (std::size_t w = 0; w < m.walls.size(); ++w) {
     const Wall& wall = m.walls[w];
     WallCandidates& c = lists[w];
@@ -244,6 +276,9 @@ void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, 
     double sx = 0, sy = 0;
     for (std::size_t q = 0; q < c.particle.size(); ++q) {
       const Index i = c.particle[q];
+      double* own_slot = slot ? slot + 2 * q : nullptr;
+      if (i < lo || i >= hi) continue;
+      double& heat = heat_blocks[static_cast<std::size_t>(i) / sum_block];
       const double d = wall.distance(p.x[i], p.y[i], time), r = p.radius[i];
       const bool touching = d < r;
       double f = c.friction[q];  // shear force on the particle along the wall's tangent
@@ -253,13 +288,13 @@ void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, 
         const double u = (p.vx[i] - vw[0]) * t[0] + (p.vy[i] - vw[1]) * t[1] - d * p.omega[i];
         const double ds = dt_advance * u;
         if (!touching) {
-          out.heat += shear_spring_energy(f, ks) - 0.5 * f * ds;
+          heat += shear_spring_energy(f, ks) - 0.5 * f * ds;
           c.friction[q] = 0.0;
           continue;
         }
         const ShearUpdate up = shear_spring_update(f, ds, ks, wall.mu_d * wall.k * (r - d));
         f = up.force;
-        out.heat += up.heat;
+        heat += up.heat;
         c.friction[q] = f;
       } else if (!touching) {
         continue;
@@ -269,9 +304,11 @@ void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, 
       p.fx[i] += fx; p.fy[i] += fy;
       p.torque[i] -= d * f;
       sx += fx; sy += fy;
+      if (own_slot) { own_slot[0] = fx; own_slot[1] = fy; }
       out.potential += 0.5 * wall.k * (r - d) * (r - d) + shear_spring_energy(f, ks);
     }
-    c.force = {sx, sy};
+    if (slot) slot += 2 * c.particle.size();
+    else c.force = {sx, sy};
   }
 }
 
@@ -284,16 +321,18 @@ void dem_prepare_rotation(ParticleStore& p) {
   for (std::size_t k = 0; k < n; ++k) p.inertia[k] = 0.5 * p.mass[k] * p.radius[k] * p.radius[k];
 }
 
-void dem_kick_rotation(ParticleStore& p, double h) {
-  for_blocks(p.size(), [&](std::size_t k0, std::size_t k1, std::size_t) {
-    for (std::size_t k = k0; k < k1; ++k)
+void dem_kick_rotation(ParticleStore& p, double h, std::size_t from, std::size_t to) {
+  to = std::min(to, p.size());
+  for_blocks(to - std::min(from, to), [&](std::size_t k0, std::size_t k1, std::size_t) {
+    for (std::size_t k = from + k0; k < from + k1; ++k)
       p.omega[k] = p.motion_group[k] == free_motion ? p.omega[k] + h * p.torque[k] / p.inertia[k] : 0.0;
   });
 }
 
-void dem_drift_rotation(ParticleStore& p, double dt) {
-  for_blocks(p.size(), [&](std::size_t k0, std::size_t k1, std::size_t) {
-    for (std::size_t k = k0; k < k1; ++k) p.theta[k] += dt * p.omega[k];
+void dem_drift_rotation(ParticleStore& p, double dt, std::size_t from, std::size_t to) {
+  to = std::min(to, p.size());
+  for_blocks(to - std::min(from, to), [&](std::size_t k0, std::size_t k1, std::size_t) {
+    for (std::size_t k = from + k0; k < from + k1; ++k) p.theta[k] += dt * p.omega[k];
   });
 }
 
@@ -303,9 +342,9 @@ double rotational_kinetic_energy(const ParticleStore& p) {
   return 0.5 * e;
 }
 
-double rotational_force_term(const ParticleStore& p) {
+double rotational_force_term(const ParticleStore& p, std::size_t k0, std::size_t k1) {
   double s = 0;
-  for (std::size_t k = 0; k < p.torque.size(); ++k)
+  for (std::size_t k = k0; k < std::min(k1, p.torque.size()); ++k)
     if (p.motion_group[k] == free_motion) s += p.torque[k] * p.torque[k] / p.inertia[k];
   return s;
 }

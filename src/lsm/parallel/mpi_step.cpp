@@ -22,6 +22,7 @@ int comm_size(MPI_Comm c) {
 constexpr int halo_tag = 9;
 constexpr int friction_tag = 20;  // + the phase (0-3), 4 (the solve's results) or 5 (needed particles)
 constexpr int halo_doubles = 4;  // x, y, vx, vy of a ghost (the break's opening reads velocities)
+constexpr int dem_halo_doubles = 6;  // and the DEM's angle and spin
 }  // namespace
 
 // Blocks split so that each rank gets about the same work: a particle's kicks and drift, and a
@@ -198,8 +199,41 @@ void DistributedStep::sync_full_state(Model& m) {
   const double t0 = MPI_Wtime();
   ParticleStore& p = m.particles;
   gather_owned({&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy});
+  if (m.dem.params.on) gather_owned({&p.theta, &p.omega, &p.torque});
   seconds_sync_ += MPI_Wtime() - t0;
   ++syncs_;
+}
+
+// Each pair's spring from the owner of its first particle (which evaluated it: the pair touches
+// its particle), each wall contact's from its particle's owner: every rank packs its own in
+// list order, one MPI_Allgatherv, and every rank reads each value from its owner's stretch in
+// the same order. (The lists are the same on every rank.)
+void DistributedStep::sync_dem_history(PairList& pl, std::vector<WallCandidates>& walls) {
+  const double t0 = MPI_Wtime();
+  std::fill(counts_.begin(), counts_.end(), 0);
+  for (std::size_t q = 0; q < pl.size(); ++q) ++counts_[owner(pl.i[q])];
+  for (const WallCandidates& c : walls)
+    for (const Index i : c.particle) ++counts_[owner(i)];
+  int total = 0;
+  for (int r = 0; r < size_; ++r) {
+    displs_[r] = total;
+    total += counts_[r];
+  }
+  history_.resize(static_cast<std::size_t>(total));
+  double* mine_out = history_.data() + displs_[rank_];
+  for (std::size_t q = 0; q < pl.size(); ++q)
+    if (owner(pl.i[q]) == rank_) *mine_out++ = pl.friction[q];
+  for (const WallCandidates& c : walls)
+    for (std::size_t s = 0; s < c.particle.size(); ++s)
+      if (owner(c.particle[s]) == rank_) *mine_out++ = c.friction[s];
+  MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, history_.data(), counts_.data(), displs_.data(), MPI_DOUBLE,
+                 comm_);
+  std::vector<int>& at = displs_;  // (each owner's next value)
+  for (std::size_t q = 0; q < pl.size(); ++q) pl.friction[q] = history_[static_cast<std::size_t>(at[owner(pl.i[q])]++)];
+  for (WallCandidates& c : walls)
+    for (std::size_t s = 0; s < c.particle.size(); ++s)
+      c.friction[s] = history_[static_cast<std::size_t>(at[owner(c.particle[s])]++)];
+  seconds_sync_ += MPI_Wtime() - t0;
 }
 
 // The bonds touching the owned range, in model order: one pass of two compares a bond (after
@@ -232,6 +266,13 @@ void DistributedStep::note_breakable(const BondList& b) {
   breakable_ = false;
   for (std::size_t q = 0; q < b.size() && !breakable_; ++q) breakable_ = b.alive(q) && std::isfinite(b.r_cut[q]);
   bond_ends_stamp_ = b.ends_stamp;
+}
+
+// Likewise for the DEM's strength criterion (a finite tensile or shear strength).
+static bool dem_can_break(const DemBonds& d) {
+  for (std::size_t q = 0; q < d.size(); ++q)
+    if (std::isfinite(d.tensile[q] + d.shear[q])) return true;
+  return false;
 }
 
 // A rebuild wraps positions into a periodic box and moves the bonds' images with them, in place
@@ -276,11 +317,16 @@ void DistributedStep::bonds_retired(const BondList& bonds, const std::vector<std
 // The pairs [from, end) of the model's list touching the owned range, appended (from 0 after a
 // rebuild; later only the contacts of broken bonds join the list, at its end).
 void DistributedStep::select_pairs(const PairList& pl, std::size_t from) {
-  if (from == 0) pairs_.clear();
+  if (from == 0) {
+    pairs_.clear();
+    pair_of_.clear();
+  }
   const Index lo = static_cast<Index>(k0_), hi = static_cast<Index>(k1_);
   for (std::size_t q = from; q < pl.size(); ++q)
-    if ((pl.i[q] >= lo && pl.i[q] < hi) || (pl.j[q] >= lo && pl.j[q] < hi))
+    if ((pl.i[q] >= lo && pl.i[q] < hi) || (pl.j[q] >= lo && pl.j[q] < hi)) {
       pairs_.add(pl.i[q], pl.j[q], pl.image_x[q], pl.image_y[q], pl.r0[q]);
+      pair_of_.push_back(q);
+    }
   pairs_seen_ = pl.size();
 }
 
@@ -314,16 +360,18 @@ void DistributedStep::build_halo() {
 
 void DistributedStep::exchange_halo(ParticleStore& p) {
   std::size_t k = 0;
+  const std::size_t per = dem_ ? dem_halo_doubles : halo_doubles;
   for (Link& l : links_) {
-    l.recv_buf.resize(halo_doubles * l.recv.size());
+    l.recv_buf.resize(per * l.recv.size());
     MPI_Irecv(l.recv_buf.data(), static_cast<int>(l.recv_buf.size()), MPI_DOUBLE, l.rank, halo_tag, comm_,
               &requests_[k++]);
   }
   for (Link& l : links_) {
-    l.send_buf.resize(halo_doubles * l.send.size());
+    l.send_buf.resize(per * l.send.size());
     double* s = l.send_buf.data();
     for (const Index i : l.send) {
       *s++ = p.x[i]; *s++ = p.y[i]; *s++ = p.vx[i]; *s++ = p.vy[i];
+      if (dem_) { *s++ = p.theta[i]; *s++ = p.omega[i]; }
     }
     MPI_Isend(l.send_buf.data(), static_cast<int>(l.send_buf.size()), MPI_DOUBLE, l.rank, halo_tag, comm_,
               &requests_[k++]);
@@ -333,6 +381,7 @@ void DistributedStep::exchange_halo(ParticleStore& p) {
     const double* s = l.recv_buf.data();
     for (const Index i : l.recv) {
       p.x[i] = *s++; p.y[i] = *s++; p.vx[i] = *s++; p.vy[i] = *s++;
+      if (dem_) { p.theta[i] = *s++; p.omega[i] = *s++; }
     }
   }
 }
@@ -340,7 +389,7 @@ void DistributedStep::exchange_halo(ParticleStore& p) {
 // Walls push their owned candidates (wall_forces' arithmetic); then every plate member's force and
 // every candidate's push reach every rank in one MPI_Allreduce: each slot has one rank's value and
 // zeros, so the sum is that value exactly, and every rank adds them up in the serial order.
-void DistributedStep::drivers(Model& m, NeighbourList& nl, double time) {
+void DistributedStep::drivers(Model& m, NeighbourList& nl, double time, DemPass* dem, double dt_advance) {
   ParticleStore& p = m.particles;
   std::vector<WallCandidates>& lists = nl.walls();
   std::size_t members = 0, candidates = 0;
@@ -349,7 +398,14 @@ void DistributedStep::drivers(Model& m, NeighbourList& nl, double time) {
   if (members + candidates == 0) return;
   driver_sum_.assign(2 * (members + candidates), 0.0);
   std::size_t o = 2 * members;
-  for (std::size_t w = 0; w < m.walls.size(); ++w) {
+  if (dem && !m.walls.empty()) {  // the DEM's wall contacts of the owned candidates, their forces in the slots
+    DemShare share;
+    share.lo = static_cast<Index>(k0_);
+    share.hi = static_cast<Index>(k1_);
+    share.candidate_forces = driver_sum_.data() + o;
+    dem_wall_forces(m, lists, time, dt_advance, *dem, &share);
+  }
+  for (std::size_t w = 0; w < m.walls.size() && !dem; ++w) {
     const Wall& wall = m.walls[w];
     const WallCandidates& c = lists[w];
     for (std::size_t s = 0; s < c.particle.size(); ++s, o += 2) {
@@ -404,6 +460,7 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   }
   if (m.bonds.stamp != bond_stamp_) {
     select_bonds(m.bonds);
+    if (m.dem.params.on) dem_breakable_ = dem_can_break(m.dem.bonds);
     halo_dirty_ = true;
   } else if (rebuilt) {
     refresh_bond_images(m.bonds);
@@ -413,12 +470,14 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
     build_halo();
     halo_dirty_ = false;
   }
+  dem_ = m.dem.params.on;
   exchange_halo(p);
   const double t1 = MPI_Wtime();
+  seconds_halo_ += t1 - t0;
+  if (dem_) return dem_force_pass(m, nl, time, half_step);
   to_break_.clear();
   if (done) {  // nothing can break, and the finisher has reset the forces
     bond_forces_finishing(m, bonds_, false, *done);
-    seconds_halo_ += t1 - t0;
     seconds_bonds_ += MPI_Wtime() - t1;
     ++passes_;
     ++chained_passes_;
@@ -473,7 +532,80 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   const double t4 = MPI_Wtime();
   drivers(m, nl, time);
   const double t5 = MPI_Wtime();
-  seconds_halo_ += t1 - t0;
+  seconds_bonds_ += t2 - t1;
+  seconds_breaks_ += t3 - t2;
+  seconds_pairs_ += t4 - t3;
+  seconds_drivers_ += t5 - t4;
+  ++passes_;
+  return out;
+}
+
+// The DEM's pass for the owned particles in the serial pass's order (compute_forces): the
+// parallel bonds' shear and bending, their failures retired on every rank alike, the bonds'
+// normal springs, then the contacts' and the walls' springs. Each failure's fracture energy and
+// each spring's heat is booked by one rank and added up in the serial order.
+ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step) {
+  PairList& pl = nl.pairs();
+  const double t1 = MPI_Wtime();
+  body_forces(m, k0_, k1_);
+  DemPass& dp = dem_pass_;
+  dp.potential = dp.fracture = dp.heat = 0;
+  dp.broken = 0;
+  dem_breaks_.clear();
+  DemShare share;
+  share.bonds = &bond_of_;
+  share.pairs = &pair_of_;
+  share.lo = static_cast<Index>(k0_);
+  share.hi = static_cast<Index>(k1_);
+  share.breaks = &dem_breaks_;
+  dem_bond_forces(m, pl, true, half_step, dp, &share);
+  // Each failure once, by the owner of the bond's first end, with its fracture energy from the
+  // bond as it stands before any leaves the list (as the serial pass takes it).
+  my_breaks_.clear();
+  for (const std::size_t q : dem_breaks_)
+    if (mine(m.bonds.i[q])) {
+      my_breaks_.push_back(q);
+      my_breaks_.push_back(std::bit_cast<std::uint64_t>(dem_break_fracture(m, q, half_step)));
+    }
+  const double t2 = MPI_Wtime();
+  int mine_n = static_cast<int>(my_breaks_.size());
+  int total = 0;
+  if (dem_breakable_) {  // (the same answer on every rank: the bonds are replicated)
+    MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
+    for (int r = 0; r < size_; ++r) {
+      displs_[r] = total;
+      total += counts_[r];
+    }
+  }
+  ForcePass out;
+  if (total > 0) {
+    all_breaks_.resize(total);
+    MPI_Allgatherv(my_breaks_.data(), mine_n, MPI_UINT64_T, all_breaks_.data(), counts_.data(), displs_.data(),
+                   MPI_UINT64_T, comm_);
+    sorted_.clear();
+    for (int k = 0; k < total; k += 2) sorted_.emplace_back(all_breaks_[k], std::bit_cast<double>(all_breaks_[k + 1]));
+    // Descending, as the serial pass retires them (each swap-remove keeps the lower indices).
+    std::sort(sorted_.begin(), sorted_.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (const auto& [q, fracture] : sorted_) {
+      out.fracture += fracture;
+      dem_retire_bond(m, pl, q);
+      ++out.broken;
+    }
+    select_bonds(m.bonds);
+    dem_breakable_ = dem_can_break(m.dem.bonds);
+    halo_dirty_ = true;             // (this pass's ghosts already hold every end)
+    select_pairs(pl, pairs_seen_);  // the failed bonds' contacts
+  }
+  const double t3 = MPI_Wtime();
+  to_break_.clear();
+  bond_forces(m, bonds_, to_break_, false, true);  // normal springs (r_cut infinite: none breaks)
+  dem_heat_blocks(m, dp);
+  dem_contact_forces(m, pl, 2.0 * half_step, dp, &share);
+  const double t4 = MPI_Wtime();
+  drivers(m, nl, time, &dp, 2.0 * half_step);
+  gather_blocks(dp.heat_blocks, 1);
+  out.heat = dem_heat_total(dp.heat_blocks);
+  const double t5 = MPI_Wtime();
   seconds_bonds_ += t2 - t1;
   seconds_breaks_ += t3 - t2;
   seconds_pairs_ += t4 - t3;

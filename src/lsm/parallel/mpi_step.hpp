@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "lsm/core/threads.hpp"
+#include "lsm/dem/dem_forces.hpp"
 #include "lsm/stepper/distribution.hpp"
 
 namespace lsm::parallel {
@@ -60,6 +61,7 @@ class DistributedStep final : public StepDistribution {
   ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
                        BlockFinisher* done = nullptr) override;
   void sync_full_state(Model& m) override;
+  void sync_dem_history(PairList& pairs, std::vector<WallCandidates>& walls) override;
   void sync_positions(Model& m) override;
   void sync_positions_of(Model& m, const std::vector<Index>& particles) override;
   void kept_contacts_locally() override { ++local_kept_; }
@@ -86,7 +88,9 @@ class DistributedStep final : public StepDistribution {
   void select_pairs(const PairList& pl, std::size_t from);
   void build_halo();
   void exchange_halo(ParticleStore& p);
-  void drivers(Model& m, NeighbourList& nl, double time);
+  // dem: the DEM's wall contacts (their shear springs advanced by dt_advance), else the walls' pushes.
+  void drivers(Model& m, NeighbourList& nl, double time, DemPass* dem = nullptr, double dt_advance = 0);
+  ForcePass dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step);
 
   MPI_Comm comm_;
   int rank_ = 0, size_ = 1;
@@ -101,6 +105,12 @@ class DistributedStep final : public StepDistribution {
   std::uint64_t bond_stamp_ = 0, bond_ends_stamp_ = 0;
   bool breakable_ = true;                  // some bond of the model has a finite r_cut
   PairList pairs_;
+  std::vector<std::size_t> pair_of_;       // their indices in the model's list
+  bool dem_ = false;                       // the DEM: its angles and spins in the halo
+  bool dem_breakable_ = false;             // some parallel bond has a finite strength
+  std::vector<std::size_t> dem_breaks_;    // bonds of the selection failing in this pass
+  DemPass dem_pass_;
+  std::vector<double> history_;            // sync_dem_history's
   std::size_t pairs_seen_ = 0;             // model pairs looked at since the last rebuild
   std::int64_t builds_seen_ = -1;
   std::int64_t orders_seen_ = 0;           // NeighbourList::pair_orders at the last selection

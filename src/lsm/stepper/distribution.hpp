@@ -36,8 +36,13 @@ class StepDistribution {
   // in a list whose stamp was `stamp_before` and that had `slots_before` slots (else compacted).
   virtual void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
                              std::uint64_t stamp_before, std::size_t slots_before) = 0;
-  // Every rank's owned positions, velocities and forces to every rank.
+  // Every rank's owned positions, velocities and forces to every rank (the DEM's angles, spins
+  // and torques too).
   virtual void sync_full_state(Model& m) = 0;
+  // After distributed DEM passes (each rank advanced the shear springs of its own particles'
+  // pairs and wall contacts): every pair's spring from the owner of its first particle, every
+  // wall contact's from its particle's owner.
+  virtual void sync_dem_history(PairList& pairs, std::vector<WallCandidates>& walls) = 0;
   // Every rank's owned positions to every rank (before a contact build of a shared friction kick).
   virtual void sync_positions(Model& m) { sync_full_state(m); }
   // The positions of these particles (ascending) from their owners to every rank.

@@ -564,7 +564,9 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   // The DEM (dem/): bonds' shear and bending first, so its strength criterion breaks them before
   // their normal spring is applied below.
   const bool dem = m.dem.params.on;
-  DemPass dem_pass;
+  static thread_local DemPass dem_pass;  // (its heat blocks kept: a pass allocates nothing)
+  dem_pass.potential = dem_pass.fracture = dem_pass.heat = 0;
+  dem_pass.broken = 0;
   if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
   if (want_energy) m.bonds.compact();  // the energy's sum blocks count live bonds
   out.potential = bond_forces(m, m.bonds, to_break, want_energy, breaking);
@@ -572,12 +574,13 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   if (retired) *retired = to_break;
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
     const double dt_advance = breaking ? 2.0 * half_step : 0.0;
+    dem_heat_blocks(m, dem_pass);
     dem_contact_forces(m, pairs, dt_advance, dem_pass);
     if (!m.walls.empty()) dem_wall_forces(m, nl.walls(), time, dt_advance, dem_pass);
     if (want_energy) out.potential += dem_pass.potential;
     out.fracture += dem_pass.fracture;
     out.broken += dem_pass.broken;
-    out.heat = dem_pass.heat;
+    out.heat = dem_heat_total(dem_pass.heat_blocks);
     return out;
   }
   out.potential += pair_forces(m, pairs, want_energy);

@@ -281,7 +281,8 @@ void over_blocks(std::size_t n, Body&& body) {
 }  // namespace
 
 void Simulation::kick(double h, bool first_half) {
-  if (model_.dem.params.on) dem_kick_rotation(model_.particles, h);
+  if (model_.dem.params.on)  // (under ranks their own particles: their torques alone are current)
+    dem_kick_rotation(model_.particles, h, first_block() * sum_block, last_block(model_.particles.size()) * sum_block);
   if (friction_on_ && contacts_.size() > 0) {
     kick_with_friction(h, first_half);
     return;
@@ -1433,7 +1434,8 @@ void Simulation::step(bool want_energy, bool next_follows) {
   if (!pre_kicked_) {
     kick(h, true);
     drift();
-    if (model_.dem.params.on) dem_drift_rotation(model_.particles, dt_);
+    if (model_.dem.params.on)
+      dem_drift_rotation(model_.particles, dt_, first_block() * sum_block, last_block(model_.particles.size()) * sum_block);
     deform_cell();
   }
   pre_kicked_ = false;
@@ -1459,14 +1461,18 @@ void Simulation::step(bool want_energy, bool next_follows) {
   }
   const auto t_forces = std::chrono::steady_clock::now();
   // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
-  // on every rank (the energy intervals only); the others evaluate the owned forces. The DEM's
-  // pass is always whole on every rank after a sync (replicated: the history of its shear springs
-  // and parallel bonds then stays the serial one on every rank, with no per-pair exchange).
-  const bool whole_pass = want_energy || model_.dem.params.on;
+  // on every rank (the energy intervals only); the others evaluate the owned forces. In the DEM
+  // each rank then advances the shear springs of the pairs and wall contacts of its own
+  // particles: those of the pairs it shares with a rank are the same on both, the others' are
+  // stale here until a sync fetches them from their first particle's owner (dem_partial_).
+  const bool whole_pass = want_energy;
   if (dist_ && whole_pass) sync_full_state();
   const std::uint64_t bonds_before = model_.bonds.stamp;
   const std::size_t slots_before = model_.bonds.size();
-  if (dist_ && !whole_pass) full_current_ = false;  // only the owned forces are evaluated
+  if (dist_ && !whole_pass) {
+    full_current_ = false;  // only the owned forces are evaluated
+    dem_partial_ = model_.dem.params.on;
+  }
   const ForcePass f = dist_ && !whole_pass
                           ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
                           : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
@@ -1518,6 +1524,10 @@ void Simulation::sync_full_state() {
   if (!full_current_) {
     dist_->sync_full_state(model_);
     full_current_ = true;
+    if (dem_partial_) {  // the shear springs of every pair and wall contact, from its particle's owner
+      dist_->sync_dem_history(neighbours_.pairs(), neighbours_.walls());
+      dem_partial_ = false;
+    }
     if (friction_partial_) {  // the shared kick's contacts and particles' heat and carry, everywhere
       const double t0 = wall_seconds();
       dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size());
@@ -1534,7 +1544,9 @@ double Simulation::correction_term() const {
   const ParticleStore& p = model_.particles;
   const std::size_t n = p.size(), blocks = block_count(n);
   const bool spread = dist_ && !full_current_;  // only the owned forces are current here
-  partials_.assign(blocks, 0.0);
+  const bool dem = model_.dem.params.on;  // the spin follows the torques: a second partial a block
+  const std::size_t per = dem ? 2 : 1;
+  partials_.assign(per * blocks, 0.0);
   over_blocks(spread ? first_block() : 0, spread ? last_block(n) : blocks, n,
               [&](std::size_t k0, std::size_t k1, std::size_t b) {
                 double sb = 0;
@@ -1542,12 +1554,14 @@ double Simulation::correction_term() const {
                   if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
                   sb += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
                 }
-                partials_[b] = sb;
+                partials_[per * b] = sb;
+                if (dem) partials_[per * b + 1] = rotational_force_term(p, k0, k1);
               });
-  if (spread) dist_->gather_blocks(partials_, 1);
+  if (spread) dist_->gather_blocks(partials_, per);
   double s = 0;
-  for (std::size_t b = 0; b < blocks; ++b) s += partials_[b];
-  if (model_.dem.params.on) s += rotational_force_term(p);  // the spin follows the torques
+  for (std::size_t b = 0; b < blocks; ++b) s += partials_[per * b];
+  if (dem)
+    for (std::size_t b = 0; b < blocks; ++b) s += partials_[per * b + 1];
   // Loaded plates and walls follow their normal force as one body each.
   for (const Plate& g : model_.plates)
     if (g.load.on) s += normal_force(g) * normal_force(g) / g.load.mass;

@@ -213,6 +213,7 @@ class Simulation {
   bool full_current_ = true;                 // every particle's state is current on this rank
   // The last frictional kick was shared by the ranks (FrictionShare): each holds its own
   // contacts' results and the bodies it needs; sync_full_state gathers the rest.
+  bool dem_partial_ = false;  // under MPI: the DEM's shear springs current only on the ranks evaluating them
   bool friction_partial_ = false;
   bool memory_pending_ = false;       // the last shared kick's memory is not in the pair list yet
   bool exchange_after_build_ = false;  // the build's sync gave the positions alone (FrictionShare)

@@ -12,7 +12,9 @@
 // handshake. Breaks are reported by the owner of the bond's first end with their fracture energy,
 // gathered and retired in bond order on every rank; plate members' and wall candidates' forces
 // are summed over the ranks (one MPI_Allreduce in which each value has one non-zero term: exact),
-// so every rank moves plates and walls identically, summing in the serial order.
+// so every rank moves plates and walls identically, summing in the serial order. The DEM's pass
+// is split alike (dem_force_pass): the ranks sharing a contact advance its shear spring alike,
+// and a full sync fetches the others' (sync_dem_history).
 #include <mpi.h>
 
 #include <cstdint>

@@ -205,11 +205,14 @@ if(LSM_BUILD_TESTS)
     set(LSM_MPI_PACKING4 ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np4_np2)
     add_test(NAME mpi_friction_packing_resume_np4_np2 COMMAND /bin/sh -c
              "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --set time.steps=40 --resume-ranks 2")
-    # The DEM on N ranks (its force pass replicated on the synced state): the same block as discs
-    # with parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, and its
-    # checkpoint of 4 ranks resumed on 2.
+    # The DEM on N ranks (each rank's pass over its own particles' bonds and contacts, the shared
+    # shear springs advanced alike, the rest fetched at the syncs): the same block as discs with
+    # parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, energy sampled every
+    # 7 steps (some samples fall on a rebuild's step: the whole pass then must see every angle),
+    # and its checkpoint of 4 ranks resumed on 2.
     set(LSM_MPI_DEM ${CMAKE_SOURCE_DIR}/tests/mpi/dem_shear.toml)
-    add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2)
+    add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2
+             --set output.energy_interval=7)
     add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
     # Particles renumbered at every rebuild (neighbour.sort = "always", model/reorder.hpp): each

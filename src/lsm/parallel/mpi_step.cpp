@@ -395,7 +395,10 @@ void DistributedStep::drivers(Model& m, NeighbourList& nl, double time, DemPass*
   std::size_t members = 0, candidates = 0;
   for (const Plate& g : m.plates) members += g.members.size();
   for (std::size_t w = 0; w < m.walls.size(); ++w) candidates += lists[w].particle.size();
-  if (members + candidates == 0) return;
+  if (members + candidates == 0) {  // (no candidate: no wall pushes, as the serial pass has it)
+    for (std::size_t w = 0; w < m.walls.size(); ++w) lists[w].force = {0.0, 0.0};
+    return;
+  }
   driver_sum_.assign(2 * (members + candidates), 0.0);
   std::size_t o = 2 * members;
   if (dem && !m.walls.empty()) {  // the DEM's wall contacts of the owned candidates, their forces in the slots
@@ -646,7 +649,8 @@ std::string DistributedStep::report() const {
       "{:.3f} ms halo, {:.3f} ms bonds, {:.3f} ms breaks (with the wait for the others), {:.3f} ms pairs, "
       "{:.3f} ms plates and walls ({} passes, {} chained; {} selections of its bonds, {:.1f} ms each; {} full-state "
       "syncs, {:.2f} ms each; {} renumberings of the particles, each a migration between the ranks)",
-      size_, per, 8.0 * halo_doubles * static_cast<double>(ghosts_) / 1e3, 8 * halo_doubles,
+      size_, per, 8.0 * (dem_ ? dem_halo_doubles : halo_doubles) * static_cast<double>(ghosts_) / 1e3,
+      8 * (dem_ ? dem_halo_doubles : halo_doubles),
       64.0 * (blocks - static_cast<double>(last_block() - first_block())) / 1e3, 1e3 * seconds_halo_ / n,
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,

@@ -1433,9 +1433,10 @@ void Simulation::step(bool want_energy, bool next_follows) {
   const double before = times_.friction + times_.neighbour;
   if (!pre_kicked_) {
     kick(h, true);
-    drift();
+    // (before the drift, whose rebuild may sync the state: under ranks the owned angles alone turn)
     if (model_.dem.params.on)
       dem_drift_rotation(model_.particles, dt_, first_block() * sum_block, last_block(model_.particles.size()) * sum_block);
+    drift();
     deform_cell();
   }
   pre_kicked_ = false;

@@ -215,6 +215,10 @@ if(LSM_BUILD_TESTS)
              --set output.energy_interval=7)
     add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
+    # A wall leaving the discs faster than the skin a step: after the rebuild it has no candidate,
+    # and its force must be zero on every rank, as in the serial run.
+    add_test(NAME mpi_dem_wall_retreat_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2
+             ${CMAKE_SOURCE_DIR}/tests/mpi/dem_wall_retreat.toml ${CMAKE_BINARY_DIR}/mpi_dem_wall_retreat_np2 --unbroken)
     # Particles renumbered at every rebuild (neighbour.sort = "always", model/reorder.hpp): each
     # renumbering splits the blocks among the ranks again, so particles migrate between them; the
     # friction scenario on 4 ranks in rows of cells, along the Hilbert curve resumed from 4 ranks on
@@ -257,7 +261,7 @@ if(LSM_BUILD_TESTS)
                          mpi_elastic_np4 mpi_waves_np2 mpi_elastic_resume_np2_np4 mpi_waves_resume_np2_np4 mpi_stages_np4
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
                          mpi_friction_packing_resume_np2_np1 mpi_friction_packing_resume_np4_np2
-                         mpi_dem_np2 mpi_dem_resume_np4_np2
+                         mpi_dem_np2 mpi_dem_resume_np4_np2 mpi_dem_wall_retreat_np2
                          mpi_sorted_friction_np4 mpi_sorted_friction_resume_np4_np2 mpi_sorted_dem_np2
                          mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
       PROPERTIES TIMEOUT 300 LABELS mpi

@@ -231,6 +231,11 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
     add_test(NAME mpi_sorted_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_sorted_dem_np2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
+    # The grid order (neighbour.sort_order = "grid"): 4 ranks owning the 2 x 2 grid's sub-domains,
+    # renumbered at every rebuild, the serial run sorted by the same grid.
+    add_test(NAME mpi_grid_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_grid_friction_np4 --frictional ${LSM_MPI_SORTED}
+             --set "neighbour.sort_order=\"grid\"" --set "neighbour.grid=[2,2]")
     # dem-compare on 2 ranks (its six runs and the calibration's probes distributed; the table and
     # every run folder the serial ones), shortened: a 16 x 20 block, 3,500 fracture steps.
     add_test(NAME mpi_dem_compare_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/dem-compare.toml
@@ -263,6 +268,7 @@ if(LSM_BUILD_TESTS)
                          mpi_friction_packing_resume_np2_np1 mpi_friction_packing_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2 mpi_dem_wall_retreat_np2
                          mpi_sorted_friction_np4 mpi_sorted_friction_resume_np4_np2 mpi_sorted_dem_np2
+                         mpi_grid_friction_np4
                          mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")

@@ -9,6 +9,7 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "lsm/core/error.hpp"
@@ -205,6 +206,50 @@ TEST(Reorder, RowsOrderRunsAlongTheShorterSide) {
     ASSERT_LE(before, here) << "particle " << k;
   }
   EXPECT_LT(order_spread(p, m.box, m.typical_spacing), 1.3);
+}
+
+// neighbour.sort_order = "grid": the tiles of a 3 x 2 grid one after the other (tile iy px + ix, each
+// a third of the cells across and half of them up), rows along x within each, so that 6 ranks
+// owning equal ranges own the grid's sub-domains; [0, 0] chooses the grid for the rank count.
+TEST(Reorder, GridOrderListsTheTilesOneAfterTheOther) {
+  Model m = build_model(test::periodic_lattice(96, 112));  // 96 x 97.0: 96 x 97 cells
+  const ParticleStore& p = m.particles;
+  renumber(m, shuffled(p.size(), 5));
+  renumber(m, spatial_order(p, m.box, m.typical_spacing, SortOrder::grid, {3, 2}));
+  const double w = m.box.length[0] / std::floor(m.box.length[0] / m.typical_spacing);
+  const double h = m.box.length[1] / std::floor(m.box.length[1] / m.typical_spacing);
+  const int cx = static_cast<int>(std::floor(m.box.length[0] / m.typical_spacing));
+  const int cy = static_cast<int>(std::floor(m.box.length[1] / m.typical_spacing));
+  auto cell = [&](std::size_t k, int a) {
+    const double q = (m.box.wrap(a, a == 0 ? p.x[k] : p.y[k]) - m.box.lo[a]) / (a == 0 ? w : h);
+    return std::clamp(static_cast<int>(std::floor(q)), 0, (a == 0 ? cx : cy) - 1);
+  };
+  std::vector<std::size_t> per_tile(6, 0);
+  std::tuple<int, int, int> last{-1, -1, -1};
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const int x = cell(k, 0), y = cell(k, 1);
+    const int tile = (y * 2 / cy) * 3 + x * 3 / cx;
+    const std::tuple<int, int, int> here{tile, y, x};
+    ASSERT_LE(last, here) << "particle " << k;
+    last = here;
+    ++per_tile[static_cast<std::size_t>(tile)];
+  }
+  // Equal shares of the cells: the tiles' counts differ by a row or a column of particles.
+  for (const std::size_t c : per_tile) EXPECT_NEAR(static_cast<double>(c), p.size() / 6.0, 120.0);
+  EXPECT_THROW(spatial_order(p, m.box, m.typical_spacing, SortOrder::grid, {0, 2}), std::invalid_argument);
+  // [0, 0]: the grid of least perimeter for the rank count (make_simulation's ranks).
+  Config c = friction_shear("auto");
+  c.sort_order = "grid";
+  Simulation four = make_simulation(c, nullptr, 4);  // 128 x ~60 block, periodic in x: 4 x 1
+  EXPECT_EQ(four.particle_sorts(), 1);  // asked for, the model starts along the grid
+  const Model& f = four.model();
+  const std::vector<Index> order = spatial_order(f.particles, f.box, f.typical_spacing, SortOrder::grid, {4, 1});
+  for (std::size_t k = 0; k < order.size(); ++k) ASSERT_EQ(order[k], static_cast<Index>(k));
+  c.sort_grid = {2, 2};
+  const Simulation given = make_simulation(c, nullptr, 4);
+  const Model& g = given.model();
+  const std::vector<Index> square = spatial_order(g.particles, g.box, g.typical_spacing, SortOrder::grid, {2, 2});
+  for (std::size_t k = 0; k < square.size(); ++k) ASSERT_EQ(square[k], static_cast<Index>(k));
 }
 
 // A scattered order (an imported file's, a mixed gouge's) is sorted at the first rebuild, here the

@@ -252,6 +252,11 @@ TEST(Scenario, OutOfRangeValues) {
   EXPECT_EQ(error_of("[lattice]\n[bond]\neps_c = 0\n"), "bond.eps_c: must be > 0, got 0");
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\nskin = 0\n"), "neighbour.skin: must be > 0, got 0");
   EXPECT_EQ(error_of("[lattice]\n[time]\ndt = nan\n"), "time.dt: must be a finite number, got nan");
+  EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [2.5, 1]\n"),
+            "neighbour.grid: [2.5, 1] must be two whole numbers >= 1 (or [0, 0], one tile a rank)");
+  EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [0, 3]\n"),
+            "neighbour.grid: [0, 3] must be two whole numbers >= 1 (or [0, 0], one tile a rank)");
+  EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [512, 512]\n"), "neighbour.grid: [512, 512] has more than 65536 tiles");
 }
 
 TEST(Scenario, BadEnumAndArrayLength) {

@@ -77,9 +77,12 @@ double order_spread(const ParticleStore& p, const Box& box, double spacing) {
   return sum / whole;
 }
 
-std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how) {
+std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how,
+                                 std::array<int, 2> grid) {
   const std::size_t n = p.size();
   if (!(spacing > 0)) throw std::invalid_argument("spatial_order: the cell width must be positive");
+  if (how == SortOrder::grid && (grid[0] < 1 || grid[1] < 1 || grid[0] * grid[1] > 65536))
+    throw std::invalid_argument("spatial_order: the grid must have 1 to 65536 tiles");
   std::array<double, 2> lo{}, width{};
   std::array<std::uint32_t, 2> cells{};
   for (int a = 0; a < 2; ++a) {
@@ -104,10 +107,18 @@ std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double 
       const double f = std::floor((q - lo[a]) / width[a]);
       c[a] = static_cast<std::uint32_t>(std::clamp(f, 0.0, static_cast<double>(cells[a] - 1)));
     }
-    key[k] = {how == SortOrder::hilbert ? hilbert_index(c[0], c[1], bits)
-              : long_axis == 1     ? static_cast<std::uint64_t>(c[1]) << 32 | c[0]   // rows along x
-                                   : static_cast<std::uint64_t>(c[0]) << 32 | c[1],  // columns along y
-              static_cast<Index>(k)};
+    std::uint64_t order_key;
+    if (how == SortOrder::hilbert) {
+      order_key = hilbert_index(c[0], c[1], bits);
+    } else if (how == SortOrder::grid) {  // the tile (equal shares of the cells), then rows along x in it
+      const std::uint64_t tx = static_cast<std::uint64_t>(c[0]) * static_cast<std::uint64_t>(grid[0]) / cells[0];
+      const std::uint64_t ty = static_cast<std::uint64_t>(c[1]) * static_cast<std::uint64_t>(grid[1]) / cells[1];
+      order_key = (ty * static_cast<std::uint64_t>(grid[0]) + tx) << 48 | static_cast<std::uint64_t>(c[1]) << 24 | c[0];
+    } else {
+      order_key = long_axis == 1 ? static_cast<std::uint64_t>(c[1]) << 32 | c[0]   // rows along x
+                                 : static_cast<std::uint64_t>(c[0]) << 32 | c[1];  // columns along y
+    }
+    key[k] = {order_key, static_cast<Index>(k)};
   }
   std::sort(key.begin(), key.end());  // (the index breaks ties: the present order within a cell)
   std::vector<Index> order(n);

@@ -6,6 +6,7 @@
 // curve: SortOrder), so each block, and each rank's range of blocks, is a compact strip (or patch)
 // again, and a particle that moved into another rank's range now belongs to that rank. Global ids
 // never change.
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -26,12 +27,17 @@ double order_spread(const ParticleStore& p, const Box& box, double spacing);
 //   19-20 along the curve);
 // hilbert: along a Hilbert curve, whose stretches are compact (its halves and quarters are the
 //   box's halves and quadrants): the ranks' regions a grid would give, with a shorter boundary
-//   than strips once there are many ranks, but neighbours across the curve's folds far apart in memory.
-enum class SortOrder { rows, hilbert };
+//   than strips once there are many ranks, but neighbours across the curve's folds far apart in memory;
+// grid: tile after tile of a px x py grid over the box (tile iy * px + ix, each of equal cells),
+//   rows along x within a tile: the ranks' regions are the grid's sub-domains when there are
+//   px py of them (neighbour.grid), as a domain-decomposition code cuts the box.
+enum class SortOrder { rows, hilbert, grid };
 
 // The particles' order: order[new] = old (ties in a cell keep their present order). A pure
 // function of the positions, so the same on every rank and for any thread count.
-std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how);
+// grid: the tiles (px, py >= 1) of SortOrder::grid.
+std::vector<Index> spatial_order(const ParticleStore& p, const Box& box, double spacing, SortOrder how,
+                                 std::array<int, 2> grid = {1, 1});
 inline std::vector<Index> hilbert_order(const ParticleStore& p, const Box& box, double spacing) {
   return spatial_order(p, box, spacing, SortOrder::hilbert);
 }

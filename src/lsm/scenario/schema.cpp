@@ -339,10 +339,15 @@ const std::vector<KeyDef>& scenario_schema() {
       choice("neighbour.sort", {"auto", "never", "always"}, "\"auto\"",
              "renumber the particles in space at a neighbour rebuild: once their order has scattered "
              "(auto), never, or at every rebuild; keeps memory access and each MPI rank's region compact"),
-      choice("neighbour.sort_order", {"rows", "hilbert"}, "\"rows\"",
+      choice("neighbour.sort_order", {"rows", "hilbert", "grid"}, "\"rows\"",
              "the order a renumbering gives: rows of cells along the box's shorter side (fastest on one core; "
-             "ranks own strips) or a Hilbert curve (ranks own compact patches: shorter boundaries on many ranks; "
-             "with sort = auto the model also starts along it)"),
+             "ranks own strips), a Hilbert curve (ranks own compact patches: shorter boundaries on many ranks) "
+             "or the tiles of neighbour.grid one after the other (ranks own its sub-domains); with sort = auto "
+             "the model also starts along the curve or the grid"),
+      numbers("neighbour.grid", 2, none, "[0, 0]",
+              "sub-domains [px, py] of sort_order = \"grid\" (whole numbers >= 1, px py <= 65536); [0, 0]: "
+              "the grid of least sub-domain perimeter for the rank count (a serial run: one tile), so give it to "
+              "compare a run on px py ranks with the serial run bit for bit"),
 
       choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge", "dem-compare"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),

@@ -74,7 +74,7 @@ Simulation::Simulation(Model model, const StepParams& params)
     }
   }
   // Asked for the curve, a model starts along it (the builders give rows, which the rule keeps).
-  sort_at_start_ = params_.sort == SortMode::automatic && params_.sort_order == SortOrder::hilbert;
+  sort_at_start_ = params_.sort == SortMode::automatic && params_.sort_order != SortOrder::rows;
   refresh_neighbours(0.0);
   sort_at_start_ = false;
   const ForcePass f = compute_forces(model_, neighbours_, 0.0, true, false);
@@ -1283,7 +1283,7 @@ void Simulation::sort_particles() {
   if (params_.sort == SortMode::automatic && !sort_at_start_ &&
       (block_count(n) < 4 || order_spread(p, model_.box, spacing) <= sort_threshold(block_count(n))))
     return;
-  const std::vector<Index> order = spatial_order(p, model_.box, spacing, params_.sort_order);
+  const std::vector<Index> order = spatial_order(p, model_.box, spacing, params_.sort_order, params_.sort_grid);
   bool same = true;
   for (std::size_t k = 0; k < n && same; ++k) same = order[k] == static_cast<Index>(k);
   if (!same) apply_order(order);

@@ -42,6 +42,7 @@ struct StepParams {
   double refine_fraction = 0.0;  // halve dt while more than this fraction of contacts change state
   SortMode sort = SortMode::automatic;
   SortOrder sort_order = SortOrder::rows;  // the order a renumbering gives (model/reorder.hpp)
+  std::array<int, 2> sort_grid{1, 1};      // SortOrder::grid's tiles
   FrictionParams friction;
 };
 

@@ -256,7 +256,7 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_SOURCE_DIR}/tests/mpi/plain_lattice.toml)
     set_tests_properties(mpi_dem_compare_np2 mpi_calibrate_np2 mpi_plot_np2 mpi_killed_rank_np2 mpi_stopped_rank_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
-      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_mpi_yield_when_idle=1")
+      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_mpi_yield_when_idle=1;LSM_MPI_SPLIT=always")
     # Tens of thousands of small steps, each with a few collectives: beside another mpirun test's
     # busy-waiting ranks on the same cores every collective waits for a time slice (300 s instead
     # of 40), so these take both of ctest's slots (ctest -j2 runs nothing beside them).
@@ -271,6 +271,13 @@ if(LSM_BUILD_TESTS)
                          mpi_grid_friction_np4
                          mpi_chained_np2 mpi_chained_np4 mpi_chained_resume_np2_np4 mpi_gouge_np2
       PROPERTIES TIMEOUT 300 LABELS mpi
+      # (split even where the model has fewer sum blocks than ranks: these test the split step)
+      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;LSM_MPI_SPLIT=always")
+    # Left to choose, a model of one sum block on 2 ranks is not split: each rank runs the whole
+    # step (the files the serial ones, the report says so).
+    add_test(NAME mpi_whole_step_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_SCENARIO}
+             ${CMAKE_BINARY_DIR}/mpi_whole_step_np2 --whole-step)
+    set_tests_properties(mpi_whole_step_np2 PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()
   if(LSM_BUILD_PYTHON)

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <algorithm>
 #include <stdexcept>
+#include <string>
 #include <limits>
 #include <optional>
 #include <fmt/format.h>
@@ -60,14 +61,28 @@ struct MpiSession {
       return out;
     };
     role.distribute = [this](lsm::Simulation& sim) {
-      distributed = true;
+      distributed = true;  // (from here an error may hit one rank alone: stop_all)
+      // A model of fewer sum blocks than ranks cannot give every rank a share (a rank owns whole
+      // blocks): the step would wait on every collective for no work split, so each rank runs
+      // the whole step instead, as one process does (the same bits, no messages but the stop
+      // signal's). LSM_MPI_SPLIT=always splits it anyway (ranks that own nothing: the tests).
+      const std::size_t blocks = lsm::block_count(sim.model().particles.size());
+      const char* force = std::getenv("LSM_MPI_SPLIT");
+      if (blocks < static_cast<std::size_t>(role.ranks) && !(force && std::string(force) == "always")) {
+        if (!split && !whole_blocks) whole_blocks = blocks;
+        return;
+      }
       auto s = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());
-      if (!split) split = s;  // the report is the first run's (an experiment's side runs come later)
+      if (!split && !whole_blocks) split = s;  // the report is the first run's (an experiment's side runs come later)
       sim.set_distribution(s);
     };
   }
   // The split's figures on rank 0's stderr, after a run (every rank calls it).
   void report() const {
+    if (whole_blocks && role.rank == 0)
+      fmt::print(stderr, "lsm: mpi: {} ranks, but the model's {} sum block(s) of {} particles are fewer than the ranks: "
+                 "every rank ran the whole step, as one process does (LSM_MPI_SPLIT=always splits it anyway)\n",
+                 role.ranks, *whole_blocks, lsm::sum_block);
     if (!split) return;
     const std::string line = split->report();
     if (role.rank == 0) fmt::print(stderr, "{}\n", line);
@@ -82,6 +97,7 @@ struct MpiSession {
   }
   bool distributed = false;
   std::shared_ptr<lsm::parallel::DistributedStep> split;
+  std::optional<std::size_t> whole_blocks;  // the first run was not split: its model's sum blocks
   // Ends MPI early (before rank 0 hands its process to the plotting package: a rank that ends
   // without MPI_Finalize makes mpirun fail the job).
   void end() {

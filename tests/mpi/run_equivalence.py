@@ -5,11 +5,14 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--frictional] [--chained] [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
+                         [--frictional] [--chained] [--whole-step]
+                         [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
 that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
 contacts held and slipping, friction solves); --chained requires the ranks to have chained steps
-(Simulation::step's next_follows: the split's report counts its chained passes). --dem-compare:
+(Simulation::step's next_follows: the split's report counts its chained passes); --whole-step
+requires the run to have been left unsplit (fewer sum blocks than ranks, LSM_MPI_SPLIT unset: each
+rank ran the whole step, and the report says so). --dem-compare:
 the experiment's six run folders and its table (summary.json) must be the serial ones; its runs
 write no checkpoint.
 With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
@@ -121,6 +124,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
     ap.add_argument("--frictional", action="store_true", help="friction must make heat")
+    ap.add_argument("--whole-step", action="store_true",
+                    help="the model has fewer sum blocks than ranks and is left unsplit: each rank runs the whole step")
     ap.add_argument("--local-builds", action="store_true",
                     help="some shared contact builds must keep the contacts from the positions each rank holds")
     ap.add_argument("--chained", action="store_true",
@@ -172,8 +177,15 @@ def main():
         for f in out.rglob("summary.json"):  # side runs (the gouge's bare fault) on the ranks too
             ranks = json.loads(f.read_text())["provenance"]["ranks"]
             assert ranks == a.np, f"{f.relative_to(out)} ran on {ranks} rank(s)"
-        chained = re.search(r"(\d+) passes, (\d+) chained", r.stderr)
-        assert chained, r.stderr
+        if a.whole_step:  # not split: the report says every rank ran the whole step
+            whole = re.search(r"lsm: mpi: (\d+) ranks, but the model's (\d+) sum block\(s\).*every rank ran the whole step",
+                              r.stderr)
+            assert whole and int(whole.group(1)) == a.np and int(whole.group(2)) < a.np, r.stderr
+            assert "passes," not in r.stderr, "the step was split: " + r.stderr
+            chained = whole
+        else:
+            chained = re.search(r"(\d+) passes, (\d+) chained", r.stderr)
+            assert chained, r.stderr
         assert not a.chained or int(chained.group(2)) > 0, f"no step was chained: {chained.group(0)}"
         assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
         check_friction(a, s)

@@ -210,7 +210,7 @@ TEST(Reorder, RowsOrderRunsAlongTheShorterSide) {
 
 // neighbour.sort_order = "grid": the tiles of a 3 x 2 grid one after the other (tile iy px + ix, each
 // a third of the cells across and half of them up), rows along x within each, so that 6 ranks
-// owning equal ranges own the grid's sub-domains; [0, 0] chooses the grid for the rank count.
+// owning equal ranges own the grid's sub-domains.
 TEST(Reorder, GridOrderListsTheTilesOneAfterTheOther) {
   Model m = build_model(test::periodic_lattice(96, 112));  // 96 x 97.0: 96 x 97 cells
   const ParticleStore& p = m.particles;
@@ -237,16 +237,13 @@ TEST(Reorder, GridOrderListsTheTilesOneAfterTheOther) {
   // Equal shares of the cells: the tiles' counts differ by a row or a column of particles.
   for (const std::size_t c : per_tile) EXPECT_NEAR(static_cast<double>(c), p.size() / 6.0, 120.0);
   EXPECT_THROW(spatial_order(p, m.box, m.typical_spacing, SortOrder::grid, {0, 2}), std::invalid_argument);
-  // [0, 0]: the grid of least perimeter for the rank count (make_simulation's ranks).
+  // Asked for, the model starts in the grid's order (the grid given: an order chosen for the rank
+  // count would not be the serial run's).
   Config c = friction_shear("auto");
   c.sort_order = "grid";
-  Simulation four = make_simulation(c, nullptr, 4);  // 128 x ~60 block, periodic in x: 4 x 1
-  EXPECT_EQ(four.particle_sorts(), 1);  // asked for, the model starts along the grid
-  const Model& f = four.model();
-  const std::vector<Index> order = spatial_order(f.particles, f.box, f.typical_spacing, SortOrder::grid, {4, 1});
-  for (std::size_t k = 0; k < order.size(); ++k) ASSERT_EQ(order[k], static_cast<Index>(k));
   c.sort_grid = {2, 2};
-  const Simulation given = make_simulation(c, nullptr, 4);
+  const Simulation given = make_simulation(c);
+  EXPECT_EQ(given.particle_sorts(), 1);
   const Model& g = given.model();
   const std::vector<Index> square = spatial_order(g.particles, g.box, g.typical_spacing, SortOrder::grid, {2, 2});
   for (std::size_t k = 0; k < square.size(); ++k) ASSERT_EQ(square[k], static_cast<Index>(k));

@@ -257,6 +257,8 @@ TEST(Scenario, OutOfRangeValues) {
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [0, 3]\n"),
             "neighbour.grid: [0, 3] must be two whole numbers >= 1 (or [0, 0], one tile a rank)");
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [512, 512]\n"), "neighbour.grid: [512, 512] has more than 65536 tiles");
+  EXPECT_EQ(error_of("[lattice]\n[neighbour]\nsort_order = \"grid\"\n"),
+            "neighbour.grid: sort_order = \"grid\" needs the grid [px, py] (one tile a rank: px py ranks)");
 }
 
 TEST(Scenario, BadEnumAndArrayLength) {

@@ -68,12 +68,14 @@ struct MpiSession {
       // signal's). LSM_MPI_SPLIT=always splits it anyway (ranks that own nothing: the tests).
       const std::size_t blocks = lsm::block_count(sim.model().particles.size());
       const char* force = std::getenv("LSM_MPI_SPLIT");
-      if (blocks < static_cast<std::size_t>(role.ranks) && !(force && std::string(force) == "always")) {
-        if (!split && !whole_blocks) whole_blocks = blocks;
+      // (agreed by every rank: mpirun need not hand the environment to every node)
+      const bool always = role.max_over_ranks(force && std::string(force) == "always" ? 1 : 0) > 0;
+      if (blocks < static_cast<std::size_t>(role.ranks) && !always) {
+        if (!whole_blocks) whole_blocks = blocks;
         return;
       }
       auto s = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());
-      if (!split && !whole_blocks) split = s;  // the report is the first run's (an experiment's side runs come later)
+      if (!split) split = s;  // the report is the first split run's (an experiment's side runs come later)
       sim.set_distribution(s);
     };
   }
@@ -97,7 +99,7 @@ struct MpiSession {
   }
   bool distributed = false;
   std::shared_ptr<lsm::parallel::DistributedStep> split;
-  std::optional<std::size_t> whole_blocks;  // the first run was not split: its model's sum blocks
+  std::optional<std::size_t> whole_blocks;  // the sum blocks of the first run left unsplit
   // Ends MPI early (before rank 0 hands its process to the plotting package: a rank that ends
   // without MPI_Finalize makes mpirun fail the job).
   void end() {

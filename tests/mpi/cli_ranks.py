@@ -4,6 +4,7 @@ usage: cli_ranks.py LSM MPIEXEC WORKDIR calibrate NP SCENARIO [LSM ARGS ...]
        cli_ranks.py LSM MPIEXEC WORKDIR plot NP SCENARIO
        cli_ranks.py LSM MPIEXEC WORKDIR killed NP SCENARIO
        cli_ranks.py LSM MPIEXEC WORKDIR stopped NP SCENARIO
+       cli_ranks.py LSM MPIEXEC WORKDIR split-one-rank NP SCENARIO
 calibrate: `mpirun -np NP lsm calibrate` prints exactly what the serial command prints (every
   probe's moduli, the parameters found), its probes run distributed, and no scratch folder is left.
 plot: `mpirun -np NP lsm plot` of a run folder exits 0 and draws the figures the serial one draws
@@ -13,6 +14,8 @@ killed: a rank of `mpirun -np NP lsm run` killed by SIGKILL mid-run leaves no sc
   killed mid-run has its scratch folder removed by the next lsm that makes one.
 stopped: SIGTERM to rank 1 alone stops every rank at the same step with a checkpoint; resumed, the
   run ends with an uninterrupted serial run's energy.csv and contacts.csv.
+split-one-rank: LSM_MPI_SPLIT=always on rank 0 alone; the ranks agree to split a one-block model
+  (no rank waits for the others for ever) and write the serial energy.csv.
 Every command runs with TMPDIR set to WORKDIR/tmp, so that what is left there is this test's.
 """
 import os
@@ -145,6 +148,23 @@ def main():
         print(f"[ figures ] SIGTERM to rank 1 of {np}: both stopped at step {at} of {steps} with a "
               f"checkpoint (mpirun exit {p.returncode}); resumed on {np} ranks, energy.csv and "
               f"contacts.csv identical to the uninterrupted serial run's")
+    elif mode == "split-one-rank":
+        # LSM_MPI_SPLIT=always seen by rank 0 alone (mpirun need not hand the environment to every
+        # node): the ranks agree, all split the one-block model, none waits for the others for ever.
+        env.pop("LSM_MPI_SPLIT", None)
+        sets = ["--threads", "1"]
+        run([lsm, "run", scenario, "-o", work / "serial"] + sets, env)
+        wrapped = ["/bin/sh", "-c", 'if [ "$OMPI_COMM_WORLD_RANK" = 0 ]; then export LSM_MPI_SPLIT=always; fi; exec "$@"',
+                   "sh", lsm, "run", scenario, "-o", work / "run"] + sets
+        try:
+            r = run(mpirun + wrapped, env, timeout=120)
+        except subprocess.TimeoutExpired:
+            sys.exit("the ranks did not finish within 120 s: they disagreed on splitting the model")
+        assert "passes," in r.stderr and "every rank ran the whole step" not in r.stderr, r.stderr
+        a, b = (work / "serial" / "energy.csv").read_bytes(), (work / "run" / "energy.csv").read_bytes()
+        assert a == b, "energy.csv differs from the serial run's"
+        print(f"[ figures ] LSM_MPI_SPLIT=always on rank 0 of {np} alone: every rank split the model; "
+              "energy.csv identical to the serial run's")
     else:
         sys.exit(f"unknown mode {mode}")
 

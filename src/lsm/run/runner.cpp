@@ -18,7 +18,6 @@
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/output/files.hpp"
 #include "lsm/output/grains_csv.hpp"
-#include "lsm/parallel/decomposition.hpp"
 #include "lsm/output/scratch.hpp"
 #include "lsm/experiment/series.hpp"
 #include "lsm/output/vtk.hpp"
@@ -33,7 +32,7 @@ StepParams step_params(const Config& c) {
   p.skin = c.skin;
   p.sort = c.sort == "never" ? SortMode::never : c.sort == "always" ? SortMode::always : SortMode::automatic;
   p.sort_order = c.sort_order == "hilbert" ? SortOrder::hilbert : c.sort_order == "grid" ? SortOrder::grid : SortOrder::rows;
-  p.sort_grid = c.sort_grid;  // (0 0: make_simulation chooses it for the rank count)
+  p.sort_grid = c.sort_grid;
   p.adaptive = c.adaptive;
   p.alpha = c.dt_alpha;
   p.dt_min = c.dt_min;
@@ -44,16 +43,11 @@ StepParams step_params(const Config& c) {
   return p;
 }
 
-Simulation make_simulation(const Config& c, Experiment* experiment, int ranks) {
+Simulation make_simulation(const Config& c, Experiment* experiment) {
   Model model = build_model(c);
   if (experiment) experiment->prepare(model);
   StepParams params = step_params(c);
-  if (params.sort_order != SortOrder::grid) {
-    params.sort_grid = {1, 1};  // (unused: the same in every run's checkpoint)
-  } else if (params.sort_grid[0] == 0) {  // one tile a rank, of least perimeter
-    const parallel::GridShape g = parallel::choose_grid(ranks, model.box);
-    params.sort_grid = {g.px, g.py};
-  }
+  if (params.sort_order != SortOrder::grid) params.sort_grid = {1, 1};  // (unused: the same in every checkpoint)
   Simulation sim(std::move(model), params);
   const StabilityLimit lim = stability_limit(sim.model(), sim.neighbours().pairs());
   if (c.dt >= lim.dt_limit)
@@ -239,7 +233,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   // All input checks happen before any file is touched.
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   experiment->set_ranks(o.mpi);
-  Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get(), o.mpi.ranks);
+  Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")

@@ -18,8 +18,7 @@ StepParams step_params(const Config& c);
 
 // Builds the model (letting the experiment prepare it) and checks dt against the stability limit;
 // throws InputError on bad input.
-// ranks: the run's (neighbour.grid [0, 0] gives a tile to each).
-Simulation make_simulation(const Config& c, Experiment* experiment = nullptr, int ranks = 1);
+Simulation make_simulation(const Config& c, Experiment* experiment = nullptr);
 
 struct RunOptions {
   std::filesystem::path out_dir;

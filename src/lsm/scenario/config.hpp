@@ -254,7 +254,7 @@ struct Config {
   double skin = 0.3;                     // [neighbour] skin
   std::string sort = "auto";             // [neighbour] sort: auto, never, always (StepParams::sort)
   std::string sort_order = "rows";       // [neighbour] sort_order: rows, hilbert, grid
-  std::array<int, 2> sort_grid{0, 0};    // [neighbour] grid: the grid order's tiles; 0 0: one a rank
+  std::array<int, 2> sort_grid{1, 1};    // [neighbour] grid: the grid order's tiles
   std::int64_t energy_interval = 100;    // [output] energy_interval, steps between energy.csv rows
   std::int64_t series_interval = 100;    // [output] series_interval, steps between series.csv rows
   std::string experiment = "none";       // [experiment] type

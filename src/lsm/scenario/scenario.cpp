@@ -577,7 +577,9 @@ Config to_config(const toml::table& r) {
         fail("neighbour.grid: [{}, {}] must be two whole numbers >= 1 (or [0, 0], one tile a rank)", g[0], g[1]);
     if (!automatic && g[0] * g[1] > 65536)
       fail("neighbour.grid: [{}, {}] has more than 65536 tiles", g[0], g[1]);
-    c.sort_grid = {static_cast<int>(g[0]), static_cast<int>(g[1])};
+    if (automatic && c.sort_order == "grid")  // (an order chosen for the rank count would not be the serial run's)
+      fail("neighbour.grid: sort_order = \"grid\" needs the grid [px, py] (one tile a rank: px py ranks)");
+    c.sort_grid = automatic ? std::array<int, 2>{1, 1} : std::array<int, 2>{static_cast<int>(g[0]), static_cast<int>(g[1])};
   }
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
   c.series_interval = section_of(r, "output")["series_interval"].value<std::int64_t>().value_or(c.energy_interval);

@@ -345,9 +345,8 @@ const std::vector<KeyDef>& scenario_schema() {
              "or the tiles of neighbour.grid one after the other (ranks own its sub-domains); with sort = auto "
              "the model also starts along the curve or the grid"),
       numbers("neighbour.grid", 2, none, "[0, 0]",
-              "sub-domains [px, py] of sort_order = \"grid\" (whole numbers >= 1, px py <= 65536); [0, 0]: "
-              "the grid of least sub-domain perimeter for the rank count (a serial run: one tile), so give it to "
-              "compare a run on px py ranks with the serial run bit for bit"),
+              "sub-domains [px, py] of sort_order = \"grid\" (whole numbers >= 1, px py <= 65536), required "
+              "with it: px py ranks then own one each; a serial run sorts alike and writes the same files"),
 
       choice("experiment.type", {"none", "waves", "elastic", "fracture", "stick-slip", "gouge", "dem-compare"}, "\"none\"",
              "the experiment: its series.csv, extra files and summary figures"),

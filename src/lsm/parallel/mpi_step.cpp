@@ -1,6 +1,7 @@
 #include "lsm/parallel/mpi_step.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <bit>
 
@@ -447,6 +448,37 @@ void DistributedStep::drivers(Model& m, NeighbourList& nl, double time, DemPass*
   }
 }
 
+// Every rank's reported breaks (my_breaks_: bond index, fracture energy bits) to every rank, in
+// sorted_ by bond index; false when there are none. Without `breakable` (the same answer on every
+// rank: the bonds are replicated) no rank has any, and nothing is exchanged.
+// A split pass's parts by their end times: bonds, breaks, pairs, plates and walls.
+void DistributedStep::book_pass(const std::array<double, 5>& t) {
+  seconds_bonds_ += t[1] - t[0];
+  seconds_breaks_ += t[2] - t[1];
+  seconds_pairs_ += t[3] - t[2];
+  seconds_drivers_ += t[4] - t[3];
+  ++passes_;
+}
+
+bool DistributedStep::gather_breaks(bool breakable) {
+  sorted_.clear();
+  if (!breakable) return false;
+  const int mine_n = static_cast<int>(my_breaks_.size());
+  MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
+  int total = 0;
+  for (int r = 0; r < size_; ++r) {
+    displs_[r] = total;
+    total += counts_[r];
+  }
+  if (total == 0) return false;
+  all_breaks_.resize(total);
+  MPI_Allgatherv(my_breaks_.data(), mine_n, MPI_UINT64_T, all_breaks_.data(), counts_.data(), displs_.data(),
+                 MPI_UINT64_T, comm_);
+  for (int k = 0; k < total; k += 2) sorted_.emplace_back(all_breaks_[k], std::bit_cast<double>(all_breaks_[k + 1]));
+  std::sort(sorted_.begin(), sorted_.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  return true;
+}
+
 ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, double half_step,
                                       BlockFinisher* done) {
   ParticleStore& p = m.particles;
@@ -498,23 +530,8 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
       my_breaks_.push_back(std::bit_cast<std::uint64_t>(broken_bond_fracture(m, q, half_step)));
     }
   const double t2 = MPI_Wtime();
-  int mine_n = static_cast<int>(my_breaks_.size());
-  int total = 0;
-  if (breakable_) {  // else no rank has a break to report: one synchronisation a step fewer
-    MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
-    for (int r = 0; r < size_; ++r) {
-      displs_[r] = total;
-      total += counts_[r];
-    }
-  }
   ForcePass out;
-  if (total > 0) {
-    all_breaks_.resize(total);
-    MPI_Allgatherv(my_breaks_.data(), mine_n, MPI_UINT64_T, all_breaks_.data(), counts_.data(), displs_.data(),
-                   MPI_UINT64_T, comm_);
-    sorted_.clear();
-    for (int k = 0; k < total; k += 2) sorted_.emplace_back(all_breaks_[k], std::bit_cast<double>(all_breaks_[k + 1]));
-    std::sort(sorted_.begin(), sorted_.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  if (gather_breaks(breakable_)) {  // (else no rank has a break to report: one synchronisation a step fewer)
     gone_.clear();
     for (const auto& [q, fracture] : sorted_) {  // retire_broken_bonds, in bond order, everywhere
       out.fracture += fracture;
@@ -535,11 +552,7 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   const double t4 = MPI_Wtime();
   drivers(m, nl, time);
   const double t5 = MPI_Wtime();
-  seconds_bonds_ += t2 - t1;
-  seconds_breaks_ += t3 - t2;
-  seconds_pairs_ += t4 - t3;
-  seconds_drivers_ += t5 - t4;
-  ++passes_;
+  book_pass({t1, t2, t3, t4, t5});
   return out;
 }
 
@@ -571,27 +584,12 @@ ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double ti
       my_breaks_.push_back(std::bit_cast<std::uint64_t>(dem_break_fracture(m, q, half_step)));
     }
   const double t2 = MPI_Wtime();
-  int mine_n = static_cast<int>(my_breaks_.size());
-  int total = 0;
-  if (dem_breakable_) {  // (the same answer on every rank: the bonds are replicated)
-    MPI_Allgather(&mine_n, 1, MPI_INT, counts_.data(), 1, MPI_INT, comm_);
-    for (int r = 0; r < size_; ++r) {
-      displs_[r] = total;
-      total += counts_[r];
-    }
-  }
   ForcePass out;
-  if (total > 0) {
-    all_breaks_.resize(total);
-    MPI_Allgatherv(my_breaks_.data(), mine_n, MPI_UINT64_T, all_breaks_.data(), counts_.data(), displs_.data(),
-                   MPI_UINT64_T, comm_);
-    sorted_.clear();
-    for (int k = 0; k < total; k += 2) sorted_.emplace_back(all_breaks_[k], std::bit_cast<double>(all_breaks_[k + 1]));
+  if (gather_breaks(dem_breakable_)) {
     // Descending, as the serial pass retires them (each swap-remove keeps the lower indices).
-    std::sort(sorted_.begin(), sorted_.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-    for (const auto& [q, fracture] : sorted_) {
-      out.fracture += fracture;
-      dem_retire_bond(m, pl, q);
+    for (auto b = sorted_.rbegin(); b != sorted_.rend(); ++b) {
+      out.fracture += b->second;
+      dem_retire_bond(m, pl, b->first);
       ++out.broken;
     }
     select_bonds(m.bonds);
@@ -609,11 +607,7 @@ ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double ti
   gather_blocks(dp.heat_blocks, 1);
   out.heat = dem_heat_total(dp.heat_blocks);
   const double t5 = MPI_Wtime();
-  seconds_bonds_ += t2 - t1;
-  seconds_breaks_ += t3 - t2;
-  seconds_pairs_ += t4 - t3;
-  seconds_drivers_ += t5 - t4;
-  ++passes_;
+  book_pass({t1, t2, t3, t4, t5});
   return out;
 }
 

@@ -17,6 +17,7 @@
 // and a full sync fetches the others' (sync_dem_history).
 #include <mpi.h>
 
+#include <array>
 #include <cstdint>
 #include <initializer_list>
 #include <memory>
@@ -93,6 +94,8 @@ class DistributedStep final : public StepDistribution {
   // dem: the DEM's wall contacts (their shear springs advanced by dt_advance), else the walls' pushes.
   void drivers(Model& m, NeighbourList& nl, double time, DemPass* dem = nullptr, double dt_advance = 0);
   ForcePass dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step);
+  bool gather_breaks(bool breakable);
+  void book_pass(const std::array<double, 5>& t);
 
   MPI_Comm comm_;
   int rank_ = 0, size_ = 1;

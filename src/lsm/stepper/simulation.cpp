@@ -73,7 +73,8 @@ Simulation::Simulation(Model model, const StepParams& params)
       model_.particles.vy[i] = g.imposed[1] + g.load.speed * g.normal[1];
     }
   }
-  // Asked for the curve, a model starts along it (the builders give rows, which the rule keeps).
+  // Asked for the curve or the grid, a model starts in that order (the builders give rows, which
+  // the rule keeps).
   sort_at_start_ = params_.sort == SortMode::automatic && params_.sort_order != SortOrder::rows;
   refresh_neighbours(0.0);
   sort_at_start_ = false;

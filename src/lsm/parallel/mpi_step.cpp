@@ -402,26 +402,27 @@ void DistributedStep::drivers(Model& m, NeighbourList& nl, double time, DemPass*
   }
   driver_sum_.assign(2 * (members + candidates), 0.0);
   std::size_t o = 2 * members;
-  if (dem && !m.walls.empty()) {  // the DEM's wall contacts of the owned candidates, their forces in the slots
+  if (dem) {  // the DEM's wall contacts of the owned candidates, their forces in the slots
     DemShare share;
     share.lo = static_cast<Index>(k0_);
     share.hi = static_cast<Index>(k1_);
     share.candidate_forces = driver_sum_.data() + o;
     dem_wall_forces(m, lists, time, dt_advance, *dem, &share);
-  }
-  for (std::size_t w = 0; w < m.walls.size() && !dem; ++w) {
-    const Wall& wall = m.walls[w];
-    const WallCandidates& c = lists[w];
-    for (std::size_t s = 0; s < c.particle.size(); ++s, o += 2) {
-      const Index i = c.particle[s];
-      if (!mine(i)) continue;
-      const double d = wall.distance(p.x[i], p.y[i], time), r = p.radius[i];
-      if (d >= r) continue;
-      const double push = wall.k * (r - d);
-      p.fx[i] += push * wall.normal[0];
-      p.fy[i] += push * wall.normal[1];
-      driver_sum_[o] = push * wall.normal[0];
-      driver_sum_[o + 1] = push * wall.normal[1];
+  } else {  // the walls' pushes of the owned candidates
+    for (std::size_t w = 0; w < m.walls.size(); ++w) {
+      const Wall& wall = m.walls[w];
+      const WallCandidates& c = lists[w];
+      for (std::size_t s = 0; s < c.particle.size(); ++s, o += 2) {
+        const Index i = c.particle[s];
+        if (!mine(i)) continue;
+        const double d = wall.distance(p.x[i], p.y[i], time), r = p.radius[i];
+        if (d >= r) continue;
+        const double push = wall.k * (r - d);
+        p.fx[i] += push * wall.normal[0];
+        p.fy[i] += push * wall.normal[1];
+        driver_sum_[o] = push * wall.normal[0];
+        driver_sum_[o + 1] = push * wall.normal[1];
+      }
     }
   }
   o = 0;

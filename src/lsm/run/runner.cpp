@@ -46,9 +46,7 @@ StepParams step_params(const Config& c) {
 Simulation make_simulation(const Config& c, Experiment* experiment) {
   Model model = build_model(c);
   if (experiment) experiment->prepare(model);
-  StepParams params = step_params(c);
-  if (params.sort_order != SortOrder::grid) params.sort_grid = {1, 1};  // (unused: the same in every checkpoint)
-  Simulation sim(std::move(model), params);
+  Simulation sim(std::move(model), step_params(c));
   const StabilityLimit lim = stability_limit(sim.model(), sim.neighbours().pairs());
   if (c.dt >= lim.dt_limit)
     throw InputError(fmt::format("time.dt: {} is above the stability limit {:.4g} sqrt(m/k) "

@@ -253,9 +253,9 @@ TEST(Scenario, OutOfRangeValues) {
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\nskin = 0\n"), "neighbour.skin: must be > 0, got 0");
   EXPECT_EQ(error_of("[lattice]\n[time]\ndt = nan\n"), "time.dt: must be a finite number, got nan");
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [2.5, 1]\n"),
-            "neighbour.grid: [2.5, 1] must be two whole numbers >= 1 (or [0, 0], one tile a rank)");
+            "neighbour.grid: [2.5, 1] must be two whole numbers >= 1 (or [0, 0]: no grid)");
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [0, 3]\n"),
-            "neighbour.grid: [0, 3] must be two whole numbers >= 1 (or [0, 0], one tile a rank)");
+            "neighbour.grid: [0, 3] must be two whole numbers >= 1 (or [0, 0]: no grid)");
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\ngrid = [512, 512]\n"), "neighbour.grid: [512, 512] has more than 65536 tiles");
   EXPECT_EQ(error_of("[lattice]\n[neighbour]\nsort_order = \"grid\"\n"),
             "neighbour.grid: sort_order = \"grid\" needs the grid [px, py] (one tile a rank: px py ranks)");

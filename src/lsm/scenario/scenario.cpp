@@ -571,15 +571,15 @@ Config to_config(const toml::table& r) {
   c.sort_order = text_of(section_of(r, "neighbour"), "sort_order");
   {
     const auto g = numbers_of<2>(section_of(r, "neighbour"), "grid");
-    const bool automatic = g[0] == 0 && g[1] == 0;
+    const bool unset = g[0] == 0 && g[1] == 0;  // (the default: no grid)
     for (const double v : g)
-      if (!automatic && !(v >= 1 && v <= 65536 && v == std::floor(v)))
-        fail("neighbour.grid: [{}, {}] must be two whole numbers >= 1 (or [0, 0], one tile a rank)", g[0], g[1]);
-    if (!automatic && g[0] * g[1] > 65536)
+      if (!unset && !(v >= 1 && v <= 65536 && v == std::floor(v)))
+        fail("neighbour.grid: [{}, {}] must be two whole numbers >= 1 (or [0, 0]: no grid)", g[0], g[1]);
+    if (!unset && g[0] * g[1] > 65536)
       fail("neighbour.grid: [{}, {}] has more than 65536 tiles", g[0], g[1]);
-    if (automatic && c.sort_order == "grid")  // (an order chosen for the rank count would not be the serial run's)
+    if (unset && c.sort_order == "grid")  // (an order chosen for the rank count would not be the serial run's)
       fail("neighbour.grid: sort_order = \"grid\" needs the grid [px, py] (one tile a rank: px py ranks)");
-    c.sort_grid = automatic ? std::array<int, 2>{1, 1} : std::array<int, 2>{static_cast<int>(g[0]), static_cast<int>(g[1])};
+    c.sort_grid = unset ? std::array<int, 2>{1, 1} : std::array<int, 2>{static_cast<int>(g[0]), static_cast<int>(g[1])};
   }
   c.energy_interval = integer_of(section_of(r, "output"), "energy_interval");
   c.series_interval = section_of(r, "output")["series_interval"].value<std::int64_t>().value_or(c.energy_interval);

@@ -155,8 +155,10 @@ if(LSM_BUILD_TESTS)
     # the waves one (receivers read every step), shortened.
     set(LSM_MPI_STRIP ${CMAKE_SOURCE_DIR}/tests/mpi/strip_drivers.toml)
     set(LSM_MPI_PLAIN ${CMAKE_SOURCE_DIR}/tests/mpi/plain_lattice.toml)
+    # (its 20 energy samples and 4 series steps read the owned particles alone: 2 syncs, for the
+    # checkpoints, the last step's one of them)
     add_test(NAME mpi_chained_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_PLAIN}
-             ${CMAKE_BINARY_DIR}/mpi_chained_np2 --unbroken --chained)
+             ${CMAKE_BINARY_DIR}/mpi_chained_np2 --unbroken --chained --max-syncs 2)
     add_test(NAME mpi_chained_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_PLAIN}
              ${CMAKE_BINARY_DIR}/mpi_chained_np4 --unbroken --chained)
     add_test(NAME mpi_chained_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_PLAIN}

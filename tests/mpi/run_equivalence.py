@@ -5,14 +5,16 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--frictional] [--chained] [--whole-step]
+                         [--frictional] [--chained] [--whole-step] [--max-syncs N]
                          [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
 that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
 contacts held and slipping, friction solves); --chained requires the ranks to have chained steps
 (Simulation::step's next_follows: the split's report counts its chained passes); --whole-step
 requires the run to have been left unsplit (fewer sum blocks than ranks, LSM_MPI_SPLIT unset: each
-rank ran the whole step, and the report says so). --dem-compare:
+rank ran the whole step, and the report says so). --max-syncs N: the split's report must count at
+most N full-state syncs (energy samples, and series steps that read no particle, sum the ranks'
+partials instead of gathering the state). --dem-compare:
 the experiment's six run folders and its table (summary.json) must be the serial ones; its runs
 write no checkpoint.
 With --out, the refused run writes there (an unwritable folder: rank 0 alone fails, after the run
@@ -130,6 +132,8 @@ def main():
                     help="some shared contact builds must keep the contacts from the positions each rank holds")
     ap.add_argument("--chained", action="store_true",
                     help="the ranks must chain steps (Simulation::step's next_follows; the split's report line)")
+    ap.add_argument("--max-syncs", type=int, default=-1,
+                    help="at most this many full-state syncs (the split's report line)")
     ap.add_argument("--dem-compare", action="store_true",
                     help="the scenario is a dem-compare one: six run folders (lsm/ and dem/) and the table")
     a = ap.parse_args()
@@ -187,6 +191,10 @@ def main():
             chained = re.search(r"(\d+) passes, (\d+) chained", r.stderr)
             assert chained, r.stderr
         assert not a.chained or int(chained.group(2)) > 0, f"no step was chained: {chained.group(0)}"
+        if a.max_syncs >= 0:
+            syncs = re.search(r"(\d+) full-state syncs", r.stderr)
+            assert syncs and int(syncs.group(1)) <= a.max_syncs, (syncs and syncs.group(0)) or r.stderr
+            print(f"[ figures ] {syncs.group(0)} on rank 0 (at most {a.max_syncs})")
         assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
         check_friction(a, s)
         local_builds(a, r.stderr)

@@ -29,6 +29,8 @@ class Experiment {
   virtual bool reads_every_step() const { return false; }
   // Every output.series_interval steps and at the last step.
   virtual void sample(const Simulation& /*sim*/) {}
+  // Whether sample reads particles (under MPI the runner then syncs the state for it).
+  virtual bool samples_particles() const { return true; }
   virtual void stage_started(const Simulation& /*sim*/, int /*index*/, const std::string& /*name*/) {}
   // Just before summary.json is written: the experiment's figures.
   virtual void finish(const Simulation& /*sim*/, toml::table& /*summary*/) {}

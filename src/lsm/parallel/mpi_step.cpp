@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <bit>
+#include <stdexcept>
 
 #include <fmt/format.h>
 
@@ -481,7 +482,8 @@ bool DistributedStep::gather_breaks(bool breakable) {
 }
 
 ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, double half_step,
-                                      BlockFinisher* done) {
+                                      BlockFinisher* done, bool want_energy) {
+  if (want_energy && (done || m.dem.params.on)) throw std::logic_error("a split pass's energy with a finisher or of the DEM");
   ParticleStore& p = m.particles;
   PairList& pl = nl.pairs();
   const double t0 = MPI_Wtime();
@@ -513,14 +515,16 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   if (dem_) return dem_force_pass(m, nl, time, half_step);
   to_break_.clear();
   if (done) {  // nothing can break, and the finisher has reset the forces
-    bond_forces_finishing(m, bonds_, false, *done);
+    bond_forces_finishing(m, bonds_, *done);
     seconds_bonds_ += MPI_Wtime() - t1;
     ++passes_;
     ++chained_passes_;
     return {};
   }
   body_forces(m, k0_, k1_);
-  bond_forces(m, bonds_, to_break_, false, true);
+  if (want_energy) energy_blocks_.assign(4 * block_count(n_), 0.0);
+  const EnergyBook book{energy_blocks_.data(), k0_, k1_};  // (this rank's particles' items)
+  bond_forces(m, bonds_, to_break_, true, want_energy ? &book : nullptr);
   // Each break once, by the owner of the bond's first end, with its fracture energy (both ends
   // are current here: the other is owned or a ghost).
   my_breaks_.clear();
@@ -549,9 +553,14 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
     select_pairs(pl, pairs_seen_);  // the broken bonds' contacts: their ends are in the halo already
   }
   const double t3 = MPI_Wtime();
-  pair_forces(m, pairs_, false);
+  pair_forces(m, pairs_);
   const double t4 = MPI_Wtime();
   drivers(m, nl, time);
+  if (want_energy) {  // the pairs' and the owned wall contacts', then every block's, in block order
+    potential_blocks(m, &pairs_, m.walls.empty() ? nullptr : &nl.walls(), time, book);
+    gather_blocks(energy_blocks_, 4);
+    out.potential = potential_total(energy_blocks_);
+  }
   const double t5 = MPI_Wtime();
   book_pass({t1, t2, t3, t4, t5});
   return out;
@@ -600,7 +609,7 @@ ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double ti
   }
   const double t3 = MPI_Wtime();
   to_break_.clear();
-  bond_forces(m, bonds_, to_break_, false, true);  // normal springs (r_cut infinite: none breaks)
+  bond_forces(m, bonds_, to_break_, true);  // normal springs (r_cut infinite: none breaks)
   dem_heat_blocks(m, dp);
   dem_contact_forces(m, pl, 2.0 * half_step, dp, &share);
   const double t4 = MPI_Wtime();

@@ -62,7 +62,7 @@ class DistributedStep final : public StepDistribution {
   void gather_blocks(std::vector<double>& partials, std::size_t per_block) override;
   double max(double v) override;
   ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
-                       BlockFinisher* done = nullptr) override;
+                       BlockFinisher* done = nullptr, bool want_energy = false) override;
   void sync_full_state(Model& m) override;
   void sync_dem_history(PairList& pairs, std::vector<WallCandidates>& walls) override;
   void sync_positions(Model& m) override;
@@ -143,6 +143,7 @@ class DistributedStep final : public StepDistribution {
       seconds_plan += f.seconds_plan; messages += f.messages; plans += f.plans;
     }
   } shares_;
+  std::vector<double> energy_blocks_;      // an energy sample's partials (force_pass)
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;

@@ -415,7 +415,9 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     // holds whole steps; the next one is not chained, every rank knowing the same stop).
     const bool stop_now = stop != 0 && !sim.mid_step();
     const bool checkpoint_now = stop_now || checkpoint_planned;
-    if (series_now || last || snapshot_now || checkpoint_now) sim.sync_full_state();
+    // (an energy sample alone reads the owned particles: Simulation::energy)
+    const bool series_reads = series_now && (plates_csv.active() || grains_csv.active() || experiment->samples_particles());
+    if (series_reads || last || snapshot_now || checkpoint_now) sim.sync_full_state();
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
       grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);

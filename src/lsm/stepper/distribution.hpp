@@ -30,9 +30,12 @@ class StepDistribution {
   // With `done` (a chained step: bonds_finish_in_order, no pairs, walls or plates), the bond pass
   // hands over the blocks of particles as they complete (bond_forces_finishing), this rank's and
   // others' alike: the finisher keeps its own.
+  // want_energy (not with `done`, nor in the DEM, whose energy samples run the whole pass on
+  // every rank): also the potential energy, booked per block of owned particles and summed over
+  // the ranks with the serial pass's bits (potential_blocks).
   virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
-                               BlockFinisher* done = nullptr) = 0;
-  // A whole force pass (an energy sample's, on every rank) marked the bonds `gone` dead (ascending)
+                               BlockFinisher* done = nullptr, bool want_energy = false) = 0;
+  // A whole force pass (an energy sample's of the DEM, or before the first step, on every rank) marked the bonds `gone` dead (ascending)
   // in a list whose stamp was `stamp_before` and that had `slots_before` slots (else compacted).
   virtual void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
                              std::uint64_t stamp_before, std::size_t slots_before) = 0;

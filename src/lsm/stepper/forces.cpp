@@ -69,7 +69,7 @@ struct Scratch {
   SameValues same[2];  // the model's list and an MPI rank's sub-list, used by turns
   std::vector<std::vector<Deferred>> deferred;
   std::vector<std::vector<std::size_t>> to_break;
-  std::vector<double> block_u;
+  std::vector<double> bond_u;  // each bond's energy, on several chunks (bond_pass)
 };
 Scratch& scratch() {
   static thread_local Scratch s;
@@ -168,7 +168,6 @@ void add_deferred(Scratch& s, int chunks, double* fx, double* fy) {
 // and division being the cost), then the accumulation into the particles in bond order (so the sums round exactly as before).
 // Bonds [q_begin, q_end) of chunk `me`; with Split, only particles the chunk owns are written
 // (the bonds [own_begin, own_end) have both ends owned: no test there).
-// The energy of each sum block goes to block_u.
 // Finishing (an ordered list, see SameValues): the chunk's blocks of particles (fin) are handed to
 // fin.done as soon as the next bond's i is past them: with i < j in i order, no later bond touches them.
 struct FinishRun {
@@ -176,11 +175,13 @@ struct FinishRun {
   std::size_t count = 0;
   BlockFinisher* done = nullptr;
 };
-template <bool Energy, bool Split, bool Finishing>
+// Energy (one chunk): each bond that holds is booked into `book` as it is added (EnergyBook
+// order); else, with per_bond, the kernel leaves every bond's energy there.
+template <bool Split, bool Finishing, bool Energy>
 void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t q_begin,
                std::size_t q_end, const std::int32_t* owner, int me, std::vector<std::size_t>& to_break,
-               std::vector<Deferred>& deferred, bool breaking, double* block_u, const FinishRun& fin,
-               std::size_t own_begin = 0, std::size_t own_end = 0) {
+               std::vector<Deferred>& deferred, bool breaking, const FinishRun& fin,
+               const EnergyBook* book, double* per_bond, std::size_t own_begin = 0, std::size_t own_end = 0) {
   ParticleStore& p = m.particles;
   const double lx = m.box.length[0], ly = m.box.length[1];
   double* __restrict fx = p.fx.data();
@@ -200,7 +201,8 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   const BondRun run{x, y, bi, bj, imx, imy, kc, kk, br0, same.r0_mask, km, lx, ly};
   const BondKernelFn kernel = bond_kernel_function();  // scalar, SSE2, AVX2 or AVX-512: same bits
   double fbx[block], fby[block], rb[block], ub[block];
-  double u = 0;
+  double* __restrict booked = Energy ? book->partial : nullptr;
+  const std::size_t b0 = Energy ? book->k0 : 0, b1 = Energy ? book->k1 : 0;
   std::size_t f = 0;  // fin.block[f]: the next block to finish
   Index cur = -1;     // particle whose force is held in ax, ay instead of fx, fy
   double ax = 0, ay = 0;
@@ -221,7 +223,10 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
         }
       }
       const Index i = bi[q], j = bj[q];
-      if constexpr (Energy) u += ub[t];
+      if constexpr (Energy) {
+        const auto ii = static_cast<std::size_t>(i);
+        if (ii >= b0 && ii < b1) booked[energy_slot(i, j)] += ub[t];
+      }
       if constexpr (Owners) {
         if (owner[i] != me) [[unlikely]] {
           deferred.push_back({i, fbx[t], fby[t]});
@@ -249,19 +254,13 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
   };
   for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
     const std::size_t len = std::min(block, q_end - q0);
-    kernel(run, q0, len, rb, fbx, fby, Energy ? ub : nullptr);
+    kernel(run, q0, len, rb, fbx, fby, Energy ? ub : (per_bond ? per_bond + q0 : nullptr));
     // A block within the chunk's run of bonds whose both ends it owns adds without the tests.
     const bool owners = Split && !(q0 >= own_begin && q0 + len <= own_end);
     if (checks && owners) add_block(q0, len, std::true_type{}, std::true_type{});
     else if (checks) add_block(q0, len, std::true_type{}, std::false_type{});
     else if (owners) add_block(q0, len, std::false_type{}, std::true_type{});
     else add_block(q0, len, std::false_type{}, std::false_type{});
-    if constexpr (Energy) {
-      if ((q0 + len) % sum_block == 0 || q0 + len == q_end) {  // a sum block ends here
-        block_u[(q0 + len - 1) / sum_block] = u;
-        u = 0;
-      }
-    }
     if constexpr (Finishing) {
       const std::size_t ready = q0 + len < q_end ? static_cast<std::size_t>(bi[q0 + len]) : 0;
       while (f < fin.count && (fin.block[f] + std::size_t{1}) * sum_block <= ready) {
@@ -280,9 +279,9 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
 // the order they broke, so their particles are far apart in memory: with no branch to mispredict
 // the core overlaps those loads), their particles' forces fetched; then the touching pairs'
 // forces in pair order, with the arithmetic of one loop.
-template <bool Energy, bool Split>
+template <bool Split>
 void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_end,
-               const std::int32_t* owner, int me, std::vector<Deferred>& deferred, double* block_u) {
+               const std::int32_t* owner, int me, std::vector<Deferred>& deferred) {
   ParticleStore& p = m.particles;
   const double lx = m.box.length[0], ly = m.box.length[1], k = m.contact_k;
   double* fx = p.fx.data();
@@ -293,7 +292,6 @@ void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_
   const Index* pj = pl.j.data();
   double dxb[block], dyb[block], r2b[block];
   std::uint16_t hit[block];
-  double u = 0;
   for (std::size_t q0 = q_begin; q0 < q_end; q0 += block) {
     const std::size_t len = std::min(block, q_end - q0);
     std::size_t n = 0;
@@ -327,55 +325,37 @@ void pair_loop(Model& m, const PairList& pl, std::size_t q_begin, std::size_t q_
       else deferred.push_back({i, s * dx, s * dy});
       if (!Split || owner[j] == me) { fx[j] -= s * dx; fy[j] -= s * dy; }
       else deferred.push_back({j, -(s * dx), -(s * dy)});
-      if constexpr (Energy) u += repulsion_energy(k, r0, r);
-    }
-    if constexpr (Energy) {
-      if ((q0 + len) % sum_block == 0 || q0 + len == q_end) {  // a sum block ends here
-        block_u[(q0 + len - 1) / sum_block] = u;
-        u = 0;
-      }
     }
   }
 }
 
-// The sum of the block energies, in block order.
-double sum_blocks(const std::vector<double>& u, std::size_t blocks) {
-  double s = 0;
-  for (std::size_t b = 0; b < blocks; ++b) s += u[b];
-  return s;
-}
-
 // Bond loop over the threads: one chunk each (see Partition); with `done`, each block of
 // particles is finished by the chunk that alone touches it, the others after the loop.
-double bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
-                 bool want_energy, bool breaking, BlockFinisher* done) {
+void bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break, bool breaking,
+               BlockFinisher* done, const EnergyBook* book) {
   Scratch& s = scratch();
   const std::size_t nb = bonds.size(), blocks = block_count(nb), np = m.particles.size();
   const int nt = threads();
   const int chunks = static_cast<int>(std::min<std::size_t>(nt > 1 ? nt * chunks_per_thread : 1, std::max<std::size_t>(blocks, 1)));
-  // The energy's sum blocks are blocks of live bonds: a list with dead slots would group them
-  // differently from the compact list (compute_forces compacts before an energy pass).
-  if (want_energy && bonds.dead() > 0) throw std::logic_error("bond energy summed over a list with dead bonds");
-  if (want_energy) s.block_u.assign(blocks, 0.0);
-  double* bu = s.block_u.data();
   const SameValues& same = same_values(s, bonds);
-  // One instantiation per (energy, split, finishing).
-  auto loop = [&](auto energy, auto split, auto finishing, std::size_t q0, std::size_t q1,
+  // One instantiation per (split, finishing), and the one chunk's with the energy booked.
+  // On several chunks each bond's energy goes to s.bond_u, booked after the loop in bond order.
+  if (book && chunks > 1) s.bond_u.resize(nb);
+  double* per_bond = book && chunks > 1 ? s.bond_u.data() : nullptr;
+  auto loop = [&](auto split, auto finishing, auto energy, std::size_t q0, std::size_t q1,
                   const std::int32_t* owner, int me, std::vector<std::size_t>& breaks,
                   std::vector<Deferred>& deferred, const FinishRun& fin) {
-    bond_loop<decltype(energy)::value, decltype(split)::value, decltype(finishing)::value>(
-        m, bonds, same, q0, q1, owner, me, breaks, deferred, breaking, bu, fin,
+    bond_loop<decltype(split)::value, decltype(finishing)::value, decltype(energy)::value>(
+        m, bonds, same, q0, q1, owner, me, breaks, deferred, breaking, fin, book, per_bond,
         owner ? s.bonds.own_begin[me] : 0, owner ? s.bonds.own_end[me] : 0);
   };
   auto run = [&](auto split, std::size_t q0, std::size_t q1, const std::int32_t* owner, int me,
                  std::vector<std::size_t>& breaks, std::vector<Deferred>& deferred,
                  const FinishRun& fin) {
-    using T = std::true_type;
     using F = std::false_type;
-    if (want_energy && done) loop(T{}, split, T{}, q0, q1, owner, me, breaks, deferred, fin);
-    else if (want_energy) loop(T{}, split, F{}, q0, q1, owner, me, breaks, deferred, fin);
-    else if (done) loop(F{}, split, T{}, q0, q1, owner, me, breaks, deferred, fin);
-    else loop(F{}, split, F{}, q0, q1, owner, me, breaks, deferred, fin);
+    if (done) loop(split, std::true_type{}, F{}, q0, q1, owner, me, breaks, deferred, fin);
+    else if (book && !split) loop(split, F{}, std::true_type{}, q0, q1, owner, me, breaks, deferred, fin);
+    else loop(split, F{}, F{}, q0, q1, owner, me, breaks, deferred, fin);
   };
   if (chunks <= 1) {
     static thread_local std::vector<Deferred> none;
@@ -386,7 +366,7 @@ double bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_b
       fin = {s.all_blocks.data(), pb, done};
     }
     run(std::false_type{}, 0, nb, nullptr, 0, to_break, none, fin);
-    return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
+    return;
   }
   partition(s.bonds, bonds.ends_stamp, bonds.i.data(), bonds.j.data(), nb, np, chunks);
   if (done) plan_finishing(s.bonds, np);
@@ -405,6 +385,19 @@ double bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_b
   add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
   for (int t = 0; t < chunks; ++t)
     to_break.insert(to_break.end(), s.to_break[t].begin(), s.to_break[t].end());
+  if (per_bond) {  // the chunks' bonds booked after the loop: those that hold, in bond order
+    const Index* bi = bonds.i.data();
+    const Index* bj = bonds.j.data();
+    std::size_t next = 0;  // to_break[next]: the next bond left out (ascending)
+    for (std::size_t q = 0; q < nb; ++q) {
+      if (next < to_break.size() && to_break[next] == q) {
+        ++next;
+        continue;
+      }
+      const auto i = static_cast<std::size_t>(bi[q]);
+      if (bonds.alive(q) && i >= book->k0 && i < book->k1) book->partial[energy_slot(bi[q], bj[q])] += per_bond[q];
+    }
+  }
   if (done) {
     const std::size_t na = part.after.size();
     if (na > 1) {  // (no region of one thread: for_blocks)
@@ -414,14 +407,13 @@ double bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_b
       for (std::size_t a = 0; a < na; ++a) done->finish(part.after[a]);
     }
   }
-  return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
 }
 
 }  // namespace
 
-double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
-                   bool want_energy, bool breaking) {
-  return bond_pass(m, bonds, to_break, want_energy, breaking, nullptr);
+void bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break, bool breaking,
+                 const EnergyBook* book) {
+  bond_pass(m, bonds, to_break, breaking, nullptr, book);
 }
 
 namespace {
@@ -434,25 +426,22 @@ bool finish_in_order(const BondList& b) {
 
 bool bonds_finish_in_order(const Model& m) { return finish_in_order(m.bonds); }
 
-double bond_forces_finishing(Model& m, const BondList& bonds, bool want_energy, BlockFinisher& done) {
+void bond_forces_finishing(Model& m, const BondList& bonds, BlockFinisher& done) {
   if (!finish_in_order(bonds)) throw std::logic_error("bond_forces_finishing on bonds out of order or breakable");
   static thread_local std::vector<std::size_t> to_break;
   to_break.clear();
-  return bond_pass(m, bonds, to_break, want_energy, false, &done);
+  bond_pass(m, bonds, to_break, false, &done, nullptr);
 }
 
-double pair_forces(Model& m, const PairList& pl, bool want_energy) {
+void pair_forces(Model& m, const PairList& pl) {
   Scratch& s = scratch();
   const std::size_t np = pl.size(), blocks = block_count(np);
   const int nt = threads();
   const int chunks = static_cast<int>(std::min<std::size_t>(nt > 1 ? nt * chunks_per_thread : 1, std::max<std::size_t>(blocks, 1)));
-  if (want_energy) s.block_u.assign(blocks, 0.0);
-  double* bu = s.block_u.data();
   if (chunks <= 1) {
     static thread_local std::vector<Deferred> none;
-    if (want_energy) pair_loop<true, false>(m, pl, 0, np, nullptr, 0, none, bu);
-    else pair_loop<false, false>(m, pl, 0, np, nullptr, 0, none, bu);
-    return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
+    pair_loop<false>(m, pl, 0, np, nullptr, 0, none);
+    return;
   }
   partition(s.pairs, pl.stamp, pl.i.data(), pl.j.data(), np, m.particles.size(), chunks);
   s.deferred.resize(chunks);
@@ -460,19 +449,14 @@ double pair_forces(Model& m, const PairList& pl, bool want_energy) {
 #pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(nt, chunks))
   for (int t = 0; t < chunks; ++t) {
     s.deferred[t].clear();
-    if (want_energy)
-      pair_loop<true, true>(m, pl, s.pairs.start[t], s.pairs.start[t + 1], owner, t, s.deferred[t], bu);
-    else
-      pair_loop<false, true>(m, pl, s.pairs.start[t], s.pairs.start[t + 1], owner, t, s.deferred[t], bu);
+    pair_loop<true>(m, pl, s.pairs.start[t], s.pairs.start[t + 1], owner, t, s.deferred[t]);
   }
   add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
-  return want_energy ? sum_blocks(s.block_u, blocks) : 0.0;
 }
 
 // Walls push with the repulsion law, the particle's radius as contact distance.
-double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time) {
+void wall_forces(Model& m, std::vector<WallCandidates>& lists, double time) {
   ParticleStore& p = m.particles;
-  double u = 0;
   for (std::size_t w = 0; w < m.walls.size(); ++w) {
     const Wall& wall = m.walls[w];
     WallCandidates& c = lists[w];
@@ -485,13 +469,49 @@ double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time) {
       p.fy[i] += push * wall.normal[1];
       sx += push * wall.normal[0];
       sy += push * wall.normal[1];
-      u += 0.5 * wall.k * (r - d) * (r - d);
     }
     c.force = {sx, sy};
   }
-  return u;
 }
 
+void potential_blocks(const Model& m, const PairList* pairs, const std::vector<WallCandidates>* walls,
+                      double time, const EnergyBook& book) {
+  const ParticleStore& p = m.particles;
+  const double lx = m.box.length[0], ly = m.box.length[1];
+  const double* __restrict x = p.x.data();
+  const double* __restrict y = p.y.data();
+  double* __restrict out = book.partial;
+  auto booked = [&](Index i) { return static_cast<std::size_t>(i) >= book.k0 && static_cast<std::size_t>(i) < book.k1; };
+  if (pairs) {
+    const PairList& pl = *pairs;
+    const double k = m.contact_k;
+    for (std::size_t q = 0; q < pl.size(); ++q) {
+      const Index i = pl.i[q], j = pl.j[q];
+      if (!booked(i)) continue;
+      const double dx = x[j] - x[i] + pl.image_x[q] * lx;
+      const double dy = y[j] - y[i] + pl.image_y[q] * ly;
+      const double r2 = dx * dx + dy * dy, r0 = pl.r0[q];
+      if (r2 < r0 * r0) out[energy_slot(i, j)] += repulsion_energy(k, r0, std::sqrt(r2));
+    }
+  }
+  if (walls) {
+    for (std::size_t w = 0; w < m.walls.size(); ++w) {
+      const Wall& wall = m.walls[w];
+      for (const Index i : (*walls)[w].particle) {
+        if (!booked(i)) continue;
+        const double d = wall.distance(x[i], y[i], time), r = p.radius[i];
+        if (d < r) out[energy_slot(i, 0)] += 0.5 * wall.k * (r - d) * (r - d);
+      }
+    }
+  }
+}
+
+double potential_total(const std::vector<double>& partial) {
+  double u = 0;
+  for (std::size_t b = 0; b + 3 < partial.size(); b += 4)
+    u += (partial[b] + partial[b + 1]) + (partial[b + 2] + partial[b + 3]);
+  return u;
+}
 
 void body_forces(Model& m) { body_forces(m, 0, m.particles.size()); }
 
@@ -568,8 +588,11 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   dem_pass.potential = dem_pass.fracture = dem_pass.heat = 0;
   dem_pass.broken = 0;
   if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
-  if (want_energy) m.bonds.compact();  // the energy's sum blocks count live bonds
-  out.potential = bond_forces(m, m.bonds, to_break, want_energy, breaking);
+  // Each bond's energy booked by the bond pass, the pairs' and walls' after their forces.
+  static thread_local std::vector<double> blocks_u;
+  if (want_energy) blocks_u.assign(4 * block_count(m.particles.size()), 0.0);
+  const EnergyBook book{blocks_u.data(), 0, m.particles.size()};
+  bond_forces(m, m.bonds, to_break, breaking, want_energy ? &book : nullptr);
   retire_broken_bonds(m, pairs, to_break, half_step, out);
   if (retired) *retired = to_break;
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
@@ -577,14 +600,18 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     dem_heat_blocks(m, dem_pass);
     dem_contact_forces(m, pairs, dt_advance, dem_pass);
     if (!m.walls.empty()) dem_wall_forces(m, nl.walls(), time, dt_advance, dem_pass);
-    if (want_energy) out.potential += dem_pass.potential;
+    if (want_energy) out.potential = potential_total(blocks_u) + dem_pass.potential;  // (its contacts' and walls' in its pass)
     out.fracture += dem_pass.fracture;
     out.broken += dem_pass.broken;
     out.heat = dem_heat_total(dem_pass.heat_blocks);
     return out;
   }
-  out.potential += pair_forces(m, pairs, want_energy);
-  if (!m.walls.empty()) out.potential += wall_forces(m, nl.walls(), time);
+  pair_forces(m, pairs);
+  if (!m.walls.empty()) wall_forces(m, nl.walls(), time);
+  if (want_energy) {
+    potential_blocks(m, &pairs, m.walls.empty() ? nullptr : &nl.walls(), time, book);
+    out.potential = potential_total(blocks_u);
+  }
   return out;
 }
 

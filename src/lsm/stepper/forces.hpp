@@ -2,13 +2,14 @@
 // The one place where the force laws are looped over bonds and pairs (stepper owns the loops).
 #include <vector>
 
+#include "lsm/core/threads.hpp"
 #include "lsm/model/model.hpp"
 #include "lsm/neighbour/neighbour_list.hpp"
 
 namespace lsm {
 
 struct ForcePass {
-  double potential = 0;          // bonds + repulsion at the current positions (if asked for)
+  double potential = 0;          // bonds + repulsion + walls at the end positions (if asked for)
   double fracture = 0;           // stored energy of the bonds that broke in this pass
   std::int64_t broken = 0;
   double heat = 0;               // DEM: slip of the shear springs in this pass
@@ -35,10 +36,12 @@ void body_forces(Model& m, std::size_t k0, std::size_t k1);  // particles [k0, k
 // have done over the next half kick (see compute_forces).
 double broken_bond_fracture(const Model& m, std::size_t q, double half_step);
 // Adds the forces of `bonds` (the model's, or a sub-list in the model's order) to both ends, in list
-// order per particle for any thread count; returns their energy if asked. Bonds longer than r_cut
-// are listed in to_break (indices into `bonds`, ascending) and left out when `breaking`.
-double bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break,
-                   bool want_energy, bool breaking);
+// order per particle for any thread count. Bonds longer than r_cut are listed in to_break
+// (indices into `bonds`, ascending) and left out when `breaking`. With `book`, the energy of each
+// bond that holds is booked there (EnergyBook, below).
+struct EnergyBook;
+void bond_forces(Model& m, const BondList& bonds, std::vector<std::size_t>& to_break, bool breaking,
+                 const EnergyBook* book = nullptr);
 // Receives, during bond_forces_finishing, each sum block of particles (threads.hpp) whose forces are
 // complete: the pass reads and writes none of its particles again, so the block can be kicked and
 // moved on at once, while it is in cache. Blocks may come on any thread, several at a time.
@@ -53,16 +56,36 @@ struct BlockFinisher {
 bool bonds_finish_in_order(const Model& m);
 // The forces of `bonds` (the model's, or an MPI rank's sub-list in its order) as bond_forces (the
 // same bits), handing each block of particles to `done` once no bond left touches it, every
-// block exactly once; their energy if asked.
-double bond_forces_finishing(Model& m, const BondList& bonds, bool want_energy, BlockFinisher& done);
+// block exactly once.
+void bond_forces_finishing(Model& m, const BondList& bonds, BlockFinisher& done);
 // Retires the model's bonds to_break (ascending indices), booking their fracture energy (less the
 // work of the next half kick, see compute_forces) and count into out.
 void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_t>& to_break,
                          double half_step, ForcePass& out);
-// Adds the repulsion of the touching pairs of `pairs` (in list order per particle); their energy.
-double pair_forces(Model& m, const PairList& pairs, bool want_energy);
-// Adds the walls' push to their candidates, sets each wall's total force; their energy.
-double wall_forces(Model& m, std::vector<WallCandidates>& lists, double time);
+// Adds the repulsion of the touching pairs of `pairs` (in list order per particle).
+void pair_forces(Model& m, const PairList& pairs);
+// Adds the walls' push to their candidates, sets each wall's total force.
+void wall_forces(Model& m, std::vector<WallCandidates>& lists, double time);
+
+// The potential energy (compute_forces' want_energy), summed so that MPI ranks give the serial
+// bits: each bond that holds, touching pair and wall contact is booked to the sum block
+// (threads.hpp) of its first particle (bond and pair i, the wall's candidate), to one of four
+// partials there (energy_slot: by its second particle j modulo 4, four chains of additions
+// instead of one), added in list order (bonds, then pairs, then walls); the blocks are added in
+// block order. A rank books the items of the particles it owns from its own sub-lists (they hold
+// every item touching them, in the model's order), so its blocks' partials are the serial ones.
+struct EnergyBook {
+  double* partial;     // four per particle block
+  std::size_t k0, k1;  // the particles whose items are booked: [k0, k1)
+};
+inline std::size_t energy_slot(Index i, Index j) {
+  return 4 * (static_cast<std::size_t>(i) / sum_block) + static_cast<std::size_t>(j & 3);
+}
+// The touching pairs' and the walls' (either null: none; the DEM's have their energy from its
+// pass), walls placed at `time`.
+void potential_blocks(const Model& m, const PairList* pairs, const std::vector<WallCandidates>* walls,
+                      double time, const EnergyBook& book);
+double potential_total(const std::vector<double>& partial);  // every block's four, in block order
 
 // Takes broken bond q out of the model: its pair is remembered (and its rest length, for the contact
 // r0 rule of MODEL.md section 1), joins the contact list, and both ends count one more broken bond.

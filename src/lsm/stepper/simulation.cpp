@@ -1347,7 +1347,7 @@ void Simulation::deform_cell() {
 // alone whose every particle is complete once the pass is past it (bonds_finish_in_order): no
 // contacts, no walls, nothing that breaks. Under MPI not an energy step (its pass is whole).
 bool Simulation::chainable(bool want_energy) const {
-  return plain_forces() && !(dist_ && want_energy) && !params_.adaptive && model_.walls.empty() &&
+  return plain_forces() && !want_energy && !params_.adaptive && model_.walls.empty() &&
          neighbours_.pairs().size() == 0 && bonds_finish_in_order(model_);
 }
 
@@ -1355,7 +1355,7 @@ bool Simulation::chainable(bool want_energy) const {
 // step n + 1's first kick and drift, and the reset of its forces, each the arithmetic of kick(),
 // drift() and their fused pass on that block. Then both kicks' and the drift's totals, from
 // their blocks' partials in block order, as the separate passes book them.
-double Simulation::chained_force_pass(double h, bool want_energy) {
+void Simulation::chained_force_pass(double h) {
   ParticleStore& p = model_.particles;
   const std::size_t n = p.size(), blocks = block_count(n);
   const std::size_t b0 = first_block(), b1 = last_block(n);
@@ -1402,13 +1402,12 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
       s.finish_block_seconds_[b] = seconds_since(t0);
     }
   } finish(*this, p, h, uniform, b0, b1);
-  double potential = 0;
   if (dist_) {
     full_current_ = false;  // each rank moves its own particles only
     dist_->force_pass(model_, neighbours_, time_ + dt_, h, &finish);
     dist_->gather_blocks(block_partials_, 6);
   } else {
-    potential = bond_forces_finishing(model_, model_.bonds, want_energy, finish);
+    bond_forces_finishing(model_, model_.bonds, finish);
   }
   double loss = 0, vmax2 = 0;
   partials_.resize(4 * blocks);
@@ -1421,7 +1420,6 @@ double Simulation::chained_force_pass(double h, bool want_energy) {
   }
   finish_seconds_ /= std::min<double>(threads(), static_cast<double>(b1 - b0));  // on the threads at once
   book_second_kick(loss, vmax2, h);
-  return potential;
 }
 
 void Simulation::step(bool want_energy, bool next_follows) {
@@ -1443,8 +1441,9 @@ void Simulation::step(bool want_energy, bool next_follows) {
   pre_kicked_ = false;
   if (next_follows && chainable(want_energy)) {
     const auto t_forces = std::chrono::steady_clock::now();
-    potential_ = chained_force_pass(h, want_energy);
-    potential_fresh_ = want_energy;
+    chained_force_pass(h);
+    potential_ = 0.0;
+    potential_fresh_ = false;
     // The kicks and drift inside the pass count as integration.
     const double forces = std::max(0.0, seconds_since(t_forces) - finish_seconds_);
     times_.forces += forces;
@@ -1462,12 +1461,13 @@ void Simulation::step(bool want_energy, bool next_follows) {
     return;
   }
   const auto t_forces = std::chrono::steady_clock::now();
-  // Under MPI a step that samples the potential energy syncs the state and runs the whole pass
-  // on every rank (the energy intervals only); the others evaluate the owned forces. In the DEM
-  // each rank then advances the shear springs of the pairs and wall contacts of its own
-  // particles: those of the pairs it shares with a rank are the same on both, the others' are
-  // stale here until a sync fetches them from their first particle's owner (dem_partial_).
-  const bool whole_pass = want_energy;
+  // Under MPI each rank evaluates the owned forces; a step that samples the potential energy sums
+  // it over the ranks after the pass (StepDistribution::potential), but in the DEM, whose samples
+  // sync the state and run the whole pass on every rank. In the DEM each rank advances the shear
+  // springs of the pairs and wall contacts of its own particles: those of the pairs it shares
+  // with a rank are the same on both, the others' are stale here until a sync fetches them from
+  // their first particle's owner (dem_partial_).
+  const bool whole_pass = want_energy && model_.dem.params.on;
   if (dist_ && whole_pass) sync_full_state();
   const std::uint64_t bonds_before = model_.bonds.stamp;
   const std::size_t slots_before = model_.bonds.size();
@@ -1476,7 +1476,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
     dem_partial_ = model_.dem.params.on;
   }
   const ForcePass f = dist_ && !whole_pass
-                          ? dist_->force_pass(model_, neighbours_, time_ + dt_, h)
+                          ? dist_->force_pass(model_, neighbours_, time_ + dt_, h, nullptr, want_energy)
                           : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
                                            dist_ ? &retired_ : nullptr, forces_reset_);
   forces_reset_ = false;
@@ -1574,7 +1574,10 @@ double Simulation::correction_term() const {
 
 EnergySample Simulation::energy() {
   if (pre_kicked_) throw std::logic_error("energy of a step that began the next one (Simulation::mid_step)");
-  sync_full_state();
+  // Under MPI a sample after a split pass reads the owned particles alone (the potential was
+  // summed over the ranks by the pass; the DEM's rotation is read whole).
+  const bool spread = dist_ && !full_current_ && potential_fresh_ && !model_.dem.params.on;
+  if (!spread) sync_full_state();
   if (!potential_fresh_) {
     potential_ = compute_forces(model_, neighbours_, time_, true, false).potential;
     potential_fresh_ = true;
@@ -1584,8 +1587,18 @@ EnergySample Simulation::energy() {
   s.time = time_;
   s.dt = dt_;
   const ParticleStore& p = model_.particles;
+  // Per sum block of particles, the blocks added in order (any rank split, the same bits).
+  const std::size_t n = p.size(), blocks = block_count(n);
+  partials_.assign(blocks, 0.0);
+  over_blocks(spread ? first_block() : 0, spread ? last_block(n) : blocks, n,
+              [&](std::size_t k0, std::size_t k1, std::size_t b) {
+                double kb = 0;
+                for (std::size_t q = k0; q < k1; ++q) kb += p.mass[q] * (p.vx[q] * p.vx[q] + p.vy[q] * p.vy[q]);
+                partials_[b] = kb;
+              });
+  if (spread) dist_->gather_blocks(partials_, 1);
   double k = 0;
-  for (std::size_t q = 0; q < p.size(); ++q) k += p.mass[q] * (p.vx[q] * p.vx[q] + p.vy[q] * p.vy[q]);
+  for (std::size_t b = 0; b < blocks; ++b) k += partials_[b];
   // A loaded plate's normal motion has the plate's mass, its particles carry theirs; a loaded
   // wall's motion is kinetic energy of the system too.
   for (const Plate& g : model_.plates)

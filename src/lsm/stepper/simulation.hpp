@@ -194,7 +194,7 @@ class Simulation {
   bool fusable_step() const;
   bool plain_forces() const;  // forces from the particles alone, read by nothing but the kicks
   bool chainable(bool want_energy) const;
-  double chained_force_pass(double h, bool want_energy);  // the potential energy, if wanted
+  void chained_force_pass(double h);
   void book_second_kick(double loss, double vmax2, double h);
   void finish_drift(bool gathered = false);  // gathered: partials_ hold every rank's already
   void advance_time();

@@ -43,8 +43,8 @@ struct BondList {
   std::size_t size() const { return i.size(); }
   // A bond broken by the force pass is marked dead in place (its image_x set to dead_image, which
   // no image reaches), so a step's breaks move nothing; compact() takes the dead out in one pass
-  // that keeps the others' order: at neighbour rebuilds, before a pass that sums energy (its sum
-  // blocks count live bonds), and when a sixteenth of the slots are dead.
+  // that keeps the others' order: at neighbour rebuilds and when a sixteenth of the slots are
+  // dead (an energy sum books bonds by particle, dead slots or not: forces.hpp, EnergyBook).
   static constexpr std::int8_t dead_image = INT8_MIN;
   bool alive(std::size_t q) const { return image_x[q] != dead_image; }
   std::size_t dead() const { return dead_; }

@@ -396,6 +396,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       }
       if (e.corrected > c.runaway_factor) {
         energy_csv.flush();
+        sim.sync_full_state();  // (the sample read the owned particles alone: the fastest of all)
         fmt::print(stderr, "lsm: unstable at step {}, particle {} (the fastest): runaway energy, "
                    "balance error {:.3g} above check.runaway {:.3g}\n",
                    n, sim.fastest_particle(), e.corrected, c.runaway_factor);

@@ -388,14 +388,29 @@ void bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_bre
   if (per_bond) {  // the chunks' bonds booked after the loop: those that hold, in bond order
     const Index* bi = bonds.i.data();
     const Index* bj = bonds.j.data();
-    std::size_t next = 0;  // to_break[next]: the next bond left out (ascending)
-    for (std::size_t q = 0; q < nb; ++q) {
-      if (next < to_break.size() && to_break[next] == q) {
-        ++next;
-        continue;
+    auto book_range = [&](std::size_t q0, std::size_t q1) {
+      // to_break[next]: the next bond left out (ascending)
+      std::size_t next = static_cast<std::size_t>(std::lower_bound(to_break.begin(), to_break.end(), q0) - to_break.begin());
+      for (std::size_t q = q0; q < q1; ++q) {
+        if (next < to_break.size() && to_break[next] == q) {
+          ++next;
+          continue;
+        }
+        const auto i = static_cast<std::size_t>(bi[q]);
+        if (bonds.alive(q) && i >= book->k0 && i < book->k1) book->partial[energy_slot(bi[q], bj[q])] += per_bond[q];
       }
-      const auto i = static_cast<std::size_t>(bi[q]);
-      if (bonds.alive(q) && i >= book->k0 && i < book->k1) book->partial[energy_slot(bi[q], bj[q])] += per_bond[q];
+    };
+    if (same.ordered) {  // sorted by i: each block of particles' bonds are one run, the blocks at once
+      const std::size_t pb = block_count(np);
+#pragma omp parallel for schedule(dynamic, 4) num_threads(nt)
+      for (std::size_t b = 0; b < pb; ++b) {
+        const auto from = [&](std::size_t k) {
+          return static_cast<std::size_t>(std::lower_bound(bi, bi + nb, static_cast<Index>(std::min(k, np))) - bi);
+        };
+        book_range(from(b * sum_block), from((b + 1) * sum_block));
+      }
+    } else {
+      book_range(0, nb);
     }
   }
   if (done) {

@@ -1345,7 +1345,8 @@ void Simulation::deform_cell() {
 // A step whose force pass can finish the step and start the next one (step()'s next_follows):
 // nothing between the passes reads the forces (plain_forces), a fixed dt, and forces from bonds
 // alone whose every particle is complete once the pass is past it (bonds_finish_in_order): no
-// contacts, no walls, nothing that breaks. Under MPI not an energy step (its pass is whole).
+// contacts, no walls, nothing that breaks. Not an energy step (which the runner never chains: its
+// sample reads the state at the step's end).
 bool Simulation::chainable(bool want_energy) const {
   return plain_forces() && !want_energy && !params_.adaptive && model_.walls.empty() &&
          neighbours_.pairs().size() == 0 && bonds_finish_in_order(model_);
@@ -1462,7 +1463,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
   }
   const auto t_forces = std::chrono::steady_clock::now();
   // Under MPI each rank evaluates the owned forces; a step that samples the potential energy sums
-  // it over the ranks after the pass (StepDistribution::potential), but in the DEM, whose samples
+  // it over the ranks in the pass (StepDistribution::force_pass's want_energy), but in the DEM, whose samples
   // sync the state and run the whole pass on every rank. In the DEM each rank advances the shear
   // springs of the pairs and wall contacts of its own particles: those of the pairs it shares
   // with a rank are the same on both, the others' are stale here until a sync fetches them from

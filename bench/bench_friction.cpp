@@ -243,6 +243,7 @@ RunResult run(const Options& o, double mu, std::int64_t steps, double seconds) {
     for (int w = 0; w < o.warmup; ++w) made->step(false);
     if (keep) {
       lsm::RunProgress none;  // only the simulation is wanted back
+      made->complete_pair_memory();
       lsm::write_checkpoint(o.state, cfg.resolved_toml, *made, none);
     }
   }

@@ -89,6 +89,7 @@ TEST(Checkpoint, RestoredSimulationContinuesBitForBit) {
   run_steps(first, 1500);
   RunProgress progress;
   progress.target_step = 3000;
+  first.complete_pair_memory();  // (the serial kicks keep it in the contacts)
   const std::string bytes = encode_checkpoint(c.resolved_toml, first, progress);
   Checkpoint ck = decode_checkpoint(bytes, "memory");
   EXPECT_EQ(ck.scenario_toml, c.resolved_toml);
@@ -141,6 +142,7 @@ TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
   Simulation first = make_simulation(c);
   run_steps(first, 20);
   const RunProgress progress;
+  first.complete_pair_memory();  // (the serial kicks keep it in the contacts)
   Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, first, progress), "memory");
   Simulation resumed = std::move(*ck.sim);
   run_steps(resumed, 21);
@@ -166,6 +168,7 @@ TEST(Checkpoint, UnconvergedSolvesAndTheirResidualSurviveACheckpoint) {
   Simulation first = make_simulation(c);
   run_steps(first, 10);
   const RunProgress progress;
+  first.complete_pair_memory();  // (the serial kicks keep it in the contacts)
   Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, first, progress), "memory");
   EXPECT_EQ(ck.sim->friction_totals().unconverged_residual, first.friction_totals().unconverged_residual);
   Simulation resumed = std::move(*ck.sim);
@@ -186,6 +189,7 @@ TEST(Checkpoint, KeptContactsGiveTheBitsOfFullBuilds) {
   const RunProgress progress;
   Simulation each = make_simulation(c);
   for (std::int64_t s = 0; s < 12; ++s) {
+    each.complete_pair_memory();  // (the serial kicks keep it in the contacts)
     Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, each, progress), "memory");
     each = std::move(*ck.sim);
     run_steps(each, s + 1);

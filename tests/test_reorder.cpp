@@ -305,6 +305,7 @@ TEST(Reorder, SortingRunResumedFromACheckpointGoesOnBitForBit) {
   for (int n = 0; n < 240; ++n) whole.step();
   Simulation first = make_simulation(c);
   for (int n = 0; n < 120; ++n) first.step();
+  first.complete_pair_memory();  // (the serial kicks keep it in the contacts)
   Checkpoint ck = decode_checkpoint(encode_checkpoint(c.resolved_toml, first, RunProgress{}), "memory");
   Simulation resumed = std::move(*ck.sim);
   for (int n = 0; n < 120; ++n) resumed.step();

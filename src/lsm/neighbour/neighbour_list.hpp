@@ -81,6 +81,8 @@ class NeighbourList {
   // merged back into order of the first particle (ties keep their order). A pure function of the
   // list, so the same for any thread count and after a resume. True when it reordered.
   bool order_pairs();
+  // Whether order_pairs may move pairs (the list changed since it last looked).
+  bool pairs_may_reorder() const { return pairs_.stamp != ordered_stamp_; }
   std::int64_t pair_orders() const { return orders_; }  // reorderings so far (the slots moved)
   double displacement_bound() const { return bound_; }
   void set_displacement_bound(double b) { bound_ = b; }

@@ -290,6 +290,8 @@ struct CheckpointAccess {
 std::string encode_checkpoint(std::string_view scenario_toml, const Simulation& sim,
                               const RunProgress& progress) {
   if (sim.mid_step()) throw std::logic_error("checkpoint of a step that began the next one (Simulation::mid_step)");
+  if (!sim.pair_memory_whole())
+    throw std::logic_error("checkpoint with the pairs' friction memory in the contacts (Simulation::complete_pair_memory first)");
   Writer w;
   w.str(scenario_toml);
   CheckpointAccess::save(w, progress.balance);

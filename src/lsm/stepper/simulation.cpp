@@ -479,6 +479,7 @@ void Simulation::build_contacts() {
   ++friction_times_.builds;
   friction_times_.kept += kept;
   if (!kept) {
+    store_pair_memory();  // (the full build takes each pair's memory from the pair list)
     const std::size_t n = fill_contacts();
     contacts_.resize(n);
     contact_wall_.resize(n);
@@ -726,8 +727,10 @@ bool Simulation::refill_contacts(FrictionShare* share) {
       const double r2 = dx * dx + dy * dy;
       touch = touch && r2 < r0[q] * r0[q];
       pair_contact_geometry(dx, dy, r2, r0[q], k, tx[c], ty[c], nrm[c]);
-      prior[c] = pprior[q];
-      force[c] = pfriction[q];
+      if (share) {  // (alone, the contacts hold the memory the pair list would give back)
+        prior[c] = pprior[q];
+        force[c] = pfriction[q];
+      }
     }
     return touch;
   };
@@ -831,6 +834,7 @@ bool Simulation::plan_shared_contacts(FrictionShare& share) {
 // The pairs' and walls' memory that shared kicks left NaN here (another rank solved them last) from
 // the rank holding it: the whole memory on every rank, as a checkpoint or a resumed run reads it.
 void Simulation::complete_pair_memory() {
+  store_pair_memory();
   if (!dist_ || !pair_memory_partial_) return;
   sync_full_state();
   pair_memory_partial_ = false;
@@ -890,6 +894,29 @@ void Simulation::store_contact_memory(const FrictionShare* share) {
         walls[w].prior[slot] = fc.next_prior[c];
         walls[w].friction[slot] = f;
       }
+    }
+  });
+}
+
+// The last serial kicks' pair memory, kept in the contacts, into the pair list.
+void Simulation::store_pair_memory() const {
+  if (!pair_memory_unstored_) return;
+  pair_memory_unstored_ = false;
+  PairList& pl = neighbours_.pairs();
+  const FrictionContacts& fc = contacts_;
+  // (every contact of the kick, read from a checkpoint too: the walls' have their memory already)
+  over_blocks(fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
+    const std::int32_t* __restrict cslot = contact_slot_.data();
+    const std::int32_t* __restrict cwall = contact_wall_.data();
+    const double* __restrict cforce = fc.force.data();
+    const std::int8_t* __restrict cnext = fc.next_prior.data();
+    std::int8_t* __restrict pprior = pl.prior.data();
+    double* __restrict pfriction = pl.friction.data();
+    for (std::size_t c = c0; c < c1; ++c) {
+      if (cwall[c] >= 0) continue;
+      const auto slot = static_cast<std::size_t>(cslot[c]);
+      pprior[slot] = cnext[c];
+      pfriction[slot] = cforce[c];
     }
   });
 }
@@ -977,9 +1004,9 @@ void Simulation::kick_with_friction(double h, bool first_half) {
               st.counts[static_cast<int>(ContactState::bounce)];
   contact_kicks_ += static_cast<std::int64_t>(nc);
 
-  // Memory back to the pair list (it must survive a rebuild), heat and the drivers' work, in one
-  // pass. Pair contacts come first, each block of slots visited with a stride (build_contacts).
-  PairList& pl = neighbours_.pairs();
+  // The walls' memory back to their lists (the next build takes it from there), heat and the
+  // drivers' work, in one pass; the pairs' memory stays in the contacts until something reads
+  // the pair list's (store_pair_memory). Pair contacts come first (build_contacts).
   auto& walls = neighbours_.walls();
   double heat = 0, work = 0;
   const bool driven = !model_.plates.empty();
@@ -1000,8 +1027,6 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     const double* __restrict ctx = fc.tx.data();
     const double* __restrict cty = fc.ty.data();
     const std::int8_t* __restrict cnext = fc.next_prior.data();
-    std::int8_t* __restrict pprior = pl.prior.data();
-    double* __restrict pfriction = pl.friction.data();
     double* __restrict ph = p.heat.data();
     double bh = 0, bw = 0;
     for (std::size_t c = c0; c < c1; ++c) {
@@ -1012,10 +1037,6 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       bh += q;
       const double fx_c = f * ctx[c], fy_c = f * cty[c];  // on j; -f t on i
       if (w < 0) {
-        if (memory) {
-          pprior[slot] = cnext[c];
-          pfriction[slot] = f;
-        }
         if (driven && bd[i].mob == 0 && p.motion_group[i] != free_motion)  // (vx: the start)
           bw -= h * (-fx_c * 0.5 * (vx[i] + bd[i].vx) - fy_c * 0.5 * (vy[i] + bd[i].vy));
       } else {
@@ -1051,6 +1072,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     share->sum(partials_.data(), static_cast<int>(2 * cblocks));
   } else {
     over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account(c0, c1, b, true, in_order); });
+    pair_memory_unstored_ = true;  // (the pairs' memory stays in the contacts: store_pair_memory)
   }
   for (std::size_t b = 0; b < cblocks; ++b) {
     heat += partials_[2 * b];
@@ -1265,6 +1287,7 @@ void Simulation::finish_drift(bool gathered) {
 }
 
 void Simulation::refresh_neighbours(double t) {
+  store_pair_memory();  // (the rebuild carries each pair's memory over)
   const auto t0 = std::chrono::steady_clock::now();
   sort_particles();
   neighbours_.build(model_.particles, model_.box, model_.bonds, model_.broken, model_.walls, t);
@@ -1490,6 +1513,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
   potential_ = want_energy ? f.potential : 0.0;  // (a pass without energy may hold the walls' part)
   potential_fresh_ = want_energy;
   const auto t_order = std::chrono::steady_clock::now();  // (booked as neighbour search)
+  if (neighbours_.pairs_may_reorder()) store_pair_memory();  // (the memory moves with its pair)
   neighbours_.order_pairs();  // the broken bonds' contacts back into particle order, now and then
   times_.neighbour += seconds_since(t_order);
   const auto t_contacts = std::chrono::steady_clock::now();

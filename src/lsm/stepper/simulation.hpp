@@ -87,6 +87,9 @@ class Simulation {
   // velocities.
   void step(bool want_energy = false, bool next_follows = false);
   bool mid_step() const { return pre_kicked_; }
+  // The pair list holds every pair's friction memory (else complete_pair_memory first: a serial
+  // kick leaves it in the contacts, a shared one on the rank that solved it).
+  bool pair_memory_whole() const { return !pair_memory_unstored_ && !pair_memory_partial_; }
   // Energy at the current full step (evaluates U if the last step did not).
   EnergySample energy();
   // A particle moving more than a quarter spacing per step, checked after every step from the
@@ -139,8 +142,15 @@ class Simulation {
   // the same 1/m and nu.)
   Model& model() { coefficients_checked_ = false; return model_; }
   const Model& model() const { return model_; }
-  const NeighbourList& neighbours() const { return neighbours_; }
-  NeighbourList& neighbours() { return neighbours_; }
+  // (the pairs' friction memory in the list first: store_pair_memory)
+  const NeighbourList& neighbours() const {
+    store_pair_memory();
+    return neighbours_;
+  }
+  NeighbourList& neighbours() {
+    store_pair_memory();
+    return neighbours_;
+  }
   const FrictionContacts& contacts() const { return contacts_; }  // of the last kick
   const FrictionTotals& friction_totals() const { return friction_totals_; }
   const PhaseTimes& phase_times() const { return times_; }
@@ -203,7 +213,8 @@ class Simulation {
   std::size_t last_block(std::size_t n) const { return dist_ ? dist_->last_block() : block_count(n); }
 
   Model model_;
-  NeighbourList neighbours_;
+  // (mutable: the pairs' memory kept in the contacts goes to the list before any reader sees it)
+  mutable NeighbourList neighbours_;
   EnergyAccounts accounts_;
   StepParams params_;
   double dt_;
@@ -217,6 +228,7 @@ class Simulation {
   bool dem_partial_ = false;  // under MPI: the DEM's shear springs current only on the ranks evaluating them
   bool friction_partial_ = false;
   bool memory_pending_ = false;       // the last shared kick's memory is not in the pair list yet
+  mutable bool pair_memory_unstored_ = false;  // a serial kick's pair memory is in the contacts alone
   bool exchange_after_build_ = false;  // the build's sync gave the positions alone (FrictionShare)
   // A shared build that tries the refill first from the positions this rank holds (its own, its
   // ghosts', its contacts' particles', the wall candidates'): the positions of all only if it fails.
@@ -225,6 +237,9 @@ class Simulation {
   std::int64_t wall_particles_builds_ = -1;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   void store_contact_memory(const FrictionShare* share = nullptr);  // contacts' memory to the pairs, walls
+  // A serial kick's pair memory, kept in the contacts, to the pair list (the same state, only
+  // where it is held: const).
+  void store_pair_memory() const;
   bool plan_shared_contacts(FrictionShare& share);
   mutable std::vector<double> partials_;     // per-block partial sums (threads.hpp), gathered under MPI
   std::vector<double> first_kick_loss_;      // the first kick's loss per block, booked in the drift

@@ -175,8 +175,9 @@ struct FinishRun {
   std::size_t count = 0;
   BlockFinisher* done = nullptr;
 };
-// Energy (one chunk): each bond that holds is booked into `book` as it is added (EnergyBook
-// order); else, with per_bond, the kernel leaves every bond's energy there.
+// Energy: each bond that holds and whose i is in [book->k0, book->k1) is booked into `book` as it
+// is added (EnergyBook's order), the others' energy left in per_bond (if given); without Energy,
+// with per_bond, the kernel leaves every bond's energy there.
 template <bool Split, bool Finishing, bool Energy>
 void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t q_begin,
                std::size_t q_end, const std::int32_t* owner, int me, std::vector<std::size_t>& to_break,
@@ -226,6 +227,7 @@ void bond_loop(Model& m, const BondList& b, const SameValues& same, std::size_t 
       if constexpr (Energy) {
         const auto ii = static_cast<std::size_t>(i);
         if (ii >= b0 && ii < b1) booked[energy_slot(i, j)] += ub[t];
+        else if (per_bond) per_bond[q] = ub[t];
       }
       if constexpr (Owners) {
         if (owner[i] != me) [[unlikely]] {
@@ -338,24 +340,27 @@ void bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_bre
   const int nt = threads();
   const int chunks = static_cast<int>(std::min<std::size_t>(nt > 1 ? nt * chunks_per_thread : 1, std::max<std::size_t>(blocks, 1)));
   const SameValues& same = same_values(s, bonds);
-  // One instantiation per (split, finishing), and the one chunk's with the energy booked.
-  // On several chunks each bond's energy goes to s.bond_u, booked after the loop in bond order.
+  // One instantiation per (split, finishing, energy). The energy: one chunk books every bond
+  // as it adds it; several chunks of a list sorted by i book the bonds of the blocks of particles
+  // that lie in one chunk alone, and leave the rest (the blocks across a chunk's edge) in
+  // s.bond_u, booked after the loop in bond order (of an unsorted list, every bond so).
+  const bool by_chunk = book && chunks > 1 && same.ordered;
   if (book && chunks > 1) s.bond_u.resize(nb);
   double* per_bond = book && chunks > 1 ? s.bond_u.data() : nullptr;
   auto loop = [&](auto split, auto finishing, auto energy, std::size_t q0, std::size_t q1,
                   const std::int32_t* owner, int me, std::vector<std::size_t>& breaks,
-                  std::vector<Deferred>& deferred, const FinishRun& fin) {
+                  std::vector<Deferred>& deferred, const FinishRun& fin, const EnergyBook* bk) {
     bond_loop<decltype(split)::value, decltype(finishing)::value, decltype(energy)::value>(
-        m, bonds, same, q0, q1, owner, me, breaks, deferred, breaking, fin, book, per_bond,
+        m, bonds, same, q0, q1, owner, me, breaks, deferred, breaking, fin, bk, per_bond,
         owner ? s.bonds.own_begin[me] : 0, owner ? s.bonds.own_end[me] : 0);
   };
   auto run = [&](auto split, std::size_t q0, std::size_t q1, const std::int32_t* owner, int me,
                  std::vector<std::size_t>& breaks, std::vector<Deferred>& deferred,
-                 const FinishRun& fin) {
+                 const FinishRun& fin, const EnergyBook* bk) {
     using F = std::false_type;
-    if (done) loop(split, std::true_type{}, F{}, q0, q1, owner, me, breaks, deferred, fin);
-    else if (book && !split) loop(split, F{}, std::true_type{}, q0, q1, owner, me, breaks, deferred, fin);
-    else loop(split, F{}, F{}, q0, q1, owner, me, breaks, deferred, fin);
+    if (done) loop(split, std::true_type{}, F{}, q0, q1, owner, me, breaks, deferred, fin, nullptr);
+    else if (bk) loop(split, F{}, std::true_type{}, q0, q1, owner, me, breaks, deferred, fin, bk);
+    else loop(split, F{}, F{}, q0, q1, owner, me, breaks, deferred, fin, nullptr);
   };
   if (chunks <= 1) {
     static thread_local std::vector<Deferred> none;
@@ -365,7 +370,7 @@ void bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_bre
       for (std::size_t b = s.all_blocks.size(); b < pb; ++b) s.all_blocks.push_back(static_cast<std::uint32_t>(b));
       fin = {s.all_blocks.data(), pb, done};
     }
-    run(std::false_type{}, 0, nb, nullptr, 0, to_break, none, fin);
+    run(std::false_type{}, 0, nb, nullptr, 0, to_break, none, fin, book);
     return;
   }
   partition(s.bonds, bonds.ends_stamp, bonds.i.data(), bonds.j.data(), nb, np, chunks);
@@ -374,19 +379,27 @@ void bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_bre
   s.to_break.resize(chunks);
   const Partition& part = s.bonds;
   const std::int32_t* owner = part.owner.data();
+  const Index* bi = bonds.i.data();
+  auto block_of = [&](std::size_t q) { return static_cast<std::size_t>(bi[q]) / sum_block; };
 #pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(nt, chunks))
   for (int t = 0; t < chunks; ++t) {
     s.deferred[t].clear();
     s.to_break[t].clear();
     FinishRun fin;
     if (done) fin = {part.plan.data() + part.plan_start[t], part.plan_start[t + 1] - part.plan_start[t], done};
-    run(std::true_type{}, part.start[t], part.start[t + 1], owner, t, s.to_break[t], s.deferred[t], fin);
+    const std::size_t q0 = part.start[t], q1 = part.start[t + 1];
+    EnergyBook mine{nullptr, 0, 0};  // the blocks of particles whose bonds lie in this chunk alone
+    if (by_chunk && q1 > q0) {
+      const std::size_t lo = block_of(q0) + (q0 > 0 && block_of(q0 - 1) == block_of(q0) ? 1 : 0);
+      const std::size_t hi = block_of(q1 - 1) + (q1 < nb && block_of(q1) == block_of(q1 - 1) ? 0 : 1);
+      mine = {book->partial, std::max(book->k0, lo * sum_block), std::min(book->k1, std::max(lo, hi) * sum_block)};
+    }
+    run(std::true_type{}, q0, q1, owner, t, s.to_break[t], s.deferred[t], fin, by_chunk ? &mine : nullptr);
   }
   add_deferred(s, chunks, m.particles.fx.data(), m.particles.fy.data());
   for (int t = 0; t < chunks; ++t)
     to_break.insert(to_break.end(), s.to_break[t].begin(), s.to_break[t].end());
-  if (per_bond) {  // the chunks' bonds booked after the loop: those that hold, in bond order
-    const Index* bi = bonds.i.data();
+  if (per_bond) {  // the bonds left to book after the loop: those that hold, in bond order
     const Index* bj = bonds.j.data();
     auto book_range = [&](std::size_t q0, std::size_t q1) {
       // to_break[next]: the next bond left out (ascending)
@@ -400,14 +413,16 @@ void bond_pass(Model& m, const BondList& bonds, std::vector<std::size_t>& to_bre
         if (bonds.alive(q) && i >= book->k0 && i < book->k1) book->partial[energy_slot(bi[q], bj[q])] += per_bond[q];
       }
     };
-    if (same.ordered) {  // sorted by i: each block of particles' bonds are one run, the blocks at once
-      const std::size_t pb = block_count(np);
-#pragma omp parallel for schedule(dynamic, 4) num_threads(nt)
-      for (std::size_t b = 0; b < pb; ++b) {
-        const auto from = [&](std::size_t k) {
-          return static_cast<std::size_t>(std::lower_bound(bi, bi + nb, static_cast<Index>(std::min(k, np))) - bi);
-        };
-        book_range(from(b * sum_block), from((b + 1) * sum_block));
+    if (by_chunk) {  // the blocks of particles across a chunk's edge, each once
+      auto from = [&](std::size_t k) {
+        return static_cast<std::size_t>(std::lower_bound(bi, bi + nb, static_cast<Index>(std::min(k, np))) - bi);
+      };
+      std::size_t last = ~std::size_t{0};
+      for (int t = 1; t < chunks; ++t) {
+        const std::size_t q = part.start[t];
+        if (q == 0 || q >= nb || block_of(q - 1) != block_of(q) || block_of(q) == last) continue;
+        last = block_of(q);
+        book_range(from(last * sum_block), from((last + 1) * sum_block));
       }
     } else {
       book_range(0, nb);

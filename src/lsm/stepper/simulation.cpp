@@ -869,8 +869,8 @@ void Simulation::complete_pair_memory() {
 }
 
 // With a share, the memory of the contacts this rank solved, and NaN for the others'.
-void Simulation::store_contact_memory(const FrictionShare* share) {
-  FrictionContacts& fc = contacts_;
+void Simulation::store_contact_memory(const FrictionShare* share) const {
+  const FrictionContacts& fc = contacts_;
   PairList& pl = neighbours_.pairs();
   auto& walls = neighbours_.walls();
   const double none = std::numeric_limits<double>::quiet_NaN();
@@ -898,27 +898,12 @@ void Simulation::store_contact_memory(const FrictionShare* share) {
   });
 }
 
-// The last serial kicks' pair memory, kept in the contacts, into the pair list.
+// The last serial kicks' pair memory, kept in the contacts, into the pair list (every contact of
+// the kick, read from a checkpoint too; the walls' get the memory they have already).
 void Simulation::store_pair_memory() const {
   if (!pair_memory_unstored_) return;
   pair_memory_unstored_ = false;
-  PairList& pl = neighbours_.pairs();
-  const FrictionContacts& fc = contacts_;
-  // (every contact of the kick, read from a checkpoint too: the walls' have their memory already)
-  over_blocks(fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
-    const std::int32_t* __restrict cslot = contact_slot_.data();
-    const std::int32_t* __restrict cwall = contact_wall_.data();
-    const double* __restrict cforce = fc.force.data();
-    const std::int8_t* __restrict cnext = fc.next_prior.data();
-    std::int8_t* __restrict pprior = pl.prior.data();
-    double* __restrict pfriction = pl.friction.data();
-    for (std::size_t c = c0; c < c1; ++c) {
-      if (cwall[c] >= 0) continue;
-      const auto slot = static_cast<std::size_t>(cslot[c]);
-      pprior[slot] = cnext[c];
-      pfriction[slot] = cforce[c];
-    }
-  });
+  store_contact_memory();
 }
 
 // Under MPI the ranks share the solve (FrictionShare: each solves the contacts of its tiles and

@@ -236,7 +236,8 @@ class Simulation {
   std::vector<Index> wall_particles_;
   std::int64_t wall_particles_builds_ = -1;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
-  void store_contact_memory(const FrictionShare* share = nullptr);  // contacts' memory to the pairs, walls
+  // Contacts' memory to the pairs and walls (const: the same state, held in the lists too).
+  void store_contact_memory(const FrictionShare* share = nullptr) const;
   // A serial kick's pair memory, kept in the contacts, to the pair list (the same state, only
   // where it is held: const).
   void store_pair_memory() const;

@@ -142,7 +142,9 @@ class Simulation {
   // the same 1/m and nu.)
   Model& model() { coefficients_checked_ = false; return model_; }
   const Model& model() const { return model_; }
-  // (the pairs' friction memory in the list first: store_pair_memory)
+  // The pairs' friction memory is put in the list first (store_pair_memory), so these write: call
+  // them from one thread, outside a parallel region. The contacts keep their own copy: an edit
+  // of a touching pair's memory through the list is not seen by a build that keeps the contacts.
   const NeighbourList& neighbours() const {
     store_pair_memory();
     return neighbours_;

@@ -184,29 +184,50 @@ if(LSM_BUILD_TESTS)
     add_test(NAME mpi_waves_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
              ${CMAKE_BINARY_DIR}/mpi_waves_resume_np2_np4 --unbroken --set lattice.nx=300 --set time.steps=3000
              --resume-ranks 4)
-    # Friction on N ranks (the solve replicated on the synced state): a periodic block pressed and
-    # sheared by a plate over a frictional moving wall, breaking (tests/mpi/friction_shear.toml), on
-    # 2 and 4 ranks, and its checkpoint of 4 ranks resumed on 2.
+    # Friction on N ranks: a periodic block pressed and sheared by a plate over a frictional moving
+    # wall, breaking (tests/mpi/friction_shear.toml, 100-500 contacts), on 2 and 4 ranks with the
+    # solve shared (friction.mpi_replicate_at_most = 0: each contact solved by one rank), on 2
+    # ranks with it replicated (the default for so few contacts: each rank solves them all), on 4
+    # switching between the two as the contacts pass 300, and its checkpoint of 4 ranks (switching
+    # as they pass 250 in its first half) resumed on 2.
     set(LSM_MPI_FRICTION ${CMAKE_SOURCE_DIR}/tests/mpi/friction_shear.toml)
     add_test(NAME mpi_friction_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_FRICTION}
-             ${CMAKE_BINARY_DIR}/mpi_friction_np2 --frictional)
+             ${CMAKE_BINARY_DIR}/mpi_friction_np2 --frictional
+             --set friction.mpi_replicate_at_most=0 --friction-plans shared)
     add_test(NAME mpi_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
-             ${CMAKE_BINARY_DIR}/mpi_friction_np4 --frictional)
+             ${CMAKE_BINARY_DIR}/mpi_friction_np4 --frictional
+             --set friction.mpi_replicate_at_most=0 --friction-plans shared)
+    add_test(NAME mpi_friction_replicated_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_friction_replicated_np2 --frictional --friction-plans replicated)
+    add_test(NAME mpi_friction_switch_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
+             ${CMAKE_BINARY_DIR}/mpi_friction_switch_np4 --frictional
+             --set friction.mpi_replicate_at_most=300 --friction-plans switch)
     add_test(NAME mpi_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
-             ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional)
+             ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional
+             --set friction.mpi_replicate_at_most=250 --friction-plans switch)
+    # The stick-slip experiment (tests/mpi/stick_slip.toml) on 2 and 4 ranks: at most 25 full-state
+    # syncs in its 5,351 steps (the neighbour rebuilds' and the stages' ends; its 535 series samples
+    # gather the fault's bands and the plates' members alone, its consolidation's settled tests
+    # sum per block), the friction solve replicated.
+    set(LSM_MPI_STICK_SLIP ${CMAKE_SOURCE_DIR}/tests/mpi/stick_slip.toml)
+    foreach(np 2 4)
+      add_test(NAME mpi_stick_slip_np${np} COMMAND /usr/bin/python3 ${LSM_MPI_RUN} ${np} ${LSM_MPI_STICK_SLIP}
+               ${CMAKE_BINARY_DIR}/mpi_stick_slip_np${np} --unbroken --frictional --max-syncs 25
+               --friction-plans replicated)
+    endforeach()
     # A dense frictional packing (bench_friction's, 64 x 64, written by bench/mpi_friction_packing.py)
     # on 2 ranks, its checkpoint resumed on 1: about three contacts a particle, so every step's
     # first kick reuses the last kick's warm start (FrictionCarry), and the checkpoint carries it;
     # its contact builds keep the contacts from the positions each rank holds (--local-builds).
     set(LSM_MPI_PACKING ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np2_np1)
     add_test(NAME mpi_friction_packing_resume_np2_np1 COMMAND /bin/sh -c
-             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --local-builds --set time.steps=60 --resume-ranks 1")
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --local-builds --friction-plans shared --set time.steps=60 --resume-ranks 1")
     # The same packing from rest on 4 ranks, its checkpoint resumed on 2: the shared friction solve
     # (FrictionShare) with line passes and exact solves on the gathered state, and a new owner
     # fetching a contact's memory.
     set(LSM_MPI_PACKING4 ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np4_np2)
     add_test(NAME mpi_friction_packing_resume_np4_np2 COMMAND /bin/sh -c
-             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --set time.steps=40 --resume-ranks 2")
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --friction-plans shared --set time.steps=40 --resume-ranks 2")
     # The DEM on N ranks (each rank's pass over its own particles' bonds and contacts, the shared
     # shear springs advanced alike, the rest fetched at the syncs): the same block as discs with
     # parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, energy sampled every
@@ -228,16 +249,19 @@ if(LSM_BUILD_TESTS)
     set(LSM_MPI_SORTED --set "neighbour.sort=\"always\"")
     set(LSM_MPI_CURVE --set "neighbour.sort_order=\"hilbert\"")
     add_test(NAME mpi_sorted_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
-             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_np4 --frictional ${LSM_MPI_SORTED})
+             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_np4 --frictional ${LSM_MPI_SORTED}
+             --set friction.mpi_replicate_at_most=0 --friction-plans shared)
     add_test(NAME mpi_sorted_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
-             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
+             ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE}
+             --set friction.mpi_replicate_at_most=250 --friction-plans switch)
     add_test(NAME mpi_sorted_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_sorted_dem_np2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
     # The grid order (neighbour.sort_order = "grid"): 4 ranks owning the 2 x 2 grid's sub-domains,
-    # renumbered at every rebuild, the serial run sorted by the same grid.
+    # renumbered at every rebuild, the serial run sorted by the same grid (the solve shared).
     add_test(NAME mpi_grid_friction_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_grid_friction_np4 --frictional ${LSM_MPI_SORTED}
-             --set "neighbour.sort_order=\"grid\"" --set "neighbour.grid=[2,2]")
+             --set "neighbour.sort_order=\"grid\"" --set "neighbour.grid=[2,2]"
+             --set friction.mpi_replicate_at_most=0 --friction-plans shared)
     # dem-compare on 2 ranks (its six runs and the calibration's probes distributed; the table and
     # every run folder the serial ones), shortened: a 16 x 20 block, 3,500 fracture steps.
     add_test(NAME mpi_dem_compare_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/dem-compare.toml
@@ -266,7 +290,8 @@ if(LSM_BUILD_TESTS)
     set_tests_properties(mpi_run_np2 mpi_run_np4 mpi_resume_np2_np4 mpi_resume_np4_np1
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_elastic_resume_np2_np4 mpi_waves_resume_np2_np4 mpi_stages_np4
-                         mpi_friction_np2 mpi_friction_np4 mpi_friction_resume_np4_np2
+                         mpi_friction_np2 mpi_friction_np4 mpi_friction_replicated_np2 mpi_friction_switch_np4
+                         mpi_friction_resume_np4_np2 mpi_stick_slip_np2 mpi_stick_slip_np4
                          mpi_friction_packing_resume_np2_np1 mpi_friction_packing_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2 mpi_dem_wall_retreat_np2
                          mpi_sorted_friction_np4 mpi_sorted_friction_resume_np4_np2 mpi_sorted_dem_np2

@@ -5,7 +5,7 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--frictional] [--chained] [--whole-step] [--max-syncs N]
+                         [--frictional] [--friction-plans shared|replicated|switch] [--chained] [--whole-step] [--max-syncs N]
                          [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
 that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
@@ -103,14 +103,29 @@ def local_builds(a, stderr):
     holds (its own, its ghosts', its contacts' particles', the wall candidates'), and builds after a
     gather of every position; some of the first must have kept the contacts."""
     m = re.search(r"(\d+) of (\d+) contact builds tried from the positions the rank holds kept the contacts, "
-                  r"(\d+) gathers of every position", stderr)
+                  r"(\d+) gathers of the pairs' positions", stderr)
     if not a.local_builds:
         return
     assert m, stderr
     kept, tried, gathered = int(m.group(1)), int(m.group(2)), int(m.group(3))
     assert kept > 0, m.group(0)
     print(f"[ figures ] shared contact builds: {kept} of {tried} tried from the positions each rank holds "
-          f"kept the contacts; {gathered} gathers of every position")
+          f"kept the contacts; {gathered} gathers of the pairs' positions")
+
+
+def friction_plans(a, stderr):
+    """With --friction-plans: the ranks' friction plans (FrictionShare::plan) must be all shared
+    (every contact solved by one rank, messages between the sweeps' phases), all replicated (each
+    rank solves every contact: friction.mpi_replicate_at_most) or both in one run (switch)."""
+    if not a.friction_plans:
+        return
+    m = re.search(r"(\d+) plans \((\d+) replicated", stderr)
+    assert m, stderr
+    plans, replicated = int(m.group(1)), int(m.group(2))
+    ok = {"shared": plans > 0 and replicated == 0, "replicated": plans > 0 and replicated == plans,
+          "switch": 0 < replicated < plans}[a.friction_plans]
+    assert ok, f"expected {a.friction_plans} plans: {m.group(0)}"
+    print(f"[ figures ] friction plans on rank 0: {plans}, {replicated} of them replicated")
 
 
 def main():
@@ -126,6 +141,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     ap.add_argument("--unbroken", action="store_true", help="the scenario need not break bonds")
     ap.add_argument("--frictional", action="store_true", help="friction must make heat")
+    ap.add_argument("--friction-plans", choices=["shared", "replicated", "switch"], default="",
+                    help="the friction solve's plans must be shared, replicated, or both in the run")
     ap.add_argument("--whole-step", action="store_true",
                     help="the model has fewer sum blocks than ranks and is left unsplit: each rank runs the whole step")
     ap.add_argument("--local-builds", action="store_true",
@@ -198,6 +215,7 @@ def main():
         assert a.unbroken or s["broken_bonds"] > 0, "the scenario must break bonds"
         check_friction(a, s)
         local_builds(a, r.stderr)
+        friction_plans(a, r.stderr)
         compare(work / "serial", out, f"{a.np} ranks, {s['steps']} steps ({chained.group(0)}), {s['broken_bonds']} bonds broken"
                 + (f", {s['friction_solves']} friction solves, heat {s['heat']:.4g}" if a.frictional else ""))
         return
@@ -212,6 +230,7 @@ def main():
     out = work / f"np{a.np}_then_np{a.resume_ranks}"
     r = run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + half + env_threads)
     local_builds(a, r.stderr)
+    friction_plans(a, r.stderr)
     run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
     check_friction(a, json.loads((out / "summary.json").read_text()))
     compare(work / "serial", out, f"checkpoint of {a.np} ranks resumed on {a.resume_ranks}")

@@ -31,6 +31,12 @@ class Experiment {
   virtual void sample(const Simulation& /*sim*/) {}
   // Whether sample reads particles (under MPI the runner then syncs the state for it).
   virtual bool samples_particles() const { return true; }
+  // The particles sample reads when it reads a few (global ids; empty: all of them, when
+  // samples_particles): under MPI the runner then gathers only theirs.
+  virtual std::vector<GlobalId> sampled_particles() const { return {}; }
+  // Whether sample reads the energy (Simulation::energy): the runner then has the step sum the
+  // potential in its own force pass, as at an energy sample, instead of a whole pass after it.
+  virtual bool samples_energy() const { return false; }
   virtual void stage_started(const Simulation& /*sim*/, int /*index*/, const std::string& /*name*/) {}
   // Just before summary.json is written: the experiment's figures.
   virtual void finish(const Simulation& /*sim*/, toml::table& /*summary*/) {}

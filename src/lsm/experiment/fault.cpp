@@ -136,6 +136,15 @@ class FaultExperiment : public Experiment {
     }
   }
 
+  // A stick-slip sample reads the two bands and the plates; a gouge's profile reads every particle.
+  std::vector<GlobalId> sampled_particles() const override {
+    if (gouge_) return {};
+    std::vector<GlobalId> ids(lower_);
+    ids.insert(ids.end(), upper_.begin(), upper_.end());
+    return ids;
+  }
+  bool samples_energy() const override { return true; }
+
   void flush() override {
     if (csv_) csv_->flush();
     if (profile_csv_) profile_csv_->flush();

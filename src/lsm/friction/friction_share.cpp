@@ -41,11 +41,21 @@ FrictionShare::FrictionShare(int rank, int ranks, std::vector<int> block_owner)
 // order, so a rank solves the contacts of about its own strip); a seam group between tiles b and
 // b + 1 to tile b's rank, the last phase's group to tile 0's. A particle's body is needed by the
 // ranks solving its contacts, owning their tiles (which sum their heat and work), and owning it.
-bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np) {
-  if (planned_ && S.version == version_) return false;
+bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np,
+                         std::size_t replicate_at_most) {
+  const bool replicate = S.n <= replicate_at_most;
+  if (planned_ && S.version == version_ && replicate == replicated_) return false;
   const double t_plan = wall_seconds();
   planned_ = true;
   version_ = S.version;
+  replicated_ = replicate;
+  if (replicate) {
+    plan_replicated(S, ci, cj, np);
+    seconds_plan += wall_seconds() - t_plan;
+    ++plans;
+    ++plans_replicated;
+    return true;
+  }
   const std::size_t n = S.n, T = S.tiles(), tile = S.tile;
   n_ = n;
   const auto me = static_cast<std::int16_t>(rank_);
@@ -139,6 +149,51 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
     }
     if (owns(b) || (a != no_particle && owns(a))) heat_contacts.push_back(static_cast<std::int32_t>(k));
   }
+  list_needed(np);
+  seconds_plan += wall_seconds() - t_plan;
+  ++plans;
+  return true;
+}
+
+// Every rank solves every contact, in the serial order, and keeps each contact's results and
+// memory (each is its "owner"); a contact's particles are needed by every rank.
+void FrictionShare::plan_replicated(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np) {
+  const std::size_t n = S.n, T = S.tiles(), tile = S.tile;
+  n_ = n;
+  owner_.assign(n, static_cast<std::int16_t>(rank_));
+  tile_mine.assign(T, 1);
+  group_mine.assign(S.group_start.size() - 1, 1);
+  own_count_.assign(static_cast<std::size_t>(ranks_), 0);
+  own_count_[static_cast<std::size_t>(rank_)] = n;
+  range_start.assign(T + 1, 0);
+  ranges.clear();
+  for (std::size_t t = 0; t < T; ++t) {
+    ranges.emplace_back(static_cast<std::int32_t>(t * tile), static_cast<std::int32_t>(std::min(n, (t + 1) * tile)));
+    range_start[t + 1] = static_cast<std::int32_t>(ranges.size());
+  }
+  for (Link& L : links_) {
+    for (auto& v : L.send) v.clear();
+    for (auto& v : L.recv) v.clear();
+    L.res_send.clear();
+    L.res_recv.clear();
+  }
+  const std::uint64_t all = ranks_ == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << ranks_) - 1;
+  mask_.assign(np, 0);
+  heat_contacts.clear();
+  for (std::size_t k = 0; k < n; ++k) {
+    const Index a = ci[k], b = cj[k];
+    mask_[static_cast<std::size_t>(b)] = all;
+    if (a != no_particle) mask_[static_cast<std::size_t>(a)] = all;
+    if (owns(b) || (a != no_particle && owns(a))) heat_contacts.push_back(static_cast<std::int32_t>(k));
+  }
+  list_needed(np);
+}
+
+// From the masks: the particles this rank needs from their owners, and those others need from it.
+void FrictionShare::list_needed(std::size_t np) {
+  auto bit = [](int r) { return std::uint64_t{1} << r; };
+  auto bo = [&](Index p) { return block_owner_[static_cast<std::size_t>(p) / sum_block]; };
+  auto link = [&](int s) -> Link& { return links_[static_cast<std::size_t>(s < rank_ ? s : s - 1)]; };
   needed_.clear();
   for (Link& L : links_) {
     L.need_send.clear();
@@ -153,9 +208,6 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
       link(bo(q)).need_recv.push_back(q);
     }
   }
-  seconds_plan += wall_seconds() - t_plan;
-  ++plans;
-  return true;
 }
 
 void FrictionShare::exchange_needed(double* const* arrays, int count) {
@@ -173,6 +225,7 @@ void FrictionShare::exchange_needed(double* const* arrays, int count) {
 }
 
 void FrictionShare::after_phase(int ph, BodyHot* body) {
+  if (replicated_) return;  // (every rank made every change itself)
   for (Link& L : links_) {
     const auto& s = L.send[ph];
     L.send_buf.resize(3 * s.size());
@@ -198,7 +251,7 @@ void FrictionShare::after_phase(int ph, BodyHot* body) {
 
 template <class Pack, class Unpack>
 void FrictionShare::gather_contacts(std::size_t n, std::size_t bytes, Pack&& pack, Unpack&& unpack) {
-  if (n == 0) return;  // (no contacts: maybe no plan either)
+  if (n == 0 || replicated_) return;  // (no contacts: maybe no plan either; replicated: all here)
   if (n != owner_.size()) throw std::logic_error("FrictionShare: contacts other than those planned");
   const double t0 = wall_seconds();
   std::size_t total = 0;
@@ -243,6 +296,7 @@ void FrictionShare::gather_particles(void* data, std::size_t bytes, std::size_t 
 
 void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, std::uint8_t* dirty,
                           std::size_t lines) {
+  if (replicated_) return;  // (every contact and body the solve reads is current here)
   constexpr std::size_t bytes = sizeof(ContactHot) + 3 * sizeof(double);
   ContactHot* hot = c.scratch_hot.data();
   double* dyn = c.scratch_dyn.data();
@@ -271,6 +325,7 @@ void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, st
 }
 
 void FrictionShare::send_results(FrictionContacts& c) {
+  if (replicated_) return;
   for (Link& L : links_) {
     L.send_buf.resize(2 * L.res_send.size());
     for (std::size_t q = 0; q < L.res_send.size(); ++q) {

@@ -31,8 +31,19 @@ class FrictionShare {
   int ranks() const { return ranks_; }
 
   // Who solves which contact and what each phase sends where, for the schedule's contacts (kept
-  // while the schedule's version is the one planned for: false then).
-  bool plan(const ContactSchedule& S, const Index* i, const Index* j, std::size_t particles);
+  // while the schedule's version is the one planned for: false then). At most replicate_at_most
+  // contacts are solved whole by every rank (replicated()): no message inside the solve, the
+  // bodies of its particles exchanged once before the kick; the few contacts of a fault or a
+  // fracture cost less so than the messages of a shared sweep. The serial bits either way.
+  bool plan(const ContactSchedule& S, const Index* i, const Index* j, std::size_t particles,
+            std::size_t replicate_at_most = 0);
+  bool replicated() const { return replicated_; }
+  // A sum or maximum of what this rank solved over the ranks (in place): every rank solved it all
+  // in a replicated solve, so nothing to add.
+  void sum_solved(double* v, int count) {
+    if (!replicated_) sum(v, count);
+  }
+  double max_solved(double v) { return replicated_ ? v : max(v); }
   // f(q0, q1) over the particles whose bodies this rank keeps current: its owned range, then each
   // other particle of its contacts (and of its tiles' contacts) alone.
   template <class F>
@@ -84,7 +95,7 @@ class FrictionShare {
                        const std::function<void(std::int64_t, double, std::int8_t)>& take);
 
   double seconds_plan = 0, seconds_gather = 0;  // wall clock in plan() and the gathers' packing
-  std::int64_t plans = 0;
+  std::int64_t plans = 0, plans_replicated = 0;
 
   virtual double max(double v) = 0;           // over the ranks
   virtual void sum(double* v, int count) = 0;  // in place, over the ranks (exact: one term non-zero, or integers)
@@ -109,12 +120,15 @@ class FrictionShare {
   template <class Pack, class Unpack>
   void gather_contacts(std::size_t n, std::size_t bytes, Pack&& pack, Unpack&& unpack);
   void gather_particles(void* data, std::size_t bytes, std::size_t particles);
+  void plan_replicated(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np);
+  void list_needed(std::size_t np);
 
   int rank_, ranks_;
   std::vector<int> block_owner_;
   Index first_ = 0, last_ = 0;  // owned particles
   std::uint64_t version_ = 0;
   bool planned_ = false;
+  bool replicated_ = false;
   std::size_t n_ = 0;
   std::vector<std::int16_t> owner_;  // per contact: the rank solving it
   std::vector<std::uint64_t> mask_;  // per particle: the ranks needing its body

@@ -346,7 +346,7 @@ struct Solver {
       }
       R.after_phase(ph + 1, bd);
     }
-    return R.max(change);
+    return R.max_solved(change);
   }
 
   // Gauss-Seidel sweeps in the schedule's order (the tiles' inner contacts, then the seams between
@@ -1406,10 +1406,10 @@ struct Solver {
       double total[contact_state_count + 1];
       for (int q = 0; q < contact_state_count; ++q) total[q] = static_cast<double>(counts[q]);
       total[contact_state_count] = gave ? 1.0 : 0.0;
-      share->sum(total, contact_state_count + 1);
+      share->sum_solved(total, contact_state_count + 1);
       for (int q = 0; q < contact_state_count; ++q) counts[q] = static_cast<std::int64_t>(total[q]);
       gave = total[contact_state_count] > 0;
-      worst = share->max(worst);
+      worst = share->max_solved(worst);
     } else if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
       const std::size_t blocks = block_count(n);
 #pragma omp parallel for schedule(static, 1) num_threads(nt) reduction(max : worst) \
@@ -1673,7 +1673,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       c.schedule.build(n, ci, cj, np);
       c.schedule_built = true;
     }
-    if (share) share->plan(c.schedule, ci, cj, np);
+    if (share) share->plan(c.schedule, ci, cj, np, params.replicate_at_most);
     const ContactSchedule& S = c.schedule;
     const std::uint8_t* seam = S.seam.data();
     const std::size_t tiles = S.tiles(), tile = S.tile;
@@ -1742,7 +1742,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       double any = 0;
       for (std::size_t t = 0; t < tiles; ++t) any = std::max(any, releasing[t] ? 1.0 : 0.0);
       std::fill(releasing, releasing + tiles, std::uint8_t{0});
-      releasing[0] = share->max(any) > 0;
+      releasing[0] = share->max_solved(any) > 0;
     };
     if (share) {
       first_shared();

@@ -165,36 +165,53 @@ void DistributedStep::gather_owned(std::initializer_list<std::vector<double>*> a
 void DistributedStep::sync_positions(Model& m) {
   const double t0 = MPI_Wtime();
   gather_owned({&m.particles.x, &m.particles.y});
-  seconds_sync_ += MPI_Wtime() - t0;
+  seconds_subset_ += MPI_Wtime() - t0;
   ++position_syncs_;
 }
 
 void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& particles) {
   ++local_syncs_;
+  ParticleStore& p = m.particles;
+  std::vector<double>* arrays[2] = {&p.x, &p.y};
+  gather_of(particles, arrays, 2);
+}
+
+void DistributedStep::sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) {
+  ++position_syncs_;
+  ParticleStore& p = m.particles;
+  std::vector<double>* arrays[2] = {&p.x, &p.y};
+  gather_of(particles, arrays, 2);
+}
+
+void DistributedStep::sync_state_of(Model& m, const std::vector<Index>& particles) {
+  ++subset_syncs_;
+  ParticleStore& p = m.particles;
+  std::vector<double>* arrays[4] = {&p.x, &p.y, &p.vx, &p.vy};
+  gather_of(particles, arrays, 4);
+}
+
+void DistributedStep::gather_of(const std::vector<Index>& particles, std::vector<double>* const* arrays, int count) {
   if (particles.empty()) return;  // (the same list on every rank: none calls the collective)
   const double t0 = MPI_Wtime();
   // Ascending, so each rank's owned ones are one stretch of the list (ranks own ascending ranges).
-  ParticleStore& p = m.particles;
+  const auto m = static_cast<std::size_t>(count);
   std::vector<double>& all = positions_of_;
-  all.resize(2 * particles.size());
+  all.resize(m * particles.size());
   std::size_t at = 0;
   for (int r = 0; r < size_; ++r) {
     const auto b = static_cast<Index>(std::min(n_, block_start_[r + 1] * sum_block));
     const std::size_t from = at;
     while (at < particles.size() && particles[at] < b) ++at;
-    counts_[r] = static_cast<int>(2 * (at - from));
-    displs_[r] = static_cast<int>(2 * from);
+    counts_[r] = static_cast<int>(m * (at - from));
+    displs_[r] = static_cast<int>(m * from);
   }
-  for (int q = displs_[rank_] / 2; q < (displs_[rank_] + counts_[rank_]) / 2; ++q) {
-    all[2 * static_cast<std::size_t>(q)] = p.x[particles[static_cast<std::size_t>(q)]];
-    all[2 * static_cast<std::size_t>(q) + 1] = p.y[particles[static_cast<std::size_t>(q)]];
-  }
+  const auto q0 = static_cast<std::size_t>(displs_[rank_]) / m, q1 = q0 + static_cast<std::size_t>(counts_[rank_]) / m;
+  for (std::size_t q = q0; q < q1; ++q)
+    for (std::size_t a = 0; a < m; ++a) all[m * q + a] = (*arrays[a])[particles[q]];
   MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, all.data(), counts_.data(), displs_.data(), MPI_DOUBLE, comm_);
-  for (std::size_t q = 0; q < particles.size(); ++q) {
-    p.x[particles[q]] = all[2 * q];
-    p.y[particles[q]] = all[2 * q + 1];
-  }
-  seconds_sync_ += MPI_Wtime() - t0;
+  for (std::size_t q = 0; q < particles.size(); ++q)
+    for (std::size_t a = 0; a < m; ++a) (*arrays[a])[particles[q]] = all[m * q + a];
+  seconds_subset_ += MPI_Wtime() - t0;
 }
 
 void DistributedStep::sync_full_state(Model& m) {
@@ -646,28 +663,32 @@ std::string DistributedStep::report() const {
   }
   const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));
   const double blocks = static_cast<double>(block_count(n_));
+  const std::int64_t partial_syncs = subset_syncs_ + local_syncs_ + position_syncs_;
   return fmt::format(
       "lsm: mpi: {} ranks, each integrating a range of whole sum blocks; owned particles (blocks) / bonds / "
       "pairs evaluated / ghosts per rank at the end: {}; per step and rank: halo {:.1f} kB in ({} bytes a "
       "ghost), block partials at most {:.1f} kB in (8 doubles a block); rank 0 wall clock per pass: "
       "{:.3f} ms halo, {:.3f} ms bonds, {:.3f} ms breaks (with the wait for the others), {:.3f} ms pairs, "
       "{:.3f} ms plates and walls ({} passes, {} chained; {} selections of its bonds, {:.1f} ms each; {} full-state "
-      "syncs, {:.2f} ms each; {} renumberings of the particles, each a migration between the ranks)",
+      "syncs, {:.2f} ms each; {} partial syncs (some particles' positions or state), {:.3f} ms each; "
+      "{} renumberings of the particles, each a migration between the ranks)",
       size_, per, 8.0 * (dem_ ? dem_halo_doubles : halo_doubles) * static_cast<double>(ghosts_) / 1e3,
       8 * (dem_ ? dem_halo_doubles : halo_doubles),
       64.0 * (blocks - static_cast<double>(last_block() - first_block())) / 1e3, 1e3 * seconds_halo_ / n,
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
-      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)), migrations_) +
+      1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)), partial_syncs,
+      1e3 * seconds_subset_ / static_cast<double>(std::max<std::int64_t>(1, partial_syncs)), migrations_) +
       (friction_ || shares_.plans > 0
            ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
                          "{:.1f} kB a pass sent; {} particles needed from other ranks), "
-                         "{:.3f} ms in contact gathers (with their messages), {} plans, {:.2f} ms each; "
+                         "{:.3f} ms in contact gathers (with their messages), {} plans ({} replicated: "
+                         "every rank solved all), {:.2f} ms each; "
                          "{} of {} contact builds tried from the positions the rank holds kept the contacts, "
-                         "{} gathers of every position",
+                         "{} gathers of the pairs' positions",
                          1e3 * fs.seconds / n, fs.messages, fs.bytes_sent / n / 1e3,
                          friction_ ? friction_->needed().size() : 0, 1e3 * fs.seconds_gather / n,
-                         fs.plans, 1e3 * fs.seconds_plan / static_cast<double>(std::max<std::int64_t>(1, fs.plans)),
+                         fs.plans, fs.plans_replicated, 1e3 * fs.seconds_plan / static_cast<double>(std::max<std::int64_t>(1, fs.plans)),
                          local_kept_, local_syncs_, position_syncs_)
            : std::string());
 }

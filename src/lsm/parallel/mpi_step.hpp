@@ -67,6 +67,8 @@ class DistributedStep final : public StepDistribution {
   void sync_dem_history(PairList& pairs, std::vector<WallCandidates>& walls) override;
   void sync_positions(Model& m) override;
   void sync_positions_of(Model& m, const std::vector<Index>& particles) override;
+  void sync_state_of(Model& m, const std::vector<Index>& particles) override;
+  void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) override;
   void kept_contacts_locally() override { ++local_kept_; }
   void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
                      std::size_t slots_before) override;
@@ -103,7 +105,9 @@ class DistributedStep final : public StepDistribution {
   std::vector<std::size_t> block_start_;   // rank r: blocks [block_start[r], block_start[r + 1])
   std::vector<int> block_owner_;
   std::vector<int> counts_, displs_;       // scratch of the collectives
-  std::vector<double> positions_of_;       // sync_positions_of's
+  // The values of `arrays` of these particles (ascending) from their owners to every rank.
+  void gather_of(const std::vector<Index>& particles, std::vector<double>* const* arrays, int count);
+  std::vector<double> positions_of_;       // gather_of's
   // This rank's bonds and pairs (touching an owned particle), in model order.
   BondList bonds_;
   std::vector<std::size_t> bond_of_;       // their indices in the model's list
@@ -137,17 +141,19 @@ class DistributedStep final : public StepDistribution {
   // The counters of the shares that renumberings dropped (order_changed), for report().
   struct SharedFriction {
     double seconds = 0, bytes_sent = 0, seconds_gather = 0, seconds_plan = 0;
-    std::int64_t messages = 0, plans = 0;
+    std::int64_t messages = 0, plans = 0, plans_replicated = 0;
     void add(const MpiFrictionShare& f) {
       seconds += f.seconds; bytes_sent += f.bytes_sent; seconds_gather += f.seconds_gather;
-      seconds_plan += f.seconds_plan; messages += f.messages; plans += f.plans;
+      seconds_plan += f.seconds_plan; messages += f.messages; plans += f.plans; plans_replicated += f.plans_replicated;
     }
   } shares_;
   std::vector<double> energy_blocks_;      // an energy sample's partials (force_pass)
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
-         seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0;
+         seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0,
+         seconds_subset_ = 0;  // (gather_of's)
   std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0, migrations_ = 0;
+  std::int64_t subset_syncs_ = 0;  // sync_state_of's
   std::int64_t position_syncs_ = 0, local_syncs_ = 0;  // every position gathered; some (sync_positions_of)
   std::int64_t local_kept_ = 0;                        // builds after sync_positions_of that kept the contacts
 };

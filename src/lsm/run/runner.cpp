@@ -40,6 +40,7 @@ StepParams step_params(const Config& c) {
   p.friction.tolerance = c.friction_tolerance;
   p.friction.max_sweeps = static_cast<int>(c.friction_max_sweeps);
   p.friction.polish_max = static_cast<std::size_t>(c.friction_polish_max);
+  p.friction.replicate_at_most = static_cast<std::size_t>(c.friction_replicate_at_most);
   return p;
 }
 
@@ -210,18 +211,27 @@ class PlatesCsv {
   std::optional<SeriesCsv> csv_;
 };
 
+// The particles a series sample reads when it reads a few: the plates' members (plates.csv) and
+// the experiment's (ids), ascending.
+std::vector<Index> series_particles(const Model& m, const std::vector<GlobalId>& ids) {
+  std::vector<Index> out;
+  for (const Plate& g : m.plates) out.insert(out.end(), g.members.begin(), g.members.end());
+  for (GlobalId id : ids) out.push_back(m.particles.index_of.at(id));
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
 // Whether a stage that ends on a condition has reached it (checked at its series samples, and
 // every step for a displacement).
-bool settled(const Simulation& sim, double speed) {
+// (Under MPI a collective, from the owned particles.)
+bool settled(Simulation& sim, double speed) {
   const Model& m = sim.model();
   for (const Plate& g : m.plates)
     if (g.load.on && std::abs(g.load.speed) >= speed) return false;
   for (const Wall& w : m.walls)
     if (w.load.on && std::abs(w.load.speed) >= speed) return false;
-  const ParticleStore& p = m.particles;
-  double v2 = 0;
-  for (std::size_t k = 0; k < p.size(); ++k) v2 += p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
-  return v2 < speed * speed * static_cast<double>(std::max<std::size_t>(1, p.size()));
+  return sim.speed_square_sum() < speed * speed * static_cast<double>(std::max<std::size_t>(1, m.particles.size()));
 }
 
 // The run loop of a new run (resumed == nullptr) or of one resumed from its checkpoint.
@@ -374,17 +384,15 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     const bool next_follows = !sample_now && !series_now && !snapshot_now && !checkpoint_planned &&
                               stop == 0 && !experiment->reads_every_step() &&
                               (extending || st.until != StageEnd::displacement);
-    sim.step(sample_now, next_follows);  // the potential energy only when sampled
+    // The potential energy only when sampled (by the energy series or the experiment's series).
+    sim.step(sample_now || (series_now && experiment->samples_energy()), next_follows);
     // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
     // collective, called alike on every rank): before anything reads particles.
     if (experiment->reads_every_step()) sim.sync_full_state();
     experiment->after_step(sim);
     if (auto bad = sim.check_stability()) return unstable(*bad);
     if (!extending && st.until == StageEnd::displacement && travelled(st) >= st.displacement) last = true;
-    if (!extending && st.until == StageEnd::settled && series_now) {
-      sim.sync_full_state();
-      if (settled(sim, st.settle_speed)) last = true;
-    }
+    if (!extending && st.until == StageEnd::settled && series_now && settled(sim, st.settle_speed)) last = true;
     if (stage_step % energy_interval == 0 || last) {
       const auto [s, e] = sample();
       if (!std::isfinite(s.total())) {
@@ -417,8 +425,11 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     const bool stop_now = stop != 0 && !sim.mid_step();
     const bool checkpoint_now = stop_now || checkpoint_planned;
     // (an energy sample alone reads the owned particles: Simulation::energy)
-    const bool series_reads = series_now && (plates_csv.active() || grains_csv.active() || experiment->samples_particles());
-    if (series_reads || last || snapshot_now || checkpoint_now) sim.sync_full_state();
+    // A series sample that reads a few particles (a fault's bands, the plates' members) gathers theirs.
+    const std::vector<GlobalId> few = series_now ? experiment->sampled_particles() : std::vector<GlobalId>{};
+    const bool series_reads_all = series_now && (grains_csv.active() || (experiment->samples_particles() && few.empty()));
+    if (series_reads_all || last || snapshot_now || checkpoint_now) sim.sync_full_state();
+    else if (series_now && (plates_csv.active() || !few.empty())) sim.sync_particles(series_particles(sim.model(), few));
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
       grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);

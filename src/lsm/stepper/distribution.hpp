@@ -53,6 +53,18 @@ class StepDistribution {
     (void)particles;
     sync_positions(m);
   }
+  // The positions and velocities of these particles (ascending) from their owners to every rank
+  // (before a series sample that reads a few particles: a fault's bands, the plates' members).
+  virtual void sync_state_of(Model& m, const std::vector<Index>& particles) {
+    (void)particles;
+    sync_full_state(m);
+  }
+  // The positions of these particles (ascending: the pair list's and the walls' candidates) from
+  // their owners to every rank, before a full contact build of a shared friction kick.
+  virtual void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) {
+    (void)particles;
+    sync_positions(m);
+  }
   virtual void kept_contacts_locally() {}  // a contact build after sync_positions_of kept the contacts
   // The particles were renumbered (model/reorder.hpp, on every rank alike, the state whole): the
   // ranks' blocks, bonds, pairs and halo are chosen again; a particle now in another rank's range

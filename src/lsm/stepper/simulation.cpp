@@ -473,7 +473,7 @@ void Simulation::build_contacts() {
   FrictionShare* share = dist_ ? dist_->friction_share() : nullptr;
   geometry_positions_ = true;
   const bool kept = refill_contacts(share);
-  if (!kept && local_refill_) dist_->sync_positions(model_);  // (the full build reads every position)
+  if (!kept && local_refill_) dist_->sync_positions_of_pairs(model_, pair_particles());  // (what the full build reads)
   if (kept && local_refill_) dist_->kept_contacts_locally();
   local_refill_ = false;
   ++friction_times_.builds;
@@ -672,6 +672,22 @@ const std::vector<Index>& Simulation::wall_particles() {
   return wall_particles_;
 }
 
+// What a full contact build reads: the positions of the pair list's particles and the walls'
+// candidates (kept while the pair list and the walls' lists are the same).
+const std::vector<Index>& Simulation::pair_particles() {
+  const PairList& pl = neighbours_.pairs();
+  if (pair_particles_builds_ != neighbours_.builds() || pair_particles_stamp_ != pl.stamp) {
+    pair_particles_ = wall_particles();
+    pair_particles_.insert(pair_particles_.end(), pl.i.begin(), pl.i.end());
+    pair_particles_.insert(pair_particles_.end(), pl.j.begin(), pl.j.end());
+    std::sort(pair_particles_.begin(), pair_particles_.end());
+    pair_particles_.erase(std::unique(pair_particles_.begin(), pair_particles_.end()), pair_particles_.end());
+    pair_particles_builds_ = neighbours_.builds();
+    pair_particles_stamp_ = pl.stamp;
+  }
+  return pair_particles_;
+}
+
 // The last build's contacts again, when its pair list, laws and particles are the ones now and
 // every contact's pair still touches, no pair it found apart touches, and the walls touch the
 // same candidates: each pair contact's geometry and memory rewritten in place (the same values as
@@ -827,7 +843,7 @@ bool Simulation::plan_shared_contacts(FrictionShare& share) {
     fc.schedule.build(fc.size(), fc.i.data(), fc.j.data(), np);
     fc.schedule_built = true;
   }
-  return share.plan(fc.schedule, fc.i.data(), fc.j.data(), np);
+  return share.plan(fc.schedule, fc.i.data(), fc.j.data(), np, params_.friction.replicate_at_most);
 }
 
 // Each contact's memory back to the pair list (it must survive a rebuild) or its wall.
@@ -1054,7 +1070,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       const std::size_t e = std::min(nc, (t + 1) * S.tile);
       for (std::size_t c0 = t * S.tile; c0 < e; c0 += sum_block) account(c0, std::min(e, c0 + sum_block), c0 / sum_block, false, false);
     }
-    share->sum(partials_.data(), static_cast<int>(2 * cblocks));
+    share->sum_solved(partials_.data(), static_cast<int>(2 * cblocks));
   } else {
     over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account(c0, c1, b, true, in_order); });
     pair_memory_unstored_ = true;  // (the pairs' memory stays in the contacts: store_pair_memory)
@@ -1512,7 +1528,7 @@ void Simulation::step(bool want_energy, bool next_follows) {
   exchange_after_build_ = share && !full_current_;
   local_refill_ = exchange_after_build_ && refill_matches() && refill_wait_ == 0;
   if (local_refill_) dist_->sync_positions_of(model_, wall_particles());
-  else if (exchange_after_build_) dist_->sync_positions(model_);
+  else if (exchange_after_build_) dist_->sync_positions_of_pairs(model_, pair_particles());
   else if (friction_on_) sync_full_state();
   build_contacts();
   times_.friction += seconds_since(t_contacts);
@@ -1550,6 +1566,11 @@ void Simulation::sync_full_state() {
     }
   }
   complete_geometry();  // (the positions are whole here)
+}
+
+void Simulation::sync_particles(const std::vector<Index>& sorted) {
+  if (!dist_ || full_current_) return;
+  dist_->sync_state_of(model_, sorted);
 }
 
 double Simulation::correction_term() const {
@@ -1621,6 +1642,23 @@ EnergySample Simulation::energy() {
   s.correction = correction_term();
   s.accounts = accounts_;
   return s;
+}
+
+double Simulation::speed_square_sum() {
+  const ParticleStore& p = model_.particles;
+  const std::size_t n = p.size(), blocks = block_count(n);
+  const bool spread = dist_ && !full_current_;
+  partials_.assign(blocks, 0.0);
+  over_blocks(spread ? first_block() : 0, spread ? last_block(n) : blocks, n,
+              [&](std::size_t k0, std::size_t k1, std::size_t b) {
+                double v2 = 0;
+                for (std::size_t q = k0; q < k1; ++q) v2 += p.vx[q] * p.vx[q] + p.vy[q] * p.vy[q];
+                partials_[b] = v2;
+              });
+  if (spread) dist_->gather_blocks(partials_, 1);
+  double v2 = 0;
+  for (std::size_t b = 0; b < blocks; ++b) v2 += partials_[b];
+  return v2;
 }
 
 std::optional<Instability> Simulation::check_stability(bool full_scan) {

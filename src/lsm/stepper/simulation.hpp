@@ -92,6 +92,9 @@ class Simulation {
   bool pair_memory_whole() const { return !pair_memory_unstored_ && !pair_memory_partial_; }
   // Energy at the current full step (evaluates U if the last step did not).
   EnergySample energy();
+  // Sum of every particle's |v|^2, per sum block of particles, the blocks added in order (the
+  // same bits on any rank count; under MPI from the owned particles alone: a collective).
+  double speed_square_sum();
   // A particle moving more than a quarter spacing per step, checked after every step from the
   // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
   // Under MPI a scan first syncs the full state (a collective: every rank calls it alike).
@@ -130,6 +133,10 @@ class Simulation {
   // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
   // when nothing moved since the last sync). Call it before reading particles between steps.
   void sync_full_state();
+  // Under MPI: the positions and velocities of these particles (ascending indices) current on
+  // every rank, the others' as they were (a collective; nothing to do serially or when the whole
+  // state is current). For a reader of a few particles, as a fault's series sample.
+  void sync_particles(const std::vector<Index>& sorted);
   // Under MPI, after sync_full_state: the pairs' friction memory whole on every rank (a shared
   // kick leaves each rank's own only, FrictionShare), as a checkpoint holds it. A collective.
   void complete_pair_memory();
@@ -195,6 +202,7 @@ class Simulation {
   bool refill_contacts(FrictionShare* share);    // the last build's contacts again, if they still touch
   bool refill_matches() const;                   // the last build's pairs, laws and particles are the ones now
   const std::vector<Index>& wall_particles();    // every wall's candidates, ascending
+  const std::vector<Index>& pair_particles();    // those and every pair's particles, ascending
   std::size_t fill_wall_contacts(std::size_t n, bool& same);
   void complete_geometry();                      // every contact's geometry (after a shared refill)
   void choose_dt();
@@ -237,6 +245,9 @@ class Simulation {
   bool local_refill_ = false;
   std::vector<Index> wall_particles_;
   std::int64_t wall_particles_builds_ = -1;
+  std::vector<Index> pair_particles_;
+  std::int64_t pair_particles_builds_ = -1;
+  std::uint64_t pair_particles_stamp_ = 0;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   // Contacts' memory to the pairs and walls (const: the same state, held in the lists too).
   void store_contact_memory(const FrictionShare* share = nullptr) const;

@@ -139,6 +139,9 @@ class ElasticExperiment : public Experiment {
     csv_->row({static_cast<double>(sim.step_count()), sim.time(), axial_.back(), lateral_.back(), stress});
   }
 
+  // (the gauge's positions; the walls' forces are the same on every rank)
+  std::optional<std::vector<GlobalId>> sampled_particles() const override { return gauge_; }
+
   // At a checkpoint its rows so far are on disk, and the checkpoint records the file's size, so
   // that a run killed later resumes from exactly those rows.
   void flush() override {

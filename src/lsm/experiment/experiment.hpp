@@ -4,6 +4,7 @@
 // summary.json; only prepare() touches the model, once, before the stepper is built.
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,9 +32,10 @@ class Experiment {
   virtual void sample(const Simulation& /*sim*/) {}
   // Whether sample reads particles (under MPI the runner then syncs the state for it).
   virtual bool samples_particles() const { return true; }
-  // The particles sample reads when it reads a few (global ids; empty: all of them, when
-  // samples_particles): under MPI the runner then gathers only theirs.
-  virtual std::vector<GlobalId> sampled_particles() const { return {}; }
+  // When sample reads a few particles: which, besides the plates' members (global ids; none
+  // but those: empty). Under MPI the runner then gathers their positions, velocities and forces
+  // alone. nullopt: it may read any particle.
+  virtual std::optional<std::vector<GlobalId>> sampled_particles() const { return std::nullopt; }
   // Whether sample reads the energy (Simulation::energy): the runner then has the step sum the
   // potential in its own force pass, as at an energy sample, instead of a whole pass after it.
   virtual bool samples_energy() const { return false; }

@@ -137,8 +137,8 @@ class FaultExperiment : public Experiment {
   }
 
   // A stick-slip sample reads the two bands and the plates; a gouge's profile reads every particle.
-  std::vector<GlobalId> sampled_particles() const override {
-    if (gouge_) return {};
+  std::optional<std::vector<GlobalId>> sampled_particles() const override {
+    if (gouge_) return std::nullopt;
     std::vector<GlobalId> ids(lower_);
     ids.insert(ids.end(), upper_.begin(), upper_.end());
     return ids;

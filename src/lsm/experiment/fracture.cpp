@@ -193,6 +193,9 @@ class Fracture final : public Experiment {
     consider(strain, stress, broken);
   }
 
+  // (the plates' members alone: their positions and forces)
+  std::optional<std::vector<GlobalId>> sampled_particles() const override { return std::vector<GlobalId>{}; }
+
   void flush() override {
     if (series_) series_->flush();
   }

@@ -126,6 +126,8 @@ class WavesExperiment : public Experiment {
  public:
   void after_step(const Simulation& sim) override { record(sim); }
   bool reads_every_step() const override { return true; }
+  // (the receivers' velocities alone, every step)
+  std::optional<std::vector<GlobalId>> sampled_particles() const override { return receiver_ids_; }
 
   // At a checkpoint its rows so far are on disk, and the checkpoint records the file's size, so
   // that a run killed later resumes from exactly those rows.

@@ -186,8 +186,8 @@ void DistributedStep::sync_positions_of_pairs(Model& m, const std::vector<Index>
 void DistributedStep::sync_state_of(Model& m, const std::vector<Index>& particles) {
   ++subset_syncs_;
   ParticleStore& p = m.particles;
-  std::vector<double>* arrays[4] = {&p.x, &p.y, &p.vx, &p.vy};
-  gather_of(particles, arrays, 4);
+  std::vector<double>* arrays[6] = {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy};
+  gather_of(particles, arrays, 6);
 }
 
 void DistributedStep::gather_of(const std::vector<Index>& particles, std::vector<double>* const* arrays, int count) {

@@ -211,11 +211,12 @@ class PlatesCsv {
   std::optional<SeriesCsv> csv_;
 };
 
-// The particles a series sample reads when it reads a few: the plates' members (plates.csv) and
-// the experiment's (ids), ascending.
-std::vector<Index> series_particles(const Model& m, const std::vector<GlobalId>& ids) {
+// The particles a sample reads when it reads a few: the experiment's (ids) and, for a series
+// sample, the plates' members (plates.csv), ascending.
+std::vector<Index> sampled_indices(const Model& m, const std::vector<GlobalId>& ids, bool plates) {
   std::vector<Index> out;
-  for (const Plate& g : m.plates) out.insert(out.end(), g.members.begin(), g.members.end());
+  if (plates)
+    for (const Plate& g : m.plates) out.insert(out.end(), g.members.begin(), g.members.end());
   for (GlobalId id : ids) out.push_back(m.particles.index_of.at(id));
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
@@ -388,7 +389,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     sim.step(sample_now || (series_now && experiment->samples_energy()), next_follows);
     // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
     // collective, called alike on every rank): before anything reads particles.
-    if (experiment->reads_every_step()) sim.sync_full_state();
+    if (experiment->reads_every_step()) {
+      if (const auto few = experiment->sampled_particles()) sim.sync_particles(sampled_indices(sim.model(), *few, false));
+      else sim.sync_full_state();
+    }
     experiment->after_step(sim);
     if (auto bad = sim.check_stability()) return unstable(*bad);
     if (!extending && st.until == StageEnd::displacement && travelled(st) >= st.displacement) last = true;
@@ -425,11 +429,14 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     const bool stop_now = stop != 0 && !sim.mid_step();
     const bool checkpoint_now = stop_now || checkpoint_planned;
     // (an energy sample alone reads the owned particles: Simulation::energy)
-    // A series sample that reads a few particles (a fault's bands, the plates' members) gathers theirs.
-    const std::vector<GlobalId> few = series_now ? experiment->sampled_particles() : std::vector<GlobalId>{};
-    const bool series_reads_all = series_now && (grains_csv.active() || (experiment->samples_particles() && few.empty()));
+    // A series sample that reads a few particles (the plates' members, a fault's bands, a gauge)
+    // gathers theirs alone.
+    const bool reads = series_now && experiment->samples_particles();
+    const auto few = reads ? experiment->sampled_particles() : std::optional<std::vector<GlobalId>>{};
+    const bool series_reads_all = series_now && (grains_csv.active() || (reads && !few));
     if (series_reads_all || last || snapshot_now || checkpoint_now) sim.sync_full_state();
-    else if (series_now && (plates_csv.active() || !few.empty())) sim.sync_particles(series_particles(sim.model(), few));
+    else if (series_now && (plates_csv.active() || reads))
+      sim.sync_particles(sampled_indices(sim.model(), few ? *few : std::vector<GlobalId>{}, true));
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
       grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);

@@ -53,8 +53,9 @@ class StepDistribution {
     (void)particles;
     sync_positions(m);
   }
-  // The positions and velocities of these particles (ascending) from their owners to every rank
-  // (before a series sample that reads a few particles: a fault's bands, the plates' members).
+  // The positions, velocities and forces of these particles (ascending) from their owners to
+  // every rank (before a series sample that reads a few particles: a fault's bands, the plates'
+  // members).
   virtual void sync_state_of(Model& m, const std::vector<Index>& particles) {
     (void)particles;
     sync_full_state(m);

@@ -133,7 +133,7 @@ class Simulation {
   // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
   // when nothing moved since the last sync). Call it before reading particles between steps.
   void sync_full_state();
-  // Under MPI: the positions and velocities of these particles (ascending indices) current on
+  // Under MPI: the positions, velocities and forces of these particles (ascending indices) current on
   // every rank, the others' as they were (a collective; nothing to do serially or when the whole
   // state is current). For a reader of a few particles, as a fault's series sample.
   void sync_particles(const std::vector<Index>& sorted);

@@ -172,11 +172,14 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_strip_resume_np4_np2 --resume-ranks 2)
     add_test(NAME mpi_stages_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${CMAKE_SOURCE_DIR}/tests/mpi/strip_stages.toml
              ${CMAKE_BINARY_DIR}/mpi_stages_np4)
+    # The elastic and waves experiments gather their gauge's and receivers' particles alone (at
+    # most 2 full-state syncs: the checkpoint, the end; 50 and 4,000 before).
     add_test(NAME mpi_elastic_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${CMAKE_SOURCE_DIR}/examples/elastic.toml
-             ${CMAKE_BINARY_DIR}/mpi_elastic_np4 --unbroken --set time.steps=1000 --set output.checkpoint_interval=1000)
+             ${CMAKE_BINARY_DIR}/mpi_elastic_np4 --unbroken --set time.steps=1000 --set output.checkpoint_interval=1000
+             --max-syncs 2)
     add_test(NAME mpi_waves_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
              ${CMAKE_BINARY_DIR}/mpi_waves_np2 --unbroken --set lattice.nx=600 --set time.steps=4000
-             --set output.checkpoint_interval=4000)
+             --set output.checkpoint_interval=4000 --max-syncs 2)
     # Resumed on other ranks: ranks > 0 read the experiment's series back (series.csv,
     # seismograms.csv) from their copy of the run folder.
     add_test(NAME mpi_elastic_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/elastic.toml

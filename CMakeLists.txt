@@ -224,13 +224,13 @@ if(LSM_BUILD_TESTS)
     # its contact builds keep the contacts from the positions each rank holds (--local-builds).
     set(LSM_MPI_PACKING ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np2_np1)
     add_test(NAME mpi_friction_packing_resume_np2_np1 COMMAND /bin/sh -c
-             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --local-builds --friction-plans shared --set time.steps=60 --resume-ranks 1")
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_PACKING}/scenario/mpi_friction.toml ${LSM_MPI_PACKING}/run --frictional --local-builds --friction-plans shared --set friction.mpi_replicate_at_most=0 --set time.steps=60 --resume-ranks 1")
     # The same packing from rest on 4 ranks, its checkpoint resumed on 2: the shared friction solve
     # (FrictionShare) with line passes and exact solves on the gathered state, and a new owner
     # fetching a contact's memory.
     set(LSM_MPI_PACKING4 ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np4_np2)
     add_test(NAME mpi_friction_packing_resume_np4_np2 COMMAND /bin/sh -c
-             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --friction-plans shared --set time.steps=40 --resume-ranks 2")
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --friction-plans shared --set friction.mpi_replicate_at_most=0 --set time.steps=40 --resume-ranks 2")
     # The DEM on N ranks (each rank's pass over its own particles' bonds and contacts, the shared
     # shear springs advanced alike, the rest fetched at the syncs): the same block as discs with
     # parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, energy sampled every

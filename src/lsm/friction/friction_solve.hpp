@@ -113,7 +113,7 @@ struct FrictionParams {
   int polish_after = 200;         // sweeps of a pass before the exact solve is tried after every
                                   // batch; before, only after a batch that stalled far from the
                                   // tolerance (Solver; 0: after every batch)
-  std::size_t replicate_at_most = 8192;  // under MPI, a solve of at most this many contacts runs
+  std::size_t replicate_at_most = 32768;  // under MPI, a solve of at most this many contacts runs
                                          // whole on every rank (FrictionShare::plan)
 };
 

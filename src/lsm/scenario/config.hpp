@@ -231,7 +231,7 @@ struct Config {
   double friction_tolerance = 1e-10;     // [friction] tolerance, end-velocity tolerance of the solve
   std::int64_t friction_max_sweeps = 1000;  // [friction] max_sweeps
   std::int64_t friction_polish_max = 65536;  // [friction] polish_max (0: never polish)
-  std::int64_t friction_replicate_at_most = 8192;  // [friction] mpi_replicate_at_most
+  std::int64_t friction_replicate_at_most = 32768;  // [friction] mpi_replicate_at_most
   std::vector<WallSpec> walls;           // [[wall]]
 
   double viscosity = 0.0;                // [viscosity] nu

@@ -192,7 +192,8 @@ if(LSM_BUILD_TESTS)
     # solve shared (friction.mpi_replicate_at_most = 0: each contact solved by one rank), on 2
     # ranks with it replicated (the default for so few contacts: each rank solves them all), on 4
     # switching between the two as the contacts pass 300, and its checkpoint of 4 ranks (switching
-    # as they pass 250 in its first half) resumed on 2.
+    # as they pass 250 in its first half) resumed on 2 (shared from then on: the limit is the
+    # scenario's, not a checkpoint's).
     set(LSM_MPI_FRICTION ${CMAKE_SOURCE_DIR}/tests/mpi/friction_shear.toml)
     add_test(NAME mpi_friction_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_friction_np2 --frictional
@@ -207,7 +208,7 @@ if(LSM_BUILD_TESTS)
              --set friction.mpi_replicate_at_most=300 --friction-plans switch)
     add_test(NAME mpi_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional
-             --set friction.mpi_replicate_at_most=250 --friction-plans switch)
+             --set friction.mpi_replicate_at_most=250 --friction-plans switch --resumed-friction-plans shared)
     # The stick-slip experiment (tests/mpi/stick_slip.toml) on 2 and 4 ranks: at most 25 full-state
     # syncs in its 5,351 steps (the neighbour rebuilds' and the stages' ends; its 535 series samples
     # gather the fault's bands and the plates' members alone, its consolidation's settled tests

@@ -5,7 +5,7 @@ With --resume-ranks M, the N-rank run stops at a checkpoint halfway and M ranks 
 files must be those of the same run and resume done serially.
 
 usage: run_equivalence.py LSM MPIEXEC NP SCENARIO WORKDIR [--set KEY=VALUE ...] [--unbroken]
-                         [--frictional] [--friction-plans shared|replicated|switch] [--chained] [--whole-step] [--max-syncs N]
+                         [--frictional] [--friction-plans shared|replicated|switch] [--resumed-friction-plans ...] [--chained] [--whole-step] [--max-syncs N]
                          [--resume-ranks M | --expect-refusal WORD [--out DIR] | --dem-compare]
 --set changes the scenario for every run (e.g. an example's steps); --unbroken allows a scenario
 that breaks no bond (an elastic one); --frictional requires friction to have done something (heat,
@@ -113,18 +113,19 @@ def local_builds(a, stderr):
           f"kept the contacts; {gathered} gathers of the pairs' positions")
 
 
-def friction_plans(a, stderr):
+def friction_plans(a, stderr, want=None):
     """With --friction-plans: the ranks' friction plans (FrictionShare::plan) must be all shared
     (every contact solved by one rank, messages between the sweeps' phases), all replicated (each
     rank solves every contact: friction.mpi_replicate_at_most) or both in one run (switch)."""
-    if not a.friction_plans:
+    want = want or a.friction_plans
+    if not want:
         return
     m = re.search(r"(\d+) plans \((\d+) replicated", stderr)
     assert m, stderr
     plans, replicated = int(m.group(1)), int(m.group(2))
     ok = {"shared": plans > 0 and replicated == 0, "replicated": plans > 0 and replicated == plans,
-          "switch": 0 < replicated < plans}[a.friction_plans]
-    assert ok, f"expected {a.friction_plans} plans: {m.group(0)}"
+          "switch": 0 < replicated < plans}[want]
+    assert ok, f"expected {want} plans: {m.group(0)}"
     print(f"[ figures ] friction plans on rank 0: {plans}, {replicated} of them replicated")
 
 
@@ -143,6 +144,8 @@ def main():
     ap.add_argument("--frictional", action="store_true", help="friction must make heat")
     ap.add_argument("--friction-plans", choices=["shared", "replicated", "switch"], default="",
                     help="the friction solve's plans must be shared, replicated, or both in the run")
+    ap.add_argument("--resumed-friction-plans", choices=["shared", "replicated", "switch"], default="",
+                    help="so must the resumed run's (on more than one rank)")
     ap.add_argument("--whole-step", action="store_true",
                     help="the model has fewer sum blocks than ranks and is left unsplit: each rank runs the whole step")
     ap.add_argument("--local-builds", action="store_true",
@@ -231,7 +234,9 @@ def main():
     r = run(mpirun + [str(a.np), a.lsm, "run", a.scenario, "-o", out] + sets + half + env_threads)
     local_builds(a, r.stderr)
     friction_plans(a, r.stderr)
-    run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
+    r = run(mpirun + [str(a.resume_ranks), a.lsm, "resume", out] + rest + env_threads)
+    if a.resumed_friction_plans:
+        friction_plans(a, r.stderr, a.resumed_friction_plans)
     check_friction(a, json.loads((out / "summary.json").read_text()))
     compare(work / "serial", out, f"checkpoint of {a.np} ranks resumed on {a.resume_ranks}")
 

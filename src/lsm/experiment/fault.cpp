@@ -117,16 +117,25 @@ class FaultExperiment : public Experiment {
     const double v = std::abs(drive->drive.at(sim.time())[0]);
     drive_speed_ = std::max(drive_speed_, v);
     if (gouge_ && v > 0) {
-      // The velocity profile of this sample, kept so that the steady part can be chosen at the end.
-      std::vector<double> sum(profile_bins_, 0.0), count(profile_bins_, 0.0);
+      // The velocity profile of this sample, kept so that the steady part can be chosen at the end:
+      // per sum block of particles (under MPI each rank its own), the blocks added in order.
+      const std::size_t bins = profile_bins_;
+      std::vector<double> sum(bins, 0.0), count(bins, 0.0);
       const ParticleStore& p = m.particles;
-      for (std::size_t k = 0; k < p.n_owned; ++k) {
-        const double y = p.y[k] - profile_.interface_y(p.x[k]);
-        const auto b = static_cast<std::ptrdiff_t>(std::floor((y - profile_lo_) / s_.profile_bin));
-        if (b < 0 || b >= static_cast<std::ptrdiff_t>(profile_bins_)) continue;
-        sum[static_cast<std::size_t>(b)] += p.vx[k];
-        count[static_cast<std::size_t>(b)] += 1;
-      }
+      const std::vector<double>& part = sim.block_partials(2 * bins, [&](std::size_t k0, std::size_t k1, double* out) {
+        for (std::size_t k = k0; k < std::min(k1, p.n_owned); ++k) {
+          const double y = p.y[k] - profile_.interface_y(p.x[k]);
+          const auto b = static_cast<std::ptrdiff_t>(std::floor((y - profile_lo_) / s_.profile_bin));
+          if (b < 0 || b >= static_cast<std::ptrdiff_t>(bins)) continue;
+          out[static_cast<std::size_t>(b)] += p.vx[k];
+          out[bins + static_cast<std::size_t>(b)] += 1;
+        }
+      });
+      for (std::size_t q = 0; q < part.size(); q += 2 * bins)
+        for (std::size_t b = 0; b < bins; ++b) {
+          sum[b] += part[q + b];
+          count[b] += part[q + bins + b];
+        }
       for (std::size_t b = 0; b < profile_bins_; ++b) {
         if (count[b] == 0) continue;
         sum[b] /= count[b];  // the bin mean, as written (a resumed run reads these back)
@@ -136,9 +145,8 @@ class FaultExperiment : public Experiment {
     }
   }
 
-  // A stick-slip sample reads the two bands and the plates; a gouge's profile reads every particle.
+  // A sample reads the two bands and the plates (a gouge's profile sums per block of particles).
   std::optional<std::vector<GlobalId>> sampled_particles() const override {
-    if (gouge_) return std::nullopt;
     std::vector<GlobalId> ids(lower_);
     ids.insert(ids.end(), upper_.begin(), upper_.end());
     return ids;

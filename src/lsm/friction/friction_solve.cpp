@@ -175,7 +175,7 @@ struct Solver {
   const double* ust;          // u_start (c.u_start)
   std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
   bool full_next = true;        // the next sweep visits every contact (a pass's first)
-  FrictionShare* share = nullptr;  // the ranks sharing the solve (null: this one alone)
+  FrictionShare* share = nullptr;  // the ranks sharing the solve (null: this one alone, or each rank all of it)
   std::size_t particles = 0;
 
   explicit Solver(FrictionContacts& contacts, FrictionShare* ranks = nullptr, std::size_t np = 0)
@@ -1674,6 +1674,9 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       c.schedule_built = true;
     }
     if (share) share->plan(c.schedule, ci, cj, np, params.replicate_at_most);
+    // Replicated, every rank runs the serial solve (on its threads) over every contact; only the
+    // per-particle passes keep to the bodies it holds (over_bodies).
+    if (share && share->replicated()) s.share = nullptr;
     const ContactSchedule& S = c.schedule;
     const std::uint8_t* seam = S.seam.data();
     const std::size_t tiles = S.tiles(), tile = S.tile;
@@ -1744,7 +1747,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       std::fill(releasing, releasing + tiles, std::uint8_t{0});
       releasing[0] = share->max_solved(any) > 0;
     };
-    if (share) {
+    if (s.share) {
       first_shared();
     } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt)

@@ -33,6 +33,7 @@ class GrainTracker {
   const GrainState& measure(const Model& m);
   void set_angles(const std::vector<double>& angles) { state_.angle = angles; }  // a resumed run
   const GrainState& state() const { return state_; }
+  const std::vector<GlobalId>& member_ids() const { return member_id_; }  // what measure reads
 
  private:
   // Offset of member particle k from the grain's first member, through the nearest periodic image.
@@ -52,6 +53,8 @@ class GrainsCsv {
  public:
   GrainsCsv(const std::filesystem::path& path, const Model& as_built, bool append);
   bool active() const { return tracker_.grains() > 0; }
+  // The particles a write reads (the grains' members: their positions and velocities).
+  const std::vector<GlobalId>& particle_ids() const { return tracker_.member_ids(); }
   void write(const Model& m, std::int64_t step, double time, double time_scale);
   void flush();
   // grains, grain_size_mean, grains_broken (in more than one piece), grain_rotation_rms and _max

@@ -243,6 +243,11 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   experiment->set_ranks(o.mpi);
   Simulation sim = resumed ? std::move(*resumed->sim) : make_simulation(c, experiment.get());
+  if (resumed) {  // (not among a checkpoint's step parameters: how ranks share the solve changes no result)
+    FrictionParams f = sim.friction_params();
+    f.replicate_at_most = static_cast<std::size_t>(c.friction_replicate_at_most);
+    sim.set_friction_params(f);
+  }
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
@@ -429,14 +434,18 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     const bool stop_now = stop != 0 && !sim.mid_step();
     const bool checkpoint_now = stop_now || checkpoint_planned;
     // (an energy sample alone reads the owned particles: Simulation::energy)
-    // A series sample that reads a few particles (the plates' members, a fault's bands, a gauge)
-    // gathers theirs alone.
+    // A series sample that reads a few particles (the plates' members, the grains', a fault's
+    // bands, a gauge) gathers theirs alone.
     const bool reads = series_now && experiment->samples_particles();
-    const auto few = reads ? experiment->sampled_particles() : std::optional<std::vector<GlobalId>>{};
-    const bool series_reads_all = series_now && (grains_csv.active() || (reads && !few));
-    if (series_reads_all || last || snapshot_now || checkpoint_now) sim.sync_full_state();
-    else if (series_now && (plates_csv.active() || reads))
-      sim.sync_particles(sampled_indices(sim.model(), few ? *few : std::vector<GlobalId>{}, true));
+    auto few = reads ? experiment->sampled_particles() : std::optional<std::vector<GlobalId>>{};
+    const bool series_reads_all = reads && !few;
+    if (series_reads_all || last || snapshot_now || checkpoint_now) {
+      sim.sync_full_state();
+    } else if (series_now && (plates_csv.active() || grains_csv.active() || reads)) {
+      std::vector<GlobalId> ids = few ? std::move(*few) : std::vector<GlobalId>{};
+      if (grains_csv.active()) ids.insert(ids.end(), grains_csv.particle_ids().begin(), grains_csv.particle_ids().end());
+      sim.sync_particles(sampled_indices(sim.model(), ids, true));
+    }
     if (series_now || last) {
       plates_csv.write(sim, time_scale);
       grains_csv.write(sim.model(), sim.step_count(), sim.time(), time_scale);

@@ -677,11 +677,15 @@ const std::vector<Index>& Simulation::wall_particles() {
 const std::vector<Index>& Simulation::pair_particles() {
   const PairList& pl = neighbours_.pairs();
   if (pair_particles_builds_ != neighbours_.builds() || pair_particles_stamp_ != pl.stamp) {
-    pair_particles_ = wall_particles();
-    pair_particles_.insert(pair_particles_.end(), pl.i.begin(), pl.i.end());
-    pair_particles_.insert(pair_particles_.end(), pl.j.begin(), pl.j.end());
-    std::sort(pair_particles_.begin(), pair_particles_.end());
-    pair_particles_.erase(std::unique(pair_particles_.begin(), pair_particles_.end()), pair_particles_.end());
+    // (marks, then one pass in index order: the list changes with every broken bond)
+    const std::size_t n = model_.particles.size();
+    std::vector<std::uint8_t>& mark = pair_particles_mark_;
+    mark.assign(n, 0);
+    for (Index k : wall_particles()) mark[static_cast<std::size_t>(k)] = 1;
+    for (std::size_t q = 0; q < pl.size(); ++q) mark[static_cast<std::size_t>(pl.i[q])] = mark[static_cast<std::size_t>(pl.j[q])] = 1;
+    pair_particles_.clear();
+    for (std::size_t k = 0; k < n; ++k)
+      if (mark[k]) pair_particles_.push_back(static_cast<Index>(k));
     pair_particles_builds_ = neighbours_.builds();
     pair_particles_stamp_ = pl.stamp;
   }
@@ -1659,6 +1663,17 @@ double Simulation::speed_square_sum() {
   double v2 = 0;
   for (std::size_t b = 0; b < blocks; ++b) v2 += partials_[b];
   return v2;
+}
+
+const std::vector<double>& Simulation::block_partials(
+    std::size_t per, const std::function<void(std::size_t, std::size_t, double*)>& f) const {
+  const std::size_t n = model_.particles.size(), blocks = block_count(n);
+  const bool spread = dist_ && !full_current_;
+  partials_.assign(per * blocks, 0.0);
+  for (std::size_t b = spread ? first_block() : 0; b < (spread ? last_block(n) : blocks); ++b)
+    f(b * sum_block, std::min(n, (b + 1) * sum_block), partials_.data() + per * b);
+  if (spread) dist_->gather_blocks(partials_, per);
+  return partials_;
 }
 
 std::optional<Instability> Simulation::check_stability(bool full_scan) {

@@ -95,6 +95,12 @@ class Simulation {
   // Sum of every particle's |v|^2, per sum block of particles, the blocks added in order (the
   // same bits on any rank count; under MPI from the owned particles alone: a collective).
   double speed_square_sum();
+  // Per sum block of particles, `per` partial sums that f(k0, k1, out) makes over particles
+  // k0..k1 into out (the block's `per` values, zeroed), for every block, block after block:
+  // under MPI each rank makes its owned blocks' and they are gathered (a collective). Added in
+  // block order, the sums are the same on any rank count (a gouge's velocity profile).
+  const std::vector<double>& block_partials(std::size_t per,
+                                            const std::function<void(std::size_t, std::size_t, double*)>& f) const;
   // A particle moving more than a quarter spacing per step, checked after every step from the
   // largest speed; full_scan also looks at every particle for NaN (the largest speed skips NaN).
   // Under MPI a scan first syncs the full state (a collective: every rank calls it alike).
@@ -144,6 +150,7 @@ class Simulation {
   // The friction solver's settings (tolerance, sweeps, line and exact solves) for the steps that
   // follow, e.g. on a state read from a checkpoint; they change how the solve converges only.
   void set_friction_params(const FrictionParams& f) { params_.friction = f; }
+  const FrictionParams& friction_params() const { return params_.friction; }
 
   // (The model may be edited through it: the kicks then check again whether every particle has
   // the same 1/m and nu.)
@@ -248,6 +255,7 @@ class Simulation {
   std::vector<Index> pair_particles_;
   std::int64_t pair_particles_builds_ = -1;
   std::uint64_t pair_particles_stamp_ = 0;
+  std::vector<std::uint8_t> pair_particles_mark_;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   // Contacts' memory to the pairs and walls (const: the same state, held in the lists too).
   void store_contact_memory(const FrictionShare* share = nullptr) const;

@@ -66,15 +66,6 @@ PY
 done
 done
 if [ -f "$OUT/speedups.txt" ]; then
-  /usr/bin/python3 - "$OUT/speedups.txt" <<'PY'
-import statistics, sys
-ups = {}
-for line in open(sys.argv[1]):
-    n, u = line.split()
-    ups.setdefault(int(n), []).append(float(u))
-for n, u in sorted(ups.items()):
-    print(f"[ figures ] mpi friction {n} ranks over {len(u)} round(s): median {statistics.median(u):.2f}x "
-          f"(each: {', '.join(f'{x:.2f}' for x in u)})")
-PY
+  /usr/bin/python3 scripts/median_speedups.py "$OUT/speedups.txt" "mpi friction"
 fi
 rm -rf "$OUT"

@@ -45,13 +45,5 @@ PY
     base=${base:-$np}
   done
 done
-/usr/bin/python3 - "$OUT/speedups.txt" <<'PY'
-import statistics, sys
-ups = {}
-for line in open(sys.argv[1]):
-    np, up = line.split()
-    ups.setdefault(int(np), []).append(float(up))
-for np, u in sorted(ups.items()):
-    print(f"[ figures ] stick-slip on {np} ranks: median speed-up {statistics.median(u):.2f}x over {len(u)} round(s) "
-          f"({', '.join(f'{x:.2f}' for x in u)})")
-PY
+/usr/bin/python3 scripts/median_speedups.py "$OUT/speedups.txt" "stick-slip on"
+rm -rf "$OUT"

@@ -191,9 +191,9 @@ if(LSM_BUILD_TESTS)
     # wall, breaking (tests/mpi/friction_shear.toml, 100-500 contacts), on 2 and 4 ranks with the
     # solve shared (friction.mpi_replicate_at_most = 0: each contact solved by one rank), on 2
     # ranks with it replicated (the default for so few contacts: each rank solves them all), on 4
-    # switching between the two as the contacts pass 300, and its checkpoint of 4 ranks (switching
-    # as they pass 250 in its first half) resumed on 2 (shared from then on: the limit is the
-    # scenario's, not a checkpoint's).
+    # switching between the two (friction.mpi_replicate_at_most = 40 contacts a sweep: the limit
+    # passes the contacts back and forth), and its checkpoint of 4 ranks resumed on 2, switching
+    # too (the limit is the scenario's, not a checkpoint's).
     set(LSM_MPI_FRICTION ${CMAKE_SOURCE_DIR}/tests/mpi/friction_shear.toml)
     add_test(NAME mpi_friction_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_friction_np2 --frictional
@@ -205,10 +205,10 @@ if(LSM_BUILD_TESTS)
              ${CMAKE_BINARY_DIR}/mpi_friction_replicated_np2 --frictional --friction-plans replicated)
     add_test(NAME mpi_friction_switch_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_friction_switch_np4 --frictional
-             --set friction.mpi_replicate_at_most=300 --friction-plans switch)
+             --set friction.mpi_replicate_at_most=40 --friction-plans switch)
     add_test(NAME mpi_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_friction_resume_np4_np2 --resume-ranks 2 --frictional
-             --set friction.mpi_replicate_at_most=250 --friction-plans switch --resumed-friction-plans shared)
+             --set friction.mpi_replicate_at_most=40 --friction-plans switch --resumed-friction-plans switch)
     # The stick-slip experiment (tests/mpi/stick_slip.toml) on 2 and 4 ranks: at most 25 full-state
     # syncs in its 5,351 steps (the neighbour rebuilds' and the stages' ends; its 535 series samples
     # gather the fault's bands and the plates' members alone, its consolidation's settled tests
@@ -257,7 +257,7 @@ if(LSM_BUILD_TESTS)
              --set friction.mpi_replicate_at_most=0 --friction-plans shared)
     add_test(NAME mpi_sorted_friction_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_FRICTION}
              ${CMAKE_BINARY_DIR}/mpi_sorted_friction_resume_np4_np2 --frictional --resume-ranks 2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE}
-             --set friction.mpi_replicate_at_most=250 --friction-plans switch)
+             --set friction.mpi_replicate_at_most=40 --friction-plans switch)
     add_test(NAME mpi_sorted_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_sorted_dem_np2 ${LSM_MPI_SORTED} ${LSM_MPI_CURVE})
     # The grid order (neighbour.sort_order = "grid"): 4 ranks owning the 2 x 2 grid's sub-domains,

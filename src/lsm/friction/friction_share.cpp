@@ -43,13 +43,14 @@ FrictionShare::FrictionShare(int rank, int ranks, std::vector<int> block_owner)
 // ranks solving its contacts, owning their tiles (which sum their heat and work), and owning it.
 bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index* cj, std::size_t np,
                          std::size_t replicate_at_most) {
-  const bool replicate = S.n <= replicate_at_most;
-  if (planned_ && S.version == version_ && replicate == replicated_) return false;
+  // (the mode is chosen with the contacts alone: the kicks on the same contacts, which hand their
+  // working copies and carry on, keep it)
+  if (planned_ && S.version == version_) return false;
   const double t_plan = wall_seconds();
   planned_ = true;
   version_ = S.version;
-  replicated_ = replicate;
-  if (replicate) {
+  replicated_ = S.n <= replicate_at_most;
+  if (replicated_) {
     plan_replicated(S, ci, cj, np);
     seconds_plan += wall_seconds() - t_plan;
     ++plans;

@@ -31,8 +31,8 @@ class FrictionShare {
   int ranks() const { return ranks_; }
 
   // Who solves which contact and what each phase sends where, for the schedule's contacts (kept
-  // while the schedule's version is the one planned for: false then). At most replicate_at_most
-  // contacts are solved whole by every rank (replicated()): no message inside the solve, the
+  // while the schedule's version is the one planned for: false then, the mode kept too). At most
+  // replicate_at_most contacts are solved whole by every rank (replicated()): no message inside the solve, the
   // bodies of its particles exchanged once before the kick; the few contacts of a fault or a
   // fracture cost less so than the messages of a shared sweep. The serial bits either way.
   bool plan(const ContactSchedule& S, const Index* i, const Index* j, std::size_t particles,

@@ -262,7 +262,7 @@ const std::vector<KeyDef>& scenario_schema() {
       number("friction.tolerance", velocity, "1e-10", "tolerance of the solve on end velocities").above(0),
       integer("friction.max_sweeps", none, "1000", "Gauss-Seidel sweeps per solve before it counts as not converged").at_least(1),
       integer("friction.polish_max", none, "65536", "exact solve of the held contacts when there are at most this many (0: never)").at_least(0),
-      integer("friction.mpi_replicate_at_most", none, "32768", "under MPI, every rank solves the whole friction problem when there are at most this many contacts (no messages inside the solve); above, the ranks share it (0: always shared); the same results either way").at_least(0),
+      integer("friction.mpi_replicate_at_most", none, "32768", "under MPI, every rank solves the whole friction problem when there are at most this many contacts times the sweeps the recent solves took (no messages inside the solve); above, the ranks share it (0: always shared); the same results either way").at_least(0),
 
       text("wall[].name", "", "label of the wall in output").required(),
       numbers("wall[].point", 2, length, "", "a point [x, y] of the wall's line at t = 0").required(),

@@ -837,6 +837,17 @@ void Simulation::complete_geometry() {
   }
 }
 
+// Under ranks, the most contacts whose solve every rank runs whole: friction.mpi_replicate_at_most
+// times the sweeps the recent solves took. Sharing a solve costs four message rounds a sweep,
+// while the sweeps after the first visit the few contacts not at rest: the more sweeps, the more
+// contacts it takes for the shared solve's split work to pay for its messages (examples/fracture.toml
+// at 256 x 256 on 2 ranks, ~56 sweeps a solve: 233 s shared past 8,192 contacts, 56.8 s replicated).
+std::size_t Simulation::replicate_limit() const {
+  const double base = static_cast<double>(params_.friction.replicate_at_most);
+  const double limit = base * std::max(1.0, recent_sweeps_);
+  return limit >= 1e18 ? static_cast<std::size_t>(1e18) : static_cast<std::size_t>(limit);
+}
+
 // The sweeps' order of the contacts and the ranks' plan for them (both kept while the contacts'
 // ends are the same); true when the plan is new.
 bool Simulation::plan_shared_contacts(FrictionShare& share) {
@@ -847,7 +858,7 @@ bool Simulation::plan_shared_contacts(FrictionShare& share) {
     fc.schedule.build(fc.size(), fc.i.data(), fc.j.data(), np);
     fc.schedule_built = true;
   }
-  return share.plan(fc.schedule, fc.i.data(), fc.j.data(), np, params_.friction.replicate_at_most);
+  return share.plan(fc.schedule, fc.i.data(), fc.j.data(), np, replicate_limit());
 }
 
 // Each contact's memory back to the pair list (it must survive a rebuild) or its wall.
@@ -986,7 +997,9 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // the contacts (examples/default.toml, a fault with 0.1 contacts a particle: 2.43 -> 2.65 s).
   const bool carry_pays = nc >= n;
   const FrictionCarry carry{carry_pays && !first_half, carry_pays && first_half};
-  const FrictionStats st = friction_solve_bodies(contacts_, h, params_.friction, vx, vy, n, carry, share);
+  FrictionParams fp = params_.friction;
+  fp.replicate_at_most = replicate_limit();
+  const FrictionStats st = friction_solve_bodies(contacts_, h, fp, vx, vy, n, carry, share);
   times_.friction += seconds_since(t_solve);
   friction_times_.start += st.seconds_start;
   friction_times_.sweeps += st.seconds_sweeps;
@@ -998,6 +1011,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   const double t_back = wall_seconds();
   ++friction_totals_.solves;
   friction_totals_.sweeps += st.sweeps;
+  recent_sweeps_ += (st.sweeps - recent_sweeps_) / 8;  // (the same on every rank: the sweeps are)
   friction_totals_.sweeps_max = std::max(friction_totals_.sweeps_max, st.sweeps);
   if (!st.converged) {
     ++friction_totals_.unconverged;

@@ -287,6 +287,8 @@ class Simulation {
   bool geometry_positions_ = false;  // the positions are still those of the last build
   std::vector<double> block_sum_, block_max_; // partial sums / maxima per sum block (core/threads.hpp)
   FrictionTotals friction_totals_;
+  double recent_sweeps_ = 1;  // sweeps a solve, averaged over the last ~8 solves (replicate_limit)
+  std::size_t replicate_limit() const;
   PhaseTimes times_;
   FrictionTimes friction_times_;
   double changed_fraction_ = 0;              // contacts that started, stopped or bounced, last step

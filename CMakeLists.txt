@@ -219,6 +219,11 @@ if(LSM_BUILD_TESTS)
                ${CMAKE_BINARY_DIR}/mpi_stick_slip_np${np} --unbroken --frictional --max-syncs 25
                --friction-plans replicated)
     endforeach()
+    # The gouge split over ranks that each own particles (tests/mpi/gouge_blocks.toml, three sum
+    # blocks, grains): its series samples (115) gather the bands, the plates' and grains' members
+    # and sum the velocity profile per block: at most 30 full-state syncs (20: rebuilds, checkpoints).
+    add_test(NAME mpi_gouge_blocks_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/tests/mpi/gouge_blocks.toml
+             ${CMAKE_BINARY_DIR}/mpi_gouge_blocks_np2 --unbroken --frictional --max-syncs 30)
     # A dense frictional packing (bench_friction's, 64 x 64, written by bench/mpi_friction_packing.py)
     # on 2 ranks, its checkpoint resumed on 1: about three contacts a particle, so every step's
     # first kick reuses the last kick's warm start (FrictionCarry), and the checkpoint carries it;
@@ -295,7 +300,7 @@ if(LSM_BUILD_TESTS)
                          mpi_unwritable_output_np2 mpi_strip_np2 mpi_strip_np4 mpi_strip_resume_np4_np2
                          mpi_elastic_np4 mpi_waves_np2 mpi_elastic_resume_np2_np4 mpi_waves_resume_np2_np4 mpi_stages_np4
                          mpi_friction_np2 mpi_friction_np4 mpi_friction_replicated_np2 mpi_friction_switch_np4
-                         mpi_friction_resume_np4_np2 mpi_stick_slip_np2 mpi_stick_slip_np4
+                         mpi_friction_resume_np4_np2 mpi_stick_slip_np2 mpi_stick_slip_np4 mpi_gouge_blocks_np2
                          mpi_friction_packing_resume_np2_np1 mpi_friction_packing_resume_np4_np2
                          mpi_dem_np2 mpi_dem_resume_np4_np2 mpi_dem_wall_retreat_np2
                          mpi_sorted_friction_np4 mpi_sorted_friction_resume_np4_np2 mpi_sorted_dem_np2

@@ -98,7 +98,8 @@ class Simulation {
   // Per sum block of particles, `per` partial sums that f(k0, k1, out) makes over particles
   // k0..k1 into out (the block's `per` values, zeroed), for every block, block after block:
   // under MPI each rank makes its owned blocks' and they are gathered (a collective). Added in
-  // block order, the sums are the same on any rank count (a gouge's velocity profile).
+  // block order, the sums are the same on any rank count (a gouge's velocity profile). The
+  // reference is good until the next call of the Simulation (its scratch), which f must not make.
   const std::vector<double>& block_partials(std::size_t per,
                                             const std::function<void(std::size_t, std::size_t, double*)>& f) const;
   // A particle moving more than a quarter spacing per step, checked after every step from the

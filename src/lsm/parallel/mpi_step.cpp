@@ -162,13 +162,6 @@ void DistributedStep::gather_owned(std::initializer_list<std::vector<double>*> a
                    comm_);
 }
 
-void DistributedStep::sync_positions(Model& m) {
-  const double t0 = MPI_Wtime();
-  gather_owned({&m.particles.x, &m.particles.y});
-  seconds_subset_ += MPI_Wtime() - t0;
-  ++position_syncs_;
-}
-
 void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& particles) {
   ++local_syncs_;
   ParticleStore& p = m.particles;

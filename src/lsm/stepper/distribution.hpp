@@ -46,12 +46,11 @@ class StepDistribution {
   // pairs and wall contacts): every pair's spring from the owner of its first particle, every
   // wall contact's from its particle's owner.
   virtual void sync_dem_history(PairList& pairs, std::vector<WallCandidates>& walls) = 0;
-  // Every rank's owned positions to every rank (before a contact build of a shared friction kick).
-  virtual void sync_positions(Model& m) { sync_full_state(m); }
-  // The positions of these particles (ascending) from their owners to every rank.
+  // The positions of these particles (ascending) from their owners to every rank (before a
+  // contact build of a shared friction kick that may keep the contacts).
   virtual void sync_positions_of(Model& m, const std::vector<Index>& particles) {
     (void)particles;
-    sync_positions(m);
+    sync_full_state(m);
   }
   // The positions, velocities and forces of these particles (ascending) from their owners to
   // every rank (before a series sample that reads a few particles: a fault's bands, the plates'
@@ -64,7 +63,7 @@ class StepDistribution {
   // their owners to every rank, before a full contact build of a shared friction kick.
   virtual void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) {
     (void)particles;
-    sync_positions(m);
+    sync_full_state(m);
   }
   virtual void kept_contacts_locally() {}  // a contact build after sync_positions_of kept the contacts
   // The particles were renumbered (model/reorder.hpp, on every rank alike, the state whole): the

@@ -211,18 +211,6 @@ class PlatesCsv {
   std::optional<SeriesCsv> csv_;
 };
 
-// The particles a sample reads when it reads a few: the experiment's (ids) and, for a series
-// sample, the plates' members (plates.csv), ascending.
-std::vector<Index> sampled_indices(const Model& m, const std::vector<GlobalId>& ids, bool plates) {
-  std::vector<Index> out;
-  if (plates)
-    for (const Plate& g : m.plates) out.insert(out.end(), g.members.begin(), g.members.end());
-  for (GlobalId id : ids) out.push_back(m.particles.index_of.at(id));
-  std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
-  return out;
-}
-
 // Whether a stage that ends on a condition has reached it (checked at its series samples, and
 // every step for a displacement).
 // (Under MPI a collective, from the owned particles.)
@@ -395,7 +383,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
     // collective, called alike on every rank): before anything reads particles.
     if (experiment->reads_every_step()) {
-      if (const auto few = experiment->sampled_particles()) sim.sync_particles(sampled_indices(sim.model(), *few, false));
+      if (const auto few = experiment->sampled_particles()) sim.sync_particles(*few, false);
       else sim.sync_full_state();
     }
     experiment->after_step(sim);
@@ -444,7 +432,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     } else if (series_now && (plates_csv.active() || grains_csv.active() || reads)) {
       std::vector<GlobalId> ids = few ? std::move(*few) : std::vector<GlobalId>{};
       if (grains_csv.active()) ids.insert(ids.end(), grains_csv.particle_ids().begin(), grains_csv.particle_ids().end());
-      sim.sync_particles(sampled_indices(sim.model(), ids, true));
+      sim.sync_particles(ids, true);  // (the plates' members for plates.csv)
     }
     if (series_now || last) {
       plates_csv.write(sim, time_scale);

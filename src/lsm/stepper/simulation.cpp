@@ -1586,8 +1586,14 @@ void Simulation::sync_full_state() {
   complete_geometry();  // (the positions are whole here)
 }
 
-void Simulation::sync_particles(const std::vector<Index>& sorted) {
+void Simulation::sync_particles(const std::vector<GlobalId>& ids, bool plates) {
   if (!dist_ || full_current_) return;
+  std::vector<Index> sorted;
+  if (plates)
+    for (const Plate& g : model_.plates) sorted.insert(sorted.end(), g.members.begin(), g.members.end());
+  for (GlobalId id : ids) sorted.push_back(model_.particles.index_of.at(id));
+  std::sort(sorted.begin(), sorted.end());
+  sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
   dist_->sync_state_of(model_, sorted);
 }
 

@@ -140,10 +140,11 @@ class Simulation {
   // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
   // when nothing moved since the last sync). Call it before reading particles between steps.
   void sync_full_state();
-  // Under MPI: the positions, velocities and forces of these particles (ascending indices) current on
-  // every rank, the others' as they were (a collective; nothing to do serially or when the whole
-  // state is current). For a reader of a few particles, as a fault's series sample.
-  void sync_particles(const std::vector<Index>& sorted);
+  // Under MPI: the positions, velocities and forces of these particles (global ids) and, with
+  // `plates`, of the plates' members current on every rank, the others' as they were (a
+  // collective; nothing to do serially or when the whole state is current). For a reader of a
+  // few particles, as a fault's series sample.
+  void sync_particles(const std::vector<GlobalId>& ids, bool plates);
   // Under MPI, after sync_full_state: the pairs' friction memory whole on every rank (a shared
   // kick leaves each rank's own only, FrictionShare), as a checkpoint holds it. A collective.
   void complete_pair_memory();

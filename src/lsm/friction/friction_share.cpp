@@ -226,7 +226,6 @@ void FrictionShare::exchange_needed(double* const* arrays, int count) {
 }
 
 void FrictionShare::after_phase(int ph, BodyHot* body) {
-  if (replicated_) return;  // (every rank made every change itself)
   for (Link& L : links_) {
     const auto& s = L.send[ph];
     L.send_buf.resize(3 * s.size());
@@ -297,7 +296,6 @@ void FrictionShare::gather_particles(void* data, std::size_t bytes, std::size_t 
 
 void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, std::uint8_t* dirty,
                           std::size_t lines) {
-  if (replicated_) return;  // (every contact and body the solve reads is current here)
   constexpr std::size_t bytes = sizeof(ContactHot) + 3 * sizeof(double);
   ContactHot* hot = c.scratch_hot.data();
   double* dyn = c.scratch_dyn.data();
@@ -326,7 +324,6 @@ void FrictionShare::whole(FrictionContacts& c, BodyHot* body, std::size_t np, st
 }
 
 void FrictionShare::send_results(FrictionContacts& c) {
-  if (replicated_) return;
   for (Link& L : links_) {
     L.send_buf.resize(2 * L.res_send.size());
     for (std::size_t q = 0; q < L.res_send.size(); ++q) {

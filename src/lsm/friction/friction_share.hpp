@@ -37,13 +37,14 @@ class FrictionShare {
   // fracture cost less so than the messages of a shared sweep. The serial bits either way.
   bool plan(const ContactSchedule& S, const Index* i, const Index* j, std::size_t particles,
             std::size_t replicate_at_most = 0);
+  // Replicated, the solve runs without the share (the serial solve on every rank, its bodies
+  // over over_particles): the phases' messages, whole and send_results are not called.
   bool replicated() const { return replicated_; }
-  // A sum or maximum of what this rank solved over the ranks (in place): every rank solved it all
-  // in a replicated solve, so nothing to add.
+  // A sum of what this rank solved (or accounted) over the ranks, in place: every rank solved it
+  // all in a replicated solve, so nothing to add.
   void sum_solved(double* v, int count) {
     if (!replicated_) sum(v, count);
   }
-  double max_solved(double v) { return replicated_ ? v : max(v); }
   // f(q0, q1) over the particles whose bodies this rank keeps current: its owned range, then each
   // other particle of its contacts (and of its tiles' contacts) alone.
   template <class F>

@@ -346,7 +346,7 @@ struct Solver {
       }
       R.after_phase(ph + 1, bd);
     }
-    return R.max_solved(change);
+    return R.max(change);
   }
 
   // Gauss-Seidel sweeps in the schedule's order (the tiles' inner contacts, then the seams between
@@ -1406,10 +1406,10 @@ struct Solver {
       double total[contact_state_count + 1];
       for (int q = 0; q < contact_state_count; ++q) total[q] = static_cast<double>(counts[q]);
       total[contact_state_count] = gave ? 1.0 : 0.0;
-      share->sum_solved(total, contact_state_count + 1);
+      share->sum(total, contact_state_count + 1);
       for (int q = 0; q < contact_state_count; ++q) counts[q] = static_cast<std::int64_t>(total[q]);
       gave = total[contact_state_count] > 0;
-      worst = share->max_solved(worst);
+      worst = share->max(worst);
     } else if (nt > 1 && n > sum_block) {  // (no region of one thread: for_blocks)
       const std::size_t blocks = block_count(n);
 #pragma omp parallel for schedule(static, 1) num_threads(nt) reduction(max : worst) \
@@ -1745,7 +1745,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       double any = 0;
       for (std::size_t t = 0; t < tiles; ++t) any = std::max(any, releasing[t] ? 1.0 : 0.0);
       std::fill(releasing, releasing + tiles, std::uint8_t{0});
-      releasing[0] = share->max_solved(any) > 0;
+      releasing[0] = share->max(any) > 0;
     };
     if (s.share) {
       first_shared();
@@ -1837,7 +1837,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     if (worst <= params.tolerance) { st.residual = worst; break; }
     if (round >= 100) { st.residual = worst; st.converged = false; break; }
   }
-  if (share) share->send_results(c);  // (booked with the classification)
+  if (s.share) share->send_results(c);  // (booked with the classification)
   // The sweeps are what is left of the passes' time.
   st.seconds_sweeps = since(t_part) - st.seconds_lines - st.seconds_polish - st.seconds_classify;
   if (carry.keep) {  // each particle's velocity from friction, for the next solve (classification's time)

@@ -455,9 +455,12 @@ struct Solved {
 
 // max_sweeps: redundant contacts locked at the edge of slipping can need ten thousand sweeps to
 // reach 1e-14 (counted separately against the default budget).
+// The parameters every run_solver starts from (a test may over-relax them all).
+FrictionParams solver_base;
+
 Solved run_solver(const Cluster& cl, int max_sweeps = 200000) {
   Solved r{cl.c, cl.vx, cl.vy, {}};
-  FrictionParams p;
+  FrictionParams p = solver_base;
   p.tolerance = 1e-14;
   p.max_sweeps = max_sweeps;
   p.polish_after = 0;  // the exact solve after every batch of sweeps that did not converge
@@ -648,6 +651,19 @@ TEST(FrictionSolve, DISABLED_FindsAConsistentSolutionWheneverOneExists) {
   EXPECT_EQ(t.missed, 0);
 }
 
+// Over-relaxed from the first sweep (FrictionParams::relaxation): the same consistent states
+// and end velocities as the brute force finds.
+TEST(FrictionSolve, OverRelaxedSweepsMatchBruteForceEnumerationOfStates) {
+  for (const double omega : {1.5, 1.9}) {
+    solver_base.relaxation = omega;
+    solver_base.relax_after = 0;
+    const Tally t = random_clusters(600, 20241225);
+    solver_base = FrictionParams{};
+    print_tally("FrictionSolve brute force, over-relaxed", t);
+    EXPECT_EQ(t.failures, 0) << "omega " << omega;
+  }
+}
+
 TEST(FrictionSolve, MoreContactsThanDegreesOfFreedom) {
   std::mt19937_64 rng(77);
   std::uniform_real_distribution<double> U01(0.0, 1.0);
@@ -835,6 +851,7 @@ TEST(FrictionSolve, ExactSolveKeptPatternGivesTheBitsOfAFreshOne) {
   for (std::size_t k = b.c.size(); k-- > 0;)
     a.c.add(b.c.i[k], b.c.j[k], b.c.tx[k], b.c.ty[k], b.c.normal[k], b.c.mu_s[k], b.c.mu_d[k],
             b.c.other_u[k], b.c.prior[k], b.c.u_start[k], b.c.force[k]);
+  solver_base.relaxation = 1.0;  // (over-relaxed, the sweeps finish it before the exact solve is tried)
   const Solved fresh = run_solver(b), other = run_solver(a);
   ASSERT_TRUE(fresh.c.polish_pattern && other.c.polish_pattern) << "the exact solve did not run";
   for (const auto& kept : {other.c.polish_pattern, fresh.c.polish_pattern}) {
@@ -848,6 +865,44 @@ TEST(FrictionSolve, ExactSolveKeptPatternGivesTheBitsOfAFreshOne) {
     }
     for (std::size_t k = 0; k < b.c.size(); ++k) EXPECT_EQ(r.c.force[k], fresh.c.force[k]) << k;
   }
+  solver_base = FrictionParams{};
+}
+
+// A held chain crawls under plain Gauss-Seidel (a slow mode of the chain); over-relaxed sweeps
+// reach the same end velocities in far fewer sweeps. Particles 0..n-1 in a row, each pair
+// touching with its tangent along y, the first pushed along y by a moving wall, all stuck.
+TEST(FrictionSolve, OverRelaxationCutsTheSweepsOfAHeldChain) {
+  const int n = 40;
+  Cluster cl;
+  cl.np = n;
+  for (int p = 0; p < n; ++p) {
+    cl.mob.push_back(1.0);
+    cl.vx.push_back(0.0);
+    cl.vy.push_back(0.01 * std::sin(0.3 * p));
+  }
+  cl.c.add(no_particle, 0, 0.0, 1.0, 10.0, 1.0, 1.0, 0.05, 0, 0.0, 0.0);
+  for (int p = 0; p + 1 < n; ++p) cl.c.add(p, p + 1, 0.0, 1.0, 10.0, 1.0, 1.0, 0.0, 0, 0.0, 0.0);
+  auto solve = [&](double omega) {
+    solver_base.line_solves = false;  // (the sweeps alone)
+    solver_base.polish_max = 0;
+    solver_base.relaxation = omega;
+    solver_base.relax_after = 8;
+    Solved r = run_solver(cl);
+    solver_base = FrictionParams{};
+    return r;
+  };
+  const Solved plain = solve(1.0), relaxed = solve(1.8);
+  ASSERT_TRUE(plain.st.converged);
+  ASSERT_TRUE(relaxed.st.converged);
+  for (int q = 0; q < contact_state_count; ++q) EXPECT_EQ(relaxed.st.counts[q], plain.st.counts[q]);
+  // The chain moves with the wall, held: every particle at the wall's 0.05.
+  for (int p = 0; p < n; ++p) {
+    EXPECT_NEAR(plain.vy[p], 0.05, 1e-10) << p;
+    EXPECT_NEAR(relaxed.vy[p], plain.vy[p], 1e-10) << p;
+  }
+  EXPECT_LT(relaxed.st.sweeps * 4, plain.st.sweeps) << relaxed.st.sweeps << " against " << plain.st.sweeps;
+  std::printf("held chain of %d: %d sweeps plain, %d over-relaxed (1.8 after 8)\n", n, plain.st.sweeps,
+              relaxed.st.sweeps);
 }
 
 }  // namespace

@@ -175,6 +175,7 @@ struct Solver {
   const double* ust;          // u_start (c.u_start)
   std::uint32_t line_turn = 0;  // line passes of this solve: where a ring is opened, turning
   bool full_next = true;        // the next sweep visits every contact (a pass's first)
+  int pass_sweeps = 0;          // sweeps of the pass so far
   FrictionShare* share = nullptr;  // the ranks sharing the solve (null: this one alone, or each rank all of it)
   std::size_t particles = 0;
 
@@ -239,7 +240,7 @@ struct Solver {
   // particles moved by at most `revisit` since its last visit; else its local rule, applied.
   // Returns the velocity change it made. Restrict pointers of its own: captured by reference into
   // the threads' outlined code, the compiler would reload every array after each store.
-  static double visit(std::size_t k, bool full, double revisit, const ContactHot* __restrict hc,
+  static double visit(std::size_t k, bool full, double revisit, double omega, const ContactHot* __restrict hc,
                       BodyHot* __restrict bd, double* __restrict fc, const Index* __restrict ci,
                       const Index* __restrict cj, double* __restrict seen, const double* __restrict dn,
                       const double* __restrict us, const double* __restrict ou,
@@ -260,8 +261,14 @@ struct Solver {
     else u -= ou[k];
     const double fk = fc[k];
     double f;
-    if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
-    else f = local_force_of(h, dn[k], us[k], u - wk * fk);
+    if (omega == 1.0) {
+      if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
+      else f = local_force_of(h, dn[k], us[k], u - wk * fk);
+    } else {  // over-relaxed: omega times the step to the local rule, clamped to the same box
+      double f0 = 0, span = h.hold, theta;
+      if (h.prior != 0) box_of(h, dn[k], us[k], u - wk * fk, f0, span, theta);
+      f = std::clamp(fk - omega * u * h.inv_w, f0 - span, f0 + span);
+    }
     const double df = f - fk;
     double change = 0;
     if (df != 0) {
@@ -272,12 +279,14 @@ struct Solver {
       if (line_of && line_of[k] >= 0)
         std::atomic_ref<std::uint8_t>(dirty[line_of[k]]).store(1, std::memory_order_relaxed);
     }
-    seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0);
+    // Over-relaxed, the visit leaves a residual of at most (omega - 1) x its change (the box's
+    // projection is non-expansive): counted as if its particles had moved by that much already.
+    seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0) - (omega - 1.0) * change;
     return change;
   }
 
   // A sweep's visits of tile t's inner contacts, in order; the largest change.
-  static double inner_tile(const ContactSchedule& S, std::size_t t, bool full, double revisit,
+  static double inner_tile(const ContactSchedule& S, std::size_t t, bool full, double revisit, double omega,
                            const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                            const Index* __restrict ci, const Index* __restrict cj,
                            double* __restrict seen, const double* __restrict dn,
@@ -288,14 +297,14 @@ struct Solver {
     const std::size_t k1 = std::min(S.n, (t + 1) * S.tile);
     for (std::size_t k = t * S.tile; k < k1; ++k)
       if (!seam[k])
-        change = std::max(change, visit(k, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+        change = std::max(change, visit(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     return change;
   }
 
   // One sweep's share of the calling thread (inside a parallel region, or alone): the tiles'
   // inner contacts, then the seams. The pointers are its own parameters: read through the
   // region's shared variables, the compiler would reload them after every store.
-  static double sweep(const ContactSchedule& S, bool full, double revisit,
+  static double sweep(const ContactSchedule& S, bool full, double revisit, double omega,
                       const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                       const Index* __restrict ci, const Index* __restrict cj,
                       double* __restrict seen, const double* __restrict dn,
@@ -306,11 +315,11 @@ struct Solver {
     const std::size_t tiles = S.tiles();
 #pragma omp for schedule(static)
     for (std::size_t t = 0; t < tiles; ++t)
-      change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+      change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     in_seams(
         S,
         [&](std::int32_t k) {
-          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
         },
         [&](std::int32_t k) {
           __builtin_prefetch(hc + k);
@@ -324,7 +333,7 @@ struct Solver {
 
   // One sweep of this rank's tiles and seam groups, on the calling thread, with each phase's
   // changed bodies sent on after it (FrictionShare); returns the largest change over the ranks.
-  static double sweep_shared(const ContactSchedule& S, FrictionShare& R, bool full, double revisit,
+  static double sweep_shared(const ContactSchedule& S, FrictionShare& R, bool full, double revisit, double omega,
                              const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                              const Index* __restrict ci, const Index* __restrict cj,
                              double* __restrict seen, const double* __restrict dn,
@@ -334,7 +343,7 @@ struct Solver {
     double change = 0;
     for (std::size_t t = 0; t < S.tiles(); ++t)
       if (R.owns_tile(t))
-        change = std::max(change, inner_tile(S, t, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+        change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     R.after_phase(0, bd);
     const std::int32_t* order = S.seam_order.data();
     const std::int32_t* start = S.group_start.data();
@@ -342,7 +351,7 @@ struct Solver {
       for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g) {
         if (!R.group_mine[static_cast<std::size_t>(g)]) continue;
         for (std::int32_t q = start[g]; q < start[g + 1]; ++q)
-          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
       }
       R.after_phase(ph + 1, bd);
     }
@@ -382,13 +391,19 @@ struct Solver {
       double change = 0;
       const bool full = full_next;
       full_next = false;
+      if (full) pass_sweeps = 0;
+      // A pass still sweeping after relax_after sweeps is crawling through a large held cluster,
+      // where over-relaxation cuts the sweeps (bench/gouge_consolidation.toml 185 -> 143 a solve at
+      // 1.5; examples/fracture.toml at 128 x 128 33 -> 22); earlier it would only overshoot the
+      // few sweeps a quasi-static kick takes (examples/default.toml 2.83 -> 3.29 a solve from the 5th).
+      const double omega = pass_sweeps++ >= p.relax_after ? p.relaxation : 1.0;
       if (share) {
-        change = sweep_shared(S, *share, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
+        change = sweep_shared(S, *share, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt) reduction(max : change)
-        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
+        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       } else {
-        change = sweep(S, full, revisit, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
+        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       }
       ++st.sweeps;
       st.residual = change;

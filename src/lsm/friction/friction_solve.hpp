@@ -113,6 +113,8 @@ struct FrictionParams {
   int polish_after = 200;         // sweeps of a pass before the exact solve is tried after every
                                   // batch; before, only after a batch that stalled far from the
                                   // tolerance (Solver; 0: after every batch)
+  double relaxation = 1.5;        // over-relaxation omega of the sweeps after relax_after of a
+  int relax_after = 8;            // pass (1: plain Gauss-Seidel); in [1, 2)
   std::size_t replicate_at_most = 32768;  // under MPI, a solve of at most this many contacts runs
                                          // whole on every rank (FrictionShare::plan)
 };

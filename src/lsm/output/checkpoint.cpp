@@ -188,6 +188,7 @@ struct CheckpointAccess {
   template <class IO, class P> static void step_params(IO& io, P& p) {
     io.pod(p.dt); io.pod(p.skin); io.pod(p.alpha); io.pod(p.dt_min); io.pod(p.refine_fraction);
     io.pod(p.friction.tolerance); io.pod(p.friction.max_sweeps); io.pod(p.friction.polish_max);
+    io.pod(p.friction.relaxation); io.pod(p.friction.relax_after);
     io.pod(p.sort); io.pod(p.sort_order); io.pod(p.sort_grid);  // (a resumed run renumbers as the uninterrupted one does)
   }
 

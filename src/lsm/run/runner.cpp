@@ -40,6 +40,8 @@ StepParams step_params(const Config& c) {
   p.friction.tolerance = c.friction_tolerance;
   p.friction.max_sweeps = static_cast<int>(c.friction_max_sweeps);
   p.friction.polish_max = static_cast<std::size_t>(c.friction_polish_max);
+  p.friction.relaxation = c.friction_relaxation;
+  p.friction.relax_after = static_cast<int>(std::min<std::int64_t>(c.friction_relaxation_after, 1 << 30));
   p.friction.replicate_at_most = static_cast<std::size_t>(c.friction_replicate_at_most);
   return p;
 }

@@ -230,6 +230,8 @@ struct Config {
   double mu_d = 0.0;                     // [friction] mu_d
   double friction_tolerance = 1e-10;     // [friction] tolerance, end-velocity tolerance of the solve
   std::int64_t friction_max_sweeps = 1000;  // [friction] max_sweeps
+  double friction_relaxation = 1.5;       // [friction] relaxation
+  std::int64_t friction_relaxation_after = 8;  // [friction] relaxation_after
   std::int64_t friction_polish_max = 65536;  // [friction] polish_max (0: never polish)
   std::int64_t friction_replicate_at_most = 32768;  // [friction] mpi_replicate_at_most
   std::vector<WallSpec> walls;           // [[wall]]

@@ -486,6 +486,8 @@ Config to_config(const toml::table& r) {
   c.friction_tolerance = number_of(friction, "tolerance");
   c.friction_max_sweeps = integer_of(friction, "max_sweeps");
   c.friction_polish_max = integer_of(friction, "polish_max");
+  c.friction_relaxation = number_of(friction, "relaxation");
+  c.friction_relaxation_after = integer_of(friction, "relaxation_after");
   c.friction_replicate_at_most = integer_of(friction, "mpi_replicate_at_most");
   {
     const toml::table& dem = section_of(r, "dem");

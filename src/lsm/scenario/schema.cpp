@@ -24,6 +24,7 @@ struct Key {
   Key& above(double v) { def.min = Limit{v, false}; return *this; }
   Key& at_least(double v) { def.min = Limit{v, true}; return *this; }
   Key& at_most(double v) { def.max = Limit{v, true}; return *this; }
+  Key& below(double v) { def.max = Limit{v, false}; return *this; }
   Key& required() {
     def.presence = Presence::required;
     def.default_text.clear();
@@ -261,6 +262,8 @@ const std::vector<KeyDef>& scenario_schema() {
       number("friction.mu_d", none, "", "dynamic friction coefficient (<= mu_s)").at_least(0).absent_means("friction.mu"),
       number("friction.tolerance", velocity, "1e-10", "tolerance of the solve on end velocities").above(0),
       integer("friction.max_sweeps", none, "1000", "Gauss-Seidel sweeps per solve before it counts as not converged").at_least(1),
+      number("friction.relaxation", none, "1.5", "over-relaxation omega of the Gauss-Seidel sweeps of a solve after its first `relaxation_after` (1: plain Gauss-Seidel; below 2); the same solution to the tolerance, in fewer sweeps where large held clusters crawl").at_least(1).below(2),
+      integer("friction.relaxation_after", none, "8", "sweeps of a solve's pass before over-relaxation starts").at_least(0),
       integer("friction.polish_max", none, "65536", "exact solve of the held contacts when there are at most this many (0: never)").at_least(0),
       integer("friction.mpi_replicate_at_most", none, "32768", "under MPI, every rank solves the whole friction problem when there are at most this many contacts times the sweeps the recent solves took (no messages inside the solve); above, the ranks share it (0: always shared); the same results either way").at_least(0),
 

@@ -328,6 +328,29 @@ TEST_F(CheckpointCli, DamagedCheckpointsAreRefusedWithOneLine) {
   EXPECT_TRUE(fs::exists(dir() / "r" / "summary.json"));
 }
 
+// A checkpoint put into another run's folder is refused before any file there is cut: the
+// folder's CSVs are not the ones it was written with.
+TEST_F(CheckpointCli, ResumeRefusesAnotherRunsFilesAndCutsNothing) {
+  ASSERT_EQ(lsm("run s.toml --out a --set time.steps=1000 --set output.checkpoint_interval=500").code, 0);
+  ASSERT_EQ(lsm("run s.toml --out b --set time.steps=1500 --set bond.k=1.1 --set output.checkpoint_interval=500").code, 0);
+  const std::string energy = read_text(dir() / "b" / "energy.csv"), contacts = read_text(dir() / "b" / "contacts.csv");
+  fs::copy_file(dir() / "a" / checkpoint_file_name, dir() / "b" / checkpoint_file_name,
+                fs::copy_options::overwrite_existing);
+  const Result r = lsm("resume b --steps 500");
+  EXPECT_EQ(r.code, exit_bad_input);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("b/energy.csv' is not the file the checkpoint (step 1000) was written with"), std::string::npos) << r.err;
+  EXPECT_EQ(read_text(dir() / "b" / "energy.csv"), energy);
+  EXPECT_EQ(read_text(dir() / "b" / "contacts.csv"), contacts);
+  EXPECT_TRUE(fs::exists(dir() / "b" / "summary.json"));  // (b's own, of its finished run)
+  // A file the checkpoint lists that is missing: refused, the others not cut either.
+  fs::copy_file(dir() / "a" / "energy.csv", dir() / "b" / "energy.csv", fs::copy_options::overwrite_existing);
+  fs::remove(dir() / "b" / "contacts.csv");
+  const std::string before = read_text(dir() / "b" / "energy.csv");
+  EXPECT_EQ(lsm("resume b --steps 500").code, exit_bad_input);
+  EXPECT_EQ(read_text(dir() / "b" / "energy.csv"), before);
+}
+
 // A long run of the same scenario (it gets far, but not too far, in about a second).
 const std::vector<std::string> long_run = {"--set", "time.steps=100000000", "--set",
                                            "output.energy_interval=1000"};

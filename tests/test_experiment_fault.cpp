@@ -170,6 +170,23 @@ TEST_F(FaultExperiment, GougeReachesASteadyFrictionWithItsBudgetClosed) {
     EXPECT_EQ(json_number(again, key), json_number(json, key)) << key;
 }
 
+// The bare-fault companion run belongs to the run's end: a run resumed from a mid-run checkpoint
+// runs it too, and gets its friction to the bit.
+TEST_F(FaultExperiment, ResumedGougeRunsItsBareFaultToo) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "gouge.toml";
+  const auto r = run_lsm(dir(), "run " + quote(example.string()) + " -o out --set output.checkpoint_interval=3000");
+  ASSERT_EQ(r.code, 0) << r.err;
+  fs::copy(dir() / "out", dir() / "again", fs::copy_options::recursive);
+  fs::remove_all(dir() / "again" / "bare_fault");
+  const auto again = run_lsm(dir(), "resume again");
+  ASSERT_EQ(again.code, 0) << again.err;
+  const double mu = json_number(read_text(dir() / "out" / "summary.json"), "friction_bare_fault");
+  EXPECT_GT(mu, 0.1);
+  EXPECT_EQ(json_number(read_text(dir() / "again" / "summary.json"), "friction_bare_fault"), mu);
+  EXPECT_TRUE(same_file(dir() / "again" / "bare_fault" / "series.csv", dir() / "out" / "bare_fault" / "series.csv"));
+  EXPECT_TRUE(same_file(dir() / "again" / "series.csv", dir() / "out" / "series.csv"));
+}
+
 // Long (ctest -L long, LSM_LONG_TESTS=ON; DISABLED_ in the default suite): the gouge of
 // examples/gouge.toml over 16 r0 of shear on three more seeds and on a layer twice as long
 // (128 r0, 8 r0 of shear): each reaches a steady friction by summary.json's criterion (the steady

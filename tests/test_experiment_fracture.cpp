@@ -106,12 +106,12 @@ TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
   const test::Result r = run_lsm(dir(), "resume part --steps 2000");
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string full = read_text(dir() / "full" / "summary.json"), part = read_text(dir() / "part" / "summary.json");
-  for (const char* key : {"peak_stress", "strain_at_peak", "broken_bonds_before_peak", "broken_bonds_after_peak"})
-    EXPECT_DOUBLE_EQ(json_number(part, key), json_number(full, key)) << key;
-  const auto a = read_columns(dir() / "full" / "series.csv", {"step", "stress_axial"});
-  const auto b = read_columns(dir() / "part" / "series.csv", {"step", "stress_axial"});
-  EXPECT_EQ(a[0], b[0]);
-  EXPECT_EQ(a[1], b[1]);
+  for (const char* key : {"peak_stress", "strain_at_peak", "broken_bonds_before_peak", "broken_bonds_after_peak",
+                          "block_length", "strain_final"})
+    EXPECT_EQ(json_number(part, key), json_number(full, key)) << key;
+  // Byte for byte: the strain too, over the initial length the checkpoint keeps (made again from
+  // the moved positions it differed in the last bits).
+  EXPECT_EQ(read_text(dir() / "part" / "series.csv"), read_text(dir() / "full" / "series.csv"));
 }
 
 // Confinement strengthens rock: the same block with its free sides held by a pressure peaks

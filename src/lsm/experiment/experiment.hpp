@@ -45,6 +45,9 @@ class Experiment {
   // Before a checkpoint: flush the files, and name them (relative to the output folder) so that
   // a resumed run cuts them back to their length at the checkpoint.
   virtual void flush() {}
+  // What a resumed run cannot make again from the files it reads back, kept in checkpoints.
+  virtual std::vector<double> state() const { return {}; }
+  virtual void restore(const std::vector<double>& /*state*/) {}
   virtual std::vector<std::string> files() const { return {}; }
   // The run's ranks (the runner sets them before start()): an experiment's own side runs are
   // distributed over them too, called alike on every rank.

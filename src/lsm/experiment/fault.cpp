@@ -67,6 +67,7 @@ class FaultExperiment : public Experiment {
       if (row.size() != series_columns.size() || row[0] > static_cast<double>(sim.step_count())) continue;
       csv_->row(row);
       record(row);
+      last_step_ = static_cast<std::int64_t>(row[0]);  // (a run resumed at its last step samples it once)
     }
     if (!gouge_) return;
     // The profiles up to the checkpoint, regrouped by sample.
@@ -305,7 +306,7 @@ class FaultExperiment : public Experiment {
     summary.insert("localisation_width", std::isfinite(width) ? width : nan);
     summary.insert("layer_thickness", c_.fault->gouge_thickness);
     steadiness(summary, first, first + from);
-    if (s_.bare_fault && !resumed_) summary.insert("friction_bare_fault", bare_fault_friction());
+    if (s_.bare_fault) summary.insert("friction_bare_fault", bare_fault_friction());
   }
 
   // Steady friction: over the steady part (samples from `from` on; with steady_from = 0.5 the last
@@ -391,7 +392,10 @@ class FaultExperiment : public Experiment {
     o.mpi = ranks_;
     std::string text;
     o.summary = &text;
-    if (run_scenario(bare, o) != exit_ok) return std::numeric_limits<double>::quiet_NaN();
+    o.side_run = true;
+    const int rc = run_scenario(bare, o);
+    if (rc == exit_interrupted) throw SideRunInterrupted{};
+    if (rc != exit_ok) return std::numeric_limits<double>::quiet_NaN();
     // summary.json is JSON, which toml++ writes but does not read: take the one number.
     const auto at = text.find("\"friction_mean\"");
     const auto colon = at == std::string::npos ? at : text.find(':', at);

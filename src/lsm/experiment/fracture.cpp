@@ -147,8 +147,8 @@ class Fracture final : public Experiment {
     const Model& m = sim.model();
     const Plate& bottom = group_named(m, bottom_name);
     const Plate& top = group_named(m, top_name);
-    // Initial length and width from the present positions less the plates' travel (so a resumed
-    // run finds the same values).
+    // Initial length and width from the present positions (a resumed run takes the length back
+    // from its checkpoint: from moved positions less the travel it differed in the last bits).
     const ParticleStore& p = m.particles;
     const double travel = top.drive.ramped(sim.time());
     double top_inner = INFINITY, bottom_inner = -INFINITY, xmin = INFINITY, xmax = -INFINITY;
@@ -191,6 +191,12 @@ class Fracture final : public Experiment {
     const std::int64_t broken = sim.broken_bonds();
     series_->row({static_cast<double>(sim.step_count()), t, strain, stress, static_cast<double>(broken)});
     consider(strain, stress, broken);
+  }
+
+  std::vector<double> state() const override { return {length0_}; }
+  void restore(const std::vector<double>& state) override {
+    if (state.size() != 1) throw InputError("the checkpoint holds no fracture experiment's initial length");
+    length0_ = state[0];
   }
 
   // (the plates' members alone: their positions and forces)

@@ -288,6 +288,17 @@ struct CheckpointAccess {
   }
 };
 
+std::uint64_t file_mark(const fs::path& file, std::uint64_t bytes) {
+  constexpr std::uint64_t span = 4096;
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return 0;
+  const std::uint64_t from = bytes > span ? bytes - span : 0;
+  std::string tail(bytes - from, '\0');
+  in.seekg(static_cast<std::streamoff>(from));
+  if (!in.read(tail.data(), static_cast<std::streamsize>(tail.size()))) return 0;
+  return fnv1a(tail);
+}
+
 std::string encode_checkpoint(std::string_view scenario_toml, const Simulation& sim,
                               const RunProgress& progress) {
   if (sim.mid_step()) throw std::logic_error("checkpoint of a step that began the next one (Simulation::mid_step)");
@@ -308,6 +319,8 @@ std::string encode_checkpoint(std::string_view scenario_toml, const Simulation& 
     w.str(name);
     w.pod(size);
   }
+  w.vec(progress.marks);
+  w.vec(progress.experiment);
   CheckpointAccess::save(w, sim);
   std::string file(magic, sizeof(magic));
   const std::uint32_t version = checkpoint_format_version;
@@ -360,6 +373,8 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& source) 
       r.str(name);
       r.pod(size);
     }
+    r.vec(c.progress.marks);
+    r.vec(c.progress.experiment);
     c.sim.emplace(CheckpointAccess::load(r));
   } catch (const Truncated&) {
     throw fail("is corrupt (a section runs past the end of the payload)");

@@ -35,7 +35,14 @@ struct RunProgress {
   std::array<double, 2> stage_origin{0, 0};  // displacement of the stage's plate at its start
   // Other output files (plates.csv, series.csv, ...) and their lengths at the checkpoint.
   std::vector<std::pair<std::string, std::uint64_t>> files;
+  // file_mark of each file at its length: energy.csv, contacts.csv, then `files` (a resume checks
+  // that the folder holds the files the checkpoint was written with).
+  std::vector<std::uint64_t> marks;
+  std::vector<double> experiment;        // Experiment::state()
 };
+
+// A fingerprint of the file's last 4 kB before `bytes` (0 when it is shorter than that or unreadable).
+std::uint64_t file_mark(const std::filesystem::path& file, std::uint64_t bytes);
 
 struct Checkpoint {
   std::string scenario_toml;             // Config::resolved_toml

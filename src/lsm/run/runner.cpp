@@ -262,6 +262,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   // Grains are measured against the model as built (rebuilt from the scenario on resume).
   GrainsCsv grains_csv(o.out_dir / "grains.csv", resumed ? build_model(c) : sim.model(), resumed != nullptr);
   experiment->start(sim);
+  if (resumed) experiment->restore(resumed->progress.experiment);
   // Totals at the last contacts.csv row.
   FrictionTotals reported = resumed ? resumed->progress.reported : FrictionTotals{};
   const std::vector<StageSpec> stages = stages_of(c);
@@ -313,6 +314,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     if (plates_csv.active()) others.push_back("plates.csv");
     if (grains_csv.active()) others.push_back("grains.csv");
     for (const std::string& f : others) pr.files.emplace_back(f, std::filesystem::file_size(o.out_dir / f));
+    pr.marks.push_back(file_mark(o.out_dir / "energy.csv", pr.energy_csv_bytes));
+    pr.marks.push_back(file_mark(o.out_dir / "contacts.csv", pr.contacts_csv_bytes));
+    for (const auto& [f, bytes] : pr.files) pr.marks.push_back(file_mark(o.out_dir / f, bytes));
+    pr.experiment = experiment->state();
     sim.complete_pair_memory();
     write_checkpoint(o.out_dir / checkpoint_file_name, c.resolved_toml, sim, pr);
   };
@@ -454,8 +459,9 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       checkpoint();
     }
     if (stop_now) {
-      fmt::print(stderr, "lsm: stopped at step {} ({}); resume with: lsm resume {}\n", n,
-                 stop == SIGINT ? "SIGINT" : "SIGTERM", o.out_dir.string());
+      if (!o.side_run)
+        fmt::print(stderr, "lsm: stopped at step {} ({}); resume with: lsm resume {}\n", n,
+                   stop == SIGINT ? "SIGINT" : "SIGTERM", o.out_dir.string());
       return exit_interrupted;
     }
   }
@@ -466,8 +472,16 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   grains_csv.flush();
   experiment->flush();
   const double wall = std::chrono::duration<double>(clock::now() - start).count();
-  const std::string summary = summary_json(c, sim, balance, wall, sim.step_count() - steps_before, o.threads,
-                                           o.mpi.ranks, *experiment, grains_csv);
+  std::string summary;
+  try {
+    summary = summary_json(c, sim, balance, wall, sim.step_count() - steps_before, o.threads, o.mpi.ranks,
+                           *experiment, grains_csv);
+  } catch (const SideRunInterrupted&) {
+    checkpoint();  // (at the last step: the resumed run makes the summary, the side run again first)
+    fmt::print(stderr, "lsm: stopped at step {} in the experiment's side run; resume with: lsm resume {}\n",
+               sim.step_count(), o.out_dir.string());
+    return exit_interrupted;
+  }
   write_file_atomic(o.out_dir / "summary.json", summary);
   if (o.summary) *o.summary = summary;
   fmt::print("lsm: {} steps of {} particles in {:.2f} s; output in {}\n", sim.step_count(),
@@ -515,15 +529,22 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   std::vector<std::pair<std::string, std::uint64_t>> files = {{"energy.csv", ck.progress.energy_csv_bytes},
                                                               {"contacts.csv", ck.progress.contacts_csv_bytes}};
   files.insert(files.end(), ck.progress.files.begin(), ck.progress.files.end());
-  // Rows written after the checkpoint (by a run killed later) are dropped.
-  for (const auto& [name, bytes] : files) {
-    const fs::path f = o.out_dir / name;
+  if (ck.progress.marks.size() != files.size())
+    throw InputError(fmt::format("checkpoint '{}' is corrupt (no mark of its output files); it cannot be resumed",
+                                 (o.out_dir / checkpoint_file_name).string()));
+  // Rows written after the checkpoint (by a run killed later) are dropped, once every file is
+  // known to be the one the checkpoint was written with (nothing is cut before).
+  for (std::size_t q = 0; q < files.size(); ++q) {
+    const fs::path f = o.out_dir / files[q].first;
     const auto size = fs::file_size(f, ec);
-    if (ec || size < bytes)
+    if (ec || size < files[q].second)
       throw InputError(fmt::format("'{}' is {} than at the checkpoint (step {}); cannot resume",
                                    f.string(), ec ? "missing, or shorter" : "shorter", at));
-    fs::resize_file(f, bytes);
+    if (file_mark(f, files[q].second) != ck.progress.marks[q])
+      throw InputError(fmt::format("'{}' is not the file the checkpoint (step {}) was written with; cannot resume",
+                                   f.string(), at));
   }
+  for (const auto& [name, bytes] : files) fs::resize_file(o.out_dir / name, bytes);
   fs::remove(o.out_dir / "summary.json", ec);
   if (ck.progress.target_step >= 0)
     fmt::print(stderr, "lsm: resuming {} at step {} of {}\n", o.out_dir.string(), at, ck.progress.target_step);

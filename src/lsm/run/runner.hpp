@@ -27,12 +27,17 @@ struct RunOptions {
   RankRole mpi;
   // When set, receives summary.json's text on every rank (a rank other than 0 has no file to read).
   std::string* summary = nullptr;
+  bool side_run = false;  // an experiment's side run: a stop is reported by the run it serves
 };
 
 inline constexpr int exit_ok = 0;
 inline constexpr int exit_bad_input = 2;
 inline constexpr int exit_unstable = 3;
 inline constexpr int exit_interrupted = 4;  // SIGINT / SIGTERM: checkpoint written, run stopped
+
+// Thrown by an experiment whose side run (the gouge's bare fault) a stop signal ended: the run
+// stops too, its checkpoint at its last step, and a resume runs the side run again.
+struct SideRunInterrupted {};
 
 // Runs the scenario into out_dir (energy.csv, summary.json, checkpoint.lsmc every
 // output.checkpoint_interval steps); returns exit_ok, exit_unstable or exit_interrupted (after a

@@ -181,10 +181,24 @@ TEST_F(Cli, NonEmptyOutputFolderNeedsOverwrite) {
   EXPECT_FALSE(fs::exists(out_dir() / "energy.csv"));
   EXPECT_EQ(read_text(out_dir() / "keep.txt"), "old\n");
 
+  // An earlier run's outputs that this run does not write go (none may pass for this run's);
+  // the folder's other files and folders stay.
+  write_text(out_dir() / "series.csv", "step,strain\n1,2\n");
+  fs::create_directories(out_dir() / "snapshots");
+  write_text(out_dir() / "snapshots" / "step_000100.vtu", "<VTKFile/>\n");
+  write_text(out_dir() / "particles.pvd", "<VTKFile/>\n");
+  fs::create_directories(out_dir() / "bare_fault");
+  write_text(out_dir() / "bare_fault" / "energy.csv", "step\n");
+  fs::create_directories(out_dir() / "notes");
+  write_text(out_dir() / "notes" / "a.txt", "mine\n");
   const Result ok = run(tiny_lattice, "--overwrite");
   EXPECT_EQ(ok.code, exit_ok) << ok.err;
   EXPECT_TRUE(fs::exists(out_dir() / "summary.json"));
   EXPECT_TRUE(fs::exists(out_dir() / "energy.csv"));
+  for (const char* gone : {"series.csv", "snapshots", "particles.pvd", "bare_fault"})
+    EXPECT_FALSE(fs::exists(out_dir() / gone)) << gone;
+  EXPECT_EQ(read_text(out_dir() / "keep.txt"), "old\n");
+  EXPECT_EQ(read_text(out_dir() / "notes" / "a.txt"), "mine\n");
 }
 
 // ---- an unstable run ----------------------------------------------------------------------------

@@ -29,6 +29,7 @@ class Run {
   // Steps n times; samples the energy every output.energy_interval steps (as lsm run does) and
   // calls `callback(self)` every `every` steps.
   void step(std::int64_t n, const std::function<void(Run&)>& callback, std::int64_t every) {
+    if (n < 0) throw lsm::InputError("step: n must be >= 0, got " + std::to_string(n));
     for (std::int64_t k = 0; k < n; ++k) {
       const std::int64_t next = sim_.step_count() + 1;
       const bool sample = next % config_.energy_interval == 0 || next == config_.steps;
@@ -36,7 +37,17 @@ class Run {
       if (auto bad = sim_.check_stability())
         throw std::runtime_error("unstable at step " + std::to_string(bad->step) + ", particle " +
                                  std::to_string(bad->particle) + ": " + bad->what);
-      if (sample) balance_.update(sim_.energy());
+      if (sample) {
+        const lsm::EnergySample s = sim_.energy();
+        // (the step's check skips NaN speeds; arrays edited from Python may hold NaN positions)
+        if (!std::isfinite(s.total())) {
+          const auto worst = sim_.check_stability(true);
+          throw std::runtime_error("unstable at step " + std::to_string(sim_.step_count()) + ", particle " +
+                                   std::to_string(worst ? worst->particle : sim_.fastest_particle()) +
+                                   ": non-finite energy");
+        }
+        balance_.update(s);
+      }
       if (callback && every > 0 && next % every == 0) callback(*this);
     }
   }
@@ -153,7 +164,9 @@ PYBIND11_MODULE(lsm, m) {
            "Break the bond between particles a and b (ids); its stored energy goes to fracture.")
       .def("tag", [](Run& r, const std::vector<std::int64_t>& ids, std::uint32_t bits) {
              auto& p = r.sim().model().particles;
-             for (auto g : ids) if (const lsm::Index i = p.index_of.find(g); i != lsm::IdIndex::none) p.tags[i] |= bits;
+             for (auto g : ids)
+               if (p.index_of.find(g) == lsm::IdIndex::none) throw lsm::InputError("no particle has id " + std::to_string(g));
+             for (auto g : ids) p.tags[p.index_of.find(g)] |= bits;
            }, py::arg("ids"), py::arg("bits"), "Set tag bits on particles (ids).")
       .def("move", [](Run& r, const std::vector<std::int64_t>& ids, double dx, double dy) {
              r.sim().displace(ids, dx, dy);

@@ -107,6 +107,21 @@ def test_bad_scenario_raises_one_line():
         lsm.Simulation.from_toml("[lattice]\n[time]\ndtt = 1\n")
 
 
+def test_bad_values_from_python_raise_and_nan_stops_the_run():
+    sim = lsm.Simulation.from_toml(SMALL)
+    for call, what in ((lambda: sim.set_viscosity(-5.0), "viscosity"), (lambda: sim.set_viscosity(float("nan")), "viscosity"),
+                       (lambda: sim.step(-5), "n must be"), (lambda: sim.move([999999], 0.1, 0.0), "no particle has id 999999"),
+                       (lambda: sim.tag([999999], 1), "no particle has id 999999"),
+                       (lambda: sim.move([1], float("nan"), 0.0), "displacement")):
+        with pytest.raises(ValueError, match=what):
+            call()
+    sim.step(5)
+    sim.x[0] = float("nan")  # through the array: the next energy sample stops the run, naming the particle
+    sim.refresh()
+    with pytest.raises(RuntimeError, match="unstable at step .*, particle 0"):
+        sim.run()
+
+
 def test_same_summary_figures_as_lsm_run(tmp_path):
     # The Python example's driver against the command line on examples/tension.toml.
     overrides = ["time.steps=3000"]

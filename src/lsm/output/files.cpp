@@ -1,5 +1,8 @@
 #include "lsm/output/files.hpp"
 
+#include <algorithm>
+#include <initializer_list>
+
 #include <cerrno>
 #include <cstring>
 #include <fmt/format.h>
@@ -10,6 +13,35 @@
 namespace lsm {
 namespace fs = std::filesystem;
 
+namespace {
+// Only a folder whose files all end in one of `ext` (snapshots, figures), or that holds a run's
+// energy.csv or summary.json (a side run's, dem-compare's), is taken for lsm's own.
+bool lsm_folder(const fs::path& d, std::initializer_list<const char*> ext) {
+  std::error_code ec;
+  if (!fs::is_directory(d, ec)) return false;
+  if (ext.size() == 0) return fs::exists(d / "energy.csv", ec) || fs::exists(d / "summary.json", ec);
+  for (const fs::directory_entry& e : fs::directory_iterator(d, ec)) {
+    const std::string x = e.path().extension().string();
+    if (!e.is_regular_file(ec) || std::none_of(ext.begin(), ext.end(), [&](const char* a) { return x == a; })) return false;
+  }
+  return true;
+}
+
+// --overwrite: the files and folders an earlier run wrote there go first, so that none of them
+// sits beside the new run's as if it were its own (the folder's other files are left alone).
+void remove_earlier_outputs(const fs::path& dir) {
+  std::error_code ec;
+  for (const char* f : {"summary.json", "summary.json.tmp", "energy.csv", "contacts.csv", "plates.csv", "grains.csv",
+                        "series.csv", "events.csv", "profile.csv", "profiles.csv", "seismograms.csv",
+                        "particles.pvd", "checkpoint.lsmc", "checkpoint.lsmc.tmp"})
+    if (fs::is_regular_file(dir / f, ec)) fs::remove(dir / f, ec);
+  if (lsm_folder(dir / "snapshots", {".vtu", ".tmp"})) fs::remove_all(dir / "snapshots", ec);
+  if (lsm_folder(dir / "figures", {".png", ".svg", ".pdf", ".tmp"})) fs::remove_all(dir / "figures", ec);
+  for (const char* side : {"bare_fault", "lsm", "dem"})
+    if (lsm_folder(dir / side, {})) fs::remove_all(dir / side, ec);
+}
+}  // namespace
+
 void prepare_output_dir(const fs::path& dir, bool overwrite) {
   std::error_code ec;
   if (fs::exists(dir, ec)) {
@@ -18,6 +50,7 @@ void prepare_output_dir(const fs::path& dir, bool overwrite) {
     if (!fs::is_empty(dir, ec) && !overwrite)
       throw InputError(fmt::format("output folder '{}' is not empty (use --overwrite to replace "
                                    "its files)", dir.string()));
+    if (overwrite) remove_earlier_outputs(dir);
   } else if (!fs::create_directories(dir, ec) || ec) {
     throw InputError(fmt::format("output folder '{}' cannot be created: {}", dir.string(),
                                  ec ? ec.message() : "unknown error"));

@@ -403,7 +403,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
         const auto bad = sim.check_stability(true);
         energy_csv.flush();
         fmt::print(stderr, "lsm: unstable at step {}, particle {}: non-finite energy\n", n,
-                   bad ? bad->particle : -1);
+                   bad ? bad->particle : sim.fastest_particle());  // (check_stability synced the state)
         return exit_unstable;
       }
       if (e.corrected > c.runaway_factor) {

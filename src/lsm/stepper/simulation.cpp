@@ -1703,21 +1703,24 @@ std::optional<Instability> Simulation::check_stability(bool full_scan) {
   const ParticleStore& p = model_.particles;
   std::size_t worst = 0;
   double w = -1;
+  bool overflow = false;  // a speed whose square is not finite (NaN, inf, or finite but past 1e154)
   for (std::size_t k = 0; k < p.size(); ++k) {
     const double v2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k];
-    if (!std::isfinite(v2) || !std::isfinite(p.x[k]) || !std::isfinite(p.y[k])) { worst = k; break; }
+    if (!std::isfinite(v2) || !std::isfinite(p.x[k]) || !std::isfinite(p.y[k])) { worst = k; overflow = true; break; }
     if (v2 > w) { w = v2; worst = k; }
   }
-  const bool nan = !std::isfinite(p.vx[worst] + p.vy[worst] + p.x[worst] + p.y[worst]);
-  if (!nan && w <= limit * limit) return std::nullopt;
+  if (!overflow && w <= limit * limit) return std::nullopt;
+  const double speed = overflow ? std::hypot(p.vx[worst], p.vy[worst]) : std::sqrt(w);
+  const bool nan = !std::isfinite(speed + p.x[worst] + p.y[worst]);
   return Instability{step_, p.gid[worst],
                      nan ? std::string("non-finite position or velocity")
                          : fmt::format("speed {:.3g} r0/sqrt(m/k) moves it more than a quarter "
                                        "spacing per step",
-                                       std::sqrt(w))};
+                                       speed)};
 }
 
 void Simulation::set_viscosity(double nu) {
+  if (!(std::isfinite(nu) && nu >= 0)) throw InputError(fmt::format("viscosity must be a finite number >= 0, got {}", nu));
   ParticleStore& p = model_.particles;
   for (std::size_t k = 0; k < p.size(); ++k)
     if (p.motion_group[k] == free_motion) p.damping[k] = nu;
@@ -1735,6 +1738,9 @@ auto* find_named(Drivers& list, const std::string& name) {
 }  // namespace
 
 void Simulation::set_velocity(const std::string& driver, std::array<double, 2> velocity, double ramp_time) {
+  if (!std::isfinite(velocity[0]) || !std::isfinite(velocity[1]) || !(std::isfinite(ramp_time) && ramp_time >= 0))
+    throw InputError(fmt::format("velocity of '{}' must be finite and its ramp time finite and >= 0, got [{}, {}] over {}",
+                                 driver, velocity[0], velocity[1], ramp_time));
   if (Plate* g = find_named(model_.plates, driver)) {
     g->drive.from = g->drive.at(time_);
     g->drive.velocity = velocity;
@@ -1758,6 +1764,8 @@ void Simulation::set_velocity(const std::string& driver, std::array<double, 2> v
 }
 
 void Simulation::set_pressure(const std::string& driver, double pressure) {
+  if (!(std::isfinite(pressure) && pressure >= 0))
+    throw InputError(fmt::format("pressure of '{}' must be a finite number >= 0, got {}", driver, pressure));
   if (Plate* g = find_named(model_.plates, driver)) {
     if (!g->load.on) {
       // The normal motion goes on at its current speed, now as the loaded body's.
@@ -1846,11 +1854,13 @@ bool Simulation::break_bond(GlobalId a, GlobalId b) {
 }
 
 void Simulation::displace(const std::vector<GlobalId>& ids, double dx, double dy) {
+  if (!std::isfinite(dx) || !std::isfinite(dy)) throw InputError(fmt::format("displacement must be finite, got [{}, {}]", dx, dy));
+  for (GlobalId g : ids)
+    if (model_.particles.index_of.find(g) == IdIndex::none) throw InputError(fmt::format("no particle has id {}", g));
   scripted_change([&] {
     ParticleStore& p = model_.particles;
     for (GlobalId g : ids) {
       const Index i = p.index_of.find(g);
-      if (i == IdIndex::none) continue;
       p.x[i] += dx;
       p.y[i] += dy;
     }

@@ -215,6 +215,16 @@ TEST_F(Cli, CollisionThatBlowsUpExitsUnstable) {
   expect_no_summary(out_dir());
 }
 
+// A speed so large that its square overflows (finite, but past 1e154) stops the run by its first
+// energy sample, naming a particle, and writes no checkpoint of that state.
+TEST_F(Cli, SpeedWhoseSquareOverflowsStopsAtOnce) {
+  const Result r = run(tiny_lattice, "--set initial.velocity_rms=1e160 --set output.checkpoint_interval=5");
+  expect_error(r, exit_unstable, {});
+  EXPECT_TRUE(std::regex_search(r.err, std::regex("^lsm: unstable at step [1-5], particle [0-9]+: "))) << r.err;
+  EXPECT_FALSE(fs::exists(out_dir() / "checkpoint.lsmc"));
+  expect_no_summary(out_dir());
+}
+
 // ---- --set --------------------------------------------------------------------------------------
 
 TEST_F(Cli, SetOfUnknownKeyIsNamed) {

@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "lsm/core/error.hpp"
 #include "lsm/output/checkpoint.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
@@ -151,6 +152,30 @@ TEST(Checkpoint, DensePackingResumesFromTheCarriedWarmStart) {
   EXPECT_EQ(test::state_bytes(whole), test::state_bytes(resumed));  // particles, pairs, accounts
   EXPECT_GT(whole.accounts().heat, 0.0);
   EXPECT_EQ(whole.friction_totals().sweeps, resumed.friction_totals().sweeps);
+}
+
+// A checkpoint whose checksum is right but whose indices point past the particles (edited, and
+// its checksum forged) is refused as corrupt instead of crashing the run.
+TEST(Checkpoint, IndicesPastTheParticlesAreRefused) {
+  const Config c = parse_scenario_string(scenario_text);
+  auto refused = [&](auto&& edit, const char* what) {
+    Simulation s = make_simulation(c);
+    run_steps(s, 10);
+    s.complete_pair_memory();
+    edit(s.model());
+    const std::string bytes = encode_checkpoint(c.resolved_toml, s, RunProgress{});
+    try {
+      (void)decode_checkpoint(bytes, "forged");
+      ADD_FAILURE() << what << ": accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  const auto n = static_cast<Index>(make_simulation(c).model().particles.size());
+  refused([&](Model& m) { m.bonds.j[3] = n; }, "a bond's particle out of range");
+  refused([&](Model& m) { m.bonds.i[0] = -7; }, "a bond's particle out of range");
+  refused([&](Model& m) { m.particles.radius.pop_back(); }, "particle arrays of different lengths");
+  refused([&](Model& m) { m.particles.motion_group[2] = 99; }, "a particle's plate out of range");
 }
 
 // Solves cut off before they converge (two sweeps a pass, no exact solve): the run counts them and

@@ -249,7 +249,45 @@ struct CheckpointAccess {
     s.built_.valid = false;
     r.flag(s.friction_on_); r.flag(s.potential_fresh_); r.flag(s.damped_);
     r.pod(s.max_speed2_);
+    check_indices(s);
     return s;
+  }
+
+  // Every index the state holds points into the particle arrays, which have one length (a
+  // checkpoint whose checksum was forged after an edit would otherwise crash the run).
+  static void check_indices(const Simulation& s) {
+    const ParticleStore& p = s.model_.particles;
+    const std::size_t n = p.x.size();
+    for (std::size_t len : {p.y.size(), p.vx.size(), p.vy.size(), p.fx.size(), p.fy.size(), p.mass.size(),
+                            p.inv_mass.size(), p.radius.size(), p.damping.size(), p.gid.size(), p.grain.size(),
+                            p.tags.size(), p.motion_group.size(), p.broken_bonds.size(), p.heat.size()})
+      if (len != n) throw Corrupt{"particle arrays of different lengths"};
+    for (std::size_t len : {p.omega.size(), p.theta.size(), p.torque.size(), p.inertia.size()})
+      if (len != 0 && len != n) throw Corrupt{"particle arrays of different lengths"};
+    auto particle = [n](Index k) { return k >= 0 && static_cast<std::size_t>(k) < n; };
+    auto all = [&](const std::vector<Index>& v, bool wall_side, const char* what) {
+      for (const Index k : v)
+        if (!particle(k) && !(wall_side && k == no_particle)) throw Corrupt{what};
+    };
+    for (const auto& [id, k] : p.index_of.pairs())
+      if (!particle(k)) throw Corrupt{"a particle id or index out of range"};
+    all(s.model_.bonds.i, false, "a bond's particle out of range");
+    all(s.model_.bonds.j, false, "a bond's particle out of range");
+    for (const Plate& g : s.model_.plates) all(g.members, false, "a plate member out of range");
+    const PairList& pl = s.neighbours_.pairs_;
+    if (pl.j.size() != pl.i.size() || pl.image_x.size() != pl.i.size() || pl.image_y.size() != pl.i.size() ||
+        pl.r0.size() != pl.i.size())
+      throw Corrupt{"pair arrays of different lengths"};
+    all(pl.i, false, "a pair's particle out of range");
+    all(pl.j, false, "a pair's particle out of range");
+    for (const WallCandidates& w : s.neighbours_.walls_) all(w.particle, false, "a wall candidate out of range");
+    const FrictionContacts& fc = s.contacts_;
+    if (fc.j.size() != fc.i.size()) throw Corrupt{"contact arrays of different lengths"};
+    all(fc.i, true, "a contact's particle out of range");
+    all(fc.j, false, "a contact's particle out of range");
+    for (const std::int16_t g : p.motion_group)
+      if (g != free_motion && (g < 0 || static_cast<std::size_t>(g) >= s.model_.plates.size()))
+        throw Corrupt{"a particle's plate out of range"};
   }
 
   static void save(Writer& w, const EnergyBalance& b) {

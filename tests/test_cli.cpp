@@ -227,6 +227,15 @@ TEST_F(Cli, SpeedWhoseSquareOverflowsStopsAtOnce) {
 
 // ---- --set --------------------------------------------------------------------------------------
 
+TEST_F(Cli, UnknownCommandsTablesAsValuesAndBadTargetsAreNamed) {
+  expect_error(lsm("frobnicate"), exit_bad_input, {"unknown command 'frobnicate'"});
+  expect_error(run(tiny_lattice, "--set lattice=3"), exit_bad_input, {"'lattice' is a table ([lattice]), not a value"});
+  const std::string cal = "calibrate " + quote((fs::path(LSM_SOURCE_DIR) / "examples" / "dem_calibrate.toml").string());
+  expect_error(lsm(cal + " --target-E -1 --target-nu 0.2"), exit_bad_input, {"--target-E: must be > 0, got -1"});
+  expect_error(lsm(cal + " --target-E 1 --target-nu abc"), exit_bad_input, {"--target-nu: 'abc' is not a number"});
+  expect_error(lsm("resume " + quote(scenario("f", tiny_lattice).string())), exit_bad_input, {"is a file, not a folder"});
+}
+
 TEST_F(Cli, SetOfUnknownKeyIsNamed) {
   const Result r = run(tiny_lattice, "--set time.stepz=10");
   expect_error(r, exit_bad_input, {"time.stepz"});

@@ -38,9 +38,17 @@ class Table:
         self._data = {}
         for c, name in enumerate(self.columns):
             text = [r[c] for r in body]
-            try:
-                self._data[name] = np.array([float(t) for t in text], dtype=float)
-            except ValueError:
+            numbers, bad = [], None
+            for k, t in enumerate(text):
+                try:
+                    numbers.append(float(t))
+                except ValueError:
+                    bad = k if bad is None else bad
+            if bad is None:
+                self._data[name] = np.array(numbers, dtype=float)
+            elif numbers:  # a column of numbers with a cell that is not one
+                raise PlotError(f"{path} line {bad + 2}, column '{name}': '{text[bad]}' is not a number")
+            else:  # (a column of names: plates, walls)
                 self._data[name] = np.array(text, dtype=str)
 
     def has(self, *names):
@@ -62,6 +70,8 @@ class Run:
     """One run folder: the tables and summary present, and the units of its times and energies."""
 
     def __init__(self, folder):
+        if os.path.exists(folder) and not os.path.isdir(folder):
+            raise PlotError(f"run folder '{folder}' is a file, not a folder")
         if not os.path.isdir(folder):
             raise PlotError(f"run folder '{folder}' not found")
         self.folder = folder

@@ -1,5 +1,8 @@
 // lsm: the command line. Every error reaches the user as one line and a non-zero exit.
 #include <CLI/CLI.hpp>
+#include <cmath>
+#include <csignal>
+#include <unistd.h>
 #include <filesystem>
 #include <cstdint>
 #include <cstdio>
@@ -120,6 +123,30 @@ struct MpiSession {
   MpiSession(const MpiSession&) = delete;
   MpiSession& operator=(const MpiSession&) = delete;
 };
+// Outside a run's steps (building the model, between dem-compare's or calibrate's runs) a stop
+// signal ends the process at once, in one line; a run's steps install their own handler, which
+// finishes the step and writes a checkpoint (runner.cpp).
+extern "C" void on_signal_outside_steps(int s) {
+  static const char term[] = "lsm: stopped by SIGTERM outside a run's steps (no checkpoint written)\n";
+  static const char intr[] = "lsm: stopped by SIGINT outside a run's steps (no checkpoint written)\n";
+  if (s == SIGINT) (void)!::write(2, intr, sizeof intr - 1);
+  else (void)!::write(2, term, sizeof term - 1);
+  ::_exit(lsm::exit_interrupted);
+}
+
+// A number option's check, in one plain line (CLI11's own prints the range's ends in full).
+CLI::Validator number_above(double low, bool inclusive) {
+  return CLI::Validator(
+      [low, inclusive](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (text.empty() || end != text.c_str() + text.size()) return "'" + text + "' is not a number";
+        if (!std::isfinite(v) || (inclusive ? v < low : v <= low))
+          return fmt::format("must be {} {}, got {}", inclusive ? ">=" : ">", low, text);
+        return {};
+      },
+      inclusive ? "NUMBER >= " + fmt::format("{}", low) : "NUMBER > " + fmt::format("{}", low));
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -170,10 +197,12 @@ int main(int argc, char** argv) {
       "calibrate", "Find the DEM's kn, ks (and bond strength) that give target moduli (and tensile "
                    "strength) on the scenario's packing, by running the elastic (and tension) experiment");
   calibrate->add_option("scenario", calibrate_path, "Scenario file (TOML) with the packing")->required();
-  calibrate->add_option("--target-E", target_E, "Young's modulus (2D) to reach")->required()->check(CLI::PositiveNumber);
-  calibrate->add_option("--target-nu", target_nu, "Poisson's ratio (2D) to reach")->required()->check(CLI::Range(-1.0, 1.0));
+  calibrate->add_option("--target-E", target_E, "Young's modulus (2D) to reach")->required()->check(number_above(0, false));
+  calibrate->add_option("--target-nu", target_nu, "Poisson's ratio (2D) to reach, in (-1, 1)")->required()
+      ->check(number_above(-1, false))
+      ->check(CLI::Validator([](std::string& t) { return std::strtod(t.c_str(), nullptr) < 1 ? std::string{} : "must be < 1, got " + t; }, ""));
   calibrate->add_option("--target-tensile", target_tensile, "Tensile strength (peak stress in tension) to reach")
-      ->check(CLI::PositiveNumber);
+      ->check(number_above(0, false));
   calibrate->add_option("--set", calibrate_overrides, "Override a scenario key (repeatable)")->take_all();
 
   std::string plot_dir, plot_color, plot_snapshots, movie_format;
@@ -192,6 +221,15 @@ int main(int argc, char** argv) {
 
   auto* keys = app.add_subcommand("keys", "Print every scenario key with its unit, default and range");
 
+  if (argc >= 2 && argv[1][0] != '-') {  // (CLI11 would say only that a command is required)
+    const std::string first = argv[1];
+    bool known = false;
+    for (const CLI::App* sc : app.get_subcommands({})) known = known || sc->get_name() == first;
+    if (!known) {
+      fmt::print(stderr, "lsm: error: unknown command '{}' (commands: run, resume, calibrate, plot, keys; see lsm --help)\n", first);
+      return lsm::exit_bad_input;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {  // --help, --version
@@ -201,6 +239,13 @@ int main(int argc, char** argv) {
     return lsm::exit_bad_input;
   }
 
+  if (*run || *resume || *calibrate) {
+    struct sigaction sa {};
+    sa.sa_handler = on_signal_outside_steps;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+  }
   try {
     if (*keys) {
       fmt::print("{}", lsm::schema_markdown());

@@ -163,6 +163,8 @@ def test_waves_example_plots_its_seismograms(tmp_path):
 @pytest.mark.parametrize("args,needle", [
     (["{tmp}/absent"], "run folder '{tmp}/absent' not found"),
     (["{tmp}/empty"], "no run files in '{tmp}/empty'"),
+    (["{tmp}/plain-file"], "run folder '{tmp}/plain-file' is a file, not a folder"),
+    (["{tmp}/bad-cell"], "bad-cell/energy.csv line 3, column 'kinetic': 'abc' is not a number"),
     (["{run}", "--color", "pressure"], "--color: 'pressure' is not one of"),
     (["{run}", "--snapshots", "99"], "--snapshots: index 99 is outside the 7 snapshots"),
     (["{run}", "--snapshots", "middle"], "--snapshots: 'middle' is not first, last"),
@@ -171,6 +173,12 @@ def test_waves_example_plots_its_seismograms(tmp_path):
 def test_bad_input_is_one_line_and_exit_2(block_run, tmp_path, args, needle):
     out, _ = block_run
     (tmp_path / "empty").mkdir()
+    (tmp_path / "plain-file").write_text("not a folder\n")
+    (tmp_path / "bad-cell").mkdir()
+    text = (out / "energy.csv").read_text().splitlines()
+    row = text[2].split(",")
+    row[text[0].split(",").index("kinetic")] = "abc"
+    (tmp_path / "bad-cell" / "energy.csv").write_text("\n".join(text[:2] + [",".join(row)] + text[3:]) + "\n")
     fill = {"tmp": tmp_path, "run": out}
     r = lsm("plot", *[a.format(**fill) for a in args])
     assert r.returncode == 2

@@ -507,7 +507,9 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_directory(given.out_dir, ec))
-    throw InputError(fmt::format("run folder '{}' not found", given.out_dir.string()));
+    throw InputError(fs::exists(given.out_dir, ec)
+                         ? fmt::format("run folder '{}' is a file, not a folder", given.out_dir.string())
+                         : fmt::format("run folder '{}' not found", given.out_dir.string()));
   // Ranks other than 0 go on in a scratch folder with a copy of the run folder's files (what a
   // resumed run reads back or appends to: the checkpoint, the CSVs an experiment reads its series
   // from), not its folders (the snapshots, a side run's), taken before rank 0 trims its files.

@@ -78,6 +78,14 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
 
 // `schema_path` is the unknown key in schema form ("particle[].rdius"); `where` is how it is shown.
 std::string unknown_key_message(std::string_view schema_path, std::string_view where) {
+  for (std::string_view section : schema_sections()) {
+    const bool array = section.ends_with("[]");
+    if (array) section.remove_suffix(2);
+    if (!section.empty() && section == schema_path)  // a table (or array of tables) given a value
+      return fmt::format("'{}' is a {}, not a value: give one of its keys, e.g. {}.<key>", where,
+                         array ? "list of tables ([[" + std::string(section) + "]])" : "table ([" + std::string(section) + "])",
+                         where);
+  }
   std::vector<std::string> candidates;
   for (const KeyDef& key : scenario_schema()) candidates.push_back(key.path);
   for (std::string_view section : schema_sections()) {

@@ -314,6 +314,24 @@ TEST_F(PackingRuns, ReadsBackACsvFileWithBonds) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("q.csv:4:"), std::string::npos) << e.what();
   }
+  // A byte-order mark before the header (spreadsheets write one) is not part of the first column.
+  write_text(dir() / "bom.csv", "\xEF\xBB\xBFx,y,radius\n0,0,0.5\n1,0,0.5\n");
+  EXPECT_EQ(build_model(parse_scenario_string("[import]\nfile = \"bom.csv\"\n", {}, (dir() / "s.toml").string()))
+                .particles.n_owned, 2u);
+  auto refused = [&](const std::string& file, const std::string& what) {
+    try {
+      build_model(parse_scenario_string("[import]\nfile = \"" + file + "\"\n", {}, (dir() / "s.toml").string()));
+      ADD_FAILURE() << file << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  fs::create_directories(dir() / "folder.csv");
+  refused("folder.csv", "is a folder, not a file");
+  std::string inverted = small_geo;
+  inverted.replace(inverted.find("BoundingBox -1 -1 0 5 4 0"), 25, "BoundingBox 0 0 0 -20 9.99 0");
+  write_text(dir() / "inverted.geo", inverted);
+  refused("inverted.geo", "inverted.geo:2: BoundingBox: the max corner");
 }
 
 }  // namespace

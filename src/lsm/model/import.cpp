@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <fmt/format.h>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
@@ -18,6 +19,9 @@ namespace {
 class LineReader {
  public:
   explicit LineReader(const std::string& path) : path_(path), in_(path, std::ios::binary) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec))
+      throw InputError(fmt::format("import.file: '{}' is a folder, not a file", path));
     if (!in_) throw InputError(fmt::format("import.file: '{}' cannot be opened", path));
   }
   // The next line that is not blank (nor a # comment when `comments`); false at the end.
@@ -25,6 +29,7 @@ class LineReader {
     while (std::getline(in_, line)) {
       ++number_;
       if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (number_ == 1 && line.starts_with("\xEF\xBB\xBF")) line.erase(0, 3);  // a UTF-8 byte-order mark
       const auto first = line.find_first_not_of(" \t");
       if (first == std::string::npos || (comments && line[first] == '#')) continue;
       return true;
@@ -131,6 +136,9 @@ ImportedPacking read_esys_geometry(const std::string& path) {
       if (f.size() != 7) r.fail("BoundingBox: expected 6 numbers (min x y z, max x y z), got {}", f.size() - 1);
       std::array<double, 6> b{};
       for (int k = 0; k < 6; ++k) b[k] = number_field(r, f[k + 1], "BoundingBox");
+      if (!(b[3] > b[0] && b[4] > b[1]))
+        r.fail("BoundingBox: the max corner ({}, {}) must lie above and right of the min corner ({}, {})", b[3], b[4],
+               b[0], b[1]);
       p.bounding_box = std::array<double, 4>{b[0], b[1], b[3], b[4]};
     } else if (f[0] == "PeriodicBoundaries") {
       if (f.size() != 4) r.fail("PeriodicBoundaries: expected 3 flags (x y z), got {}", f.size() - 1);

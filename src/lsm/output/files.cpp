@@ -29,11 +29,14 @@ bool lsm_folder(const fs::path& d, std::initializer_list<const char*> ext) {
 
 // --overwrite: the files and folders an earlier run wrote there go first, so that none of them
 // sits beside the new run's as if it were its own (the folder's other files are left alone).
+constexpr const char* output_files[] = {"summary.json", "summary.json.tmp", "energy.csv", "contacts.csv",
+                                        "plates.csv", "grains.csv", "series.csv", "events.csv", "profile.csv",
+                                        "profiles.csv", "seismograms.csv", "particles.pvd", "checkpoint.lsmc",
+                                        "checkpoint.lsmc.tmp"};
+
 void remove_earlier_outputs(const fs::path& dir) {
   std::error_code ec;
-  for (const char* f : {"summary.json", "summary.json.tmp", "energy.csv", "contacts.csv", "plates.csv", "grains.csv",
-                        "series.csv", "events.csv", "profile.csv", "profiles.csv", "seismograms.csv",
-                        "particles.pvd", "checkpoint.lsmc", "checkpoint.lsmc.tmp"})
+  for (const char* f : output_files)
     if (fs::is_regular_file(dir / f, ec)) fs::remove(dir / f, ec);
   if (lsm_folder(dir / "snapshots", {".vtu", ".tmp"})) fs::remove_all(dir / "snapshots", ec);
   if (lsm_folder(dir / "figures", {".png", ".svg", ".pdf", ".tmp"})) fs::remove_all(dir / "figures", ec);
@@ -51,6 +54,9 @@ void prepare_output_dir(const fs::path& dir, bool overwrite) {
       throw InputError(fmt::format("output folder '{}' is not empty (use --overwrite to replace "
                                    "its files)", dir.string()));
     if (overwrite) remove_earlier_outputs(dir);
+    for (const char* f : output_files)  // (found only when the run writes it: a rename's raw error)
+      if (fs::exists(dir / f, ec) && !fs::is_regular_file(dir / f, ec))
+        throw InputError(fmt::format("output folder '{}' holds a folder '{}' where lsm writes a file", dir.string(), f));
   } else if (!fs::create_directories(dir, ec) || ec) {
     throw InputError(fmt::format("output folder '{}' cannot be created: {}", dir.string(),
                                  ec ? ec.message() : "unknown error"));

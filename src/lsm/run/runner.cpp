@@ -550,6 +550,9 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   fs::remove(o.out_dir / "summary.json", ec);
   if (ck.progress.target_step >= 0)
     fmt::print(stderr, "lsm: resuming {} at step {} of {}\n", o.out_dir.string(), at, ck.progress.target_step);
+  else if (static_cast<std::size_t>(ck.progress.stage) >= stages_of(c).size())
+    fmt::print(stderr, "lsm: resuming {} at step {}, its last: its steps are done, the run's end follows\n",
+               o.out_dir.string(), at);
   else
     fmt::print(stderr, "lsm: resuming {} at step {}, stage {}\n", o.out_dir.string(), at, ck.progress.stage + 1);
   return drive(c, o, &ck);

@@ -97,7 +97,7 @@ TEST_F(FractureExperiment, CompressedBlockPeaksThenLosesItsStrengthAsMostBondsBr
 // peak is recovered from series.csv, whose rows past the checkpoint are dropped.
 TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
   const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
-  const std::string small = " --set lattice.nx=16 --set lattice.ny=20 --set output.snapshot_interval=0"
+  const std::string small = " --set lattice.nx=16 --set lattice.ny=20 --set output.snapshot_interval=3000"
                             " --set output.progress=0 --set time.steps=8000";
   ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " --out full" + small).code, 0);
   ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " --out part" + small +
@@ -112,6 +112,10 @@ TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
   // Byte for byte: the strain too, over the initial length the checkpoint keeps (made again from
   // the moved positions it differed in the last bits).
   EXPECT_EQ(read_text(dir() / "part" / "series.csv"), read_text(dir() / "full" / "series.csv"));
+  // The snapshot at the checkpoint's step (6000) was written before it: kept, with its entry.
+  EXPECT_EQ(read_text(dir() / "part" / "particles.pvd"), read_text(dir() / "full" / "particles.pvd"));
+  for (const char* f : {"particles_000006000.vtu", "particles_000000000.vtu"})
+    EXPECT_EQ(read_text(dir() / "part" / "snapshots" / f), read_text(dir() / "full" / "snapshots" / f)) << f;
 }
 
 // Confinement strengthens rock: the same block with its free sides held by a pressure peaks

@@ -353,21 +353,24 @@ TEST_F(Vtk, SeriesListsEverySnapshotWithItsTime) {
   EXPECT_FALSE(in >> word) << "only three data sets: " << listing;
   EXPECT_GT(times[2], times[1]);
 
-  // A resumed run at step 7 keeps the entries before it (times exact) and removes the files from
-  // step 7 on, which it writes again.
+  // A run resumed from its checkpoint at step 7 keeps the entries up to it (times exact; the
+  // snapshot at step 7 was written before the checkpoint, and the resumed run goes on from step 8)
+  // and removes the files after it.
   const fs::path snaps = dir() / "snapshots";
   std::ofstream(snaps / "notes.txt") << "not a snapshot\n";
   {
     SnapshotSeries resumed(dir(), 7);
-    ASSERT_EQ(resumed.entries().size(), 1u);
+    ASSERT_EQ(resumed.entries().size(), 2u);
     EXPECT_EQ(resumed.entries()[0].step, 0);
     EXPECT_TRUE(same_bits(resumed.entries()[0].time, times[0]));
     EXPECT_EQ(resumed.entries()[0].file, "snapshots/particles_000000000.vtu");
+    EXPECT_EQ(resumed.entries()[1].step, 7);
+    EXPECT_TRUE(same_bits(resumed.entries()[1].time, times[1]));
     EXPECT_TRUE(fs::exists(snaps / "particles_000000000.vtu"));
-    EXPECT_FALSE(fs::exists(snaps / "particles_000000007.vtu"));
+    EXPECT_TRUE(fs::exists(snaps / "particles_000000007.vtu"));
     EXPECT_FALSE(fs::exists(snaps / "particles_000000014.vtu"));
     resumed.write(sim);  // at step 21
-    ASSERT_EQ(resumed.entries().size(), 2u);
+    ASSERT_EQ(resumed.entries().size(), 3u);
     EXPECT_EQ(pvd_text(resumed.entries()), read_text(resumed.pvd_path()));
   }
   // A new run in the same folder (--overwrite) starts afresh, leaving other files alone.

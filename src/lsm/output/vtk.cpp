@@ -327,12 +327,13 @@ SnapshotSeries::SnapshotSeries(fs::path out_dir, std::int64_t first_step)
       const auto time = attribute(line, "timestep"), file = attribute(line, "file");
       if (!time || !file || !file->starts_with("snapshots/")) continue;
       const std::int64_t step = snapshot_step(file->substr(std::string_view("snapshots/").size()));
-      if (step >= 0 && step < first_step) entries_.push_back({step, std::strtod(time->c_str(), nullptr), *file});
+      // (a snapshot at the checkpoint's own step was written before it: kept)
+      if (step >= 0 && step <= first_step) entries_.push_back({step, std::strtod(time->c_str(), nullptr), *file});
     }
   }
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::int64_t step = snapshot_step(e.path().filename().string());
-    if (step >= first_step) fs::remove(e.path(), ec);
+    if (step > first_step || (first_step == 0 && step >= 0)) fs::remove(e.path(), ec);
   }
 }
 

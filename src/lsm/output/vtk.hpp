@@ -45,9 +45,10 @@ class SnapshotSeries {
     double time;
     std::string file;  // relative to out_dir
   };
-  // Starts the series at first_step: the entries of an existing particles.pvd before it are kept
-  // (a resumed run goes on with them), snapshot files at or after it are removed (those of an
-  // earlier run in the folder, or written after the checkpoint by a run killed later).
+  // Starts the series at first_step: the entries of an existing particles.pvd up to it are kept
+  // (a resumed run goes on with them; one at the checkpoint's step was written before it),
+  // snapshot files after it are removed (written after the checkpoint by a run killed later);
+  // a new series (first_step 0) removes every snapshot file (an earlier run's).
   explicit SnapshotSeries(std::filesystem::path out_dir, std::int64_t first_step = 0);
   void write(const Simulation& sim);
   const std::vector<Entry>& entries() const { return entries_; }

@@ -64,28 +64,6 @@ void ContactSchedule::build(std::size_t count, const Index* i, const Index* j, s
   seam_order.resize(static_cast<std::size_t>(group_start.back()));
   for (std::size_t k = 0; k < n; ++k)
     if (seam[k]) seam_order[static_cast<std::size_t>(slot[group_of[k]]++)] = static_cast<std::int32_t>(k);
-  // Each particle's chunks: its contacts come in ascending order, so a chunk repeats only next to
-  // itself (counted, then filled).
-  chunk_start.assign(particles + 1, 0);
-  last_chunk.assign(particles, -1);
-  auto each_end = [&](auto&& f) {
-    for (std::size_t k = 0; k < n; ++k) {
-      const auto ch = static_cast<std::int32_t>(k / chunk);
-      for (const Index p : {i[k], j[k]}) {
-        if (p == -1) continue;
-        const auto q = static_cast<std::size_t>(p);
-        if (last_chunk[q] == ch) continue;
-        last_chunk[q] = ch;
-        f(q, ch);
-      }
-    }
-  };
-  each_end([&](std::size_t q, std::int32_t) { ++chunk_start[q + 1]; });
-  for (std::size_t q = 0; q < particles; ++q) chunk_start[q + 1] += chunk_start[q];
-  chunk_list.resize(static_cast<std::size_t>(chunk_start[particles]));
-  slot.assign(chunk_start.begin(), chunk_start.end() - 1);
-  last_chunk.assign(particles, -1);
-  each_end([&](std::size_t q, std::int32_t ch) { chunk_list[static_cast<std::size_t>(slot[q]++)] = ch; });
   last_ends.resize(n);
   for (std::size_t k = 0; k < n; ++k) last_ends[k] = ends(k);
   built = true;

@@ -25,12 +25,6 @@ struct ContactSchedule {
   // phase_start[p] .. phase_start[p + 1] (even boundaries, odd boundaries, the rest in one).
   std::vector<std::int32_t> group_start;
   std::int32_t phase_start[4] = {0, 0, 0, 0};
-  // Chunks of `chunk` consecutive contacts: per particle the chunks holding its contacts,
-  // ascending, chunk_list[chunk_start[p] .. chunk_start[p + 1]) (a sweep passes over a chunk none
-  // of whose particles moved since it last looked: Solver::inner_tile).
-  static constexpr std::size_t chunk = 64;
-  std::vector<std::int32_t> chunk_start, chunk_list;
-  std::size_t chunks() const { return (n + chunk - 1) / chunk; }
   std::uint64_t version = 0;  // new at each build that changed the order (unique in the process)
 
   std::size_t tiles() const { return n == 0 ? 0 : (n + tile - 1) / tile; }
@@ -42,7 +36,7 @@ struct ContactSchedule {
  private:
   std::vector<std::uint64_t> last_ends;
   std::vector<std::int32_t> lo, hi;  // per particle: the lowest and highest tile of its contacts
-  std::vector<std::int32_t> group_of, per_group, slot, last_chunk;
+  std::vector<std::int32_t> group_of, per_group, slot;
   bool built = false;
 };
 

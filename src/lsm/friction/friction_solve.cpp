@@ -166,20 +166,6 @@ struct PolishPattern {
 
 namespace {
 
-// The schedule's chunks and their marks (ContactSchedule::chunk_list): a visit that changes a
-// contact marks the chunks of its particles; a later sweep passes over unmarked chunks. Null
-// marks: every contact is looked at (under ranks, whose bodies change by messages too).
-struct Chunks {
-  const std::int32_t* start = nullptr;
-  const std::int32_t* list = nullptr;
-  std::uint8_t* moved = nullptr;
-  void mark(Index p) const {
-    const auto q = static_cast<std::size_t>(p);
-    for (std::int32_t e = start[q]; e < start[q + 1]; ++e)  // (seams of one phase may share a chunk)
-      std::atomic_ref<std::uint8_t>(moved[list[e]]).store(1, std::memory_order_relaxed);
-  }
-};
-
 struct Solver {
   FrictionContacts& c;
   ContactHot* hot;            // the contacts' working copy (FrictionContacts::scratch_hot)
@@ -259,7 +245,7 @@ struct Solver {
                       const Index* __restrict cj, double* __restrict seen, const double* __restrict dn,
                       const double* __restrict us, const double* __restrict ou,
                       const std::int32_t* __restrict line_of,
-                      std::uint8_t* dirty, Chunks ch) {
+                      std::uint8_t* dirty) {
     if (!full) {
       const Index a = ci[k];
       const double now = bd[cj[k]].moved + (a != no_particle ? bd[a].moved : 0.0);
@@ -292,10 +278,6 @@ struct Solver {
       // (a line's contacts may lie in two tiles: the same byte may be stored by two threads)
       if (line_of && line_of[k] >= 0)
         std::atomic_ref<std::uint8_t>(dirty[line_of[k]]).store(1, std::memory_order_relaxed);
-      if (ch.moved) {
-        ch.mark(h.b);
-        if (a != no_particle) ch.mark(a);
-      }
     }
     // Over-relaxed, the visit leaves a residual of at most (omega - 1) x its change (the box's
     // projection is non-expansive): counted as if its particles had moved by that much already.
@@ -309,27 +291,13 @@ struct Solver {
                            const Index* __restrict ci, const Index* __restrict cj,
                            double* __restrict seen, const double* __restrict dn,
                            const double* __restrict us, const double* __restrict ou,
-                           const std::int32_t* __restrict line_of, std::uint8_t* dirty, Chunks ch) {
+                           const std::int32_t* __restrict line_of, std::uint8_t* dirty) {
     double change = 0;
     const std::uint8_t* __restrict seam = S.seam.data();
     const std::size_t k1 = std::min(S.n, (t + 1) * S.tile);
-    auto run = [&](std::size_t b, std::size_t e) {
-      for (std::size_t k = b; k < e; ++k)
-        if (!seam[k])
-          change = std::max(change, visit(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, ch));
-    };
-    if (!ch.moved) {
-      run(t * S.tile, k1);
-      return change;
-    }
-    // A chunk none of whose particles moved since it was last looked at holds no contact the
-    // revisit rule would visit (each one's tallies are those it was passed over or visited with).
-    for (std::size_t b = t * S.tile; b < k1; b += ContactSchedule::chunk) {
-      std::uint8_t& m = ch.moved[b / ContactSchedule::chunk];
-      if (!full && !m) continue;
-      m = 0;  // (this tile's visits, and the seams' after them, mark it again)
-      run(b, std::min(k1, b + ContactSchedule::chunk));
-    }
+    for (std::size_t k = t * S.tile; k < k1; ++k)
+      if (!seam[k])
+        change = std::max(change, visit(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     return change;
   }
 
@@ -342,16 +310,16 @@ struct Solver {
                       double* __restrict seen, const double* __restrict dn,
                       const double* __restrict us, const double* __restrict ou,
                       const std::int32_t* __restrict line_of,
-                      std::uint8_t* dirty, Chunks ch) {
+                      std::uint8_t* dirty) {
     double change = 0;
     const std::size_t tiles = S.tiles();
 #pragma omp for schedule(static)
     for (std::size_t t = 0; t < tiles; ++t)
-      change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, ch));
+      change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     in_seams(
         S,
         [&](std::int32_t k) {
-          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, ch));
+          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
         },
         [&](std::int32_t k) {
           __builtin_prefetch(hc + k);
@@ -375,7 +343,7 @@ struct Solver {
     double change = 0;
     for (std::size_t t = 0; t < S.tiles(); ++t)
       if (R.owns_tile(t))
-        change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, Chunks{}));
+        change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
     R.after_phase(0, bd);
     const std::int32_t* order = S.seam_order.data();
     const std::int32_t* start = S.group_start.data();
@@ -383,7 +351,7 @@ struct Solver {
       for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g) {
         if (!R.group_mine[static_cast<std::size_t>(g)]) continue;
         for (std::int32_t q = start[g]; q < start[g + 1]; ++q)
-          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, Chunks{}));
+          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
       }
       R.after_phase(ph + 1, bd);
     }
@@ -419,13 +387,6 @@ struct Solver {
     const double* us = ust;
     const double* ou = c.other_u.data();
     [[maybe_unused]] const int nt = threads();
-    // Every chunk is looked at in this batch's first sweep (line passes and exact solves between
-    // batches move bodies without marks; so does a line pass, below).
-    Chunks ch;
-    if (!share) {
-      c.scratch_moved_chunks.assign(S.chunks(), 1);
-      ch = {S.chunk_start.data(), S.chunk_list.data(), c.scratch_moved_chunks.data()};
-    }
     for (int it = 0; it < count; ++it) {
       double change = 0;
       const bool full = full_next;
@@ -440,9 +401,9 @@ struct Solver {
         change = sweep_shared(S, *share, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt) reduction(max : change)
-        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, ch);
+        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       } else {
-        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty, ch);
+        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
       }
       ++st.sweeps;
       st.residual = change;
@@ -456,7 +417,6 @@ struct Solver {
           const auto t0 = wall_seconds();
           line_pass(st);
           st.seconds_lines += since(t0);
-          if (ch.moved) std::fill(c.scratch_moved_chunks.begin(), c.scratch_moved_chunks.end(), std::uint8_t{1});
         }
       }
     }

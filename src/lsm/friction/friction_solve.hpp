@@ -78,7 +78,6 @@ struct FrictionContacts {
   ContactSchedule schedule;
   bool schedule_built = false;
   std::vector<std::uint8_t> scratch_dirty;         // per line: a contact moved by > tolerance
-  std::vector<std::uint8_t> scratch_moved_chunks;  // per schedule chunk: a particle of it moved since it was looked at
   std::vector<std::uint8_t> scratch_flags;         // per sum block of contacts
   std::vector<std::int32_t> scratch_segment;  // these four: the longest line's room a thread
   std::vector<double> scratch_couple, scratch_c, scratch_d;

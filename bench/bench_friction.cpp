@@ -41,7 +41,7 @@
 // --state FILE keeps the friction run's state after the warm-up in a checkpoint (for the same
 // options): read from FILE when it exists, so the warm-up (minutes at 256 x 256: its first solves
 // start from rest) is skipped, else written there after it. For before/after timings. The
-// solver options (--tolerance, --max-sweeps, --polish-max, --line-solves) are this run's, not FILE's.
+// solver options (--tolerance, --max-sweeps, --relaxation, --polish-max, --line-solves) are this run's, not FILE's.
 // --threads N runs the steps on N threads (default LSM_THREADS, else 1; results do not depend on it).
 // --trace 1 prints each timed step of the friction run: its time, sweeps and contact states.
 // --shuffle 1 renumbers the particles at random before the timing, --rows 1 / --hilbert 1 then in
@@ -85,6 +85,7 @@ struct Options {
   double radius_spread = 0;    // radii r0/2 (1 + spread u), u uniform in [-1, 1]
   double tolerance = -1;       // < 0: Config's default
   long long max_sweeps = -1, polish_max = -1;
+  double relaxation = -1;
   bool line_solves = true;     // FrictionParams::line_solves
   bool trace = false;          // print every timed step of the friction run
   lsm::bench::OrderOptions order;  // --shuffle, --hilbert
@@ -108,6 +109,7 @@ Options parse(int argc, char** argv) {
   app.add_option("--rms", o.rms, "initial random velocity");
   app.add_option("--tolerance", o.tolerance, "friction solve tolerance (< 0: the default)");
   app.add_option("--max-sweeps", o.max_sweeps, "sweeps per pass (< 0: the default)");
+  app.add_option("--relaxation", o.relaxation, "over-relaxation of the sweeps after the eighth of a pass (< 0: the default)");
   app.add_option("--polish-max", o.polish_max, "exact-solve size limit (< 0: the default)");
   app.add_option("--only", o.only, "run one of the two")->check(CLI::IsMember({"friction", "frictionless"}));
   app.add_option("--wall-mu", o.wall_mu, "walls' friction (< 0: mu)");
@@ -171,6 +173,7 @@ lsm::Config packing_config(const Options& o, double mu) {
   c.initial_velocity_rms = o.rms;
   if (o.tolerance >= 0) c.friction_tolerance = o.tolerance;
   if (o.max_sweeps >= 0) c.friction_max_sweeps = o.max_sweeps;
+  if (o.relaxation >= 0) c.friction_relaxation = o.relaxation;
   if (o.polish_max >= 0) c.friction_polish_max = o.polish_max;
   return c;
 }

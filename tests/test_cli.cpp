@@ -234,6 +234,8 @@ TEST_F(Cli, UnknownCommandsTablesAsValuesAndBadTargetsAreNamed) {
   expect_error(lsm(cal + " --target-E -1 --target-nu 0.2"), exit_bad_input, {"--target-E: must be > 0, got -1"});
   expect_error(lsm(cal + " --target-E 1 --target-nu abc"), exit_bad_input, {"--target-nu: 'abc' is not a number"});
   expect_error(lsm("resume " + quote(scenario("f", tiny_lattice).string())), exit_bad_input, {"is a file, not a folder"});
+  expect_error(lsm("calibrate " + quote(scenario("g", tiny_lattice).string()) + " --target-E 1 --target-nu 0.2"),
+               exit_bad_input, {"calibrate: the scenario needs a [packing]"});
 }
 
 TEST_F(Cli, SetOfUnknownKeyIsNamed) {

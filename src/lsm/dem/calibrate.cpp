@@ -100,6 +100,10 @@ StrengthFit fit_bond_strength(const Config& scenario, double kn, double ks, doub
 CalibrationResult calibrate_dem(const Config& scenario, const CalibrationTargets& targets,
                                 const std::filesystem::path& work, bool verbose, const RankRole& mpi) {
   CalibrationResult out;
+  // The DEM's moduli come from a random packing of discs (a regular lattice of equal discs is
+  // floppy or rigid in shear by its geometry, whatever ks is).
+  if (!scenario.packing && !scenario.imported)
+    throw InputError("calibrate: the scenario needs a [packing] (or an [import]ed packing) to calibrate the DEM on");
   auto measure = [&](double ratio) {
     const Moduli m = dem_elastic_moduli(scenario, 1.0, ratio, work, mpi);
     ++out.runs;

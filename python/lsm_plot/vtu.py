@@ -70,6 +70,11 @@ def _reader_module():
             raise SnapshotError(f"VTK's Python module is missing ({e}); install python3-vtk9")
         messages = vtkStringOutputWindow()
         vtkOutputWindow.SetInstance(messages)
+        try:  # VTK's logger writes its own lines (coloured) to stderr besides the output window
+            from vtkmodules.vtkCommonCore import vtkLogger
+            vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+        except ImportError:
+            pass
         _vtk = (vtk_to_numpy, vtkXMLUnstructuredGridReader, messages)
     return _vtk
 

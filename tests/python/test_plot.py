@@ -2,6 +2,7 @@
 figures from synthesized files of the experiments' contract, the movie, and the one-line errors."""
 import json
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -186,6 +187,19 @@ def test_bad_input_is_one_line_and_exit_2(block_run, tmp_path, args, needle):
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith(("lsm plot: error: ", "lsm: error: ")), lines[0]
     assert needle.format(**fill) in lines[0], lines[0]
+
+
+def test_truncated_snapshot_is_one_line(block_run, tmp_path):
+    out, _ = block_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    snap = sorted((copy / "snapshots").glob("*.vtu"))[-1]
+    snap.write_bytes(snap.read_bytes()[:3000])
+    r = lsm("plot", copy)
+    assert r.returncode == 2
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1, r.stderr  # (VTK's own logger lines are silenced)
+    assert lines[0].startswith("lsm plot: error: VTK rejected ") and snap.name in lines[0], lines[0]
 
 
 # ---- experiment figures, from files written to the contract of notes/experiments.md ----

@@ -187,6 +187,23 @@ TEST_F(FaultExperiment, ResumedGougeRunsItsBareFaultToo) {
   EXPECT_TRUE(same_file(dir() / "again" / "series.csv", dir() / "out" / "series.csv"));
 }
 
+// Resumed from a checkpoint at its last step (as after a stop in a side run), a run takes no
+// sample again: the drive speed that sets the events' threshold comes from the checkpoint.
+TEST_F(FaultExperiment, RunResumedAtItsLastStepFindsTheSameEvents) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "stick-slip.toml";
+  ASSERT_EQ(run_lsm(dir(), "run " + quote(example.string()) + " -o full").code, 0);
+  const auto r = run_lsm(dir(), "run " + quote(example.string()) + " -o last --set output.checkpoint_interval=51540");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto again = run_lsm(dir(), "resume last");
+  ASSERT_EQ(again.code, 0) << again.err;
+  const std::string full = read_text(dir() / "full" / "summary.json"), last = read_text(dir() / "last" / "summary.json");
+  EXPECT_GT(json_number(full, "events"), 2);
+  for (const char* key : {"events", "drive_speed", "size_exponent", "friction_mean"})
+    EXPECT_EQ(json_number(last, key), json_number(full, key)) << key;
+  for (const char* f : {"events.csv", "series.csv", "energy.csv"})
+    EXPECT_TRUE(same_file(dir() / "last" / f, dir() / "full" / f)) << f;
+}
+
 // Long (ctest -L long, LSM_LONG_TESTS=ON; DISABLED_ in the default suite): the gouge of
 // examples/gouge.toml over 16 r0 of shear on three more seeds and on a layer twice as long
 // (128 r0, 8 r0 of shear): each reaches a steady friction by summary.json's criterion (the steady

@@ -158,6 +158,13 @@ class FaultExperiment : public Experiment {
     if (csv_) csv_->flush();
     if (profile_csv_) profile_csv_->flush();
   }
+  // The drive's fastest speed over the samples (the events' threshold): the samples before the
+  // checkpoint are not taken again, nor any at all when it is the run's last step.
+  std::vector<double> state() const override { return {drive_speed_}; }
+  void restore(const std::vector<double>& state) override {
+    if (state.size() != 1) throw InputError("the checkpoint holds no fault experiment's drive speed");
+    drive_speed_ = state[0];
+  }
   std::vector<std::string> files() const override {
     if (gouge_) return {"series.csv", "profiles.csv"};
     return {"series.csv"};

@@ -158,7 +158,9 @@ extern "C" void on_stop_signal(int s) { stop_signal = s; }
 class StopSignals {
  public:
   StopSignals() {
-    stop_signal = 0;
+    // A run's own: an earlier run's stop is forgotten; a side run's (inside a run): a signal that
+    // came while it was being set up is its to stop at.
+    if (depth_++ == 0) stop_signal = 0;
     struct sigaction sa {};
     sa.sa_handler = on_stop_signal;
     sa.sa_flags = SA_RESTART;  // file writes in progress go on
@@ -169,12 +171,14 @@ class StopSignals {
   ~StopSignals() {
     sigaction(SIGINT, &old_int_, nullptr);
     sigaction(SIGTERM, &old_term_, nullptr);
+    --depth_;
   }
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
 
  private:
   struct sigaction old_int_ {}, old_term_ {};
+  static inline int depth_ = 0;
 };
 
 // The stages the run goes through: the scenario's, or one of time.steps.

@@ -185,20 +185,36 @@ TEST_F(Cli, NonEmptyOutputFolderNeedsOverwrite) {
   // the folder's other files and folders stay.
   write_text(out_dir() / "series.csv", "step,strain\n1,2\n");
   fs::create_directories(out_dir() / "snapshots");
-  write_text(out_dir() / "snapshots" / "step_000100.vtu", "<VTKFile/>\n");
+  write_text(out_dir() / "snapshots" / "particles_000000100.vtu", "<VTKFile/>\n");
   write_text(out_dir() / "particles.pvd", "<VTKFile/>\n");
-  fs::create_directories(out_dir() / "bare_fault");
+  fs::create_directories(out_dir() / "bare_fault" / "snapshots");
   write_text(out_dir() / "bare_fault" / "energy.csv", "step\n");
+  write_text(out_dir() / "bare_fault" / "snapshots" / "particles_000000000.vtu", "<VTKFile/>\n");
   fs::create_directories(out_dir() / "notes");
   write_text(out_dir() / "notes" / "a.txt", "mine\n");
+  fs::create_directories(out_dir() / "figures");
+  write_text(out_dir() / "figures" / "energy.png", "png\n");
+  write_text(out_dir() / "figures" / "paper.pdf", "mine\n");
+  fs::create_directories(out_dir() / "lsm");
+  write_text(out_dir() / "lsm" / "summary.json", "{}\n");
+  write_text(out_dir() / "lsm" / "my_notes.txt", "mine\n");
+  // A folder where every run writes a file: refused before anything is removed.
+  fs::create_directories(out_dir() / "contacts.csv");
+  const Result refused_dir = run(tiny_lattice, "--overwrite");
+  expect_error(refused_dir, exit_bad_input, {"holds a folder 'contacts.csv'"});
+  EXPECT_TRUE(fs::exists(out_dir() / "series.csv"));
+  EXPECT_TRUE(fs::exists(out_dir() / "snapshots" / "particles_000000100.vtu"));
+  fs::remove(out_dir() / "contacts.csv");
   const Result ok = run(tiny_lattice, "--overwrite");
   EXPECT_EQ(ok.code, exit_ok) << ok.err;
   EXPECT_TRUE(fs::exists(out_dir() / "summary.json"));
   EXPECT_TRUE(fs::exists(out_dir() / "energy.csv"));
-  for (const char* gone : {"series.csv", "snapshots", "particles.pvd", "bare_fault"})
+  for (const char* gone : {"series.csv", "snapshots", "particles.pvd", "bare_fault", "figures/energy.png", "lsm/summary.json"})
     EXPECT_FALSE(fs::exists(out_dir() / gone)) << gone;
   EXPECT_EQ(read_text(out_dir() / "keep.txt"), "old\n");
   EXPECT_EQ(read_text(out_dir() / "notes" / "a.txt"), "mine\n");
+  EXPECT_EQ(read_text(out_dir() / "figures" / "paper.pdf"), "mine\n");
+  EXPECT_EQ(read_text(out_dir() / "lsm" / "my_notes.txt"), "mine\n");
 }
 
 // ---- an unstable run ----------------------------------------------------------------------------

@@ -1,12 +1,10 @@
 #include "lsm/output/files.hpp"
 
-#include <algorithm>
-#include <initializer_list>
-
 #include <cerrno>
 #include <cstring>
 #include <fmt/format.h>
 #include <fstream>
+#include <vector>
 
 #include "lsm/core/error.hpp"
 
@@ -14,34 +12,56 @@ namespace lsm {
 namespace fs = std::filesystem;
 
 namespace {
-// Only a folder whose files all end in one of `ext` (snapshots, figures), or that holds a run's
-// energy.csv or summary.json (a side run's, dem-compare's), is taken for lsm's own.
-bool lsm_folder(const fs::path& d, std::initializer_list<const char*> ext) {
-  std::error_code ec;
-  if (!fs::is_directory(d, ec)) return false;
-  if (ext.size() == 0) return fs::exists(d / "energy.csv", ec) || fs::exists(d / "summary.json", ec);
-  for (const fs::directory_entry& e : fs::directory_iterator(d, ec)) {
-    const std::string x = e.path().extension().string();
-    if (!e.is_regular_file(ec) || std::none_of(ext.begin(), ext.end(), [&](const char* a) { return x == a; })) return false;
-  }
-  return true;
-}
-
-// --overwrite: the files and folders an earlier run wrote there go first, so that none of them
-// sits beside the new run's as if it were its own (the folder's other files are left alone).
+// --overwrite: what an earlier run wrote goes first, so that none of it sits beside the new run's
+// outputs as if it were theirs: lsm's own file names, the snapshot files and figure images lsm
+// writes, the same inside a side run's or dem-compare's run folders; a folder is removed only
+// when that leaves it empty (a user's other files and folders stay).
 constexpr const char* output_files[] = {"summary.json", "summary.json.tmp", "energy.csv", "contacts.csv",
                                         "plates.csv", "grains.csv", "series.csv", "events.csv", "profile.csv",
                                         "profiles.csv", "seismograms.csv", "particles.pvd", "checkpoint.lsmc",
                                         "checkpoint.lsmc.tmp"};
+// The names every run writes (a folder there is refused before anything is removed).
+constexpr const char* always_written[] = {"summary.json", "energy.csv", "contacts.csv", "checkpoint.lsmc"};
 
-void remove_earlier_outputs(const fs::path& dir) {
+template <class Match>
+void remove_files_in(const fs::path& d, Match&& match) {
+  std::error_code ec;
+  if (!fs::is_directory(d, ec)) return;
+  std::vector<fs::path> gone;
+  for (const fs::directory_entry& e : fs::directory_iterator(d, ec))
+    if (e.is_regular_file(ec) && match(e.path().filename().string())) gone.push_back(e.path());
+  for (const fs::path& f : gone) fs::remove(f, ec);
+  fs::remove(d, ec);  // (only if empty)
+}
+
+bool is_run_folder(const fs::path& d) {
+  std::error_code ec;
+  return fs::is_directory(d, ec) && (fs::exists(d / "energy.csv", ec) || fs::exists(d / "summary.json", ec));
+}
+
+void remove_earlier_outputs(const fs::path& dir, int depth = 0) {
   std::error_code ec;
   for (const char* f : output_files)
     if (fs::is_regular_file(dir / f, ec)) fs::remove(dir / f, ec);
-  if (lsm_folder(dir / "snapshots", {".vtu", ".tmp"})) fs::remove_all(dir / "snapshots", ec);
-  if (lsm_folder(dir / "figures", {".png", ".svg", ".pdf", ".tmp"})) fs::remove_all(dir / "figures", ec);
-  for (const char* side : {"bare_fault", "lsm", "dem"})
-    if (lsm_folder(dir / side, {})) fs::remove_all(dir / side, ec);
+  remove_files_in(dir / "snapshots", [](const std::string& n) {
+    return n.starts_with("particles_") && (n.ends_with(".vtu") || n.ends_with(".vtu.tmp"));
+  });
+  remove_files_in(dir / "figures", [](const std::string& n) {
+    return n.ends_with(".png") || n.ends_with(".gif") || n.ends_with(".mp4") || n.ends_with(".tmp");
+  });
+  if (depth >= 2) return;
+  std::vector<fs::path> sides;
+  if (depth == 0) {
+    for (const char* side : {"bare_fault", "lsm", "dem"})
+      if (fs::is_directory(dir / side, ec)) sides.push_back(dir / side);
+  } else {  // (inside dem-compare's lsm/ and dem/: their run folders)
+    for (const fs::directory_entry& e : fs::directory_iterator(dir, ec))
+      if (is_run_folder(e.path())) sides.push_back(e.path());
+  }
+  for (const fs::path& side : sides) {
+    remove_earlier_outputs(side, depth + 1);
+    fs::remove(side, ec);  // (only if empty)
+  }
 }
 }  // namespace
 
@@ -53,10 +73,10 @@ void prepare_output_dir(const fs::path& dir, bool overwrite) {
     if (!fs::is_empty(dir, ec) && !overwrite)
       throw InputError(fmt::format("output folder '{}' is not empty (use --overwrite to replace "
                                    "its files)", dir.string()));
-    if (overwrite) remove_earlier_outputs(dir);
-    for (const char* f : output_files)  // (found only when the run writes it: a rename's raw error)
+    for (const char* f : always_written)  // (else found when the run writes it: a rename's raw error)
       if (fs::exists(dir / f, ec) && !fs::is_regular_file(dir / f, ec))
         throw InputError(fmt::format("output folder '{}' holds a folder '{}' where lsm writes a file", dir.string(), f));
+    if (overwrite) remove_earlier_outputs(dir);
   } else if (!fs::create_directories(dir, ec) || ec) {
     throw InputError(fmt::format("output folder '{}' cannot be created: {}", dir.string(),
                                  ec ? ec.message() : "unknown error"));

@@ -15,6 +15,10 @@ class PlotError(Exception):
     """A problem with the input: one line, naming the file."""
 
 
+# Columns of names in lsm's files (plates.csv's plate), kept as text whatever they look like.
+TEXT_COLUMNS = frozenset({"plate", "wall", "name", "stage"})
+
+
 class Table:
     """A CSV file with a header: columns by name, numbers as float arrays, other text as str."""
 
@@ -44,11 +48,13 @@ class Table:
                     numbers.append(float(t))
                 except ValueError:
                     bad = k if bad is None else bad
-            if bad is None:
+            if name in TEXT_COLUMNS:  # (names, which may look like numbers: a plate named "1")
+                self._data[name] = np.array(text, dtype=str)
+            elif bad is None:
                 self._data[name] = np.array(numbers, dtype=float)
             elif numbers:  # a column of numbers with a cell that is not one
                 raise PlotError(f"{path} line {bad + 2}, column '{name}': '{text[bad]}' is not a number")
-            else:  # (a column of names: plates, walls)
+            else:
                 self._data[name] = np.array(text, dtype=str)
 
     def has(self, *names):

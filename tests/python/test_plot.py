@@ -321,6 +321,15 @@ def test_experiment_figures(tmp_path, capsys, experiment):
     print(f"[ figures ] {experiment}: {', '.join(sorted(figures))}")
 
 
+def test_plate_names_that_look_like_numbers_are_names(tmp_path, capsys):
+    energy_file(tmp_path)
+    figures = make_stick_slip(tmp_path)
+    text = (tmp_path / "plates.csv").read_text().replace(",top,", ",1,")
+    (tmp_path / "plates.csv").write_text(text)
+    assert plot_in_process(tmp_path, capsys) == {"energy.png"} | figures
+    assert list(Run(str(tmp_path)).table("plates.csv")["plate"][:2]) == ["1", "bottom"]
+
+
 @pytest.mark.parametrize("experiment", sorted(EXPERIMENTS))
 def test_experiment_known_from_its_files_without_summary(tmp_path, experiment):
     # a run still going has no summary.json yet: the files present say which experiment it is

@@ -281,8 +281,22 @@ struct CheckpointAccess {
     all(pl.i, false, "a pair's particle out of range");
     all(pl.j, false, "a pair's particle out of range");
     for (const WallCandidates& w : s.neighbours_.walls_) all(w.particle, false, "a wall candidate out of range");
+    if (pl.prior.size() != pl.i.size() || pl.friction.size() != pl.i.size())
+      throw Corrupt{"pair arrays of different lengths"};
+    if (s.neighbours_.x_ref_.size() != n || s.neighbours_.y_ref_.size() != n)
+      throw Corrupt{"the neighbour list's reference positions"};
+    if (s.neighbours_.walls_.size() != s.model_.walls.size()) throw Corrupt{"wall candidates of a wall that is not there"};
+    for (const WallCandidates& w : s.neighbours_.walls_)
+      if (w.prior.size() != w.particle.size() || w.friction.size() != w.particle.size())
+        throw Corrupt{"wall candidate arrays of different lengths"};
     const FrictionContacts& fc = s.contacts_;
-    if (fc.j.size() != fc.i.size()) throw Corrupt{"contact arrays of different lengths"};
+    const std::size_t nc = fc.i.size();
+    for (std::size_t len : {fc.j.size(), fc.tx.size(), fc.ty.size(), fc.normal.size(), fc.mu_s.size(), fc.mu_d.size(),
+                            fc.other_u.size(), fc.prior.size(), fc.u_start.size(), fc.force.size(), fc.next_prior.size()})
+      if (len != nc) throw Corrupt{"contact arrays of different lengths"};
+    for (std::size_t len : {fc.state.size(), fc.heat.size(), fc.u_end.size()})  // (outputs: empty before a solve)
+      if (len != 0 && len != nc) throw Corrupt{"contact arrays of different lengths"};
+    if (fc.carry_kept && fc.scratch_carry.size() < n) throw Corrupt{"the carried warm start"};
     all(fc.i, true, "a contact's particle out of range");
     all(fc.j, false, "a contact's particle out of range");
     for (const std::int16_t g : p.motion_group)

@@ -166,6 +166,8 @@ class RecordedShare final : public FrictionShare {
   using FrictionShare::FrictionShare;
   double max(double v) override { return v; }
   void sum(double*, int) override {}
+  bool same_on_all_ranks(std::uint64_t) override { return agree; }  // (each rank planned from the same contacts)
+  bool agree = true;
   std::vector<Link> sent[6];  // the links of each swap, by tag
   using FrictionShare::Link;
 
@@ -248,6 +250,21 @@ TEST(FrictionShare, EveryContactHasOneRankAndEveryChangeReachesTheRanksThatNeedI
       EXPECT_EQ(link(r, s, 4).res_send, link(s, r, 4).res_recv);
       EXPECT_EQ(link(r, s, 5).need_send, link(s, r, 5).need_recv);
     }
+}
+
+// Ranks whose contacts differ stop with one line instead of waiting on each other's messages.
+TEST(FrictionShare, RanksThatDisagreeOnTheContactsStop) {
+  const Packing p = triangular(64, 32);
+  ContactSchedule S;
+  S.build(p.i.size(), p.i.data(), p.j.data(), p.particles);
+  RecordedShare share(0, 2, std::vector<int>(block_count(p.particles), 0));
+  share.agree = false;
+  try {
+    share.plan(S, p.i.data(), p.j.data(), p.particles);
+    ADD_FAILURE() << "planned although the ranks disagree";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("the ranks disagree on the friction solve's contacts"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -7,6 +7,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include <fmt/format.h>
+
 #include "lsm/core/clock.hpp"
 #include "lsm/core/threads.hpp"
 #include "lsm/friction/friction_solve.hpp"
@@ -50,6 +52,15 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
   planned_ = true;
   version_ = S.version;
   replicated_ = S.n <= replicate_at_most;
+  // The ranks' contacts and mode agree, or the run stops with one line: a rank planning other
+  // contacts would wait for messages that never come (a hang, not an error).
+  std::uint64_t print = 14695981039346656037ull ^ S.n ^ (replicated_ ? std::uint64_t{1} << 63 : 0);
+  for (std::size_t k = 0; k < S.n; ++k)
+    print = (print ^ (static_cast<std::uint64_t>(static_cast<std::uint32_t>(ci[k])) << 32 |
+                      static_cast<std::uint32_t>(cj[k]))) * 1099511628211ull;
+  if (!same_on_all_ranks(print))
+    throw std::runtime_error(fmt::format("the ranks disagree on the friction solve's contacts ({} on rank {}): "
+                                         "stopping rather than waiting on each other", S.n, rank_));
   if (replicated_) {
     plan_replicated(S, ci, cj, np);
     seconds_plan += wall_seconds() - t_plan;

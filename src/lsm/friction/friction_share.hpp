@@ -100,6 +100,8 @@ class FrictionShare {
 
   virtual double max(double v) = 0;           // over the ranks
   virtual void sum(double* v, int count) = 0;  // in place, over the ranks (exact: one term non-zero, or integers)
+  // True when every rank passes the same value (one small collective).
+  virtual bool same_on_all_ranks(std::uint64_t v) = 0;
 
  protected:
   struct Link {

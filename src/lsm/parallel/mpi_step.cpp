@@ -95,6 +95,14 @@ void MpiFrictionShare::sum(double* v, int count) {
   seconds += MPI_Wtime() - t0;
 }
 
+bool MpiFrictionShare::same_on_all_ranks(std::uint64_t v) {
+  const double t0 = MPI_Wtime();
+  std::uint64_t both[2] = {v, ~v};  // the largest and the smallest, in one reduction
+  MPI_Allreduce(MPI_IN_PLACE, both, 2, MPI_UINT64_T, MPI_MAX, comm_);
+  seconds += MPI_Wtime() - t0;
+  return both[0] == v && ~both[1] == v;
+}
+
 void MpiFrictionShare::swap(std::vector<Link>& links, int tag) {
   const double t0 = MPI_Wtime();
   requests_.clear();

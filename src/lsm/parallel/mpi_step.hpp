@@ -38,6 +38,7 @@ class MpiFrictionShare final : public FrictionShare {
       : FrictionShare(rank, ranks, std::move(block_owner)), comm_(comm) {}
   double max(double v) override;
   void sum(double* v, int count) override;
+  bool same_on_all_ranks(std::uint64_t v) override;
   double seconds = 0;  // wall clock in the messages
   std::int64_t messages = 0;
   double bytes_sent = 0;  // point-to-point

@@ -258,7 +258,7 @@ struct CheckpointAccess {
   static void check_indices(const Simulation& s) {
     const ParticleStore& p = s.model_.particles;
     const std::size_t n = p.x.size();
-    for (std::size_t len : {p.y.size(), p.vx.size(), p.vy.size(), p.fx.size(), p.fy.size(), p.mass.size(),
+    for (std::size_t len : {p.size(), p.y.size(), p.vx.size(), p.vy.size(), p.fx.size(), p.fy.size(), p.mass.size(),
                             p.inv_mass.size(), p.radius.size(), p.damping.size(), p.gid.size(), p.grain.size(),
                             p.tags.size(), p.motion_group.size(), p.broken_bonds.size(), p.heat.size()})
       if (len != n) throw Corrupt{"particle arrays of different lengths"};
@@ -275,20 +275,19 @@ struct CheckpointAccess {
     all(s.model_.bonds.j, false, "a bond's particle out of range");
     for (const Plate& g : s.model_.plates) all(g.members, false, "a plate member out of range");
     const PairList& pl = s.neighbours_.pairs_;
-    if (pl.j.size() != pl.i.size() || pl.image_x.size() != pl.i.size() || pl.image_y.size() != pl.i.size() ||
-        pl.r0.size() != pl.i.size())
-      throw Corrupt{"pair arrays of different lengths"};
+    for (std::size_t len : {pl.j.size(), pl.image_x.size(), pl.image_y.size(), pl.r0.size(), pl.prior.size(),
+                            pl.friction.size()})
+      if (len != pl.i.size()) throw Corrupt{"pair arrays of different lengths"};
     all(pl.i, false, "a pair's particle out of range");
     all(pl.j, false, "a pair's particle out of range");
-    for (const WallCandidates& w : s.neighbours_.walls_) all(w.particle, false, "a wall candidate out of range");
-    if (pl.prior.size() != pl.i.size() || pl.friction.size() != pl.i.size())
-      throw Corrupt{"pair arrays of different lengths"};
     if (s.neighbours_.x_ref_.size() != n || s.neighbours_.y_ref_.size() != n)
       throw Corrupt{"the neighbour list's reference positions"};
     if (s.neighbours_.walls_.size() != s.model_.walls.size()) throw Corrupt{"wall candidates of a wall that is not there"};
-    for (const WallCandidates& w : s.neighbours_.walls_)
+    for (const WallCandidates& w : s.neighbours_.walls_) {
       if (w.prior.size() != w.particle.size() || w.friction.size() != w.particle.size())
         throw Corrupt{"wall candidate arrays of different lengths"};
+      all(w.particle, false, "a wall candidate out of range");
+    }
     const FrictionContacts& fc = s.contacts_;
     const std::size_t nc = fc.i.size();
     for (std::size_t len : {fc.j.size(), fc.tx.size(), fc.ty.size(), fc.normal.size(), fc.mu_s.size(), fc.mu_d.size(),
@@ -434,9 +433,6 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& source) 
     throw fail(fmt::format("is corrupt ({})", c.what));
   }
   if (r.pos != payload.size()) throw fail("is corrupt (bytes left after the last section)");
-  const auto& p = c.sim->model().particles;
-  if (p.size() != p.x.size() || p.vy.size() != p.x.size() || p.heat.size() != p.x.size())
-    throw fail("is corrupt (particle arrays of different lengths)");
   return c;
 }
 

@@ -81,6 +81,13 @@ inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, do
   }
 }
 
+// W_kk, the contact's own mobility: its particles' mobilities (t is a unit vector), read from the
+// bodies a visit loads anyway rather than kept on the contact (ContactHot).
+inline double own_w(const BodyHot* __restrict body, const ContactHot& h) {
+  return body[h.b].mob + (h.a != no_particle ? body[h.a].mob : 0.0);
+}
+inline double inverse_w(double wk) { return wk > 0 ? 1.0 / wk : 0.0; }
+
 // A contact is visited again by a sweep after the pass's first only when its particles' velocities
 // changed by more than this fraction of the tolerance since its last visit: its residual (the
 // velocity change a visit would make) is at most that change (the local rule is 1-Lipschitz in u).
@@ -193,7 +200,7 @@ struct Solver {
   }
 
   // W_kk, the contact's own mobility.
-  double w(std::size_t k) const { return hot[k].w; }
+  double w(std::size_t k) const { return own_w(body, hot[k]); }
   double rel_u(std::size_t k) const {
     const ContactHot& h = hot[k];
     const BodyHot& B = body[h.b];
@@ -214,26 +221,26 @@ struct Solver {
 
   // The force box of a contact given the others: [f0 - span, f0 + span] (d = mu_d N, us its
   // u_start).
-  static void box_of(const ContactHot& h, double d, double us, double u_excl, double& f0,
+  static void box_of(const ContactHot& h, double wk, double d, double us, double u_excl, double& f0,
                      double& span, double& theta) {
     const int s = h.prior;
     if (s == 0) { theta = 0; f0 = 0; span = h.hold; return; }
-    theta = stop_fraction(s, d, us, h.w, u_excl);
+    theta = stop_fraction(s, d, us, wk, u_excl);
     f0 = -theta * d * s;                 // dynamic friction until the stop instant
     span = (1.0 - theta) * h.hold;       // holding (or reversed slip) after it
   }
   void box(std::size_t k, double u_excl, double& f0, double& span, double& theta) const {
-    box_of(hot[k], dyn[k], ust[k], u_excl, f0, span, theta);
+    box_of(hot[k], w(k), dyn[k], ust[k], u_excl, f0, span, theta);
   }
 
   // The local rule: the force that brings the contact's end velocity to zero, clamped to its box.
-  static double local_force_of(const ContactHot& h, double d, double us, double u_excl) {
+  static double local_force_of(const ContactHot& h, double wk, double d, double us, double u_excl) {
     double f0, span, theta;
-    box_of(h, d, us, u_excl, f0, span, theta);
-    return std::clamp(-u_excl * h.inv_w, f0 - span, f0 + span);
+    box_of(h, wk, d, us, u_excl, f0, span, theta);
+    return std::clamp(-u_excl * inverse_w(wk), f0 - span, f0 + span);
   }
   double local_force(std::size_t k, double u_excl) const {
-    return local_force_of(hot[k], dyn[k], ust[k], u_excl);
+    return local_force_of(hot[k], w(k), dyn[k], ust[k], u_excl);
   }
 
   // One contact's visit of a sweep: skipped after the pass's first sweep (full false) when its
@@ -253,8 +260,9 @@ struct Solver {
     }
     const ContactHot& h = hc[k];
     const Index a = h.a;
-    const double wk = h.w;
+    const double wk = own_w(bd, h);
     if (wk <= 0) return 0.0;
+    const double inv_w = 1.0 / wk;  // (off the chain of velocity updates: the mobilities are fixed)
     BodyHot& B = bd[h.b];
     double u = B.vx * h.tx + B.vy * h.ty;  // (- 0 for a pair: the same bits)
     if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
@@ -262,12 +270,12 @@ struct Solver {
     const double fk = fc[k];
     double f;
     if (omega == 1.0) {
-      if (h.prior == 0) f = std::clamp(fk - u * h.inv_w, -h.hold, h.hold);
-      else f = local_force_of(h, dn[k], us[k], u - wk * fk);
+      if (h.prior == 0) f = std::clamp(fk - u * inv_w, -h.hold, h.hold);
+      else f = local_force_of(h, wk, dn[k], us[k], u - wk * fk);
     } else {  // over-relaxed: omega times the step to the local rule, clamped to the same box
       double f0 = 0, span = h.hold, theta;
-      if (h.prior != 0) box_of(h, dn[k], us[k], u - wk * fk, f0, span, theta);
-      f = std::clamp(fk - omega * u * h.inv_w, f0 - span, f0 + span);
+      if (h.prior != 0) box_of(h, wk, dn[k], us[k], u - wk * fk, f0, span, theta);
+      f = std::clamp(fk - omega * u * inv_w, f0 - span, f0 + span);
     }
     const double df = f - fk;
     double change = 0;
@@ -618,7 +626,7 @@ struct Solver {
     const ContactHot& h = hot[k];
     const double H = h.hold;
     if (h.prior == 0) return {-H, H, H, false};
-    const double d = dyn[k], U = h.prior * ust[k], wk = h.w;
+    const double d = dyn[k], U = h.prior * ust[k], wk = w(k);
     // A curved part narrower than the round-off of the forces is a bound.
     if (U > 0 && U / wk > 1e-15 * (H + d)) return {-d, H, H - U / wk, true};
     return {-d, H, H, false};
@@ -629,7 +637,7 @@ struct Solver {
     d1 = d2 = 0;
     if (!l.open || x <= l.c) return;
     const ContactHot& h = hot[k];
-    const double d = dyn[k], U = h.prior * ust[k], H = h.hold, wk = h.w;
+    const double d = dyn[k], U = h.prior * ust[k], H = h.hold, wk = w(k);
     const double r = U / (H - x);
     d1 = (x + d) * (r - wk);
     d2 = r * (H + d) / (H - x) - wk;
@@ -1334,7 +1342,7 @@ struct Solver {
         ContactHot& hk = hc[k];
         const Index a = hk.a;
         const BodyHot& B = bd[hk.b];
-        const double wk = hk.w;
+        const double wk = own_w(bd, hk), inv_w = inverse_w(wk);
         double u = B.vx * hk.tx + B.vy * hk.ty;  // (- 0 for a pair: the same bits)
         if (a != no_particle) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
         else u -= ou[k];
@@ -1351,7 +1359,7 @@ struct Solver {
           heat = h * dyn * std::abs(u);
           next = static_cast<std::int8_t>(u > 0 ? 1 : (u < 0 ? -1 : 0));
         } else if (s == 0) {
-          worst = std::max(worst, std::abs(std::clamp(f - u * hk.inv_w, -H, H) - f) * wk);
+          worst = std::max(worst, std::abs(std::clamp(f - u * inv_w, -H, H) - f) * wk);
           if (std::abs(f) < at_bound * H || H == 0) {
             state = ContactState::stick;  // held: no slip, no heat (a rotating contact frame is not slip)
             next = 0;
@@ -1368,7 +1376,7 @@ struct Solver {
           const double ust = us0[k];
           if (s * line_end < 0) theta = s * ust > 0 ? ust / (ust - line_end) : 0.0;
           const double f0 = -theta * dyn * s, span = (1.0 - theta) * H;
-          worst = std::max(worst, std::abs(std::clamp(-u_excl * hk.inv_w, f0 - span, f0 + span) - f) * wk);
+          worst = std::max(worst, std::abs(std::clamp(-u_excl * inv_w, f0 - span, f0 + span) - f) * wk);
           const double us = std::max(0.0, s * ust);
           if (theta >= at_bound) {  // stops at the very end (or not at all): a slip, not noise
             state = ContactState::slip;
@@ -1376,7 +1384,7 @@ struct Solver {
             next = static_cast<std::int8_t>(s);
           } else {
             heat = 0.5 * theta * h * dyn * us;  // dynamic part of the split kick
-            if (std::abs(-u_excl * hk.inv_w - f0) < at_bound * span) {
+            if (std::abs(-u_excl * inv_w - f0) < at_bound * span) {
               state = ContactState::stop;  // held after the stop instant: no heat there
               next = 0;
             } else {
@@ -1400,8 +1408,8 @@ struct Solver {
         if (release && wk > 0 && H > dyn) {
           double f0, span, theta;
           const double u_excl = u - wk * f;
-          box_of(hk, dyn, us0[k], u_excl, f0, span, theta);
-          if (span > 0 && std::abs(-u_excl * hk.inv_w - f0) >= at_bound * span) {
+          box_of(hk, wk, dyn, us0[k], u_excl, f0, span, theta);
+          if (span > 0 && std::abs(-u_excl * inv_w - f0) >= at_bound * span) {
             hk.hold = dyn;
             if (mark) mark[k] = 1;  // (its hold goes back to mu_s N in the next solve's restart_block)
             gave = true;
@@ -1475,7 +1483,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const double wmax = std::max(mu_s, mu_d) * n;
     f = wk > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
     force[k] = f;
-    const ContactHot made{a, b, t_x, t_y, mu_s * n, wk, wk > 0 ? 1.0 / wk : 0.0, prior};
+    const ContactHot made{a, b, t_x, t_y, mu_s * n, prior};
     hc[k] = made;
     dn[k] = mu_d * n;
     if (!seam[k] && f != 0) kick_along_tangent(bd, made, f);
@@ -1527,17 +1535,15 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
 }
 
 // The working copies of contacts k0..k1 as the last solve's first pass made them, from the
-// contacts and the mobilities it kept (a state read back from a checkpoint holds no working
+// contacts (a state read back from a checkpoint holds no working
 // copies): the holding bound is mu_s N (restart_block resets it where it gave way).
 void remake_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
                   const double* __restrict tx, const double* __restrict ty,
                   const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
-                  const std::int8_t* __restrict pr, const FrictionContacts::Carry* __restrict cy,
-                  ContactHot* __restrict hc, double* __restrict dn) {
+                  const std::int8_t* __restrict pr, ContactHot* __restrict hc, double* __restrict dn) {
   for (std::size_t k = k0; k < k1; ++k) {
     const Index a = ci[k], b = cj[k];
-    const double wk = cy[b].mob + (a != no_particle ? cy[a].mob : 0.0);
-    hc[k] = {a, b, tx[k], ty[k], ms[k] * nrm[k], wk, wk > 0 ? 1.0 / wk : 0.0, pr[k]};
+    hc[k] = {a, b, tx[k], ty[k], ms[k] * nrm[k], pr[k]};
     dn[k] = md[k] * nrm[k];
   }
 }
@@ -1707,7 +1713,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
 #pragma omp for schedule(static)
         for (std::size_t t = 0; t < tiles; ++t) {
           const std::size_t k0 = t * tile, k1 = std::min(n, (t + 1) * tile);
-          if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, cy, hc, dn);
+          if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, hc, dn);
           if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           releasing[t] = c.carry_release;
@@ -1737,7 +1743,7 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
         const bool remake = !c.hot_current;
         for (std::size_t t = 0; t < tiles; ++t)
           each(t, [&](std::size_t k0, std::size_t k1) {
-            if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, cy, hc, dn);
+            if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, hc, dn);
             if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
             else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           });

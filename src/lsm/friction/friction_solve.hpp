@@ -21,10 +21,12 @@ inline constexpr Index no_particle = -1;  // the "i" side of a contact with an i
 class FrictionShare;   // the ranks sharing a solve under MPI (friction_share.hpp)
 struct PolishPattern;  // the exact solve's matrix pattern and symbolic analysis (friction_solve.cpp)
 
-// The solve's working copy of a contact: what a sweep reads, in 56 bytes (a structure of arrays
-// costs a line per field when the line solves visit contacts out of order). W_kk and its
-// inverse are kept (the mobilities are fixed through the kick): a sweep's step is then a product,
-// not a division, on the chain of velocity updates that consecutive contacts share. What only a
+// The solve's working copy of a contact: what a sweep reads, in 40 bytes (a structure of arrays
+// costs a line per field when the line solves visit contacts out of order). W_kk is not kept: a
+// visit sums it from the bodies it loads and divides (the mobilities are fixed through the kick,
+// so the division is off the chain of velocity updates that consecutive contacts share): the
+// same bits and time as with W_kk and 1 / W_kk kept (bench_friction 256 x 256, 13.1-13.4 ms a
+// step), 48 bytes a particle less at 6 contacts a particle. What only a
 // contact slipping before the kick reads (mu_d N, u_start) is kept beside it (scratch_dyn,
 // u_start), and so is what only a wall's contact reads (other_u: without it the passes that
 // stream the working copies read an eighth less; bench_friction 256 x 256 13.3 -> 13.0 ms a step).
@@ -32,10 +34,9 @@ struct ContactHot {
   std::int32_t a, b;  // i (no_particle for a wall) and j
   double tx, ty;
   double hold;        // bound of the holding force: mu_s N, or mu_d N once the contact gave way
-  double w, inv_w;    // W_kk (the contact's own mobility) and 1 / W_kk (0 when W_kk = 0)
   std::int8_t prior;
 };
-static_assert(sizeof(ContactHot) == 56);
+static_assert(sizeof(ContactHot) == 40);
 // A particle's velocity and mobility during the solve, in half a cache line.
 struct alignas(32) BodyHot {
   double vx, vy, mob;

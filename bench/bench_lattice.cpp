@@ -120,7 +120,7 @@ MemoryEstimate array_bytes(const lsm::Simulation& sim) {
   const lsm::PairList& pl = sim.neighbours().pairs();
   MemoryEstimate e;
   e.particles = bytes(p.x) + bytes(p.y) + bytes(p.vx) + bytes(p.vy) + bytes(p.fx) + bytes(p.fy) +
-                bytes(p.mass) + bytes(p.inv_mass) + bytes(p.radius) + bytes(p.damping) +
+                bytes(p.mass) + bytes(p.radius) + bytes(p.damping) +
                 bytes(p.gid) + bytes(p.grain) + bytes(p.tags) + bytes(p.motion_group) +
                 bytes(p.broken_bonds) + bytes(p.heat) + bytes(p.omega) + bytes(p.theta) +
                 bytes(p.torque) + bytes(p.inertia);

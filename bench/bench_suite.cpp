@@ -20,8 +20,9 @@
 // steps for --seconds of wall time (default 3; at least 3 steps) with an energy sample written to
 // a file every --output-interval steps (default 100, as output.energy_interval), as a run does.
 // Per case it prints: particle-steps/s by wall time, per core (divided by the threads), memory per
-// particle (capacities of the particle store, bonds, pair list and friction contacts; and the
-// VmRSS growth over building the simulation), and the share of the step time in forces /
+// particle (capacities of the particle store, bonds, pair list and friction contacts; the heap in
+// use at the end less before the build, everything the simulation holds, which the target and the
+// cost model take; and the VmRSS growth over building the simulation), and the share of the step time in forces /
 // friction (contact build + solve) / neighbour search / integration (kicks, drift, the rest of
 // the friction kick) / output (the phase timers of Simulation::phase_times and the bench's own
 // around the energy sample). --speedup 1 (default) also times the 1M lattice on 1 and 2 threads:
@@ -36,6 +37,7 @@
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
+#include <malloc.h>
 #include <map>
 #include <numbers>
 #include <string>
@@ -166,6 +168,13 @@ lsm::Config friction_config(int side) {
 
 template <class T> std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
 
+// Heap in use (glibc: small blocks and mmapped ones): its growth over building and running a case
+// counts everything the simulation holds, the solvers' scratch included, which state_bytes omits.
+std::size_t heap_bytes() {
+  const struct mallinfo2 mi = mallinfo2();
+  return mi.uordblks + mi.hblkhd;
+}
+
 // Bytes held by the state the stepper works on: particle store (with its id map), bonds, broken
 // pairs, the pair list and the friction contacts.
 std::size_t state_bytes(const lsm::Simulation& sim) {
@@ -175,7 +184,7 @@ std::size_t state_bytes(const lsm::Simulation& sim) {
   const lsm::PairList& pl = sim.neighbours().pairs();
   const lsm::FrictionContacts& fc = sim.contacts();
   std::size_t s = bytes(p.x) + bytes(p.y) + bytes(p.vx) + bytes(p.vy) + bytes(p.fx) + bytes(p.fy) +
-                  bytes(p.mass) + bytes(p.inv_mass) + bytes(p.radius) + bytes(p.damping) +
+                  bytes(p.mass) + bytes(p.radius) + bytes(p.damping) +
                   bytes(p.gid) + bytes(p.grain) + bytes(p.tags) + bytes(p.motion_group) +
                   bytes(p.broken_bonds) + bytes(p.heat) + bytes(p.omega) + bytes(p.theta) +
                   bytes(p.torque) + bytes(p.inertia) + p.index_of.capacity_bytes();
@@ -213,7 +222,7 @@ struct Result {
   int threads = 1;
   std::int64_t steps = 0, broken = 0, rebuilds = 0, chained = 0;
   double wall = 0, cpu = 0, build = 0;
-  double state_bpp = 0, rss_bpp = 0, contacts = 0, sweeps = 0;
+  double state_bpp = 0, rss_bpp = 0, heap_bpp = 0, contacts = 0, sweeps = 0;
   lsm::PhaseTimes ph;
   double output = 0;
   std::string warmup;  // cpu seconds of each warm-up step
@@ -240,6 +249,7 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
   r.name = name;
   r.threads = threads;
   const long long rss0 = vm_rss_bytes();
+  const std::size_t heap0 = heap_bytes();
   const auto tb = clock_type::now();
   lsm::Simulation sim = lsm::make_simulation(cfg);
   // Warm-up: the friction packing's first solves start from rest (about 1000 sweeps); the
@@ -298,6 +308,7 @@ Result run_case(const std::string& name, int side, int threads, const Options& o
   r.broken = sim.broken_bonds() - broken0;
   r.rebuilds = sim.neighbours().builds() - builds0;
   r.state_bpp = static_cast<double>(state_bytes(sim)) / r.particles;
+  r.heap_bpp = (static_cast<double>(heap_bytes()) - static_cast<double>(heap0)) / r.particles;
   r.rss_bpp = rss0 >= 0 && rss1 >= 0 ? static_cast<double>(rss1 - rss0) / r.particles : -1;
   r.contacts = contacts_per_particle(sim);
   if (auto inst = sim.check_stability(true))
@@ -340,10 +351,10 @@ void print(const Result& r) {
   auto pct = [&](double t) { return 100.0 * t / tot; };
   std::printf("%-9s %8zu  %2d thr  %5lld steps  %7.2f ms/step (median %.2f)  %.3g p-steps/s  %.3g per core "
               "(cpu time: %.3g)  "
-              "%6.1f B/p (rss %6.1f)  contacts/p %.2f  forces %4.1f%% friction %4.1f%% "
+              "%6.1f B/p (heap %6.1f, rss %6.1f)  contacts/p %.2f  forces %4.1f%% friction %4.1f%% "
               "neighbour %4.1f%% integration %4.1f%% output %4.1f%%",
               r.name.c_str(), r.particles, r.threads, static_cast<long long>(r.steps),
-              r.ms_per_step(), r.median_ms(), r.rate(), r.per_core(), r.per_core_cpu(), r.state_bpp, r.rss_bpp, r.contacts,
+              r.ms_per_step(), r.median_ms(), r.rate(), r.per_core(), r.per_core_cpu(), r.state_bpp, r.heap_bpp, r.rss_bpp, r.contacts,
               pct(r.ph.forces), pct(r.ph.friction), pct(r.ph.neighbour), pct(r.ph.integration),
               pct(r.output));
   if (r.name == "friction") std::printf("  sweeps/solve %.2f", r.sweeps);
@@ -412,7 +423,7 @@ int main(int argc, char** argv) {
       if (r.name != name) continue;
       const double n = static_cast<double>(r.particles), t = r.cpu / r.steps;
       sn += n; st += t; snn += n * n; snt += n * t; m += 1;
-      bpp = std::max(bpp, r.state_bpp);
+      bpp = std::max(bpp, r.heap_bpp);
       cpp = r.contacts;
     }
     if (m == 0) continue;
@@ -431,8 +442,8 @@ int main(int argc, char** argv) {
   for (const Result& r : all) {
     if (r.name == "lattice") lattice_min = std::min(lattice_min, r.per_core_cpu());
     if (r.name == "friction") friction_min = std::min(friction_min, r.per_core_cpu());
-    if (r.name == "lattice") bpp_max = std::max(bpp_max, r.state_bpp);
-    if (r.name == "fracture") fracture_bpp = std::max(fracture_bpp, r.state_bpp);
+    if (r.name == "lattice") bpp_max = std::max(bpp_max, r.heap_bpp);
+    if (r.name == "fracture") fracture_bpp = std::max(fracture_bpp, r.heap_bpp);
   }
   std::printf("targets (per core by cpu time; load average %s):\n", load_average().c_str());
   if (lattice_min < 1e300)
@@ -442,7 +453,7 @@ int main(int argc, char** argv) {
     std::printf("  frictional packing >= 1e7 particle-steps/s per core: slowest size %.3g: %s\n",
                 friction_min, friction_min >= 1e7 ? "met" : "NOT met");
   if (bpp_max > 0)
-    std::printf("  <= 200 bytes per particle (bonded lattice): largest %.1f: %s\n", bpp_max,
+    std::printf("  <= 200 bytes per particle (bonded lattice, heap in use): largest %.1f: %s\n", bpp_max,
                 bpp_max <= 200 ? "met" : "NOT met");
   if (fracture_bpp > 0)  // not a target: the lattice plus the contacts and pairs of broken bonds
     std::printf("  (fracture: %.1f bytes per particle with its contacts and broken pairs)\n", fracture_bpp);

@@ -63,7 +63,6 @@ TEST(ChainedSteps, LatticeOfMixedMassesAndViscositiesEndsInTheSameBits) {
     ParticleStore& p = sim.model().particles;
     for (std::size_t k = 0; k < p.size(); k += 7) {
       p.mass[k] *= 1.5;
-      p.inv_mass[k] = 1.0 / p.mass[k];
       p.damping[k] *= 2.0;
     }
     int chained = 0;

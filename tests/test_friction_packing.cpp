@@ -54,8 +54,8 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
         // units (a force off by df moves the contact's own velocity by W_kk df).
         // W_kk from the particles (the kick's velocity change per unit force), not from the solve.
         const double h = 0.5 * sim.dt();
-        const double w_kk = ViscousKick(h, p.damping[j], p.inv_mass[j]).b +
-                            ViscousKick(h, p.damping[i], p.inv_mass[i]).b;
+        const double w_kk = ViscousKick(h, p.damping[j], 1.0 / p.mass[j]).b +
+                            ViscousKick(h, p.damping[i], 1.0 / p.mass[i]).b;
         const double off = std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk;
         ASSERT_LE(off, tol);
         worst_dynamic = std::max(worst_dynamic, off);
@@ -213,7 +213,7 @@ TEST(FrictionPacking, CarriedWarmStartSolvesAsTheFullFirstPass) {
   auto bodies = [&](FrictionContacts& fc, const std::vector<double>& sx, const std::vector<double>& sy) {
     fc.scratch_body.resize(np);
     for (std::size_t q = 0; q < np; ++q) {
-      const ViscousKick vk(h, p.damping[q], p.inv_mass[q]);
+      const ViscousKick vk(h, p.damping[q], 1.0 / p.mass[q]);
       fc.scratch_body[q] = {vk.a * sx[q] + vk.b * p.fx[q], vk.a * sy[q] + vk.b * p.fy[q], vk.b, 0.0};
     }
   };

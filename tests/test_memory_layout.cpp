@@ -1,6 +1,7 @@
 // The compact state of issue 8: bond stiffness by class, the dense id index, the flat broken-pair
 // array, and the bytes per particle of the bonded lattice (at most 200, counted from capacities).
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -132,14 +133,23 @@ TEST(MemoryLayout, DeadBondsGiveTheBitsOfRemovingEachStepsBreaks) {
 
 template <class T> std::size_t bytes(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
 
+// Heap in use (glibc: small blocks and mmapped ones).
+std::size_t heap_in_use() {
+  const struct mallinfo2 mi = mallinfo2();
+  return mi.uordblks + mi.hblkhd;
+}
+
 TEST(MemoryLayout, BondedLatticeTakesAtMost200BytesPerParticle) {
-  Config c = test::periodic_lattice(64, 64);
+  Config c = test::periodic_lattice(128, 128);
   c.viscosity = 0.01;
-  const Simulation sim = make_simulation(c);
+  const std::size_t heap0 = heap_in_use();
+  Simulation sim = make_simulation(c);
+  for (int s = 0; s < 20; ++s) sim.step(s % 10 == 9);  // (the lists built, energy samples taken)
+  const double heap = static_cast<double>(heap_in_use()) - static_cast<double>(heap0);
   const ParticleStore& p = sim.model().particles;
   const BondList& b = sim.model().bonds;
   const std::size_t store = bytes(p.x) + bytes(p.y) + bytes(p.vx) + bytes(p.vy) + bytes(p.fx) +
-                            bytes(p.fy) + bytes(p.mass) + bytes(p.inv_mass) + bytes(p.radius) +
+                            bytes(p.fy) + bytes(p.mass) + bytes(p.radius) +
                             bytes(p.damping) + bytes(p.gid) + bytes(p.grain) + bytes(p.tags) +
                             bytes(p.motion_group) + bytes(p.broken_bonds) + bytes(p.heat) +
                             bytes(p.omega) + bytes(p.theta) + bytes(p.torque) + bytes(p.inertia) +
@@ -147,12 +157,15 @@ TEST(MemoryLayout, BondedLatticeTakesAtMost200BytesPerParticle) {
   const std::size_t bonds = bytes(b.i) + bytes(b.j) + bytes(b.image_x) + bytes(b.image_y) +
                             bytes(b.r0) + bytes(b.k_class) + bytes(b.stiffness) + bytes(b.r_cut);
   const double n = static_cast<double>(p.size());
-  std::printf("[ figures ] bonded lattice 64 x 64: particle store %.1f, bonds %.1f, total %.1f bytes "
-              "per particle\n", store / n, bonds / n, (store + bonds) / n);
+  std::printf("[ figures ] bonded lattice 128 x 128: particle store %.1f, bonds %.1f, total %.1f bytes "
+              "per particle; heap in use %.1f\n", store / n, bonds / n, (store + bonds) / n, heap / n);
   EXPECT_EQ(b.size(), 3 * p.size());
   EXPECT_EQ(b.stiffness.size(), 1u);
   EXPECT_TRUE(p.omega.empty());  // no rotation without the DEM
   EXPECT_LE((store + bonds) / n, 200.0);
+  // Everything the simulation holds after its first steps: the neighbour list's reference
+  // positions and whatever else lives between steps (its builds' working arrays do not).
+  EXPECT_LE(heap / n, 200.0);
 }
 
 }  // namespace

@@ -141,7 +141,7 @@ TEST(RandomPacking, BrokenBondOfAnOverlappingPairTouchesAtItsRestLength) {
   const PairList& pairs = sim.neighbours().pairs();
   bool found = false;
   for (std::size_t q = 0; q < pairs.size(); ++q)
-    if (std::minmax(p.gid[pairs.i[q]], p.gid[pairs.j[q]]) == std::minmax(a, b)) {
+    if (std::minmax<GlobalId>(p.gid[pairs.i[q]], p.gid[pairs.j[q]]) == std::minmax(a, b)) {
       found = true;
       EXPECT_NEAR(pairs.r0[q], rest, 1e-12);
     }

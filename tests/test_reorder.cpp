@@ -319,7 +319,7 @@ TEST(Reorder, RenumberKeepsTheCallersOrderUnderEveryRule) {
   for (const char* rule : {"auto", "always"}) {
     Simulation sim = make_simulation(friction_shear(rule));
     sim.step();
-    const std::vector<GlobalId> before = sim.model().particles.gid;
+    const std::vector<std::int32_t> before = sim.model().particles.gid;
     const std::vector<Index> order = shuffled(before.size(), 21);
     const std::int64_t sorts = sim.particle_sorts();
     sim.renumber_particles(order);

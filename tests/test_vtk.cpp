@@ -195,7 +195,7 @@ TEST_F(Vtk, SnapshotReadByVtkMatchesTheEngineArraysExactly) {
   expect_integers(arrays.at("grain"), p.grain, n, {"int"}, "grain");
   expect_integers(arrays.at("tags"), p.tags, n, {"unsigned_int"}, "tags");
   expect_integers(arrays.at("broken_bonds"), p.broken_bonds, n, {"int"}, "broken_bonds");
-  expect_integers(arrays.at("id"), p.gid, n, {"long", "long_long", "idtype"}, "id");
+  expect_integers(arrays.at("id"), p.gid, n, {"int"}, "id");
   long long broken_ends = 0, heat_particles = 0;
   for (std::size_t k = 0; k < n; ++k) {
     broken_ends += p.broken_bonds[k];

@@ -39,7 +39,7 @@ def test_arrays_are_views_of_the_engine_state():
     assert np.shares_memory(x, sim.x)
     speeds = np.hypot(sim.vx, sim.vy)
     assert speeds.max() > 0
-    assert sim.id.dtype == np.int64 and list(sim.id[:3]) == [0, 1, 2]
+    assert sim.id.dtype == np.int32 and list(sim.id[:3]) == [0, 1, 2]
 
 
 def test_energy_accounts_balance():

@@ -64,9 +64,10 @@ struct ParticleStore {
   std::vector<double> x, y;       // position (unwrapped between neighbour rebuilds)
   std::vector<double> vx, vy;     // velocity at the current full or half step
   std::vector<double> fx, fy;     // conservative + external force at the current positions
-  std::vector<double> mass, inv_mass, radius;
+  std::vector<double> mass, radius;  // (no 1/m: the kicks form it, the same bits as a kept copy)
   std::vector<double> damping;    // viscosity coefficient nu of Eq. (2), per particle
-  std::vector<GlobalId> gid;
+  // Global ids, kept in 4 bytes: IdIndex::set allows 0..2^31-1 alone (pair_key packs two in 64 bits).
+  std::vector<std::int32_t> gid;
   std::vector<std::int32_t> grain;           // grain id from 0, or -1: in no grain
   std::vector<std::uint32_t> tags;          // bit set of group tags
   std::vector<std::int16_t> motion_group;   // free_motion, or index of the plate
@@ -88,10 +89,10 @@ struct ParticleStore {
     const auto i = static_cast<Index>(x.size());
     x.push_back(px); y.push_back(py); vx.push_back(pvx); vy.push_back(pvy);
     fx.push_back(0); fy.push_back(0);
-    mass.push_back(m); inv_mass.push_back(1.0 / m); radius.push_back(r); damping.push_back(0);
-    gid.push_back(id); grain.push_back(-1); tags.push_back(tag_bits);
+    mass.push_back(m); radius.push_back(r); damping.push_back(0);
+    index_of.set(id, i);  // (first: it refuses an id outside the range gid holds)
+    gid.push_back(static_cast<std::int32_t>(id)); grain.push_back(-1); tags.push_back(tag_bits);
     motion_group.push_back(free_motion); broken_bonds.push_back(0); heat.push_back(0);
-    index_of.set(id, i);
     ++n_owned;
     return i;
   }

@@ -35,6 +35,12 @@ void ContactLines::build(std::size_t n, const Index* i, const Index* j, const do
     for (Index p = 0; p < np && stand; ++p) stand = turned[p] + 1e-12 < margin[p];
     if (stand) return;
   }
+  // The build's working arrays live for the build alone: kept between builds they held about 65
+  // bytes a contact (bench_friction's packing: 215 bytes a particle) for allocations that the
+  // build's cost dwarfs.
+  std::vector<std::int32_t> first, members, other, best, link, stamp;
+  std::vector<double> out_x, out_y;
+  std::vector<std::uint8_t> seen;
   // Each particle's particle-pair contacts (counting sort), with the direction from the particle
   // to the other one: -e from j, +e from i, e = (ty, -tx).
   first.assign(static_cast<std::size_t>(np) + 1, 0);
@@ -166,8 +172,8 @@ void ContactLines::make_groups(std::size_t particles, const Index* i, const Inde
   // Greedy in line order: each line takes the lowest group that none of its particles is in yet
   // (64 groups; a line finding none goes to a last class, solved in order on one thread).
   constexpr int most = 64;
-  in_groups.assign(particles, 0);
-  group_of.assign(count(), most);
+  std::vector<std::uint64_t> in_groups(particles, 0);  // per particle: the groups of the lines through it
+  std::vector<std::int32_t> group_of(count(), most);
   std::array<std::int32_t, most + 1> size{};
   for (std::size_t l = 0; l < count(); ++l) {
     std::uint64_t u = 0;

@@ -37,8 +37,6 @@ struct ContactLines {
              double straight = 0.95, std::size_t min_length = 3);
 
  private:
-  // Scratch kept between builds, so that a build allocates nothing once sizes settle.
-  std::vector<std::int32_t> first, members, other, best, link, stamp;
   // The links and the contacts' ends (i, j) of the last build, whose lines stand while they do;
   // the tangents the continuations were decided on, and per particle how far they may turn
   // before one could change (build).
@@ -48,10 +46,6 @@ struct ContactLines {
   double last_straight = 0;
   std::size_t last_min_length = 0;
   bool built = false;
-  std::vector<double> out_x, out_y;
-  std::vector<std::uint8_t> seen;
-  std::vector<std::uint64_t> in_groups;  // per particle: the groups of the lines through it
-  std::vector<std::int32_t> group_of;
   void make_groups(std::size_t particles, const Index* i, const Index* j);
 };
 

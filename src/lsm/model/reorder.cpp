@@ -147,12 +147,11 @@ std::vector<Index> renumber(Model& m, const std::vector<Index>& order) {
   for (std::size_t k = 0; k < n; ++k) new_of_old[static_cast<std::size_t>(order[k])] = static_cast<Index>(k);
   {
     std::vector<double> d;
-    for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.mass, &p.inv_mass, &p.radius, &p.damping,
+    for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.mass, &p.radius, &p.damping,
                     &p.heat, &p.omega, &p.theta, &p.torque, &p.inertia})
       permute(*v, order, d);
-    std::vector<GlobalId> g;
-    permute(p.gid, order, g);
     std::vector<std::int32_t> i32;
+    permute(p.gid, order, i32);
     permute(p.grain, order, i32);
     permute(p.broken_bonds, order, i32);
     std::vector<std::uint32_t> u32;

@@ -157,54 +157,59 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
     bonds.image_x[b] = box.nearest_image(0, p.x[j] - p.x[i]);
     bonds.image_y[b] = box.nearest_image(1, p.y[j] - p.y[i]);
   }
-  // Bonded partners of each particle (CSR), to leave bonded pairs out of the list.
-  bond_offset_.assign(n + 1, 0);
-  for (std::size_t b = 0; b < bonds.size(); ++b) { ++bond_offset_[bonds.i[b] + 1]; ++bond_offset_[bonds.j[b] + 1]; }
-  for (std::size_t k = 0; k < n; ++k) bond_offset_[k + 1] += bond_offset_[k];
-  bond_partner_.resize(bond_offset_[n]);
+  // Bonded partners of each particle (CSR), to leave bonded pairs out of the list. This and the
+  // build's other working arrays (cells, the friction memory by pair, the threads' parts) live
+  // for the build alone: kept between builds they cost 36 bytes a particle on the bonded
+  // lattice, a sixth of its state, and more with friction, for allocations that a build's
+  // cost dwarfs.
+  std::vector<Index> bond_offset(n + 1, 0), bond_partner;
+  for (std::size_t b = 0; b < bonds.size(); ++b) { ++bond_offset[bonds.i[b] + 1]; ++bond_offset[bonds.j[b] + 1]; }
+  for (std::size_t k = 0; k < n; ++k) bond_offset[k + 1] += bond_offset[k];
+  bond_partner.resize(bond_offset[n]);
   {
-    std::vector<Index> fill(bond_offset_.begin(), bond_offset_.end() - 1);
+    std::vector<Index> fill(bond_offset.begin(), bond_offset.end() - 1);
     for (std::size_t b = 0; b < bonds.size(); ++b) {
-      bond_partner_[fill[bonds.i[b]]++] = bonds.j[b];
-      bond_partner_[fill[bonds.j[b]]++] = bonds.i[b];
+      bond_partner[fill[bonds.i[b]]++] = bonds.j[b];
+      bond_partner[fill[bonds.j[b]]++] = bonds.i[b];
     }
   }
   cutoff_ = 2.0 * max_radius(p) + skin_;
   // Pairs that carry friction memory keep it through the rebuild (looked up by global ids).
-  memory_.clear();
+  std::unordered_map<std::uint64_t, Memory> memory;
   for (std::size_t q = 0; q < pairs_.size(); ++q)
     if (pairs_.prior[q] != 0 || pairs_.friction[q] != 0)
-      memory_.emplace(pair_key(p.gid[pairs_.i[q]], p.gid[pairs_.j[q]]), Memory{pairs_.prior[q], pairs_.friction[q]});
+      memory.emplace(pair_key(p.gid[pairs_.i[q]], p.gid[pairs_.j[q]]), Memory{pairs_.prior[q], pairs_.friction[q]});
   // Threads take contiguous ranges of i, each into its own part; the parts are joined in order,
   // so the list is the same for any thread count.
   broken.merge();  // the latest breaks sorted in, so each lookup is a binary search
-  const Grid g = cell_lists(p, box, cutoff_, cell_start_, cell_next_);
+  std::vector<Index> cell_start, cell_next;
+  const Grid g = cell_lists(p, box, cutoff_, cell_start, cell_next);
   const int chunks = std::max(1, std::min(threads(), static_cast<int>(n / 4096) + 1));
   // One thread writes the list itself (no second copy of it in memory).
-  parts_.resize(chunks > 1 ? chunks : 0);
+  std::vector<PairList> parts(chunks > 1 ? chunks : 0);
   pairs_.clear();
   const double range2 = cutoff_ * cutoff_;
 #pragma omp parallel for schedule(static, 1) num_threads(chunks)
   for (int t = 0; t < chunks; ++t) {
-    PairList& out = chunks > 1 ? parts_[t] : pairs_;
+    PairList& out = chunks > 1 ? parts[t] : pairs_;
     out.clear();
     const std::size_t i0 = n * t / chunks, i1 = n * (t + 1) / chunks;
     for (std::size_t ii = i0; ii < i1; ++ii)
-      close_pairs_of(static_cast<Index>(ii), p, box, g, cell_start_, cell_next_, range2,
+      close_pairs_of(static_cast<Index>(ii), p, box, g, cell_start, cell_next, range2,
                      [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) {
-        for (Index q = bond_offset_[i]; q < bond_offset_[i + 1]; ++q)
-          if (bond_partner_[q] == j) return;
+        for (Index q = bond_offset[i]; q < bond_offset[i + 1]; ++q)
+          if (bond_partner[q] == j) return;
         double r0 = p.radius[i] + p.radius[j];
         if (!broken.empty()) {
           if (const double* b = broken.find(pair_key(p.gid[i], p.gid[j]))) r0 = std::min(r0, *b);
         }
         std::int8_t prior = 0;
         double friction = 0.0;
-        if (!memory_.empty()) {
-          const auto m = memory_.find(pair_key(p.gid[i], p.gid[j]));
+        if (!memory.empty()) {
+          const auto m = memory.find(pair_key(p.gid[i], p.gid[j]));
           // (as it is if i and j swapped, after a renumbering: the tangent t and the side that
           // f t acts on both turn, so f and the slip u = (v_j - v_i) . t do not)
-          if (m != memory_.end()) {
+          if (m != memory.end()) {
             prior = m->second.prior;
             friction = m->second.friction;
           }
@@ -213,7 +218,7 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
         out.r0.push_back(r0); out.prior.push_back(prior); out.friction.push_back(friction);
       });
   }
-  for (const PairList& part : parts_) {
+  for (const PairList& part : parts) {
     auto join = [](auto& to, const auto& from) { to.insert(to.end(), from.begin(), from.end()); };
     join(pairs_.i, part.i); join(pairs_.j, part.j); join(pairs_.image_x, part.image_x);
     join(pairs_.image_y, part.image_y); join(pairs_.r0, part.r0); join(pairs_.prior, part.prior);
@@ -237,8 +242,17 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
       c.friction.push_back(it == kept.end() ? 0.0 : it->second.second);
     }
   }
-  x_ref_.assign(p.x.begin(), p.x.end());
-  y_ref_.assign(p.y.begin(), p.y.end());
+  x_ref_.resize(n);
+  y_ref_.resize(n);
+  double extent = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    x_ref_[k] = static_cast<float>(p.x[k]);
+    y_ref_[k] = static_cast<float>(p.y[k]);
+    extent = std::max({extent, std::abs(p.x[k]), std::abs(p.y[k])});
+  }
+  // Rounding to nearest float moves a coordinate by at most 2^-24 of its size; both at once by
+  // sqrt(2) times that.
+  ref_error_ = std::sqrt(2.0) * std::ldexp(extent, -24);
   bound_ = 0;
   ++builds_;
 }
@@ -266,16 +280,15 @@ bool NeighbourList::order_pairs() {
   }
   // The tail (runs in bond order, one per step with breaks) sorted stably, then merged after the
   // prefix's pairs of the same first particle.
-  order_.resize(n);
-  for (std::size_t q = 0; q < n; ++q) order_[q] = static_cast<std::uint32_t>(q);
+  std::vector<std::uint32_t> order(n);
+  for (std::size_t q = 0; q < n; ++q) order[q] = static_cast<std::uint32_t>(q);
   auto by_first = [&](std::uint32_t a, std::uint32_t b) { return first[a] < first[b]; };
-  std::stable_sort(order_.begin() + sorted, order_.end(), by_first);
-  std::inplace_merge(order_.begin(), order_.begin() + sorted, order_.end(), by_first);
+  std::stable_sort(order.begin() + sorted, order.end(), by_first);
+  std::inplace_merge(order.begin(), order.begin() + sorted, order.end(), by_first);
   auto permute = [&](auto& v) {
     using T = typename std::decay_t<decltype(v)>::value_type;
-    static thread_local std::vector<T> moved;
-    moved.resize(n);
-    for (std::size_t q = 0; q < n; ++q) moved[q] = v[order_[q]];
+    std::vector<T> moved(n);
+    for (std::size_t q = 0; q < n; ++q) moved[q] = v[order[q]];
     v.swap(moved);
   };
   permute(pl.i); permute(pl.j); permute(pl.image_x); permute(pl.image_y); permute(pl.r0);
@@ -307,7 +320,7 @@ double NeighbourList::max_displacement_since_build(const ParticleStore& p, std::
   } else {
     for (std::size_t k = k0; k < k1; ++k) m2 = std::max(m2, moved2(k));
   }
-  return std::sqrt(m2);
+  return std::sqrt(m2) + ref_error_;
 }
 
 }  // namespace lsm

@@ -64,7 +64,8 @@ class NeighbourList {
   // Called once per step with the largest displacement any particle made in it (an upper bound);
   // returns true when the list must be rebuilt before the next force evaluation.
   bool note_step_displacement(double max_step_displacement);
-  // Exact check against the positions at the last build, used when the bound says "maybe".
+  // Check against the positions at the last build, used when the bound says "maybe": at least
+  // the largest displacement, by at most the float rounding of the kept positions.
   double max_displacement_since_build(const ParticleStore& p) const;
   // The same over the particles [k0, k1) only (a rank's share under MPI).
   double max_displacement_since_build(const ParticleStore& p, std::size_t k0, std::size_t k1) const;
@@ -95,14 +96,13 @@ class NeighbourList {
   std::int64_t builds_ = 0, orders_ = 0;
   std::uint64_t ordered_stamp_ = 0;  // the pair list's stamp when order_pairs last looked
   PairList pairs_;
-  std::vector<std::uint32_t> order_;  // scratch of order_pairs
   std::vector<WallCandidates> walls_;
-  std::vector<double> x_ref_, y_ref_;
-  // Reused between builds so a rebuild allocates nothing once sizes settle.
-  std::vector<Index> cell_start_, cell_next_, bond_offset_, bond_partner_;
-  std::vector<PairList> parts_;  // each thread's pairs during a build
+  // Positions at the last build, rounded to float (8 bytes a particle less, a twenty-fifth of a
+  // bonded lattice's state); ref_error_ bounds the rounding's distance over all particles, and
+  // the exact check adds it, so a rebuild is never late (at most that much early).
+  std::vector<float> x_ref_, y_ref_;
+  double ref_error_ = 0;
   struct Memory { std::int8_t prior; double friction; };  // the same whichever end is i
-  std::unordered_map<std::uint64_t, Memory> memory_;  // friction memory by pair, during a rebuild
 };
 
 }  // namespace lsm

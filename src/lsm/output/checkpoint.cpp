@@ -111,7 +111,7 @@ struct Reader {
 struct CheckpointAccess {
   template <class IO, class P> static void particles(IO& io, P& p) {
     io.vec(p.x); io.vec(p.y); io.vec(p.vx); io.vec(p.vy); io.vec(p.fx); io.vec(p.fy);
-    io.vec(p.mass); io.vec(p.inv_mass); io.vec(p.radius); io.vec(p.damping);
+    io.vec(p.mass); io.vec(p.radius); io.vec(p.damping);
     io.vec(p.gid); io.vec(p.grain); io.vec(p.tags); io.vec(p.motion_group);
     io.vec(p.broken_bonds); io.vec(p.heat);
     io.vec(p.omega); io.vec(p.theta); io.vec(p.torque); io.vec(p.inertia);
@@ -148,7 +148,7 @@ struct CheckpointAccess {
     auto& pl = n.pairs_;
     io.vec(pl.i); io.vec(pl.j); io.vec(pl.image_x); io.vec(pl.image_y); io.vec(pl.r0);
     io.vec(pl.prior); io.vec(pl.friction);
-    io.vec(n.x_ref_); io.vec(n.y_ref_);
+    io.vec(n.x_ref_); io.vec(n.y_ref_); io.pod(n.ref_error_);
   }
   template <class IO, class C> static void wall_candidates(IO& io, C& c) {
     io.vec(c.particle); io.vec(c.prior); io.vec(c.friction); io.pod(c.force);
@@ -259,7 +259,7 @@ struct CheckpointAccess {
     const ParticleStore& p = s.model_.particles;
     const std::size_t n = p.x.size();
     for (std::size_t len : {p.size(), p.y.size(), p.vx.size(), p.vy.size(), p.fx.size(), p.fy.size(), p.mass.size(),
-                            p.inv_mass.size(), p.radius.size(), p.damping.size(), p.gid.size(), p.grain.size(),
+                            p.radius.size(), p.damping.size(), p.gid.size(), p.grain.size(),
                             p.tags.size(), p.motion_group.size(), p.broken_bonds.size(), p.heat.size()})
       if (len != n) throw Corrupt{"particle arrays of different lengths"};
     for (std::size_t len : {p.omega.size(), p.theta.size(), p.torque.size(), p.inertia.size()})

@@ -12,6 +12,7 @@
 #include <optional>
 #include <string_view>
 #include <system_error>
+#include <type_traits>
 
 #include "lsm/core/error.hpp"
 #include "lsm/output/files.hpp"
@@ -113,10 +114,20 @@ void put(std::FILE* f, const std::vector<T>& v) {
   if (!v.empty()) std::fwrite(v.data(), sizeof(T), v.size(), f);
 }
 
+// VTK's name of the type T, so that a store array's type and the file's label cannot part.
+template <typename T>
+constexpr const char* vtk_type() {
+  if constexpr (std::is_same_v<T, double>) return "Float64";
+  else if constexpr (std::is_same_v<T, std::int32_t>) return "Int32";
+  else if constexpr (std::is_same_v<T, std::uint32_t>) return "UInt32";
+  else if constexpr (std::is_same_v<T, std::int64_t>) return "Int64";
+  else static_assert(sizeof(T) == 0, "no VTK type for this array");
+}
+
 // A PointData array of one value per owned particle, straight from the store.
 template <typename T>
-Block per_particle(std::string type, std::string name, const std::vector<T>& src, std::size_t n) {
-  Block b{.type = std::move(type), .name = std::move(name), .values = n, .value_size = sizeof(T)};
+Block per_particle(std::string name, const std::vector<T>& src, std::size_t n) {
+  Block b{.type = vtk_type<T>(), .name = std::move(name), .values = n, .value_size = sizeof(T)};
   b.emit = [&src, n](std::FILE* f) {
     if (n > 0) std::fwrite(src.data(), sizeof(T), n, f);
   };
@@ -177,10 +188,10 @@ std::size_t write_vtu(const fs::path& path, const Simulation& sim) {
                    }});
 
   point.push_back(xyz("velocity", p.vx, p.vy, n));
-  point.push_back(per_particle("Float64", "radius", p.radius, n));
-  point.push_back(per_particle("Int32", "grain", p.grain, n));
-  point.push_back(per_particle("UInt32", "tags", p.tags, n));
-  point.push_back(per_particle("Int32", "broken_bonds", p.broken_bonds, n));
+  point.push_back(per_particle("radius", p.radius, n));
+  point.push_back(per_particle("grain", p.grain, n));
+  point.push_back(per_particle("tags", p.tags, n));
+  point.push_back(per_particle("broken_bonds", p.broken_bonds, n));
   {
     Block b{.type = "Float64", .name = "stress", .components = 3, .values = 3 * n,
             .component_names = {"xx", "yy", "xy"}};
@@ -195,8 +206,8 @@ std::size_t write_vtu(const fs::path& path, const Simulation& sim) {
     };
     point.push_back(std::move(b));
   }
-  point.push_back(per_particle("Float64", "heat", p.heat, n));
-  point.push_back(per_particle("Int64", "id", p.gid, n));
+  point.push_back(per_particle("heat", p.heat, n));
+  point.push_back(per_particle("id", p.gid, n));
 
   points.push_back(xyz("Points", p.x, p.y, n));
 

@@ -44,7 +44,7 @@ namespace {
 // The model is built: give back the slack that push_back growth left (up to half of each array).
 void shrink_arrays(Model& m) {
   ParticleStore& p = m.particles;
-  for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.mass, &p.inv_mass, &p.radius,
+  for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.mass, &p.radius,
                   &p.damping, &p.heat})
     v->shrink_to_fit();
   p.gid.shrink_to_fit(); p.grain.shrink_to_fit(); p.tags.shrink_to_fit();
@@ -106,12 +106,13 @@ inline __m128d max_keep(__m128d m, __m128d v) { return _mm_max_pd(v, m); }
 // The velocity update of a damped kick (ViscousKick, Eq. (2)) and its viscous loss, returned; the
 // largest speed after it (into vmax2_out) only when Second. The coefficients a, b depend on
 // (h, nu, 1/m) alone, so their two divisions are redone only when nu or 1/m differs (bitwise) from
-// the previous particle's: in a uniform material, never. Uniform: every particle has the 1/m and
-// nu of im[0], nu[0], which are then read once, not streamed (16 of the 64 bytes a particle).
+// the previous particle's: in a uniform material, never. Uniform: every particle has the mass and
+// nu of pm[0], nu[0], which are then read once, not streamed (16 of the 64 bytes a particle). 1/m
+// is formed from the mass here (the store keeps no copy of it: ParticleStore), the same bits.
 template <bool Second, bool Uniform>
 double damped_kick(double h, std::size_t n, double* __restrict vx, double* __restrict vy,
                    const double* __restrict fx, const double* __restrict fy,
-                   const double* __restrict im, const double* __restrict nu, double& vmax2_out) {
+                   const double* __restrict pm, const double* __restrict nu, double& vmax2_out) {
   const double sgn = Second ? 1.0 : -1.0;
   constexpr std::size_t mask = Uniform ? 0 : ~std::size_t{0};  // index of 1/m and nu: k & mask
   double loss = 0, vmax2 = 0;
@@ -121,10 +122,10 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
   auto same = [&](std::size_t k) {
     if constexpr (Uniform) return have;
     else return have && std::bit_cast<std::uint64_t>(nu[k]) == key_nu &&
-           std::bit_cast<std::uint64_t>(im[k]) == key_im;
+           std::bit_cast<std::uint64_t>(1.0 / pm[k]) == key_im;
   };
   auto one = [&](std::size_t k) {
-    const double im_k = im[k & mask], nu_k = nu[k & mask];
+    const double im_k = 1.0 / pm[k & mask], nu_k = nu[k & mask];
     if (!same(k)) [[unlikely]] {
       vk = ViscousKick(h, nu_k, im_k);
       key_nu = std::bit_cast<std::uint64_t>(nu_k);
@@ -141,10 +142,10 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
   std::size_t k = 0;
 #if defined(__SSE2__)
   const __m128d half = _mm_set1_pd(0.5), half_h = _mm_set1_pd(0.5 * h), vh = _mm_set1_pd(h),
-                vs = _mm_set1_pd(sgn);
+                vs = _mm_set1_pd(sgn), unit = _mm_set1_pd(1.0);
   __m128d va = _mm_set1_pd(vk.a), vb = _mm_set1_pd(vk.b), vm = _mm_setzero_pd();
   // With uniform coefficients the same products as below, formed once.
-  const __m128d him_u = _mm_mul_pd(half_h, _mm_set1_pd(im[0])), hnu_u = _mm_mul_pd(vh, _mm_set1_pd(nu[0]));
+  const __m128d him_u = _mm_mul_pd(half_h, _mm_set1_pd(1.0 / pm[0])), hnu_u = _mm_mul_pd(vh, _mm_set1_pd(nu[0]));
   // Particles k, k + 1, their loss added to acc.
   auto two = [&](std::size_t k, __m128d& acc) {
     if (!same(k) || !same(k + 1)) [[unlikely]] {
@@ -159,7 +160,7 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
     const __m128d ux = _mm_add_pd(_mm_mul_pd(va, v0x), _mm_mul_pd(vb, f0x));
     const __m128d uy = _mm_add_pd(_mm_mul_pd(va, v0y), _mm_mul_pd(vb, f0y));
     const __m128d mx = _mm_mul_pd(half, _mm_add_pd(v0x, ux)), my = _mm_mul_pd(half, _mm_add_pd(v0y, uy));
-    const __m128d him = Uniform ? him_u : _mm_mul_pd(half_h, _mm_loadu_pd(im + k));
+    const __m128d him = Uniform ? him_u : _mm_mul_pd(half_h, _mm_div_pd(unit, _mm_loadu_pd(pm + k)));
     const __m128d hx = _mm_mul_pd(him, f0x), hy = _mm_mul_pd(him, f0y);
     const __m128d t = _mm_add_pd(_mm_mul_pd(mx, _mm_add_pd(mx, _mm_mul_pd(vs, hx))),
                                  _mm_mul_pd(my, _mm_add_pd(my, _mm_mul_pd(vs, hy))));
@@ -194,16 +195,16 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
 template <bool Second, bool Uniform>
 double free_kick(double h, std::size_t n, double* __restrict vx, double* __restrict vy,
                  const double* __restrict fx, const double* __restrict fy,
-                 const double* __restrict im) {
+                 const double* __restrict pm) {
   constexpr std::size_t mask = Uniform ? 0 : ~std::size_t{0};
   double vmax2 = 0;
   std::size_t k = 0;
 #if defined(__SSE2__)
-  const __m128d vh = _mm_set1_pd(h);
-  const __m128d him_u = _mm_mul_pd(vh, _mm_set1_pd(im[0]));
+  const __m128d vh = _mm_set1_pd(h), unit = _mm_set1_pd(1.0);
+  const __m128d him_u = _mm_mul_pd(vh, _mm_set1_pd(1.0 / pm[0]));
   __m128d vm = _mm_setzero_pd();
   for (; k + 2 <= n; k += 2) {
-    const __m128d him = Uniform ? him_u : _mm_mul_pd(vh, _mm_loadu_pd(im + k));
+    const __m128d him = Uniform ? him_u : _mm_mul_pd(vh, _mm_div_pd(unit, _mm_loadu_pd(pm + k)));
     const __m128d ux = _mm_add_pd(_mm_loadu_pd(vx + k), _mm_mul_pd(him, _mm_loadu_pd(fx + k)));
     const __m128d uy = _mm_add_pd(_mm_loadu_pd(vy + k), _mm_mul_pd(him, _mm_loadu_pd(fy + k)));
     _mm_storeu_pd(vx + k, ux);
@@ -213,8 +214,8 @@ double free_kick(double h, std::size_t n, double* __restrict vx, double* __restr
   if constexpr (Second) vmax2 = std::max(lane0(vm), lane1(vm));
 #endif
   for (; k < n; ++k) {
-    vx[k] += h * im[k & mask] * fx[k];
-    vy[k] += h * im[k & mask] * fy[k];
+    vx[k] += h * (1.0 / pm[k & mask]) * fx[k];
+    vy[k] += h * (1.0 / pm[k & mask]) * fy[k];
     if constexpr (Second) vmax2 = std::max(vmax2, vx[k] * vx[k] + vy[k] * vy[k]);
   }
   return vmax2;
@@ -224,15 +225,15 @@ double free_kick(double h, std::size_t n, double* __restrict vx, double* __restr
 // the largest speed after it (second kick only) into vmax2.
 template <bool Uniform>
 void kick_block(bool damped, bool first_half, double h, std::size_t m, double* vx, double* vy,
-                const double* fx, const double* fy, const double* im, const double* nu,
+                const double* fx, const double* fy, const double* pm, const double* nu,
                 double& loss, double& vmax2) {
   loss = vmax2 = 0;
   if (damped) {
-    if (first_half) loss = damped_kick<false, Uniform>(h, m, vx, vy, fx, fy, im, nu, vmax2);
-    else loss = damped_kick<true, Uniform>(h, m, vx, vy, fx, fy, im, nu, vmax2);
+    if (first_half) loss = damped_kick<false, Uniform>(h, m, vx, vy, fx, fy, pm, nu, vmax2);
+    else loss = damped_kick<true, Uniform>(h, m, vx, vy, fx, fy, pm, nu, vmax2);
   } else {
-    vmax2 = first_half ? free_kick<false, Uniform>(h, m, vx, vy, fx, fy, im)
-                       : free_kick<true, Uniform>(h, m, vx, vy, fx, fy, im);
+    vmax2 = first_half ? free_kick<false, Uniform>(h, m, vx, vy, fx, fy, pm)
+                       : free_kick<true, Uniform>(h, m, vx, vy, fx, fy, pm);
   }
 }
 
@@ -303,7 +304,7 @@ void Simulation::kick(double h, bool first_half) {
   double* vy = p.vy.data();
   const double* fx = p.fx.data();
   const double* fy = p.fy.data();
-  const double* im = p.inv_mass.data();
+  const double* pm = p.mass.data();
   const double* nu = p.damping.data();
   const std::size_t blocks = block_count(n);
   partials_.assign(2 * blocks, 0.0);  // per block: the viscous loss, the largest speed
@@ -313,8 +314,8 @@ void Simulation::kick(double h, bool first_half) {
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     const std::size_t m = k1 - k0;
     double l = 0, vm = 0;
-    if (uniform) kick_block<true>(damped_, first_half, h, m, vx + k0, vy + k0, fx + k0, fy + k0, im, nu, l, vm);
-    else kick_block<false>(damped_, first_half, h, m, vx + k0, vy + k0, fx + k0, fy + k0, im + k0, nu + k0, l, vm);
+    if (uniform) kick_block<true>(damped_, first_half, h, m, vx + k0, vy + k0, fx + k0, fy + k0, pm, nu, l, vm);
+    else kick_block<false>(damped_, first_half, h, m, vx + k0, vy + k0, fx + k0, fy + k0, pm + k0, nu + k0, l, vm);
     if (first_half) first_kick_loss_[b] = l;
     partials_[2 * b] = l;
     partials_[2 * b + 1] = vm;
@@ -361,7 +362,7 @@ bool Simulation::uniform_coefficients() {
     const std::size_t n = p.size();
     uniform_coefficients_ = n > 0;
     for (std::size_t k = 1; k < n && uniform_coefficients_; ++k)
-      uniform_coefficients_ = std::bit_cast<std::uint64_t>(p.inv_mass[k]) == std::bit_cast<std::uint64_t>(p.inv_mass[0]) &&
+      uniform_coefficients_ = std::bit_cast<std::uint64_t>(p.mass[k]) == std::bit_cast<std::uint64_t>(p.mass[0]) &&
                               std::bit_cast<std::uint64_t>(p.damping[k]) == std::bit_cast<std::uint64_t>(p.damping[0]);
     coefficients_checked_ = true;
   }
@@ -958,7 +959,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   const double* fx = p.fx.data();
   const double* fy = p.fy.data();
   const double* nu = p.damping.data();
-  const double* im = p.inv_mass.data();
+  const double* pm = p.mass.data();
   const std::int16_t* group = p.motion_group.data();
   // Velocities at the end of the kick without friction: forces and viscosity (trapezoid). The
   // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
@@ -973,9 +974,10 @@ void Simulation::kick_with_friction(double h, bool first_half) {
         bd[q] = {vx[q], vy[q], 0.0, 0.0};
         continue;
       }
-      const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im[q]);
+      const double im_q = 1.0 / pm[q];
+      const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im_q);
       if (!have || b_nu != key_nu || b_im != key_im) [[unlikely]] {
-        vk = ViscousKick(h, nu[q], im[q]);
+        vk = ViscousKick(h, nu[q], im_q);
         key_nu = b_nu;
         key_im = b_im;
         have = true;
@@ -1144,7 +1146,8 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       vm = std::max(vm, ex * ex + ey * ey);
       if (nu[k] == 0) continue;
       const double mx = 0.5 * (sx + ex), my = 0.5 * (sy + ey);
-      const double hx = 0.5 * h * im[k] * fx[k], hy = 0.5 * h * im[k] * fy[k];
+      const double im_k = 1.0 / pm[k];
+      const double hx = 0.5 * h * im_k * fx[k], hy = 0.5 * h * im_k * fy[k];
       l += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
     }
     block_sum_[b] = l;
@@ -1221,13 +1224,13 @@ void Simulation::drift() {
   forces_reset_ = kick_here;
   double* fx = p.fx.data();
   double* fy = p.fy.data();
-  const double* im = p.inv_mass.data();
+  const double* pm = p.mass.data();
   const double* nu = p.damping.data();
   over_blocks(first_block(), last_block(n), n, [&](std::size_t k0, std::size_t k1, std::size_t b) {
     if (kick_here) {
       double l = 0, vm = 0;
-      if (uniform) kick_block<true>(damped_, true, h, k1 - k0, p.vx.data() + k0, p.vy.data() + k0, fx + k0, fy + k0, im, nu, l, vm);
-      else kick_block<false>(damped_, true, h, k1 - k0, p.vx.data() + k0, p.vy.data() + k0, fx + k0, fy + k0, im + k0, nu + k0, l, vm);
+      if (uniform) kick_block<true>(damped_, true, h, k1 - k0, p.vx.data() + k0, p.vy.data() + k0, fx + k0, fy + k0, pm, nu, l, vm);
+      else kick_block<false>(damped_, true, h, k1 - k0, p.vx.data() + k0, p.vy.data() + k0, fx + k0, fy + k0, pm + k0, nu + k0, l, vm);
       partials_[4 * b + 3] = l;
     }
     partials_[4 * b] = drift_positions(dt_, k1 - k0, x + k0, y + k0, vx + k0, vy + k0);
@@ -1425,15 +1428,15 @@ void Simulation::chained_force_pass(double h) {
       double* vy = p.vy.data() + k0;
       double* fx = p.fx.data() + k0;
       double* fy = p.fy.data() + k0;
-      const double* im = p.inv_mass.data() + (uniform ? 0 : k0);
+      const double* pm = p.mass.data() + (uniform ? 0 : k0);
       const double* nu = p.damping.data() + (uniform ? 0 : k0);
       double loss_b = 0, vmax_b = 0, loss_a = 0, unused = 0;
       if (uniform) {
-        kick_block<true>(s.damped_, false, h, m, vx, vy, fx, fy, im, nu, loss_b, vmax_b);
-        kick_block<true>(s.damped_, true, h, m, vx, vy, fx, fy, im, nu, loss_a, unused);
+        kick_block<true>(s.damped_, false, h, m, vx, vy, fx, fy, pm, nu, loss_b, vmax_b);
+        kick_block<true>(s.damped_, true, h, m, vx, vy, fx, fy, pm, nu, loss_a, unused);
       } else {
-        kick_block<false>(s.damped_, false, h, m, vx, vy, fx, fy, im, nu, loss_b, vmax_b);
-        kick_block<false>(s.damped_, true, h, m, vx, vy, fx, fy, im, nu, loss_a, unused);
+        kick_block<false>(s.damped_, false, h, m, vx, vy, fx, fy, pm, nu, loss_b, vmax_b);
+        kick_block<false>(s.damped_, true, h, m, vx, vy, fx, fy, pm, nu, loss_a, unused);
       }
       double* out = s.block_partials_.data() + 6 * b;
       out[0] = loss_b;
@@ -1609,7 +1612,7 @@ double Simulation::correction_term() const {
                 double sb = 0;
                 for (std::size_t k = k0; k < k1; ++k) {
                   if (p.motion_group[k] != free_motion) continue;  // imposed motion does not follow the forces
-                  sb += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * p.inv_mass[k];
+                  sb += (p.fx[k] * p.fx[k] + p.fy[k] * p.fy[k]) * (1.0 / p.mass[k]);
                 }
                 partials_[per * b] = sb;
                 if (dem) partials_[per * b + 1] = rotational_force_term(p, k0, k1);

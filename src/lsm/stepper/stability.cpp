@@ -35,7 +35,7 @@ StabilityLimit stability_limit(const Model& m, const PairList& pairs) {
     if (p.motion_group[k] != free_motion) continue;
     const double tr = axx[k] + ayy[k], det = axx[k] * ayy[k] - axy[k] * axy[k];
     const double lmax = 0.5 * tr + std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
-    const double v = 2.0 * lmax * p.inv_mass[k];
+    const double v = 2.0 * lmax * (1.0 / p.mass[k]);
     if (v > w2) { w2 = v; out.stiffest = static_cast<Index>(k); }
   }
   if (m.dem.params.on) w2 = std::max(w2, dem_omega2_bound(m, pairs));  // shear springs and spin

@@ -35,9 +35,9 @@ TIMING = {"wall_seconds", "particle_steps_per_second", "fracture_wall_seconds", 
           "gouge_wall_seconds_per_unit_time", "friction_seconds", "contact_builds",
           "particle_sorts"}
 # The checkpoint's tail: ... the wall-clock phase times (4 doubles) and the specimen's making time
-# (a packing's or an import's), 11 scalars of 8 bytes, 3 one-byte flags, the largest speed, the
+# (a packing's or an import's), 12 scalars of 8 bytes, 3 one-byte flags, the largest speed, the
 # checksum. The clocks (and so the checksum) differ between any two runs; every other byte must match.
-CHECKPOINT_CLOCKS = (8 + 8 + 3 + 88 + 40, 8 + 8 + 3 + 88)  # bytes from the end: [start, stop)
+CHECKPOINT_CLOCKS = (8 + 8 + 3 + 96 + 40, 8 + 8 + 3 + 96)  # bytes from the end: [start, stop)
 
 
 def run(cmd):

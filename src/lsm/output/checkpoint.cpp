@@ -178,6 +178,7 @@ struct CheckpointAccess {
     io.pod(s.changed_fraction_); io.pod(s.changed_); io.pod(s.contact_kicks_);
     io.pod(s.wall_speed_); io.pod(s.wall_travel_); io.pod(s.dt_min_used_); io.pod(s.dt_max_used_);
     io.pod(s.time_carry_); io.pod(s.step_); io.pod(s.broken_total_); io.pod(s.potential_);
+    io.pod(s.recent_sweeps_);  // (under ranks it picks the next plan's mode: the same after a resume)
   }
 
   template <class IO, class B> static void balance(IO& io, B& b) {

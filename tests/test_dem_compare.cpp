@@ -55,6 +55,14 @@ TEST_F(DemCompare, CalibratedDemMatchesTheLatticeModuliOnFewerParticlesAndBothFr
   EXPECT_NEAR(peak_dem / peak_lsm, 1.0, tolerance);
   EXPECT_EQ(test::json_number(top, "bond_shear"), test::json_number(top, "bond_tensile"));
 
+  // Every run keeps its energy budget (the DEM fracture breaks bonds under compression, whose
+  // pairs go on as contacts holding part of the bond's energy: not released; 4.1e-2 when it was).
+  for (const char* run : {"lsm/elastic", "dem/elastic", "lsm/fracture", "dem/fracture", "lsm/gouge", "dem/gouge"}) {
+    const double err = figure(run, "energy_balance_error_max");
+    std::printf("[ figures ] dem-compare %s: energy balance error %.2e\n", run, err);
+    EXPECT_LT(err, 1e-3) << run;
+  }
+
   // Crack pattern: angles in [0, 90] degrees, a band holding a share of the broken bonds.
   for (const char* run : {"lsm/fracture", "dem/fracture"}) {
     const double angle = figure(run, "crack_bond_angle_mean"), band = figure(run, "crack_band_angle");

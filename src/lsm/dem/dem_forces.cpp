@@ -172,9 +172,17 @@ double dem_break_fracture(const Model& m, std::size_t q, double half_step) {
   const Index i = b.i[q], j = b.j[q];
   const double fn = b.k(q) * (st.r - b.r0[q]);  // tension positive; F_i = fn e
   const double dvx = p.vx[j] - p.vx[i], dvy = p.vy[j] - p.vy[i];
-  const double power = -fn * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
+  // The pair goes on as a contact (note_broken_bond), whose normal spring takes over at once the
+  // compression it holds against its own rest length: that part is not released. (Booked as
+  // fracture too, a block broken in compression made energy: dem-compare's DEM fracture ended
+  // 4.1% out of balance.)
+  const double r0c = std::min(p.radius[i] + p.radius[j], b.r0[q]);
+  const double kn = m.dem.params.kn;
+  const double fc = st.r < r0c ? kn * (st.r - r0c) : 0.0;  // the contact's, signed as fn
+  const double held = 0.5 * fc * (st.r - r0c);
+  const double power = -(fn - fc) * (st.dx * dvx + st.dy * dvy) / st.r - st.fshear * (st.tx * dvx + st.ty * dvy) +
                        st.tau_i * p.omega[i] + st.tau_j * p.omega[j];
-  return 0.5 * b.k(q) * (st.r - b.r0[q]) * (st.r - b.r0[q]) + st.energy + half_step * power;
+  return 0.5 * b.k(q) * (st.r - b.r0[q]) * (st.r - b.r0[q]) - held + st.energy + half_step * power;
 }
 
 void dem_retire_bond(Model& m, PairList& pairs, std::size_t q) {

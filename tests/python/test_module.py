@@ -42,6 +42,21 @@ def test_arrays_are_views_of_the_engine_state():
     assert sim.id.dtype == np.int32 and list(sim.id[:3]) == [0, 1, 2]
 
 
+def test_a_mass_edited_through_its_view_counts_after_refresh():
+    # A uniform lattice's kicks take 1/m from the first particle alone; an edited mass, once
+    # refreshed, is that particle's own: the bonds' internal forces then keep the momentum.
+    sim = lsm.Simulation.from_toml(SMALL)
+    mass, vx, vy = sim.mass, sim.vx, sim.vy  # (views taken before the steps that look at the masses)
+    sim.step(3)
+    mass[0] *= 2.0
+    mass[5] *= 3.0
+    sim.refresh()
+    p0 = np.array([np.dot(mass, vx), np.dot(mass, vy)])
+    sim.step(50)
+    p1 = np.array([np.dot(mass, vx), np.dot(mass, vy)])
+    assert np.abs(p1 - p0).max() < 1e-13
+
+
 def test_energy_accounts_balance():
     sim = lsm.Simulation.from_toml(SMALL)
     sim.run()

@@ -1871,7 +1871,9 @@ void Simulation::displace(const std::vector<GlobalId>& ids, double dx, double dy
 }
 
 void Simulation::refresh() {
-  // Velocities edited by hand change K directly; positions change U, booked as work.
+  // Velocities edited by hand change K directly; positions change U, booked as work. Masses
+  // edited through a view kept from before: the kicks' test for one shared 1/m is made again.
+  coefficients_checked_ = false;
   scripted_change([] {}, 0.0);
 }
 

@@ -80,6 +80,31 @@ void check_case(bool px, bool py) {
   expect_images_exact(p, box, nl.pairs());
 }
 
+// The reference positions are floats from the particles' lowest corner: the displacement check
+// is never below the true displacement and, 3 x 10^6 r0 from the origin, hardly above it.
+TEST(NeighbourSearch, DisplacementCheckBoundsTheMotionFarFromTheOrigin) {
+  for (const double origin : {0.0, 3.0e6}) {
+    ParticleStore p;
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(0.0, 40.0);
+    for (int k = 0; k < 400; ++k) p.add_owned(k, origin + u(rng), origin + u(rng), 0, 0, 1, 0.5);
+    Box box;
+    BondList bonds;
+    NeighbourList nl(0.3);
+    nl.build(p, box, bonds, {});
+    const double still = nl.max_displacement_since_build(p);
+    EXPECT_GE(still, 0.0);
+    EXPECT_LT(still, 1e-5) << origin;  // (the rounding bound alone: 40 r0 across)
+    for (const double d : {1e-9, 1e-4, 0.1}) {
+      const double x7 = p.x[7];
+      p.x[7] = x7 + d;
+      EXPECT_GE(nl.max_displacement_since_build(p), d) << origin << " " << d;
+      EXPECT_LT(nl.max_displacement_since_build(p), d + 1e-5) << origin << " " << d;
+      p.x[7] = x7;
+    }
+  }
+}
+
 TEST(NeighbourSearch, MatchesBruteForceFreeBoundaries) { check_case(false, false); }
 TEST(NeighbourSearch, MatchesBruteForcePeriodicX) { check_case(true, false); }
 TEST(NeighbourSearch, MatchesBruteForcePeriodicXY) { check_case(true, true); }

@@ -87,10 +87,10 @@ struct ParticleStore {
   Index add_owned(GlobalId id, double px, double py, double pvx, double pvy, double m, double r,
                   std::uint32_t tag_bits = 0) {
     const auto i = static_cast<Index>(x.size());
+    index_of.set(id, i);  // (first: it refuses an id outside the range gid holds, changing nothing)
     x.push_back(px); y.push_back(py); vx.push_back(pvx); vy.push_back(pvy);
     fx.push_back(0); fy.push_back(0);
     mass.push_back(m); radius.push_back(r); damping.push_back(0);
-    index_of.set(id, i);  // (first: it refuses an id outside the range gid holds)
     gid.push_back(static_cast<std::int32_t>(id)); grain.push_back(-1); tags.push_back(tag_bits);
     motion_group.push_back(free_motion); broken_bonds.push_back(0); heat.push_back(0);
     ++n_owned;

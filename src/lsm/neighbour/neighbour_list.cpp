@@ -242,17 +242,25 @@ void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
       c.friction.push_back(it == kept.end() ? 0.0 : it->second.second);
     }
   }
+  // Kept from the lowest corner of the particles, so that the rounding grows with the model's
+  // size, not with its distance from the origin (3 x 10^6 r0 away, it would pass the skin).
   x_ref_.resize(n);
   y_ref_.resize(n);
+  ref_x0_ = ref_y0_ = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    ref_x0_ = k == 0 ? p.x[k] : std::min(ref_x0_, p.x[k]);
+    ref_y0_ = k == 0 ? p.y[k] : std::min(ref_y0_, p.y[k]);
+  }
   double extent = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    x_ref_[k] = static_cast<float>(p.x[k]);
-    y_ref_[k] = static_cast<float>(p.y[k]);
-    extent = std::max({extent, std::abs(p.x[k]), std::abs(p.y[k])});
+    x_ref_[k] = static_cast<float>(p.x[k] - ref_x0_);
+    y_ref_[k] = static_cast<float>(p.y[k] - ref_y0_);
+    extent = std::max({extent, p.x[k] - ref_x0_, p.y[k] - ref_y0_});
   }
   // Rounding to nearest float moves a coordinate by at most 2^-24 of its size; both at once by
-  // sqrt(2) times that.
-  ref_error_ = std::sqrt(2.0) * std::ldexp(extent, -24);
+  // sqrt(2) times that; the offsets, here and in the check, round by at most a double's ulp of
+  // the extent and the skin, which the bound's 2^-23 instead of 2^-24 covers.
+  ref_error_ = std::sqrt(2.0) * std::ldexp(extent + skin_, -23);
   bound_ = 0;
   ++builds_;
 }
@@ -311,7 +319,7 @@ double NeighbourList::max_displacement_since_build(const ParticleStore& p, std::
   double m2 = 0;  // a max: the same for any thread count
   k1 = std::min(k1, x_ref_.size());
   auto moved2 = [&](std::size_t k) {
-    const double dx = p.x[k] - x_ref_[k], dy = p.y[k] - y_ref_[k];
+    const double dx = (p.x[k] - ref_x0_) - x_ref_[k], dy = (p.y[k] - ref_y0_) - y_ref_[k];
     return dx * dx + dy * dy;
   };
   if (threads() > 1 && k1 > k0 + sum_block) {  // (no region of one thread: for_blocks)

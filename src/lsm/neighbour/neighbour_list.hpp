@@ -100,7 +100,8 @@ class NeighbourList {
   // Positions at the last build, rounded to float (8 bytes a particle less, a twenty-fifth of a
   // bonded lattice's state); ref_error_ bounds the rounding's distance over all particles, and
   // the exact check adds it, so a rebuild is never late (at most that much early).
-  std::vector<float> x_ref_, y_ref_;
+  std::vector<float> x_ref_, y_ref_;  // from (ref_x0_, ref_y0_), the lowest corner at the build
+  double ref_x0_ = 0, ref_y0_ = 0;
   double ref_error_ = 0;
   struct Memory { std::int8_t prior; double friction; };  // the same whichever end is i
 };

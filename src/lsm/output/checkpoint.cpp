@@ -148,7 +148,7 @@ struct CheckpointAccess {
     auto& pl = n.pairs_;
     io.vec(pl.i); io.vec(pl.j); io.vec(pl.image_x); io.vec(pl.image_y); io.vec(pl.r0);
     io.vec(pl.prior); io.vec(pl.friction);
-    io.vec(n.x_ref_); io.vec(n.y_ref_); io.pod(n.ref_error_);
+    io.vec(n.x_ref_); io.vec(n.y_ref_); io.pod(n.ref_x0_); io.pod(n.ref_y0_); io.pod(n.ref_error_);
   }
   template <class IO, class C> static void wall_candidates(IO& io, C& c) {
     io.vec(c.particle); io.vec(c.prior); io.vec(c.friction); io.pod(c.force);

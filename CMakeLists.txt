@@ -179,7 +179,7 @@ if(LSM_BUILD_TESTS)
              --max-syncs 2)
     add_test(NAME mpi_waves_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/waves.toml
              ${CMAKE_BINARY_DIR}/mpi_waves_np2 --unbroken --set lattice.nx=600 --set time.steps=4000
-             --set output.checkpoint_interval=4000 --max-syncs 2)
+             --set output.checkpoint_interval=4000 --set output.snapshot_interval=0 --max-syncs 2)
     # Resumed on other ranks: ranks > 0 read the experiment's series back (series.csv,
     # seismograms.csv) from their copy of the run folder.
     add_test(NAME mpi_elastic_resume_np2_np4 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${CMAKE_SOURCE_DIR}/examples/elastic.toml

@@ -29,6 +29,11 @@ TEST_F(DemCompare, CalibratedDemMatchesTheLatticeModuliOnFewerParticlesAndBothFr
   const double E_lsm = figure("lsm/elastic", "youngs_modulus"), nu_lsm = figure("lsm/elastic", "poisson_ratio");
   const double E_dem = figure("dem/elastic", "youngs_modulus"), nu_dem = figure("dem/elastic", "poisson_ratio");
   const double ks = test::json_number(test::read_text(out / "summary.json"), "ks");
+  // Its own summary names what made it, as a run's does (the scenario as resolved among it).
+  const std::string top_text = test::read_text(out / "summary.json");
+  EXPECT_NE(top_text.find("\"provenance\""), std::string::npos);
+  EXPECT_NE(top_text.find("\"git_commit\""), std::string::npos);
+  EXPECT_NE(top_text.find("\"scenario\""), std::string::npos);
   const double n_lsm = figure("lsm/fracture", "particles"), n_dem = figure("dem/fracture", "particles");
   const double peak_lsm = figure("lsm/fracture", "peak_stress"), end_lsm = figure("lsm/fracture", "stress_final");
   const double peak_dem = figure("dem/fracture", "peak_stress"), end_dem = figure("dem/fracture", "stress_final");

@@ -156,8 +156,10 @@ def test_waves_example_plots_its_seismograms(tmp_path):
     out = tmp_path / "waves"
     r = lsm("run", os.path.join(SOURCE, "examples", "waves.toml"), "--out", out, "--plot")
     assert r.returncode == 0, r.stderr
+    # (and its first and last snapshots: the example writes them)
     assert {os.path.basename(f) for f in written(r.stdout) if "/figures/" in f} == {
-        "energy.png", "seismograms.png"}
+        "energy.png", "seismograms.png", "particles_000000000_broken_bonds.png",
+        "particles_000001300_broken_bonds.png"}
     check_png(out / "figures" / "seismograms.png")
 
 

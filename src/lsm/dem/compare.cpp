@@ -11,6 +11,7 @@
 #include "lsm/core/error.hpp"
 #include "lsm/dem/calibrate.hpp"
 #include "lsm/output/scratch.hpp"
+#include "lsm/run/provenance.hpp"
 
 namespace lsm {
 namespace {
@@ -272,6 +273,7 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   calib.insert("runs", cal.runs);
   calib.insert("radius_scale", dem_compare_radius_scale);
   t.insert("calibration", std::move(calib));
+  t.insert("provenance", run_provenance(c, o.threads, o.mpi.ranks));  // (its runs' own: in their folders)
   if (writes) {
     std::ofstream out(o.out_dir / "summary.json");
     out << toml::json_formatter{t} << "\n";

@@ -1,4 +1,5 @@
 #include "lsm/run/runner.hpp"
+#include "lsm/run/provenance.hpp"
 
 #include "lsm/core/threads.hpp"
 
@@ -57,6 +58,24 @@ Simulation make_simulation(const Config& c, Experiment* experiment) {
                                  c.dt, lim.dt_limit, lim.omega_max,
                                  sim.model().particles.gid[lim.stiffest]));
   return sim;
+}
+
+toml::table run_provenance(const Config& c, int threads, int ranks) {
+  toml::table prov;
+  prov.insert("version", std::string(version));
+  prov.insert("git_commit", std::string(git_commit));
+  prov.insert("build_type", std::string(build_type));
+  prov.insert("threads", threads);
+  prov.insert("ranks", ranks);
+  prov.insert("seed", static_cast<std::int64_t>(c.seed));
+  if (!c.resolved_toml.empty()) {
+    try {
+      prov.insert("scenario", toml::parse(c.resolved_toml));
+    } catch (const toml::parse_error&) {
+      prov.insert("scenario", c.resolved_toml);
+    }
+  }
+  return prov;
 }
 
 namespace {
@@ -128,21 +147,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
                                       c.units.thickness, c.units.length, c.units.stiffness,
                                       c.units.mass, c.units.time)
                       : std::string("model (r0 = 1, m = 1, k = 1, time in sqrt(m/k))"));
-  toml::table prov;
-  prov.insert("version", std::string(version));
-  prov.insert("git_commit", std::string(git_commit));
-  prov.insert("build_type", std::string(build_type));
-  prov.insert("threads", threads);
-  prov.insert("ranks", ranks);
-  prov.insert("seed", static_cast<std::int64_t>(c.seed));
-  if (!c.resolved_toml.empty()) {
-    try {
-      prov.insert("scenario", toml::parse(c.resolved_toml));
-    } catch (const toml::parse_error&) {
-      prov.insert("scenario", c.resolved_toml);
-    }
-  }
-  t.insert("provenance", std::move(prov));
+  t.insert("provenance", run_provenance(c, threads, ranks));
   grains.summarise(sim.model(), ts, t);
   experiment.finish(sim, t);
   std::ostringstream os;

@@ -20,7 +20,7 @@
 
 namespace lsm {
 
-inline constexpr std::uint32_t checkpoint_format_version = 13;
+inline constexpr std::uint32_t checkpoint_format_version = 14;
 inline constexpr const char* checkpoint_file_name = "checkpoint.lsmc";
 
 // What the run loop needs besides the simulation to go on where it stopped.

@@ -105,7 +105,7 @@ inline __m128d max_keep(__m128d m, __m128d v) { return _mm_max_pd(v, m); }
 
 // The velocity update of a damped kick (ViscousKick, Eq. (2)) and its viscous loss, returned; the
 // largest speed after it (into vmax2_out) only when Second. The coefficients a, b depend on
-// (h, nu, 1/m) alone, so their two divisions are redone only when nu or 1/m differs (bitwise) from
+// (h, nu, m) alone, so their two divisions are redone only when nu or m differs (bitwise) from
 // the previous particle's: in a uniform material, never. Uniform: every particle has the mass and
 // nu of pm[0], nu[0], which are then read once, not streamed (16 of the 64 bytes a particle). 1/m
 // is formed from the mass here (the store keeps no copy of it: ParticleStore), the same bits.
@@ -117,19 +117,19 @@ double damped_kick(double h, std::size_t n, double* __restrict vx, double* __res
   constexpr std::size_t mask = Uniform ? 0 : ~std::size_t{0};  // index of 1/m and nu: k & mask
   double loss = 0, vmax2 = 0;
   ViscousKick vk(h, 0.0, 1.0);
-  std::uint64_t key_nu = 0, key_im = 0;
+  std::uint64_t key_nu = 0, key_m = 0;
   bool have = false;
   auto same = [&](std::size_t k) {
     if constexpr (Uniform) return have;
     else return have && std::bit_cast<std::uint64_t>(nu[k]) == key_nu &&
-           std::bit_cast<std::uint64_t>(1.0 / pm[k]) == key_im;
+           std::bit_cast<std::uint64_t>(pm[k]) == key_m;
   };
   auto one = [&](std::size_t k) {
     const double im_k = 1.0 / pm[k & mask], nu_k = nu[k & mask];
     if (!same(k)) [[unlikely]] {
       vk = ViscousKick(h, nu_k, im_k);
       key_nu = std::bit_cast<std::uint64_t>(nu_k);
-      key_im = std::bit_cast<std::uint64_t>(im_k);
+      key_m = std::bit_cast<std::uint64_t>(pm[k & mask]);
       have = true;
     }
     const double ux = vk.a * vx[k] + vk.b * fx[k], uy = vk.a * vy[k] + vk.b * fy[k];
@@ -962,24 +962,23 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   const double* pm = p.mass.data();
   const std::int16_t* group = p.motion_group.data();
   // Velocities at the end of the kick without friction: forces and viscosity (trapezoid). The
-  // coefficients depend on (h, nu, 1/m) alone, so their divisions are redone only when nu or 1/m
+  // coefficients depend on (h, nu, m) alone, so their divisions are redone only when nu or m
   // differs (bitwise) from the previous particle's, as in damped_kick.
   if (share) plan_shared_contacts(*share);  // (after a resume the first kick plans)
   auto free_velocities = [&](std::size_t k0, std::size_t k1) {
     ViscousKick vk(h, 0.0, 1.0);
-    std::uint64_t key_nu = 0, key_im = 0;
+    std::uint64_t key_nu = 0, key_m = 0;
     bool have = false;
     for (std::size_t q = k0; q < k1; ++q) {
       if (group[q] != free_motion) {
         bd[q] = {vx[q], vy[q], 0.0, 0.0};
         continue;
       }
-      const double im_q = 1.0 / pm[q];
-      const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_im = std::bit_cast<std::uint64_t>(im_q);
-      if (!have || b_nu != key_nu || b_im != key_im) [[unlikely]] {
-        vk = ViscousKick(h, nu[q], im_q);
+      const auto b_nu = std::bit_cast<std::uint64_t>(nu[q]), b_m = std::bit_cast<std::uint64_t>(pm[q]);
+      if (!have || b_nu != key_nu || b_m != key_m) [[unlikely]] {
+        vk = ViscousKick(h, nu[q], 1.0 / pm[q]);
         key_nu = b_nu;
-        key_im = b_im;
+        key_m = b_m;
         have = true;
       }
       bd[q] = {vk.a * vx[q] + vk.b * fx[q], vk.a * vy[q] + vk.b * fy[q], vk.b, 0.0};

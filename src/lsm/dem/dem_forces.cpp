@@ -176,7 +176,7 @@ double dem_break_fracture(const Model& m, std::size_t q, double half_step) {
   // compression it holds against its own rest length: that part is not released. (Booked as
   // fracture too, a block broken in compression made energy: dem-compare's DEM fracture ended
   // 4.1% out of balance.)
-  const double r0c = std::min(p.radius[i] + p.radius[j], b.r0[q]);
+  const double r0c = broken_pair_r0(m, q);
   const double kn = m.dem.params.kn;
   const double fc = st.r < r0c ? kn * (st.r - r0c) : 0.0;  // the contact's, signed as fn
   const double held = 0.5 * fc * (st.r - r0c);

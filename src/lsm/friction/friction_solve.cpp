@@ -1479,11 +1479,10 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     }
     const double mu_s = ms[k], mu_d = md[k], n = nrm[k];
     rel |= mu_s > mu_d;
-    const double wk = bd[b].mob + (a != no_particle ? bd[a].mob : 0.0);
-    const double wmax = std::max(mu_s, mu_d) * n;
-    f = wk > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
-    force[k] = f;
     const ContactHot made{a, b, t_x, t_y, mu_s * n, prior};
+    const double wmax = std::max(mu_s, mu_d) * n;
+    f = own_w(bd, made) > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
+    force[k] = f;
     hc[k] = made;
     dn[k] = mu_d * n;
     if (!seam[k] && f != 0) kick_along_tangent(bd, made, f);
@@ -1535,8 +1534,8 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
 }
 
 // The working copies of contacts k0..k1 as the last solve's first pass made them, from the
-// contacts (a state read back from a checkpoint holds no working
-// copies): the holding bound is mu_s N (restart_block resets it where it gave way).
+// contacts (a state read back from a checkpoint holds no working copies): the holding bound is
+// mu_s N (restart_block resets it where it gave way).
 void remake_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
                   const double* __restrict tx, const double* __restrict ty,
                   const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,

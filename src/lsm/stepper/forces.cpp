@@ -645,13 +645,17 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   return out;
 }
 
+double broken_pair_r0(const Model& m, std::size_t q) {
+  const BondList& b = m.bonds;
+  return std::min(m.particles.radius[b.i[q]] + m.particles.radius[b.j[q]], b.r0[q]);
+}
+
 void note_broken_bond(Model& m, PairList& pairs, std::size_t q) {
   ParticleStore& p = m.particles;
   const BondList& b = m.bonds;
   const Index i = b.i[q], j = b.j[q];
-  const double r0_contact = std::min(p.radius[i] + p.radius[j], b.r0[q]);
   m.broken.add(pair_key(p.gid[i], p.gid[j]), b.r0[q]);
-  pairs.add(i, j, b.image_x[q], b.image_y[q], r0_contact);
+  pairs.add(i, j, b.image_x[q], b.image_y[q], broken_pair_r0(m, q));
   ++p.broken_bonds[i];
   ++p.broken_bonds[j];
 }

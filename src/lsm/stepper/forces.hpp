@@ -93,5 +93,8 @@ double potential_total(const std::vector<double>& partial);  // every block's fo
 // removal, for the force pass, which marks a step's breaks dead in place (BondList::kill).
 void retire_broken_bond(Model& m, PairList& pairs, std::size_t q);
 void note_broken_bond(Model& m, PairList& pairs, std::size_t q);
+// The rest length of the contact that bond q's pair becomes when it breaks: R_i + R_j, or the
+// bond's r0 when shorter (a pair bonded closer than its radii does not spring apart once broken).
+double broken_pair_r0(const Model& m, std::size_t q);
 
 }  // namespace lsm

@@ -118,6 +118,38 @@ TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
     EXPECT_EQ(read_text(dir() / "part" / "snapshots" / f), read_text(dir() / "full" / "snapshots" / f)) << f;
 }
 
+// series.csv gives the step in use (EXPERIMENTS.md): with the adaptive step it is the step the
+// energy account at the same step gives, it shrinks as the broken block's fragments speed up,
+// and it never exceeds dt_max; the rows' times advance by at most dt_max a step.
+TEST_F(FractureExperiment, SeriesGivesTheAdaptiveStepInUse) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
+  const test::Result r = run_lsm(dir(), "run " + quote(example.string()) +
+                                            " --out out --set lattice.nx=12 --set lattice.ny=14"
+                                            " --set output.snapshot_interval=0 --set output.progress=0"
+                                            " --set time.adaptive=true --set time.alpha=0.002"
+                                            " --set output.energy_interval=50");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto s = read_columns(dir() / "out" / "series.csv", {"step", "time", "dt"});
+  const auto e = read_columns(dir() / "out" / "energy.csv", {"step", "dt"});
+  ASSERT_GT(s[0].size(), 100u);
+  std::size_t matched = 0;
+  double smallest = 1e300;
+  for (std::size_t k = 0; k < s[0].size(); ++k) {
+    EXPECT_LE(s[2][k], 0.2) << "step " << s[0][k];
+    smallest = std::min(smallest, s[2][k]);
+    for (std::size_t q = 0; q < e[0].size(); ++q) {
+      if (e[0][q] != s[0][k]) continue;
+      EXPECT_EQ(s[2][k], e[1][q]) << "step " << s[0][k];
+      ++matched;
+    }
+    if (k > 0) {
+      EXPECT_LE(s[1][k] - s[1][k - 1], 0.2 * (s[0][k] - s[0][k - 1]) * (1 + 1e-12));
+    }
+  }
+  EXPECT_EQ(matched, s[0].size()) << "every series row has its energy row";
+  EXPECT_LT(smallest, 0.1) << "the step shrank while the fragments flew";
+}
+
 // Confinement strengthens rock: the same block with its free sides held by a pressure peaks
 // higher, and the side walls carry that pressure.
 TEST_F(FractureExperiment, ConfiningPressureRaisesThePeakStress) {

@@ -81,7 +81,7 @@ TEST_F(Experiments, ElasticMeasuresYoungsModulusAndPoissonRatioOfTheLattice) {
   EXPECT_LT(strain, 1.0e-3);
   EXPECT_NEAR(json_number(json, "block_width"), 120.0, 1e-9);
   const std::string csv = read_text(dir() / "out" / "series.csv");
-  EXPECT_EQ(csv.rfind("step,time,strain_axial,strain_lateral,stress_axial\n", 0), 0u)
+  EXPECT_EQ(csv.rfind("step,time,strain_axial,strain_lateral,stress_axial,dt\n", 0), 0u)
       << csv.substr(0, 80);
 }
 

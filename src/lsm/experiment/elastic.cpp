@@ -38,7 +38,7 @@ class ElasticExperiment : public Experiment {
 
   void start(const Simulation& sim) override {
     const std::vector<std::string> columns = {"step", "time", "strain_axial", "strain_lateral",
-                                              "stress_axial"};
+                                              "stress_axial", "dt"};
     if (!resumed_) {
       csv_.emplace(out_dir_ / "series.csv", columns);
       sample(sim);
@@ -136,7 +136,7 @@ class ElasticExperiment : public Experiment {
     axial_.push_back(0.0 - e_axis);
     lateral_.push_back(0.0 - e_side);
     stress_.push_back(stress);
-    csv_->row({static_cast<double>(sim.step_count()), sim.time(), axial_.back(), lateral_.back(), stress});
+    csv_->row({static_cast<double>(sim.step_count()), sim.time(), axial_.back(), lateral_.back(), stress, sim.dt()});
   }
 
   // (the gauge's positions; the walls' forces are the same on every rank)

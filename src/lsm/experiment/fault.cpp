@@ -28,7 +28,7 @@ namespace {
 
 const std::vector<std::string> series_columns = {
     "step", "time", "plate_displacement", "slip", "shear_stress", "normal_stress", "friction",
-    "broken_bonds", "kinetic", "elastic", "heat", "work"};
+    "broken_bonds", "kinetic", "elastic", "heat", "work", "dt"};
 // gouge: the velocity profile of every shearing sample (bin mean), so that a resumed run can
 // average the steady part over the whole run.
 const std::vector<std::string> profile_columns = {"step", "time", "y", "vx", "count"};
@@ -112,7 +112,7 @@ class FaultExperiment : public Experiment {
     const EnergySample e = s.energy();
     const std::vector<double> row = {static_cast<double>(sim.step_count()), sim.time(), d, slip, tau, sigma,
                                      sigma != 0 ? tau / sigma : 0.0, static_cast<double>(sim.broken_bonds()),
-                                     e.kinetic, e.elastic, e.accounts.heat, e.accounts.work};
+                                     e.kinetic, e.elastic, e.accounts.heat, e.accounts.work, sim.dt()};
     csv_->row(row);
     record(row);
     const double v = std::abs(drive->drive.at(sim.time())[0]);

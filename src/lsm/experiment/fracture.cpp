@@ -1,7 +1,7 @@
 // The fracture experiment (EXPERIMENTS.md): a block between two plates glued to its end rows, the
 // top plate driven at a constant engineering strain rate (compression for strain_rate > 0, tension
 // for < 0), the bottom one held. series.csv: strain_axial, stress_axial (compression positive),
-// broken_bonds; plates.csv: the plates' positions, velocities and the forces the block puts on
+// broken_bonds, dt (the step in use); plates.csv: the plates' positions, velocities and the forces the block puts on
 // them; summary: the peak of the stress in the loading direction and the bonds broken before and
 // after it.
 #include <algorithm>
@@ -167,7 +167,7 @@ class Fracture final : public Experiment {
                                               : xmax - xmin + m.typical_spacing;
     sense_ = f_.strain_rate > 0 ? 1.0 : -1.0;
 
-    const std::vector<std::string> series_columns{"step", "time", "strain_axial", "stress_axial", "broken_bonds"};
+    const std::vector<std::string> series_columns{"step", "time", "strain_axial", "stress_axial", "broken_bonds", "dt"};
     if (resumed_) {
       for (const auto& row : trim_after(out_dir_ / "series.csv", sim.step_count()))
         consider(std::stod(row[2]), std::stod(row[3]), std::stoll(row[4]));
@@ -189,7 +189,7 @@ class Fracture final : public Experiment {
     // two ends over the width (their difference is the block's inertia and drag).
     const double stress = 0.5 * (u.fy - b.fy) / width_;
     const std::int64_t broken = sim.broken_bonds();
-    series_->row({static_cast<double>(sim.step_count()), t, strain, stress, static_cast<double>(broken)});
+    series_->row({static_cast<double>(sim.step_count()), t, strain, stress, static_cast<double>(broken), sim.dt()});
     consider(strain, stress, broken);
   }
 

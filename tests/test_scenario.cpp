@@ -205,6 +205,30 @@ TEST(Scenario, OverridesSetValues) {
   EXPECT_FALSE(c.lattice_bonds);
 }
 
+// An entry of an array of tables is overridden by its index (stage[1].steps), nested ones too.
+TEST(Scenario, OverridesSetEntriesOfArraysOfTables) {
+  const std::string text =
+      "[lattice]\n[[wall]]\nname = \"floor\"\npoint = [0.0, -1.0]\nnormal = [0.0, 1.0]\n[[wall]]\nname = \"roof\"\npoint = [0.0, 40.0]\nnormal = [0.0, -1.0]\n"
+      "[[stage]]\nname = \"press\"\nsteps = 100\n[[stage.load]]\nplate = \"roof\"\npressure = 0.001\n[[stage]]\nname = \"hold\"\nsteps = 200\n";
+  const Config c = parse(text, {"stage[1].steps=50", "wall[0].velocity=[0.0, 0.002]", "stage[0].load[0].pressure=0.003"});
+  ASSERT_EQ(c.stages.size(), 2u);
+  EXPECT_EQ(c.stages[0].steps, 100);
+  EXPECT_EQ(c.stages[1].steps, 50);
+  ASSERT_EQ(c.walls.size(), 2u);
+  EXPECT_EQ(c.walls[0].velocity[1], 0.002);
+  EXPECT_EQ(c.walls[1].velocity[1], 0.0);
+  ASSERT_EQ(c.stages[0].loads.size(), 1u);
+  EXPECT_EQ(c.stages[0].loads[0].pressure.value_or(0), 0.003);
+  EXPECT_EQ(error_of(text, {"stage[2].steps=5"}),
+            "override 'stage[2].steps=5': the scenario has 2 [[stage]] entries (numbered from 0)");
+  EXPECT_EQ(error_of(text, {"stage[].steps=5"}),
+            "override 'stage[].steps=5': 'stage[].steps' is inside an array of tables: name the entry, stage[0].steps");
+  EXPECT_EQ(error_of(text, {"stage[0].stepz=5"}),
+            "override 'stage[0].stepz=5': unknown key 'stage[0].stepz' (did you mean 'stage[0].steps'?)");
+  // validated like the file
+  EXPECT_EQ(error_of(text, {"stage[1].steps=-3"}).rfind("stage[1].steps", 0), 0u) << error_of(text, {"stage[1].steps=-3"});
+}
+
 TEST(Scenario, OverrideErrors) {
   const std::string unknown = error_of("[lattice]\n", {"time.dtt=0.1"});
   EXPECT_NE(unknown.find("unknown key 'time.dtt' (did you mean 'time.dt'?)"), std::string::npos) << unknown;

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <toml++/toml.h>
@@ -233,15 +234,53 @@ toml::table& table_at(toml::table& root, std::string_view section, std::string_v
   return *table;
 }
 
+// The table an override's key lives in: `section` of the schema path, each "name[N]" in `given`
+// (stage[1].steps) the N-th entry of the scenario's [[name]] array, which must exist.
+toml::table& override_table(toml::table& doc, std::string_view given, std::string_view context) {
+  const auto last_dot = given.rfind('.');
+  if (last_dot == std::string_view::npos) return doc;
+  std::string_view section = given.substr(0, last_dot);
+  toml::table* table = &doc;
+  std::string walked;
+  while (!section.empty()) {
+    const auto dot = section.find('.');
+    std::string part(section.substr(0, dot));
+    section = dot == std::string_view::npos ? std::string_view{} : section.substr(dot + 1);
+    const auto open = part.find('[');
+    if (open == std::string::npos) {
+      walked += (walked.empty() ? "" : ".") + part;
+      if (!table->contains(part)) table->insert(part, toml::table{});
+      table = table->get(part)->as_table();
+      if (!table) fail("{}: '{}' is not a table", context, walked);
+      continue;
+    }
+    const std::string name = part.substr(0, open);
+    const std::size_t index = std::stoul(part.substr(open + 1));
+    walked += (walked.empty() ? "" : ".") + name;
+    toml::array* entries = table->get(name) ? table->get(name)->as_array() : nullptr;
+    const std::size_t count = entries ? entries->size() : 0;
+    if (index >= count)
+      fail("{}: the scenario has {} [[{}]] {} (numbered from 0)", context, count, walked, count == 1 ? "entry" : "entries");
+    table = (*entries)[index].as_table();
+    if (!table) fail("{}: {}[{}] is not a table", context, walked, index);
+    walked += fmt::format("[{}]", index);
+  }
+  return *table;
+}
+
 void apply_override(toml::table& doc, std::string_view text) {
   const auto eq = text.find('=');
   if (eq == std::string_view::npos) fail("override '{}': expected section.key=value", text);
   const std::string path = trim(text.substr(0, eq));
   const std::string value_text = trim(text.substr(eq + 1));
-  const KeyDef* key = find_key(path);
-  if (!key) fail("override '{}': {}", text, unknown_key_message(path, path));
-  if (key->path.find("[]") != std::string::npos)
-    fail("override '{}': '{}' is inside an array of tables and cannot be overridden", text, path);
+  // An entry of an array of tables is named by its index, stage[1].steps; its schema path is stage[].steps.
+  static const std::regex entry(R"(\[([0-9]+)\])");
+  const std::string schema_path = std::regex_replace(path, entry, "[]");
+  const KeyDef* key = find_key(schema_path);
+  if (!key) fail("override '{}': {}", text, std::regex_replace(unknown_key_message(schema_path, path), std::regex(R"(\[\])"), "[0]"));
+  if (schema_path == path && key->path.find("[]") != std::string::npos)
+    fail("override '{}': '{}' is inside an array of tables: name the entry, {}", text, path,
+         std::regex_replace(path, std::regex(R"(\[\])"), "[0]"));
 
   std::optional<toml::table> parsed;
   try {
@@ -252,7 +291,7 @@ void apply_override(toml::table& doc, std::string_view text) {
   const toml::node* value = parsed ? parsed->get("value") : nullptr;
   const bool wants_string = key->type == KeyType::string || key->type == KeyType::choice;
 
-  toml::table& target = table_at(doc, key->section(), fmt::format("override '{}'", text));
+  toml::table& target = override_table(doc, path, fmt::format("override '{}'", text));
   const std::string name(key->name());
   if (wants_string && !(value && value->is_string()))
     target.insert_or_assign(name, value_text);
@@ -988,7 +1027,7 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
   validate_document(doc);
   resolve_import_path(doc, source_name);
   if (doc.contains("stage") && doc.at_path("time.steps"))
-    fail("time.steps: not used when [[stage]] entries are given (each stage has its steps)");
+    fail("time.steps: not used when [[stage]] entries are given (each stage has its steps: stage[0].steps, ...)");
 
   std::string default_name = std::filesystem::path(std::string(source_name)).stem().string();
   if (default_name.empty()) default_name = "scenario";

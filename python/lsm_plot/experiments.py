@@ -224,12 +224,14 @@ def event_sizes(run, written):
         a.loglog(size, count, "ko", ms=4, label="events")
         bexp = run.figure("size_exponent")
         if bexp is not None and size.size > 1:
-            # N(>= s) = N_mid (s / s_mid)^-b through the middle event: the slope summary.json gives.
+            # summary.json's size_exponent is alpha of the size density p(s) ~ s^-alpha, so the
+            # count of events of at least s falls as s^-(alpha - 1): drawn through the middle event.
             mid = size.size // 2
             xs = np.array([size[-1], size[0]])
             err = run.figure("size_exponent_error")
-            label = f"exponent {bexp:.3g}" + (f" ± {err:.2g}" if err is not None else "")
-            a.loglog(xs, count[mid] * (xs / size[mid]) ** (-bexp), "r-", label=label)
+            label = (f"density ~ s^-α, α = {bexp:.3g}" + (f" ± {err:.2g}" if err is not None else "")
+                     + "; count ~ s^-(α-1)")
+            a.loglog(xs, count[mid] * (xs / size[mid]) ** (1.0 - bexp), "r-", label=label)
         a.legend(fontsize=8)
     a.set_xlabel("event size")
     a.set_ylabel("number of events of at least this size")

@@ -323,6 +323,24 @@ def test_experiment_figures(tmp_path, capsys, experiment):
     print(f"[ figures ] {experiment}: {', '.join(sorted(figures))}")
 
 
+def test_event_size_line_has_the_count_slope_of_the_density_exponent(tmp_path, monkeypatch):
+    # size_exponent is alpha of the density p(s) ~ s^-alpha: the count of events of at least s
+    # falls as s^-(alpha - 1), the slope the fitted line must have on the log-log axes.
+    from lsm_plot import experiments
+    fault_files(tmp_path)
+    summary(tmp_path, "stick-slip", events=4, size_exponent=2.5, size_exponent_error=0.1)
+    figures = []
+    monkeypatch.setattr(experiments, "save", lambda fig, run, name, written: figures.append(fig))
+    experiments.event_sizes(Run(str(tmp_path)), [])
+    assert len(figures) == 1
+    fitted = [line for line in figures[0].axes[0].get_lines() if line.get_color() == "r"]
+    assert len(fitted) == 1
+    x, y = fitted[0].get_xdata(), fitted[0].get_ydata()
+    slope = np.log(y[1] / y[0]) / np.log(x[1] / x[0])
+    assert abs(slope - (1.0 - 2.5)) < 1e-12
+    print(f"[ figures ] event sizes: the fitted line's slope {slope:.6f} for alpha 2.5")
+
+
 def test_plate_names_that_look_like_numbers_are_names(tmp_path, capsys):
     energy_file(tmp_path)
     figures = make_stick_slip(tmp_path)

@@ -150,6 +150,8 @@ Config gouge_experiment(const Config& c, bool dem) {
   g.steps = consolidate.steps + shear.steps;
   g.energy_interval = c.energy_interval;
   g.series_interval = 10;
+  g.snapshot_interval = c.snapshot_interval;  // (every run writes its snapshots and checkpoints as the scenario asks)
+  g.checkpoint_interval = c.checkpoint_interval;
   g.progress_seconds = c.progress_seconds;
   return g;
 }

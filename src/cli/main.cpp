@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <algorithm>
 #include <stdexcept>
 #include <string>
@@ -158,6 +159,8 @@ int main(int argc, char** argv) {
     return lsm::exit_bad_input;
   }
   const lsm::RankRole& role = mpi->role;
+  // The command as it was started (./build/lsm), so that the line to plot with can be pasted.
+  const std::string self = std::strchr(argv[0], '/') ? argv[0] : "lsm";
   CLI::App app{"lsm: the lattice solid model of rock (bonds that break, friction, energy budget)"};
   app.set_version_flag("--version", std::string(lsm::version));
   app.require_subcommand(1);
@@ -291,7 +294,7 @@ int main(int argc, char** argv) {
       const int code = lsm::resume_run(
           o, more_steps >= 0 ? std::optional<std::int64_t>(more_steps) : std::nullopt);
       mpi->report();
-      if (code == lsm::exit_ok) fmt::print("plot with: lsm plot {}\n", resume_dir);
+      if (code == lsm::exit_ok) fmt::print("plot with: {} plot {}\n", self, resume_dir);
       return code;
     }
     const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
@@ -307,7 +310,7 @@ int main(int argc, char** argv) {
       mpi->end();
       lsm::exec_plot(o.out_dir.string(), {});
     }
-    fmt::print("plot with: lsm plot {}\n", o.out_dir.string());
+    fmt::print("plot with: {} plot {}\n", self, o.out_dir.string());
     return code;
   } catch (const std::exception& e) {
     fmt::print(stderr, "lsm: error: {}\n", e.what());

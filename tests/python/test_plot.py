@@ -90,7 +90,8 @@ def block_run(tmp_path_factory):
 
 def test_run_says_how_to_plot(block_run):
     out, r = block_run
-    assert r.stdout.splitlines()[-1] == f"plot with: lsm plot {out}"
+    # the command as it was started (LSM_EXE is a path), so the line can be pasted as it is
+    assert r.stdout.splitlines()[-1] == f"plot with: {LSM_EXE} plot {out}"
 
 
 def test_plot_draws_the_budget_contacts_and_pictures(block_run):

@@ -238,6 +238,19 @@ class FaultExperiment : public Experiment {
       put("heat_over_work", work != 0 ? heat / work : nan);
     }
     if (gouge_) finish_gouge(summary, first, from);
+    // The figures the run came for, printed as the waves' and elastic experiments' are.
+    auto fig = [&](const char* key) { return summary[key].value<double>().value_or(nan); };
+    if (gouge_) {
+      fmt::print("lsm: gouge: steady friction {:.4g} +- {:.2g} (steady: {}), intrinsic mu_s {:.3g}, mu_d {:.3g}, bare fault {:.4g}; "
+                 "heat / work {:.3g}, localisation width {:.3g}\n",
+                 fig("friction_steady"), fig("friction_steady_std"), summary["steady"].value_or(false) ? "yes" : "no",
+                 c_.mu_s, c_.mu_d, fig("friction_bare_fault"), fig("heat_over_work"), fig("localisation_width"));
+    } else {
+      fmt::print("lsm: stick-slip: {} events (size exponent {:.3g} +- {:.2g}), loading stiffness {:.4g}, friction {:.4g} "
+                 "(intrinsic mu_s {:.3g}, mu_d {:.3g}), fault slip {:.4g} over plate travel {:.4g}\n",
+                 events.size(), fig("size_exponent"), fig("size_exponent_error"), k_load, fig("friction_mean"), c_.mu_s, c_.mu_d,
+                 fig("slip_total"), fig("plate_displacement_total"));
+    }
   }
 
  private:

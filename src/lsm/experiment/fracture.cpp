@@ -218,6 +218,10 @@ class Fracture final : public Experiment {
     summary.insert("block_length", length0_);
     summary.insert("block_width", width_);
     put_crack_pattern(sim.model(), summary);
+    // The figures the run came for, printed as the waves' and elastic experiments' are.
+    fmt::print("lsm: fracture: peak stress {:.5g} at strain {:.4g}; {} bonds broken ({} before the peak), "
+               "stress at the end {:.4g}\n",
+               peak_stress_, strain_at_peak_, sim.broken_bonds(), broken_at_peak_, stress_last_);
   }
 
  private:

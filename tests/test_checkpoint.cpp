@@ -434,6 +434,31 @@ TEST_F(CheckpointCli, SigkilledElasticRunResumesToTheSameSeries) {
   EXPECT_TRUE(same_file(dir() / "killed" / "energy.csv", dir() / "full" / "energy.csv"));
 }
 
+// A folder a run is writing is held: a resume or a run with --overwrite into it is refused in one
+// line (they interleaved their rows with its before, both ending with exit 0); once the run has
+// stopped, the resume goes ahead.
+TEST_F(CheckpointCli, FolderOfARunningRunIsRefusedToOtherRuns) {
+  std::vector<std::string> args = long_run;
+  args.insert(args.end(), {"--set", "output.checkpoint_interval=5000"});
+  const pid_t pid = start("busy", args);
+  const fs::path ck = dir() / "busy" / checkpoint_file_name;
+  for (int k = 0; k < 3000 && !fs::exists(ck); ++k) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_TRUE(fs::exists(ck));
+  const Result resume = lsm("resume busy");
+  const Result again = lsm("run s.toml --out busy --overwrite --set time.steps=100");
+  ::kill(pid, SIGTERM);
+  ASSERT_EQ(wait_for(pid), exit_interrupted);
+  for (const Result* r : {&resume, &again}) {
+    EXPECT_EQ(r->code, exit_bad_input) << r->err;
+    EXPECT_EQ(r->err, "lsm: error: output folder 'busy' is in use by another lsm run or resume; wait for it to end "
+                      "(or stop it) before writing there\n");
+  }
+  EXPECT_FALSE(fs::exists(dir() / "busy" / "summary.json"));
+  const Result after = lsm("resume busy --steps 10");
+  EXPECT_EQ(after.code, 0) << after.err;
+  EXPECT_TRUE(fs::exists(dir() / "busy" / "summary.json"));
+}
+
 TEST_F(CheckpointCli, SigkillLosesOnlyTheStepsAfterTheLastCheckpoint) {
   std::vector<std::string> args = long_run;
   args.insert(args.end(), {"--set", "output.checkpoint_interval=5000"});

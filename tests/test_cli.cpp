@@ -219,16 +219,24 @@ TEST_F(Cli, NonEmptyOutputFolderNeedsOverwrite) {
 
 // ---- an unstable run ----------------------------------------------------------------------------
 
-TEST_F(Cli, CollisionThatBlowsUpExitsUnstable) {
-  // Far apart at the start, so the static dt check passes; the stiff collision then blows up.
-  const Result r = run("[[particle]]\nx = 0.0\ny = 0.0\nradius = 0.5\nvx = 1.0\n"
-                       "[[particle]]\nx = 3.0\ny = 0.0\nradius = 0.5\nvx = -1.0\n"
-                       "[contact]\nk = 1e6\n[time]\ndt = 0.2\nsteps = 1000\n"
-                       "[output]\nprogress = 0.0\n");
-  expect_error(r, exit_unstable, {});
-  EXPECT_TRUE(std::regex_search(r.err, std::regex("^lsm: unstable at step [0-9]+, particle [01]: ")))
-      << r.err;
+// Far apart at the start, but the stiff contact they will make blows up at this step: refused
+// before the run (it used to pass the static check and blow up at the collision), as is a wall
+// too stiff for the lightest particle.
+TEST_F(Cli, StiffContactToComeIsRefusedBeforeTheRun) {
+  const std::string two = "[[particle]]\nx = 0.0\ny = 0.0\nradius = 0.5\nvx = 0.5\n"
+                          "[[particle]]\nx = 3.0\ny = 0.0\nradius = 0.5\nvx = -0.5\nmass = 4.0\n"
+                          "[time]\ndt = 0.2\nsteps = 1000\n[output]\nprogress = 0.0\n";
+  // omega^2 = k (1/m_1 + 1/m_2) = 1e6 x 1.25: the limit 2 / omega = 1.789e-3
+  const Result r = run(two + "[contact]\nk = 1e6\n");
+  expect_error(r, exit_bad_input, {"time.dt: 0.2 is above the stability limit 0.001789", "set by particle 0",
+                                   "in a contact it may make"});
   expect_no_summary(out_dir());
+  // The same pair with k = 40: limit 2 / sqrt(50) = 0.283, runs.
+  EXPECT_EQ(run(two + "[contact]\nk = 40.0\n", "--overwrite").code, exit_ok);
+  // A wall of k = 200 for the particle of mass 1: limit 2 / sqrt(200) = 0.1414.
+  const Result w = run(two + "[contact]\nk = 40.0\n[[wall]]\nname = \"floor\"\npoint = [0.0, -2.0]\n"
+                       "normal = [0.0, 1.0]\nk = 200.0\n", "--overwrite");
+  expect_error(w, exit_bad_input, {"time.dt: 0.2 is above the stability limit 0.1414"});
 }
 
 // A speed so large that its square overflows (finite, but past 1e154) stops the run by its first
@@ -239,6 +247,64 @@ TEST_F(Cli, SpeedWhoseSquareOverflowsStopsAtOnce) {
   EXPECT_TRUE(std::regex_search(r.err, std::regex("^lsm: unstable at step [1-5], particle [0-9]+: "))) << r.err;
   EXPECT_FALSE(fs::exists(out_dir() / "checkpoint.lsmc"));
   expect_no_summary(out_dir());
+}
+
+// Energy that runs away between energy samples (every 100 steps here) is caught before each
+// checkpoint: the checkpoint kept is the last one before the balance error passed check.runaway
+// (0.5), found step by step in the same run sampled every step, not one written after it.
+TEST_F(Cli, RunawayBetweenEnergySamplesKeepsTheLastGoodCheckpoint) {
+  const std::string block = "name = \"b\"\n[lattice]\nnx = 16\nny = 16\n[output]\nprogress = 0.0\n";
+  // (contact.k 40 passes the static check, dt 0.2 below 2 / sqrt(2 x 40): the many contacts of the
+  // broken lattice then make it unstable)
+  const std::string blow = "--set bond.eps_c=0.05 --set contact.k=40.0 --set initial.velocity_rms=0.05";
+  const Result stepwise = lsm("run " + quote(scenario("b", block).string()) + " --out every " + blow +
+                              " --set output.energy_interval=1");
+  ASSERT_EQ(stepwise.code, exit_unstable) << stepwise.err;
+  const auto e = ::lsm::test::read_columns(dir() / "every" / "energy.csv", {"step", "balance_error"});
+  double ran_away = -1;  // the first step past check.runaway
+  for (std::size_t k = 0; k < e[0].size() && ran_away < 0; ++k)
+    if (e[1][k] > 0.5) ran_away = e[0][k];
+  ASSERT_GT(ran_away, 10);
+  const Result r = run(block, blow + " --set output.checkpoint_interval=10");
+  expect_error(r, exit_unstable, {"runaway energy"});
+  std::smatch at;
+  ASSERT_TRUE(std::regex_search(r.err, at, std::regex("unstable at step ([0-9]+)"))) << r.err;
+  const double found = std::stod(at[1].str());
+  expect_no_summary(out_dir());
+  ASSERT_TRUE(fs::exists(out_dir() / "checkpoint.lsmc"));
+  const Result resumed = lsm("resume " + quote(out_dir().string()) + " --steps 0");
+  ASSERT_EQ(resumed.code, exit_ok) << resumed.err;
+  std::smatch from;
+  ASSERT_TRUE(std::regex_search(resumed.err, from, std::regex("resuming .* at step ([0-9]+)"))) << resumed.err;
+  const double kept = std::stod(from[1].str());
+  std::printf("[ figures ] runaway past 0.5 at step %.0f (sampled every step), found at step %.0f, checkpoint "
+              "kept from step %.0f\n", ran_away, found, kept);
+  EXPECT_LT(kept, ran_away) << "the checkpoint kept is from before the runaway";
+  EXPECT_GE(kept, ran_away - 10) << "and it is the last one before it";
+  EXPECT_LE(found, ran_away + 10) << "found by the next checkpoint";
+}
+
+// A folder where the checkpoint should be is named as such (it was a raw filebuf error).
+TEST_F(Cli, CheckpointThatIsAFolderIsNamed) {
+  ASSERT_EQ(run(tiny_lattice, "--set output.checkpoint_interval=10").code, exit_ok);
+  fs::remove(out_dir() / "checkpoint.lsmc");
+  fs::create_directory(out_dir() / "checkpoint.lsmc");
+  expect_error(lsm("resume " + quote(out_dir().string())), exit_bad_input, {"checkpoint.lsmc' is a folder, not a file"});
+}
+
+// LSM_THREADS that is not a thread count stops in one line (it ran on one thread, unsaid).
+TEST_F(Cli, BadThreadCountInTheEnvironmentIsNamed) {
+  const char* before = std::getenv("LSM_THREADS");
+  const std::string kept = before ? before : "";
+  for (const char* bad : {"abc", "0", "-2", "2x", "99999"}) {
+    ::setenv("LSM_THREADS", bad, 1);
+    const Result r = run(tiny_lattice, "--overwrite");
+    expect_error(r, exit_bad_input, {std::string("LSM_THREADS: '") + bad + "' is not a thread count"});
+  }
+  ::setenv("LSM_THREADS", "2", 1);
+  EXPECT_EQ(run(tiny_lattice, "--overwrite").code, exit_ok);
+  if (before) ::setenv("LSM_THREADS", kept.c_str(), 1);
+  else ::unsetenv("LSM_THREADS");
 }
 
 // ---- --set --------------------------------------------------------------------------------------

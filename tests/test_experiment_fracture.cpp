@@ -118,6 +118,20 @@ TEST_F(FractureExperiment, ResumedRunGivesTheSameFigures) {
     EXPECT_EQ(read_text(dir() / "part" / "snapshots" / f), read_text(dir() / "full" / "snapshots" / f)) << f;
 }
 
+// A file the disk refuses to hold (series.csv on /dev/full: "no space left") stops the run in one
+// line naming it, and the run does not look complete (it said "cannot write to file", unnamed).
+TEST_F(FractureExperiment, FullDiskNamesTheFileAndLeavesNoSummary) {
+  const fs::path example = fs::path(LSM_SOURCE_DIR) / "examples" / "fracture.toml";
+  fs::create_directories(dir() / "out");
+  fs::create_symlink("/dev/full", dir() / "out" / "series.csv");
+  const test::Result r = run_lsm(dir(), "run " + quote(example.string()) +
+                                            " --out out --overwrite --set lattice.nx=12 --set lattice.ny=14"
+                                            " --set output.snapshot_interval=0 --set output.progress=0");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_EQ(r.err, "lsm: error: cannot write 'out/series.csv': No space left on device\n");
+  EXPECT_FALSE(fs::exists(dir() / "out" / "summary.json"));
+}
+
 // series.csv gives the step in use (EXPERIMENTS.md): with the adaptive step it is the step the
 // energy account at the same step gives, it shrinks as the broken block's fragments speed up,
 // and it never exceeds dt_max; the rows' times advance by at most dt_max a step.

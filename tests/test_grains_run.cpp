@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cmath>
 #include <map>
 #include <regex>
 #include <sstream>
@@ -86,6 +87,13 @@ TEST_F(GrainsRun, GrainsCsvFollowsEveryGrainAndResumesToTheSameFile) {
   for (const auto* row : by_step.rbegin()->second) broken += (*row)[8] > 1, turned = std::max(turned, std::abs((*row)[6]));
   EXPECT_EQ(json_number(json, "grains_broken"), broken);
   EXPECT_DOUBLE_EQ(json_number(json, "grain_rotation_max"), turned);
+  // The rotation's rms over the grains of two or more particles (a lone particle does not rotate).
+  double several = 0, turned2 = 0;
+  for (const auto* row : by_step.rbegin()->second)
+    if ((*row)[3] >= 2) ++several, turned2 += (*row)[6] * (*row)[6];
+  EXPECT_EQ(json_number(json, "grains_of_several"), several);
+  ASSERT_GT(several, 0);
+  EXPECT_NEAR(json_number(json, "grain_rotation_rms"), std::sqrt(turned2 / several), 1e-12);
   std::printf("[ figures ] fracture with grains, 20 x 24 at 15 degrees: %zu grains, %d broken apart, "
               "largest rotation %.3g rad, peak stress %.4g\n",
               grains, broken, turned, json_number(json, "peak_stress"));

@@ -174,6 +174,20 @@ TEST(RandomPacking, RefusesTwoSourcesAndABadRadiusRange) {
   EXPECT_THROW(build_model(parse_scenario_string("[packing]\nregion = [0.0, 0.0, 0.8, 10.0]\n")), InputError);
 }
 
+// Too few relaxation iterations leave the discs overlapping so much that meeting packing.overlap
+// would shrink them to a few percent of the region: refused, naming the key (it went on unsaid).
+TEST(RandomPacking, TooFewIterationsAreRefusedNotShrunkAway) {
+  const std::string text = "[packing]\nregion = [0.0, 0.0, 20.0, 20.0]\n";
+  try {
+    build_model(parse_scenario_string(text, {"packing.max_iterations=1"}));
+    ADD_FAILURE() << "one iteration was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("packing.max_iterations: 1 iterations left the discs overlapping", 0), 0u)
+        << e.what();
+  }
+  EXPECT_NO_THROW(build_model(parse_scenario_string(text)));
+}
+
 class PackingRuns : public test::TempDirTest {};
 
 TEST_F(PackingRuns, ElasticExperimentOnARandomPacking) {

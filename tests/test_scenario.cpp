@@ -1,5 +1,6 @@
 // Scenario schema and parser: defaults, every kind of error, overrides, round trip, docs.
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -229,6 +230,24 @@ TEST(Scenario, OverridesSetEntriesOfArraysOfTables) {
   EXPECT_EQ(error_of(text, {"stage[1].steps=-3"}).rfind("stage[1].steps", 0), 0u) << error_of(text, {"stage[1].steps=-3"});
 }
 
+// A lattice that 32-bit ids cannot number, or that needs more memory than the machine has, is
+// refused in one line before anything is allocated (it died of bad_alloc, or swapped, before).
+TEST(Scenario, LatticeTooLargeIsRefusedBeforeItIsMade) {
+  EXPECT_EQ(error_of("[lattice]\nnx = 10000000\nny = 10000000\n"),
+            "lattice: nx x ny = 10000000 x 10000000 = 1e+14 particles, more than the 2,147,483,647 that 32-bit ids name");
+  const std::string big = error_of("[lattice]\nnx = 40000\nny = 40000\n");  // 320 GB
+  EXPECT_EQ(big.rfind("lattice: nx x ny = 1.6e+09 particles need about 320 GB (200 bytes a particle), more than this machine's", 0), 0u) << big;
+  EXPECT_EQ(parse("[lattice]\nnx = 1000\nny = 1000\n").lattice->nx, 1000);
+}
+
+// The name is the default output folder: a path there (out/../../etc) is refused.
+TEST(Scenario, NameIsAPlainFolderName) {
+  for (const char* bad : {"../../etc/x", "/tmp/abs", "..", ".", "a/b", ""})
+    EXPECT_EQ(error_of(fmt::format("name = \"{}\"\n[lattice]\n", bad)).rfind(fmt::format("name: '{}' must be a plain folder name", bad), 0), 0u)
+        << bad;
+  EXPECT_EQ(parse("name = \"run 7 (mu=0.6)\"\n[lattice]\n").name, "run 7 (mu=0.6)");
+}
+
 TEST(Scenario, OverrideErrors) {
   const std::string unknown = error_of("[lattice]\n", {"time.dtt=0.1"});
   EXPECT_NE(unknown.find("unknown key 'time.dtt' (did you mean 'time.dt'?)"), std::string::npos) << unknown;
@@ -241,6 +260,12 @@ TEST(Scenario, OverrideErrors) {
 }
 
 // ---- errors ------------------------------------------------------------------------------------
+
+TEST(Scenario, KeyCutShortSuggestsTheKeyItBegins) {
+  EXPECT_EQ(error_of("[[plate]]\nname = \"a\"\nregion = [0.0, 0.0, 1.0, 1.0]\nramp = 5.0\n[lattice]\n"),
+            "unknown key 'plate[0].ramp' (did you mean 'plate[].ramp_time'?)");
+  EXPECT_EQ(error_of("[lattice]\n[time]\nste = 5\n"), "unknown key 'time.ste' (did you mean 'time.steps'?)");
+}
 
 TEST(Scenario, UnknownKeysSuggestTheNearest) {
   EXPECT_EQ(error_of("[lattice]\n[time]\ndtt = 0.1\n"), "unknown key 'time.dtt' (did you mean 'time.dt'?)");

@@ -60,8 +60,9 @@ def plot(args):
     experiments.experiment_figures(run, written)
     try:
         particles.pictures(run, written, chosen, pictured)
-        if args.movie:
-            particles.movie(run, written, chosen[0], args.movie_format, args.movie_frames)
+        if args.movie:  # one movie per colour asked for
+            for colour in chosen:
+                particles.movie(run, written, colour, args.movie_format, args.movie_frames)
     except SnapshotError as e:
         raise PlotError(str(e))
     if run.experiment == "dem-compare":  # and each sub-run's own figures (the crack pictures)

@@ -30,6 +30,8 @@ class Table:
                 rows = list(csv.reader(f))
         except OSError as e:
             raise PlotError(f"cannot read {path}: {e.strerror}")
+        except (UnicodeDecodeError, csv.Error) as e:  # binary or mangled: not a table lsm wrote
+            raise PlotError(f"{path} is not a CSV table ({e.__class__.__name__}: {e})")
         if not rows:
             raise PlotError(f"{path} is empty (no header)")
         self.columns = [c.strip() for c in rows[0]]

@@ -159,6 +159,14 @@ int main(int argc, char** argv) {
     return lsm::exit_bad_input;
   }
   const lsm::RankRole& role = mpi->role;
+  if (const char* env = std::getenv("LSM_THREADS"); env && *env) {  // (else a typo ran on one thread unsaid)
+    char* end = nullptr;
+    const long n = std::strtol(env, &end, 10);
+    if (*end != '\0' || n < 1 || n > 4096) {
+      fmt::print(stderr, "lsm: error: LSM_THREADS: '{}' is not a thread count (a whole number from 1 to 4096)\n", env);
+      return lsm::exit_bad_input;
+    }
+  }
   // The command as it was started (./build/lsm), so that the line to plot with can be pasted.
   const std::string self = std::strchr(argv[0], '/') ? argv[0] : "lsm";
   CLI::App app{"lsm: the lattice solid model of rock (bonds that break, friction, energy budget)"};

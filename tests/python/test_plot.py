@@ -133,6 +133,18 @@ def test_movie_has_one_frame_per_snapshot(block_run):
         print(f"[ figures ] movie {gif.name}: {im.n_frames} frames of {im.size[0]}x{im.size[1]}")
 
 
+def test_movie_for_each_colour_asked(block_run):
+    out, _ = block_run
+    r = lsm("plot", out, "--movie", "--movie-format", "gif", "--movie-frames", "2", "--color", "speed,heat",
+            "--snapshots", "last")
+    assert r.returncode == 0, r.stderr
+    for colour in ("speed", "heat"):
+        gif = out / "figures" / f"particles_{colour}.gif"
+        assert str(gif) in written(r.stdout)
+        with Image.open(gif) as im:
+            assert im.n_frames == 2
+
+
 def test_movie_frames_are_capped(block_run):
     out, _ = block_run
     r = lsm("plot", out, "--movie", "--movie-format", "gif", "--movie-frames", "3",
@@ -169,6 +181,7 @@ def test_waves_example_plots_its_seismograms(tmp_path):
     (["{tmp}/empty"], "no run files in '{tmp}/empty'"),
     (["{tmp}/plain-file"], "run folder '{tmp}/plain-file' is a file, not a folder"),
     (["{tmp}/bad-cell"], "bad-cell/energy.csv line 3, column 'kinetic': 'abc' is not a number"),
+    (["{tmp}/binary"], "binary/energy.csv is not a CSV table (UnicodeDecodeError"),
     (["{run}", "--color", "pressure"], "--color: 'pressure' is not one of"),
     (["{run}", "--snapshots", "99"], "--snapshots: index 99 is outside the 7 snapshots"),
     (["{run}", "--snapshots", "middle"], "--snapshots: 'middle' is not first, last"),
@@ -183,6 +196,8 @@ def test_bad_input_is_one_line_and_exit_2(block_run, tmp_path, args, needle):
     row = text[2].split(",")
     row[text[0].split(",").index("kinetic")] = "abc"
     (tmp_path / "bad-cell" / "energy.csv").write_text("\n".join(text[:2] + [",".join(row)] + text[3:]) + "\n")
+    (tmp_path / "binary").mkdir()
+    (tmp_path / "binary" / "energy.csv").write_bytes(bytes(range(256)) * 8)  # (not UTF-8)
     fill = {"tmp": tmp_path, "run": out}
     r = lsm("plot", *[a.format(**fill) for a in args])
     assert r.returncode == 2

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <optional>
 #include <regex>
 #include <sstream>
 #include <fmt/format.h>
@@ -10,6 +11,7 @@
 
 #include "lsm/core/error.hpp"
 #include "lsm/dem/calibrate.hpp"
+#include "lsm/output/files.hpp"
 #include "lsm/output/scratch.hpp"
 #include "lsm/run/provenance.hpp"
 
@@ -194,6 +196,12 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   // Under mpirun every rank checks (so all refuse alike, before any run is distributed); rank 0
   // alone writes the folder, once all have looked.
   const bool writes = o.mpi.rank == 0;
+  std::optional<FolderLock> held;  // (its runs hold their own folders as they go)
+  if (writes) {
+    std::error_code ec;
+    if (!fs::exists(o.out_dir, ec)) fs::create_directories(o.out_dir, ec);
+    held.emplace(o.out_dir);
+  }
   if (fs::exists(o.out_dir / "summary.json") && !o.overwrite)
     throw InputError(fmt::format("output folder '{}' has a run; pass --overwrite to replace it", o.out_dir.string()));
   if (o.mpi.barrier) o.mpi.barrier();

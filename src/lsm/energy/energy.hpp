@@ -59,6 +59,11 @@ class EnergyBalance {
     last_ = e;
     return e;
   }
+  // The errors update would give, leaving the balance as it is (a check between samples).
+  Errors peek(const EnergySample& s) const {
+    EnergyBalance b = *this;
+    return b.update(s);
+  }
   double max_corrected() const { return max_corrected_; }
   double max_raw() const { return max_raw_; }
   Errors last() const { return last_; }

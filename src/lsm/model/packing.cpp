@@ -279,8 +279,18 @@ Packing random_packing(const PackingSpec& s) {
   p.max_overlap = relax.max_overlap();
   if (p.max_overlap > s.overlap) {
     // Out of iterations: every pair overlaps by at most max_overlap, so radii scaled by this much
-    // meet the tolerance exactly (and walls likewise).
+    // meet the tolerance exactly (and walls likewise); by much, and the packing is not the one
+    // asked for (it filled 0.4% of the region after one iteration, with no word said).
     const double f = (1.0 - p.max_overlap) / (1.0 - s.overlap);
+    if (f * f < 0.8) {
+      double now = 0;  // the discs' area as they are, before this scaling
+      for (double r : p.radius) now += std::numbers::pi * r * r;
+      throw InputError(fmt::format("packing.max_iterations: {} iterations left the discs overlapping by up to {:.3g} "
+                                   "of their radius: shrunk to packing.overlap they would fill {:.3g} of the region, "
+                                   "not the {:.3g} of packing.solid_fraction; raise packing.max_iterations",
+                                   s.max_iterations, p.max_overlap, std::max(0.0, f) * std::max(0.0, f) * now / (lx * ly),
+                                   s.solid_fraction));
+    }
     p.shrink *= f;
     for (double& r : p.radius) r *= f;
     p.max_overlap = s.overlap;

@@ -468,6 +468,8 @@ void write_checkpoint(const fs::path& file, std::string_view scenario_toml, cons
 }
 
 Checkpoint read_checkpoint(const fs::path& file) {
+  std::error_code ec;
+  if (fs::is_directory(file, ec)) throw InputError(fmt::format("checkpoint '{}' is a folder, not a file", file.string()));
   std::ifstream in(file, std::ios::binary);
   if (!in)
     throw InputError(fmt::format("checkpoint '{}' not found: {}", file.string(),

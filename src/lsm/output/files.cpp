@@ -1,9 +1,14 @@
 #include "lsm/output/files.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstring>
 #include <fmt/format.h>
 #include <fstream>
+#include <system_error>
 #include <vector>
 
 #include "lsm/core/error.hpp"
@@ -91,6 +96,26 @@ void prepare_output_dir(const fs::path& dir, bool overwrite) {
   fs::remove(probe, ec);
 }
 
+void write_failed(const fs::path& path, int error) {
+  throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(error)));
+}
+
+FolderLock::FolderLock(const fs::path& dir) {
+  fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd_ < 0) return;
+  if (::flock(fd_, LOCK_EX | LOCK_NB) == 0) return;
+  const int err = errno;
+  ::close(fd_);
+  fd_ = -1;
+  if (err == EWOULDBLOCK)
+    throw InputError(fmt::format("output folder '{}' is in use by another lsm run or resume; wait for it to "
+                                 "end (or stop it) before writing there", dir.string()));
+}
+
+FolderLock::~FolderLock() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
 void write_file_atomic(const fs::path& path, const std::string& text) {
   const fs::path tmp = path.string() + ".tmp";
   {
@@ -103,7 +128,7 @@ void write_file_atomic(const fs::path& path, const std::string& text) {
 }
 
 EnergyCsv::EnergyCsv(const fs::path& path, bool append, double time_scale, double energy_scale)
-    : time_scale_(time_scale), energy_scale_(energy_scale) {
+    : path_(path), time_scale_(time_scale), energy_scale_(energy_scale) {
   f_ = std::fopen(path.c_str(), append ? "a" : "w");
   if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
   if (!append)
@@ -118,19 +143,25 @@ EnergyCsv::~EnergyCsv() {
 void EnergyCsv::write(const EnergySample& s, const EnergyBalance::Errors& e) {
   const auto& a = s.accounts;
   const double t = time_scale_, u = energy_scale_;
-  fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g},{:.17g}\n",
-             s.step, t * s.time, t * s.dt, u * s.kinetic, u * s.elastic, u * a.viscous,
-             u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction,
-             u * s.kinetic_rotational);
+  try {
+    fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g},{:.17g}\n",
+               s.step, t * s.time, t * s.dt, u * s.kinetic, u * s.elastic, u * a.viscous,
+               u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction,
+               u * s.kinetic_rotational);
+  } catch (const std::system_error& err) {
+    write_failed(path_, err.code().value());
+  }
 }
 
-void EnergyCsv::flush() { std::fflush(f_); }
+void EnergyCsv::flush() {
+  if (std::fflush(f_) != 0) write_failed(path_, errno);
+}
 
 }  // namespace lsm
 
 namespace lsm {
 
-ContactsCsv::ContactsCsv(const fs::path& path, bool append) {
+ContactsCsv::ContactsCsv(const fs::path& path, bool append) : path_(path) {
   f_ = std::fopen(path.c_str(), append ? "a" : "w");
   if (!f_) throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(errno)));
   if (!append)
@@ -143,10 +174,16 @@ ContactsCsv::~ContactsCsv() {
 
 void ContactsCsv::write(std::int64_t step, double time, std::size_t contacts,
                         const std::int64_t* counts, double sweeps_mean, std::int64_t unconverged) {
-  fmt::print(f_, "{},{:.17g},{},{},{},{},{},{},{:.4g},{}\n", step, time, contacts, counts[0],
-             counts[1], counts[2], counts[3], counts[4], sweeps_mean, unconverged);
+  try {
+    fmt::print(f_, "{},{:.17g},{},{},{},{},{},{},{:.4g},{}\n", step, time, contacts, counts[0],
+               counts[1], counts[2], counts[3], counts[4], sweeps_mean, unconverged);
+  } catch (const std::system_error& err) {
+    write_failed(path_, err.code().value());
+  }
 }
 
-void ContactsCsv::flush() { std::fflush(f_); }
+void ContactsCsv::flush() {
+  if (std::fflush(f_) != 0) write_failed(path_, errno);
+}
 
 }  // namespace lsm

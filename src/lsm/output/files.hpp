@@ -13,6 +13,24 @@ namespace lsm {
 // can be written, and removes a previous run's summary.json so a failed run never looks complete.
 void prepare_output_dir(const std::filesystem::path& dir, bool overwrite);
 
+// Holds `dir` for one run or resume (an advisory flock on the folder itself, released however the
+// process ends): a second run, resume or --overwrite into a folder a run is writing is refused
+// in one line instead of interleaving its files. A folder that cannot be opened is not held (the
+// run's own checks name what is wrong with it); a file system without locks holds nothing.
+class FolderLock {
+ public:
+  explicit FolderLock(const std::filesystem::path& dir);
+  ~FolderLock();
+  FolderLock(const FolderLock&) = delete;
+  FolderLock& operator=(const FolderLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+// A write or flush of `path` that the file system refused (a full disk): one line naming the file.
+[[noreturn]] void write_failed(const std::filesystem::path& path, int error);
+
 // Writes `text` to `path` atomically (temporary file, flush, rename).
 void write_file_atomic(const std::filesystem::path& path, const std::string& text);
 
@@ -31,6 +49,7 @@ class EnergyCsv {
 
  private:
   std::FILE* f_ = nullptr;
+  std::filesystem::path path_;
   double time_scale_ = 1.0, energy_scale_ = 1.0;
 };
 
@@ -48,6 +67,7 @@ class ContactsCsv {
 
  private:
   std::FILE* f_ = nullptr;
+  std::filesystem::path path_;
 };
 
 }  // namespace lsm

@@ -156,21 +156,26 @@ void GrainsCsv::summarise(const Model& m, double time_scale, toml::table& summar
   if (!active()) return;
   const GrainState& s = tracker_.measure(m);
   const auto n = static_cast<double>(tracker_.grains());
-  double size = 0, turned2 = 0, turned_max = 0, spin2 = 0;
+  // Rotation over the grains of two or more particles: a lone particle of the lattice solid
+  // model does not rotate, and its angle of 0 only diluted the figures (118 of gouge.toml's 219).
+  double size = 0, turned2 = 0, turned_max = 0, spin2 = 0, several = 0;
   std::int64_t broken = 0;
   for (std::size_t g = 0; g < tracker_.grains(); ++g) {
     size += static_cast<double>(s.size[g]);
+    broken += s.pieces[g] > 1;
+    if (s.size[g] < 2) continue;
+    ++several;
     turned2 += s.angle[g] * s.angle[g];
     turned_max = std::max(turned_max, std::abs(s.angle[g]));
     spin2 += s.omega[g] * s.omega[g];
-    broken += s.pieces[g] > 1;
   }
   summary.insert("grains", static_cast<std::int64_t>(tracker_.grains()));
   summary.insert("grain_size_mean", size / n);
   summary.insert("grains_broken", broken);
-  summary.insert("grain_rotation_rms", std::sqrt(turned2 / n));
+  summary.insert("grains_of_several", static_cast<std::int64_t>(several));
+  summary.insert("grain_rotation_rms", several > 0 ? std::sqrt(turned2 / several) : 0.0);
   summary.insert("grain_rotation_max", turned_max);
-  summary.insert("grain_angular_velocity_rms", std::sqrt(spin2 / n) / time_scale);
+  summary.insert("grain_angular_velocity_rms", several > 0 ? std::sqrt(spin2 / several) / time_scale : 0.0);
 }
 
 }  // namespace lsm

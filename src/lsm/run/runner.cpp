@@ -54,9 +54,10 @@ Simulation make_simulation(const Config& c, Experiment* experiment) {
   const StabilityLimit lim = stability_limit(sim.model(), sim.neighbours().pairs());
   if (c.dt >= lim.dt_limit)
     throw InputError(fmt::format("time.dt: {} is above the stability limit {:.4g} sqrt(m/k) "
-                                 "(omega_max {:.4g}, set by particle {})",
-                                 c.dt, lim.dt_limit, lim.omega_max,
-                                 sim.model().particles.gid[lim.stiffest]));
+                                 "(omega_max {:.4g}, set by particle {}{})",
+                                 c.dt, lim.dt_limit, lim.omega_max, sim.model().particles.gid[lim.stiffest],
+                                 lim.by_contact ? ", the lightest, in a contact it may make: contact.k or a wall's k"
+                                                : ""));
   return sim;
 }
 
@@ -354,6 +355,17 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad.step, bad.particle, bad.what);
     return exit_unstable;
   };
+  // Runaway energy, found at an energy sample or before a checkpoint: the step it was found at
+  // (the energy is not summed at every step) and the fastest particle.
+  auto runaway = [&](double error) {
+    energy_csv.flush();
+    sim.sync_full_state();  // (the sample read the owned particles alone: the fastest of all)
+    fmt::print(stderr, "lsm: unstable at step {}, particle {} (the fastest): runaway energy, balance error {:.3g} "
+               "above check.runaway {:.3g} (found at an energy sample, every {} steps, or a checkpoint; "
+               "the last checkpoint kept is from before)\n",
+               sim.step_count(), sim.fastest_particle(), error, c.runaway_factor, energy_interval);
+    return exit_unstable;
+  };
   if (!resumed) {
     sample();
     plates_csv.write(sim, time_scale);
@@ -394,8 +406,9 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     const bool next_follows = !sample_now && !series_now && !snapshot_now && !checkpoint_planned &&
                               stop == 0 && !experiment->reads_every_step() &&
                               (extending || st.until != StageEnd::displacement);
-    // The potential energy only when sampled (by the energy series or the experiment's series).
-    sim.step(sample_now || (series_now && experiment->samples_energy()), next_follows);
+    // The potential energy only when sampled (by the energy series or the experiment's series),
+    // and at a checkpoint, whose state is checked for runaway energy before it is written.
+    sim.step(sample_now || checkpoint_planned || (series_now && experiment->samples_energy()), next_follows);
     // Under MPI each rank's copy of the other ranks' particles is current only after a sync (a
     // collective, called alike on every rank): before anything reads particles.
     if (experiment->reads_every_step()) {
@@ -415,14 +428,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
                    bad ? bad->particle : sim.fastest_particle());  // (check_stability synced the state)
         return exit_unstable;
       }
-      if (e.corrected > c.runaway_factor) {
-        energy_csv.flush();
-        sim.sync_full_state();  // (the sample read the owned particles alone: the fastest of all)
-        fmt::print(stderr, "lsm: unstable at step {}, particle {} (the fastest): runaway energy, "
-                   "balance error {:.3g} above check.runaway {:.3g}\n",
-                   n, sim.fastest_particle(), e.corrected, c.runaway_factor);
-        return exit_unstable;
-      }
+      if (e.corrected > c.runaway_factor) return runaway(e.corrected);
       const auto now = clock::now();
       if (c.progress_seconds > 0 &&
           std::chrono::duration<double>(now - last_progress).count() >= c.progress_seconds) {
@@ -463,8 +469,13 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     }
     if (checkpoint_now) {
       // Never replace the last good checkpoint with a state holding a NaN that the largest-speed
-      // check (which skips NaN) let through.
+      // check (which skips NaN) let through, nor with one whose energy ran away since the last
+      // energy sample (found only at the samples otherwise).
       if (auto bad = sim.check_stability(true)) return unstable(*bad);
+      if (checkpoint_planned) {  // (its step summed the potential; a signal's stop is not checked so)
+        const double error = balance.peek(sim.energy()).corrected;
+        if (!std::isfinite(error) || error > c.runaway_factor) return runaway(error);
+      }
       checkpoint();
     }
     if (stop_now) {
@@ -504,10 +515,15 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
 int run_scenario(const Config& c, const RunOptions& given) {
   RunOptions o = given;
   std::optional<ScratchDir> scratch;  // ranks other than 0 write their copy there
+  std::optional<FolderLock> held;     // rank 0 holds the run's folder while it writes there
   if (o.mpi.rank != 0) {
     scratch.emplace(fmt::format("rank{}", o.mpi.rank));
     o.out_dir = scratch->path();
     o.overwrite = true;
+  } else {
+    std::error_code ec;
+    if (!std::filesystem::exists(o.out_dir, ec)) std::filesystem::create_directories(o.out_dir, ec);
+    held.emplace(o.out_dir);  // (before its files are looked at or replaced)
   }
   return drive(c, o, nullptr);
 }
@@ -524,6 +540,8 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   // from), not its folders (the snapshots, a side run's), taken before rank 0 trims its files.
   RunOptions o = given;
   std::optional<ScratchDir> scratch;
+  std::optional<FolderLock> held;  // (before its files are read, trimmed or appended to)
+  if (o.mpi.rank == 0) held.emplace(given.out_dir);
   if (o.mpi.rank != 0) {
     scratch.emplace(fmt::format("rank{}", o.mpi.rank));
     for (const fs::directory_entry& e : fs::directory_iterator(given.out_dir))

@@ -12,6 +12,7 @@
 #include <set>
 #include <sstream>
 #include <toml++/toml.h>
+#include <unistd.h>
 #include <utility>
 
 #include "lsm/scenario/schema.hpp"
@@ -94,6 +95,14 @@ std::string unknown_key_message(std::string_view schema_path, std::string_view w
     if (!section.empty()) candidates.emplace_back(section);
   }
   std::string best;
+  // A key cut short (plate[].ramp for plate[].ramp_time) is the key it begins, before any near one.
+  const auto dot = schema_path.rfind('.');
+  if (schema_path.size() - (dot == std::string_view::npos ? 0 : dot + 1) >= 3)
+    for (const std::string& candidate : candidates)
+      if (candidate.size() > schema_path.size() && candidate.starts_with(schema_path) &&
+          (best.empty() || candidate.size() < best.size()))
+        best = candidate;
+  if (!best.empty()) return fmt::format("unknown key '{}' (did you mean '{}'?)", where, best);
   std::size_t best_distance = std::max<std::size_t>(1, std::min<std::size_t>(3, schema_path.size() / 4)) + 1;
   for (const std::string& candidate : candidates) {
     const std::size_t d = edit_distance(schema_path, candidate);
@@ -430,6 +439,11 @@ void for_each_entry(const toml::table& root, std::string_view list_path, F&& f) 
 Config to_config(const toml::table& r) {
   Config c;
   c.name = text_of(r, "name");
+  // The name is the default output folder's (out/<name>): a plain folder name, never a path.
+  if (c.name.empty() || c.name == "." || c.name == ".." || c.name.find('/') != std::string::npos ||
+      c.name.find('\0') != std::string::npos)
+    fail("name: '{}' must be a plain folder name (the output folder is out/<name>): not empty, '.' or '..', "
+         "no '/'", c.name);
   c.seed = static_cast<std::uint64_t>(integer_of(r, "seed"));
   c.model = text_of(r, "model");
 
@@ -437,6 +451,16 @@ Config to_config(const toml::table& r) {
     LatticeConfig& l = c.lattice.emplace();
     l.nx = static_cast<int>(integer_of(*lat, "nx"));
     l.ny = static_cast<int>(integer_of(*lat, "ny"));
+    // Refused here in one line rather than by an allocation failing (or swapping) as the lattice is made.
+    const double sites = static_cast<double>(l.nx) * static_cast<double>(l.ny);
+    if (sites > 2147483647.0)
+      fail("lattice: nx x ny = {} x {} = {:.4g} particles, more than the 2,147,483,647 that 32-bit ids name",
+           l.nx, l.ny, sites);
+    const double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+    constexpr double bytes_per_particle = 200;  // the bonded lattice's heap in use (README, Speed)
+    if (memory > 0 && sites * bytes_per_particle > memory)
+      fail("lattice: nx x ny = {:.4g} particles need about {:.3g} GB ({} bytes a particle), more than this "
+           "machine's {:.3g} GB", sites, sites * bytes_per_particle / 1e9, bytes_per_particle, memory / 1e9);
     l.spacing = number_of(*lat, "spacing");
     l.angle_deg = number_of(*lat, "angle");
     l.mass = number_of(*lat, "mass");

@@ -39,6 +39,29 @@ StabilityLimit stability_limit(const Model& m, const PairList& pairs) {
     if (v > w2) { w2 = v; out.stiffest = static_cast<Index>(k); }
   }
   if (m.dem.params.on) w2 = std::max(w2, dem_omega2_bound(m, pairs));  // shear springs and spin
+  // Contacts that may form later (two particles closing on each other, one falling on a wall).
+  double m1 = INFINITY, m2 = INFINITY;
+  Index lightest = -1;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (p.motion_group[k] != free_motion) continue;
+    const double mk = p.mass[k];
+    if (mk < m1) {
+      m2 = m1;
+      m1 = mk;
+      lightest = static_cast<Index>(k);
+    } else if (mk < m2) {
+      m2 = mk;
+    }
+  }
+  if (lightest >= 0) {
+    double later = m.contact_k * (1.0 / m1 + (std::isfinite(m2) ? 1.0 / m2 : 0.0));
+    for (const Wall& w : m.walls) later = std::max(later, w.k / m1);
+    if (later > w2) {
+      w2 = later;
+      out.stiffest = lightest;
+      out.by_contact = true;
+    }
+  }
   out.omega_max = std::sqrt(w2);
   out.dt_limit = w2 > 0 ? 2.0 / out.omega_max : INFINITY;
   return out;

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Runs examples/tension.toml from Python, as `lsm run` does, printing progress from a callback.
 
-    PYTHONPATH=build/python /usr/bin/python3 examples/python/run_default.py
+    PYTHONPATH=build/python /usr/bin/python3 examples/python/run_tension.py
 The summary figures it prints equal those of `./build/lsm run examples/tension.toml`.
 """
 import os

@@ -240,6 +240,22 @@ TEST(Scenario, LatticeTooLargeIsRefusedBeforeItIsMade) {
   EXPECT_EQ(parse("[lattice]\nnx = 1000\nny = 1000\n").lattice->nx, 1000);
 }
 
+TEST(Scenario, UnitsTableTakesPlainNumbers) {
+  EXPECT_EQ(error_of("[lattice]\n[units]\nyoungs_modulus = \"50 GPa\"\ndensity = 2700.0\ngrain_size = 1e-3\n"),
+            "units.youngs_modulus: '50 GPa': the [units] table takes plain numbers, in Pa");
+}
+
+// Keys given where they do nothing are refused rather than ignored.
+TEST(Scenario, StageEndKeysOfAnotherEndAreRefused) {
+  const std::string two = "[lattice]\n[[plate]]\nname = \"top\"\nregion = [0.0, 10.0, 20.0, 12.0]\n";
+  EXPECT_EQ(error_of(two + "[[stage]]\nname = \"a\"\nsteps = 10\ndisplacement = 0.5\n"),
+            "stage[0].displacement: used only with until = \"displacement\" (this stage's is \"steps\")");
+  EXPECT_EQ(error_of(two + "[[stage]]\nname = \"a\"\nsteps = 10\nuntil = \"settled\"\nplate = \"top\"\n"),
+            "stage[0].plate: used only with until = \"displacement\" (this stage's is \"settled\")");
+  EXPECT_NO_THROW(parse(two + "[[stage]]\nname = \"a\"\nsteps = 10\nuntil = \"displacement\"\nplate = \"top\"\n"
+                              "displacement = 0.5\n"));
+}
+
 // The name is the default output folder: a path there (out/../../etc) is refused.
 TEST(Scenario, NameIsAPlainFolderName) {
   for (const char* bad : {"../../etc/x", "/tmp/abs", "..", ".", "a/b", ""})

@@ -152,8 +152,7 @@ Config gouge_experiment(const Config& c, bool dem) {
   g.steps = consolidate.steps + shear.steps;
   g.energy_interval = c.energy_interval;
   g.series_interval = 10;
-  g.snapshot_interval = c.snapshot_interval;  // (every run writes its snapshots and checkpoints as the scenario asks)
-  g.checkpoint_interval = c.checkpoint_interval;
+  g.snapshot_interval = c.snapshot_interval;  // (as the scenario asks; no checkpoints: run_dem_compare)
   g.progress_seconds = c.progress_seconds;
   return g;
 }
@@ -212,6 +211,9 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
 
   Config lsm_fracture = c;
   lsm_fracture.experiment = "fracture";
+  // No checkpoints: a run's scenario here is made in code, not a file a checkpoint could carry to
+  // `lsm resume` (a stopped comparison is run again).
+  lsm_fracture.checkpoint_interval = 0;
   // The first and last state pictured (the crack pattern), unless the scenario asks for more.
   if (lsm_fracture.snapshot_interval == 0) lsm_fracture.snapshot_interval = lsm_fracture.steps;
   const Config lsm_elastic = as_elastic(lsm_fracture);

@@ -846,6 +846,11 @@ void check_consistency(const Config& c, std::string_view source_name) {
     if (st.until == StageEnd::displacement) {
       if (st.plate.empty()) fail("{}.plate: needed with until = \"displacement\"", where);
       if (st.displacement <= 0) fail("{}.displacement: needed with until = \"displacement\"", where);
+    } else {  // (given with another end they did nothing, unsaid)
+      const char* end = st.until == StageEnd::settled ? "settled" : "steps";
+      if (!st.plate.empty()) fail("{}.plate: used only with until = \"displacement\" (this stage's is \"{}\")", where, end);
+      if (st.displacement != 0)
+        fail("{}.displacement: used only with until = \"displacement\" (this stage's is \"{}\")", where, end);
     }
     if (!st.plate.empty() && !driver.contains(st.plate))
       fail("{}.plate: no plate or wall is named '{}'", where, st.plate);
@@ -862,6 +867,8 @@ void check_consistency(const Config& c, std::string_view source_name) {
   }
   if (c.bond_weibull_shape && !std::isfinite(c.bond_eps_c))
     fail("bond.weibull_shape: needs bond.eps_c (the mean of the drawn critical strains)");
+  if ((c.experiment == "stick-slip" || c.experiment == "gouge") && c.shear.load == c.shear.drive)
+    fail("shear.load: '{}' is also shear.drive; the load plate holds the other block", c.shear.load);
   if (c.fault) {
     const FaultConfig& f = *c.fault;
     if (!c.lattice && !c.packing && !c.imported)
@@ -945,6 +952,8 @@ std::optional<Dimension> dimension_of(std::string_view model_unit, const UnitSca
 
 // "0.5 mm/s" -> its value in model units; fails naming the key on a bad number or unit.
 double to_model(const KeyDef& key, std::string_view text, const UnitScales& u, const std::string& where) {
+  if (key.path.starts_with("units."))
+    fail("{}: '{}': the [units] table takes plain numbers, in {}", where, text, key.unit);
   if (!u.physical)
     fail("{}: '{}' has a unit, which needs [units] youngs_modulus, density and grain_size", where, text);
   const auto dim = dimension_of(key.unit, u);

@@ -1636,8 +1636,19 @@ EnergySample Simulation::energy() {
   const bool spread = dist_ && !full_current_ && potential_fresh_ && !model_.dem.params.on;
   if (!spread) sync_full_state();
   if (!potential_fresh_) {
+    // An observer: the pass that sums U rewrites the forces, which the next kick reads, and the
+    // walls' (their positions at time_, summed with a carry, differ from the step's time_ + dt_ in
+    // the last bit): put back as the step left them, so a sample changes no later bit.
+    ParticleStore& q = model_.particles;
+    std::vector<double> fx = q.fx, fy = q.fy, torque = q.torque;
+    std::vector<std::array<double, 2>> walls;
+    for (const WallCandidates& c : neighbours_.walls()) walls.push_back(c.force);
     potential_ = compute_forces(model_, neighbours_, time_, true, false).potential;
     potential_fresh_ = true;
+    q.fx.swap(fx);
+    q.fy.swap(fy);
+    q.torque.swap(torque);
+    for (std::size_t w = 0; w < walls.size(); ++w) neighbours_.walls()[w].force = walls[w];
   }
   EnergySample s;
   s.step = step_;

@@ -240,6 +240,16 @@ TEST(Scenario, LatticeTooLargeIsRefusedBeforeItIsMade) {
   EXPECT_EQ(parse("[lattice]\nnx = 1000\nny = 1000\n").lattice->nx, 1000);
 }
 
+TEST(Scenario, PartialUnitsAndAnotherProfilesKeysAreRefused) {
+  EXPECT_EQ(error_of("[lattice]\n[units]\nyoungs_modulus = 5e10\n"),
+            "units: youngs_modulus, density and grain_size set the scales together; density missing");
+  EXPECT_EQ(error_of("[lattice]\n[units]\nyoungs_modulus = 5e10\ndensity = 2700.0\n"),
+            "units: youngs_modulus, density and grain_size set the scales together; grain_size missing");
+  EXPECT_EQ(error_of("[lattice]\n[fault]\ny0 = 5.0\nprofile = \"sinusoids\"\nrms = 2.0\n"
+                     "[[fault.mode]]\namplitude = 1.0\nwavelength = 16.0\n"),
+            "fault.rms: used only with fault.profile = \"self-affine\" (this fault's is \"sinusoids\")");
+}
+
 TEST(Scenario, UnitsTableTakesPlainNumbers) {
   EXPECT_EQ(error_of("[lattice]\n[units]\nyoungs_modulus = \"50 GPa\"\ndensity = 2700.0\ngrain_size = 1e-3\n"),
             "units.youngs_modulus: '50 GPa': the [units] table takes plain numbers, in Pa");

@@ -918,6 +918,11 @@ UnitScales unit_scales(const toml::table& doc) {
   const auto E = (*t)["youngs_modulus"].value<double>(), rho = (*t)["density"].value<double>(),
              r0 = (*t)["grain_size"].value<double>();
   if (const auto* out = (*t)["output"].as_string()) u.output_si = out->get() == "SI";
+  // The three set the scales together: one or two alone did nothing, unsaid.
+  const int given = t->contains("youngs_modulus") + t->contains("density") + t->contains("grain_size");
+  if (given > 0 && given < 3)
+    fail("units: youngs_modulus, density and grain_size set the scales together; {} missing",
+         !t->contains("youngs_modulus") ? "youngs_modulus" : !t->contains("density") ? "density" : "grain_size");
   if (!E || !rho || !r0 || !(*E > 0) || !(*rho > 0) || !(*r0 > 0)) return u;
   const double b = (*t)["thickness"].value<double>().value_or(*r0);
   u.physical = true;
@@ -1058,6 +1063,20 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
   const UnitScales units = unit_scales(doc);
   convert_units(doc, "", "", units);
   validate_document(doc);
+  // A self-affine profile's keys on a fault of another profile did nothing, unsaid.
+  if (const toml::table* f = doc["fault"].as_table()) {
+    const std::string profile = (*f)["profile"].value_or(std::string("flat"));
+    if (profile != "self-affine")
+      for (const char* key : {"hurst", "rms", "min_wavelength", "max_wavelength"}) {
+        const KeyDef* def = find_key(std::string("fault.") + key);
+        const auto given = (*f)[key].value<double>();
+        // (a resolved scenario, a checkpoint's, holds every default: those are not the user's)
+        const bool is_default = given && def && !def->default_text.empty() &&
+                                *given == parse_default(*def).get("value")->value<double>().value_or(NAN);
+        if (given && !is_default)
+          fail("fault.{}: used only with fault.profile = \"self-affine\" (this fault's is \"{}\")", key, profile);
+      }
+  }
   resolve_import_path(doc, source_name);
   if (doc.contains("stage") && doc.at_path("time.steps"))
     fail("time.steps: not used when [[stage]] entries are given (each stage has its steps: stage[0].steps, ...)");

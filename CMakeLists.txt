@@ -316,7 +316,10 @@ if(LSM_BUILD_TESTS)
     # LSM_MPI_SPLIT=always seen by one rank alone: the ranks agree (tests/mpi/cli_ranks.py).
     add_test(NAME mpi_split_one_rank_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_split_one_rank_np2
              split-one-rank 2 ${LSM_MPI_SCENARIO})
-    set_tests_properties(mpi_whole_step_np2 mpi_split_one_rank_np2 PROPERTIES TIMEOUT 300 LABELS mpi
+    # A held output folder refused on every rank (tests/mpi/cli_ranks.py).
+    add_test(NAME mpi_held_folder_np2 COMMAND ${LSM_MPI_CLI} ${CMAKE_BINARY_DIR}/mpi_held_folder_np2 held 2
+             ${LSM_MPI_SCENARIO})
+    set_tests_properties(mpi_whole_step_np2 mpi_split_one_rank_np2 mpi_held_folder_np2 PROPERTIES TIMEOUT 300 LABELS mpi
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
   endif()
   if(LSM_BUILD_PYTHON)

@@ -1,6 +1,7 @@
 // The command line, run for real: exit codes, one-line errors, no summary.json after a failure,
 // the output files of a good run, help and `lsm keys`.
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -132,6 +133,7 @@ TEST_F(Cli, DtAboveStabilityLimitIsRefused) {
   const Result r = run("[lattice]\nnx = 4\nny = 4\n[time]\ndt = 0.9\n");
   expect_error(r, exit_bad_input, {"time.dt", "stability limit", "0.816"});
   expect_no_summary(out_dir());
+  EXPECT_FALSE(fs::exists(out_dir())) << "a refused run leaves no folder it made";
 }
 
 TEST_F(Cli, OverlappingParticlesAreNamed) {
@@ -284,6 +286,19 @@ TEST_F(Cli, RunawayBetweenEnergySamplesKeepsTheLastGoodCheckpoint) {
   EXPECT_LE(found, ran_away + 10) << "found by the next checkpoint";
 }
 
+// The name makes the default output folder out/<name>: a path there (out/../../etc/x) is refused
+// unless --out names the folder; a file named ..toml gets the name "scenario".
+TEST_F(Cli, NameThatIsAPathCannotNameTheOutputFolder) {
+  for (const char* bad : {"../../etc/x", "/tmp/abs", "..", ".", "a/b"}) {  // ("" is refused as empty)
+    const Result r = lsm("run " + quote(scenario("named", fmt::format("name = \"{}\"\n[lattice]\nnx = 4\nny = 4\n[time]\nsteps = 2\n", bad)).string()));
+    expect_error(r, exit_bad_input, {fmt::format("name: '{}' cannot name the output folder out/<name>", bad)});
+  }
+  EXPECT_EQ(run("name = \"../up\"\n[lattice]\nnx = 4\nny = 4\n[time]\nsteps = 2\n").code, exit_ok);  // (--out given)
+  write_text(dir() / "..toml", "[lattice]\nnx = 4\nny = 4\n[time]\nsteps = 2\n");
+  EXPECT_EQ(lsm("run ..toml").code, exit_ok);
+  EXPECT_TRUE(fs::exists(dir() / "out" / "scenario" / "summary.json"));
+}
+
 // A folder where the checkpoint should be is named as such (it was a raw filebuf error).
 TEST_F(Cli, CheckpointThatIsAFolderIsNamed) {
   ASSERT_EQ(run(tiny_lattice, "--set output.checkpoint_interval=10").code, exit_ok);
@@ -301,6 +316,9 @@ TEST_F(Cli, BadThreadCountInTheEnvironmentIsNamed) {
     const Result r = run(tiny_lattice, "--overwrite");
     expect_error(r, exit_bad_input, {std::string("LSM_THREADS: '") + bad + "' is not a thread count"});
   }
+  // --threads gives the count, and plot takes none: the variable is not read there
+  EXPECT_EQ(run(tiny_lattice, "--overwrite --threads 2").code, exit_ok);
+  EXPECT_EQ(lsm("keys").code, exit_ok);
   ::setenv("LSM_THREADS", "2", 1);
   EXPECT_EQ(run(tiny_lattice, "--overwrite").code, exit_ok);
   if (before) ::setenv("LSM_THREADS", kept.c_str(), 1);

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include <unistd.h>
 
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/scenario/schema.hpp"
@@ -220,6 +221,8 @@ TEST(Scenario, OverridesSetEntriesOfArraysOfTables) {
   EXPECT_EQ(c.walls[1].velocity[1], 0.0);
   ASSERT_EQ(c.stages[0].loads.size(), 1u);
   EXPECT_EQ(c.stages[0].loads[0].pressure.value_or(0), 0.003);
+  EXPECT_EQ(error_of(text, {"stage[99999999999999999999999].steps=5"}),
+            "override 'stage[99999999999999999999999].steps=5': index '99999999999999999999999' of stage is too large");
   EXPECT_EQ(error_of(text, {"stage[2].steps=5"}),
             "override 'stage[2].steps=5': the scenario has 2 [[stage]] entries (numbered from 0)");
   EXPECT_EQ(error_of(text, {"stage[].steps=5"}),
@@ -234,9 +237,16 @@ TEST(Scenario, OverridesSetEntriesOfArraysOfTables) {
 // refused in one line before anything is allocated (it died of bad_alloc, or swapped, before).
 TEST(Scenario, LatticeTooLargeIsRefusedBeforeItIsMade) {
   EXPECT_EQ(error_of("[lattice]\nnx = 10000000\nny = 10000000\n"),
-            "lattice: nx x ny = 10000000 x 10000000 = 1e+14 particles, more than the 2,147,483,647 that 32-bit ids name");
-  const std::string big = error_of("[lattice]\nnx = 40000\nny = 40000\n");  // 320 GB
-  EXPECT_EQ(big.rfind("lattice: nx x ny = 1.6e+09 particles need about 320 GB (200 bytes a particle), more than this machine's", 0), 0u) << big;
+            "lattice: nx x ny = 10000000 x 10000000: 1e+14 particles, more than the 2,147,483,647 that 32-bit ids name");
+  EXPECT_EQ(error_of("[lattice]\nregion = [0.0, 0.0, 1e6, 1e6]\n").rfind("lattice.region: 1.155e+12 particles, more than", 0), 0u);
+  // Twice what this machine holds at the lattice's peak, within what 32-bit ids number.
+  const double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+  const double side = std::ceil(std::sqrt(2.0 * memory / lsm::lattice_peak_bytes));
+  if (side * side > 2147483647.0) GTEST_SKIP() << "this machine holds more than 2^31 particles' lattice";
+  const std::string big = error_of(fmt::format("[lattice]\nnx = {0}\nny = {0}\n", side));
+  EXPECT_EQ(big.rfind(fmt::format("lattice: nx x ny = {0} x {0}: {1:.4g} particles need about", side, side * side), 0), 0u) << big;
+  // nx and ny are not used with a region: a small region with large nx, ny is made.
+  EXPECT_NO_THROW(parse(fmt::format("[lattice]\nnx = {0}\nny = {0}\nregion = [0.0, 0.0, 10.0, 10.0]\n", side)));
   EXPECT_EQ(parse("[lattice]\nnx = 1000\nny = 1000\n").lattice->nx, 1000);
 }
 
@@ -255,23 +265,24 @@ TEST(Scenario, UnitsTableTakesPlainNumbers) {
             "units.youngs_modulus: '50 GPa': the [units] table takes plain numbers, in Pa");
 }
 
-// Keys given where they do nothing are refused rather than ignored.
-TEST(Scenario, StageEndKeysOfAnotherEndAreRefused) {
+// Keys given where they do nothing are said (a warning: --set cannot remove a key when it
+// changes a stage's until to another end).
+TEST(Scenario, StageEndKeysOfAnotherEndAreSaidToDoNothing) {
   const std::string two = "[lattice]\n[[plate]]\nname = \"top\"\nregion = [0.0, 10.0, 20.0, 12.0]\n";
-  EXPECT_EQ(error_of(two + "[[stage]]\nname = \"a\"\nsteps = 10\ndisplacement = 0.5\n"),
-            "stage[0].displacement: used only with until = \"displacement\" (this stage's is \"steps\")");
-  EXPECT_EQ(error_of(two + "[[stage]]\nname = \"a\"\nsteps = 10\nuntil = \"settled\"\nplate = \"top\"\n"),
-            "stage[0].plate: used only with until = \"displacement\" (this stage's is \"settled\")");
-  EXPECT_NO_THROW(parse(two + "[[stage]]\nname = \"a\"\nsteps = 10\nuntil = \"displacement\"\nplate = \"top\"\n"
-                              "displacement = 0.5\n"));
-}
-
-// The name is the default output folder: a path there (out/../../etc) is refused.
-TEST(Scenario, NameIsAPlainFolderName) {
-  for (const char* bad : {"../../etc/x", "/tmp/abs", "..", ".", "a/b", ""})
-    EXPECT_EQ(error_of(fmt::format("name = \"{}\"\n[lattice]\n", bad)).rfind(fmt::format("name: '{}' must be a plain folder name", bad), 0), 0u)
-        << bad;
-  EXPECT_EQ(parse("name = \"run 7 (mu=0.6)\"\n[lattice]\n").name, "run 7 (mu=0.6)");
+  testing::internal::CaptureStderr();
+  parse(two + "[[stage]]\nname = \"a\"\nsteps = 10\ndisplacement = 0.5\n");
+  EXPECT_EQ(testing::internal::GetCapturedStderr(),
+            "lsm: warning: stage[0].displacement is used only with until = \"displacement\" (this stage's is \"steps\"): "
+            "it does nothing\n");
+  testing::internal::CaptureStderr();
+  const Config c = parse(two + "[[stage]]\nname = \"a\"\nsteps = 10\nuntil = \"displacement\"\nplate = \"top\"\n"
+                               "displacement = 0.5\n",
+                         {"stage[0].until=\"steps\""});
+  EXPECT_EQ(testing::internal::GetCapturedStderr(),
+            "lsm: warning: stage[0].plate is used only with until = \"displacement\" (this stage's is \"steps\"): it does nothing\n"
+            "lsm: warning: stage[0].displacement is used only with until = \"displacement\" (this stage's is \"steps\"): "
+            "it does nothing\n");
+  EXPECT_EQ(c.stages[0].until, lsm::StageEnd::steps);
 }
 
 TEST(Scenario, OverrideErrors) {

@@ -159,14 +159,6 @@ int main(int argc, char** argv) {
     return lsm::exit_bad_input;
   }
   const lsm::RankRole& role = mpi->role;
-  if (const char* env = std::getenv("LSM_THREADS"); env && *env) {  // (else a typo ran on one thread unsaid)
-    char* end = nullptr;
-    const long n = std::strtol(env, &end, 10);
-    if (*end != '\0' || n < 1 || n > 4096) {
-      fmt::print(stderr, "lsm: error: LSM_THREADS: '{}' is not a thread count (a whole number from 1 to 4096)\n", env);
-      return lsm::exit_bad_input;
-    }
-  }
   // The command as it was started (./build/lsm), so that the line to plot with can be pasted.
   const std::string self = std::strchr(argv[0], '/') ? argv[0] : "lsm";
   CLI::App app{"lsm: the lattice solid model of rock (bonds that break, friction, energy budget)"};
@@ -250,6 +242,16 @@ int main(int argc, char** argv) {
     return lsm::exit_bad_input;
   }
 
+  // LSM_THREADS where it gives the thread count (no --threads): else a typo ran on one thread unsaid.
+  const bool env_threads = (*run && run->count("--threads") == 0) || (*resume && resume->count("--threads") == 0) || *calibrate;
+  if (const char* env = std::getenv("LSM_THREADS"); env_threads && env && *env) {
+    char* end = nullptr;
+    const long n = std::strtol(env, &end, 10);
+    if (*end != '\0' || n < 1 || n > 4096) {
+      fmt::print(stderr, "lsm: error: LSM_THREADS: '{}' is not a thread count (a whole number from 1 to 4096)\n", env);
+      return lsm::exit_bad_input;
+    }
+  }
   if (*run || *resume || *calibrate) {
     struct sigaction sa {};
     sa.sa_handler = on_signal_outside_steps;
@@ -307,6 +309,11 @@ int main(int argc, char** argv) {
     }
     const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
     lsm::RunOptions o;
+    // The name makes the default output folder out/<name>: a plain folder name, never a path there.
+    if (out_dir.empty() && (c.name.empty() || c.name == "." || c.name == ".." ||
+                            c.name.find('/') != std::string::npos))
+      throw lsm::InputError(fmt::format("name: '{}' cannot name the output folder out/<name> (empty, '.', '..' or "
+                                        "with a '/'): give another name or --out", c.name));
     o.out_dir = out_dir.empty() ? std::filesystem::path("out") / c.name : std::filesystem::path(out_dir);
     o.overwrite = overwrite;
     o.threads = threads;

@@ -5,6 +5,7 @@ usage: cli_ranks.py LSM MPIEXEC WORKDIR calibrate NP SCENARIO [LSM ARGS ...]
        cli_ranks.py LSM MPIEXEC WORKDIR killed NP SCENARIO
        cli_ranks.py LSM MPIEXEC WORKDIR stopped NP SCENARIO
        cli_ranks.py LSM MPIEXEC WORKDIR split-one-rank NP SCENARIO
+       cli_ranks.py LSM MPIEXEC WORKDIR held NP SCENARIO
 calibrate: `mpirun -np NP lsm calibrate` prints exactly what the serial command prints (every
   probe's moduli, the parameters found), its probes run distributed, and no scratch folder is left.
 plot: `mpirun -np NP lsm plot` of a run folder exits 0 and draws the figures the serial one draws
@@ -16,6 +17,8 @@ stopped: SIGTERM to rank 1 alone stops every rank at the same step with a checkp
   run ends with an uninterrupted serial run's energy.csv and contacts.csv.
 split-one-rank: LSM_MPI_SPLIT=always on rank 0 alone; the ranks agree to split a one-block model
   (no rank waits for the others for ever) and write the serial energy.csv.
+held: a folder another process holds is refused by run --overwrite, resume and dem-compare on
+  every rank in one line (none waits for rank 0 for ever); released, the resume goes on.
 Every command runs with TMPDIR set to WORKDIR/tmp, so that what is left there is this test's.
 """
 import os
@@ -165,6 +168,28 @@ def main():
         assert a == b, "energy.csv differs from the serial run's"
         print(f"[ figures ] LSM_MPI_SPLIT=always on rank 0 of {np} alone: every rank split the model; "
               "energy.csv identical to the serial run's")
+    elif mode == "held":
+        # A folder another run holds (flock, as a running lsm does): a run into it with --overwrite,
+        # a resume of it and a dem-compare into it stop every rank in one line (rank 1 waited in
+        # a collective for ever while rank 0 had refused).
+        import fcntl
+        run([lsm, "run", scenario, "-o", work / "held", "--set", "output.checkpoint_interval=100"], env)
+        fd = os.open(work / "held", os.O_RDONLY | os.O_DIRECTORY)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        dem = Path(scenario).parent.parent.parent / "examples" / "dem-compare.toml"
+        for args in (["run", scenario, "-o", work / "held", "--overwrite"], ["resume", work / "held"],
+                     ["run", dem, "-o", work / "held", "--overwrite"]):
+            try:
+                r = subprocess.run([str(c) for c in mpirun + [lsm] + args], capture_output=True, text=True, env=env,
+                                   timeout=60)
+            except subprocess.TimeoutExpired:
+                sys.exit(f"lsm {args[0]} into a held folder: the ranks did not stop within 60 s")
+            assert r.returncode == 2, (r.returncode, r.stderr)
+            assert "is in use by another lsm run or resume" in r.stderr, r.stderr
+        os.close(fd)
+        run(mpirun + [lsm, "resume", work / "held", "--steps", "10"], env, timeout=120)
+        print(f"[ figures ] a held folder on {np} ranks: run --overwrite, resume and dem-compare refused, every rank "
+              "stopped; released, the resume goes on")
     else:
         sys.exit(f"unknown mode {mode}")
 

@@ -196,10 +196,10 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   // alone writes the folder, once all have looked.
   const bool writes = o.mpi.rank == 0;
   std::optional<FolderLock> held;  // (its runs hold their own folders as they go)
-  if (writes) {
+  {
     std::error_code ec;
-    if (!fs::exists(o.out_dir, ec)) fs::create_directories(o.out_dir, ec);
-    held.emplace(o.out_dir);
+    if (writes && !fs::exists(o.out_dir, ec)) fs::create_directories(o.out_dir, ec);
+    hold_folder(held, writes ? o.out_dir : fs::path{}, o.mpi);
   }
   if (fs::exists(o.out_dir / "summary.json") && !o.overwrite)
     throw InputError(fmt::format("output folder '{}' has a run; pass --overwrite to replace it", o.out_dir.string()));

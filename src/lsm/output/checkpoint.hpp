@@ -20,7 +20,8 @@
 
 namespace lsm {
 
-inline constexpr std::uint32_t checkpoint_format_version = 14;
+// 15: the experiments' series.csv has a dt column (eebd1cb); a 14's series would not resume whole.
+inline constexpr std::uint32_t checkpoint_format_version = 15;
 inline constexpr const char* checkpoint_file_name = "checkpoint.lsmc";
 
 // What the run loop needs besides the simulation to go on where it stopped.

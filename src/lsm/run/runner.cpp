@@ -512,20 +512,43 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
 
 }  // namespace
 
+void hold_folder(std::optional<FolderLock>& held, const std::filesystem::path& dir, const RankRole& mpi) {
+  std::string refused;
+  if (!dir.empty()) {
+    try {
+      held.emplace(dir);
+    } catch (const InputError& e) {
+      refused = e.what();
+    }
+  }
+  // Under mpirun every rank stops alike (rank 0 alone holds the folder; the others would wait for
+  // it in the run's first collective).
+  const bool any = mpi.ranks > 1 && mpi.max_over_ranks ? mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0 : !refused.empty();
+  if (any) throw InputError(refused.empty() ? std::string("output folder in use (rank 0 says which)") : refused);
+}
+
 int run_scenario(const Config& c, const RunOptions& given) {
   RunOptions o = given;
   std::optional<ScratchDir> scratch;  // ranks other than 0 write their copy there
   std::optional<FolderLock> held;     // rank 0 holds the run's folder while it writes there
+  bool created = false;               // (a folder made here for a run refused goes again)
   if (o.mpi.rank != 0) {
     scratch.emplace(fmt::format("rank{}", o.mpi.rank));
     o.out_dir = scratch->path();
     o.overwrite = true;
   } else {
     std::error_code ec;
-    if (!std::filesystem::exists(o.out_dir, ec)) std::filesystem::create_directories(o.out_dir, ec);
-    held.emplace(o.out_dir);  // (before its files are looked at or replaced)
+    if (!std::filesystem::exists(o.out_dir, ec)) created = std::filesystem::create_directories(o.out_dir, ec);
   }
-  return drive(c, o, nullptr);
+  try {
+    if (o.mpi.rank == 0) hold_folder(held, o.out_dir, o.mpi);  // (before its files are looked at or replaced)
+    else hold_folder(held, {}, o.mpi);
+    return drive(c, o, nullptr);
+  } catch (const InputError&) {
+    std::error_code ec;
+    if (created) std::filesystem::remove(given.out_dir, ec);  // (only if still empty)
+    throw;
+  }
 }
 
 int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) {
@@ -541,7 +564,7 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   RunOptions o = given;
   std::optional<ScratchDir> scratch;
   std::optional<FolderLock> held;  // (before its files are read, trimmed or appended to)
-  if (o.mpi.rank == 0) held.emplace(given.out_dir);
+  hold_folder(held, o.mpi.rank == 0 ? given.out_dir : std::filesystem::path{}, o.mpi);
   if (o.mpi.rank != 0) {
     scratch.emplace(fmt::format("rank{}", o.mpi.rank));
     for (const fs::directory_entry& e : fs::directory_iterator(given.out_dir))

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "lsm/experiment/experiment.hpp"
+#include "lsm/output/files.hpp"
 #include "lsm/run/rank_role.hpp"
 #include "lsm/scenario/config.hpp"
 #include "lsm/stepper/simulation.hpp"
@@ -43,6 +44,10 @@ struct SideRunInterrupted {};
 // output.checkpoint_interval steps); returns exit_ok, exit_unstable or exit_interrupted (after a
 // SIGINT or SIGTERM, at the end of the step it came in, with a checkpoint written).
 int run_scenario(const Config& c, const RunOptions& o);
+
+// Rank 0 holds `dir` (FolderLock; the others pass an empty path); a refusal stops every rank
+// alike, after one collective when there are ranks.
+void hold_folder(std::optional<FolderLock>& held, const std::filesystem::path& dir, const RankRole& mpi);
 
 // Continues the run in o.out_dir from its checkpoint.lsmc to the step it was going to, or
 // `more_steps` past the checkpoint; appends to energy.csv and contacts.csv (first dropping their

@@ -264,7 +264,12 @@ toml::table& override_table(toml::table& doc, std::string_view given, std::strin
       continue;
     }
     const std::string name = part.substr(0, open);
-    const std::size_t index = std::stoul(part.substr(open + 1));
+    std::size_t index = 0;
+    try {
+      index = std::stoul(part.substr(open + 1));
+    } catch (const std::exception&) {  // (past the range of an index)
+      fail("{}: index '{}' of {} is too large", context, part.substr(open + 1, part.size() - open - 2), name);
+    }
     walked += (walked.empty() ? "" : ".") + name;
     toml::array* entries = table->get(name) ? table->get(name)->as_array() : nullptr;
     const std::size_t count = entries ? entries->size() : 0;
@@ -439,11 +444,6 @@ void for_each_entry(const toml::table& root, std::string_view list_path, F&& f) 
 Config to_config(const toml::table& r) {
   Config c;
   c.name = text_of(r, "name");
-  // The name is the default output folder's (out/<name>): a plain folder name, never a path.
-  if (c.name.empty() || c.name == "." || c.name == ".." || c.name.find('/') != std::string::npos ||
-      c.name.find('\0') != std::string::npos)
-    fail("name: '{}' must be a plain folder name (the output folder is out/<name>): not empty, '.' or '..', "
-         "no '/'", c.name);
   c.seed = static_cast<std::uint64_t>(integer_of(r, "seed"));
   c.model = text_of(r, "model");
 
@@ -451,21 +451,23 @@ Config to_config(const toml::table& r) {
     LatticeConfig& l = c.lattice.emplace();
     l.nx = static_cast<int>(integer_of(*lat, "nx"));
     l.ny = static_cast<int>(integer_of(*lat, "ny"));
-    // Refused here in one line rather than by an allocation failing (or swapping) as the lattice is made.
-    const double sites = static_cast<double>(l.nx) * static_cast<double>(l.ny);
-    if (sites > 2147483647.0)
-      fail("lattice: nx x ny = {} x {} = {:.4g} particles, more than the 2,147,483,647 that 32-bit ids name",
-           l.nx, l.ny, sites);
-    const double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
-    constexpr double bytes_per_particle = 200;  // the bonded lattice's heap in use (README, Speed)
-    if (memory > 0 && sites * bytes_per_particle > memory)
-      fail("lattice: nx x ny = {:.4g} particles need about {:.3g} GB ({} bytes a particle), more than this "
-           "machine's {:.3g} GB", sites, sites * bytes_per_particle / 1e9, bytes_per_particle, memory / 1e9);
     l.spacing = number_of(*lat, "spacing");
+    l.region = maybe_numbers_of<4>(*lat, "region");
+    // Refused here in one line rather than by an allocation failing (or swapping) as the lattice is
+    // made: its sites, nx x ny or (lattice.region) the region's area over a site's, sqrt(3)/2 r^2.
+    const auto& g = l.region;
+    const double sites = g ? std::abs((*g)[2] - (*g)[0]) * std::abs((*g)[3] - (*g)[1]) / (0.5 * std::sqrt(3.0) * l.spacing * l.spacing)
+                           : static_cast<double>(l.nx) * static_cast<double>(l.ny);
+    const std::string what = g ? std::string("lattice.region") : fmt::format("lattice: nx x ny = {} x {}", l.nx, l.ny);
+    if (sites > 2147483647.0)
+      fail("{}: {:.4g} particles, more than the 2,147,483,647 that 32-bit ids name", what, sites);
+    const double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+    if (memory > 0 && sites * lattice_peak_bytes > memory)
+      fail("{}: {:.4g} particles need about {:.3g} GB at the peak ({:.0f} bytes a particle while the lattice is made), "
+           "more than this machine's {:.3g} GB", what, sites, sites * lattice_peak_bytes / 1e9, lattice_peak_bytes, memory / 1e9);
     l.angle_deg = number_of(*lat, "angle");
     l.mass = number_of(*lat, "mass");
     l.origin = numbers_of<2>(*lat, "origin");
-    l.region = maybe_numbers_of<4>(*lat, "region");
   }
   if (const toml::table* t = r["packing"].as_table()) {
     PackingConfig& k = c.packing.emplace();
@@ -846,11 +848,13 @@ void check_consistency(const Config& c, std::string_view source_name) {
     if (st.until == StageEnd::displacement) {
       if (st.plate.empty()) fail("{}.plate: needed with until = \"displacement\"", where);
       if (st.displacement <= 0) fail("{}.displacement: needed with until = \"displacement\"", where);
-    } else {  // (given with another end they did nothing, unsaid)
+    } else {  // (given with another end they do nothing: said, not refused, since --set cannot
+              // remove a key when it changes a stage's until)
       const char* end = st.until == StageEnd::settled ? "settled" : "steps";
-      if (!st.plate.empty()) fail("{}.plate: used only with until = \"displacement\" (this stage's is \"{}\")", where, end);
-      if (st.displacement != 0)
-        fail("{}.displacement: used only with until = \"displacement\" (this stage's is \"{}\")", where, end);
+      for (const char* key : {"plate", "displacement"})
+        if (key[0] == 'p' ? !st.plate.empty() : st.displacement != 0)
+          fmt::print(stderr, "lsm: warning: {}.{} is used only with until = \"displacement\" (this stage's is \"{}\"): "
+                     "it does nothing\n", where, key, end);
     }
     if (!st.plate.empty() && !driver.contains(st.plate))
       fail("{}.plate: no plate or wall is named '{}'", where, st.plate);
@@ -1082,7 +1086,7 @@ Config parse_scenario_string(std::string_view toml_text, const std::vector<std::
     fail("time.steps: not used when [[stage]] entries are given (each stage has its steps: stage[0].steps, ...)");
 
   std::string default_name = std::filesystem::path(std::string(source_name)).stem().string();
-  if (default_name.empty()) default_name = "scenario";
+  if (default_name.empty() || default_name == "." || default_name == "..") default_name = "scenario";
   const toml::table resolved = resolve(doc, default_name);
 
   Config config = to_config(resolved);

@@ -241,7 +241,7 @@ TEST(Scenario, LatticeTooLargeIsRefusedBeforeItIsMade) {
   EXPECT_EQ(error_of("[lattice]\nregion = [0.0, 0.0, 1e6, 1e6]\n").rfind("lattice.region: 1.155e+12 particles, more than", 0), 0u);
   // Twice what this machine holds at the lattice's peak, within what 32-bit ids number.
   const double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
-  const double side = std::ceil(std::sqrt(2.0 * memory / lsm::lattice_peak_bytes));
+  const double side = std::ceil(std::sqrt(2.0 * memory / lsm::lattice_peak_bytes));  // (a cgroup's cap is lower still)
   if (side * side > 2147483647.0) GTEST_SKIP() << "this machine holds more than 2^31 particles' lattice";
   const std::string big = error_of(fmt::format("[lattice]\nnx = {0}\nny = {0}\n", side));
   EXPECT_EQ(big.rfind(fmt::format("lattice: nx x ny = {0} x {0}: {1:.4g} particles need about", side, side * side), 0), 0u) << big;

@@ -441,6 +441,18 @@ void for_each_entry(const toml::table& root, std::string_view list_path, F&& f) 
     for (const toml::node& entry : *entries) f(*entry.as_table());
 }
 
+// The memory a run may use: the machine's, or less where a control group (a container, a batch
+// job) caps it (cgroup v2 memory.max, v1 memory.limit_in_bytes; "max" or a huge value: no cap).
+double usable_memory() {
+  double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+  for (const char* cap : {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
+    std::ifstream in(cap);
+    double limit = 0;
+    if (in >> limit && limit > 0 && (memory <= 0 || limit < memory)) memory = limit;
+  }
+  return memory;
+}
+
 Config to_config(const toml::table& r) {
   Config c;
   c.name = text_of(r, "name");
@@ -461,7 +473,7 @@ Config to_config(const toml::table& r) {
     const std::string what = g ? std::string("lattice.region") : fmt::format("lattice: nx x ny = {} x {}", l.nx, l.ny);
     if (sites > 2147483647.0)
       fail("{}: {:.4g} particles, more than the 2,147,483,647 that 32-bit ids name", what, sites);
-    const double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+    const double memory = usable_memory();
     if (memory > 0 && sites * lattice_peak_bytes > memory)
       fail("{}: {:.4g} particles need about {:.3g} GB at the peak ({:.0f} bytes a particle while the lattice is made), "
            "more than this machine's {:.3g} GB", what, sites, sites * lattice_peak_bytes / 1e9, lattice_peak_bytes, memory / 1e9);

@@ -309,12 +309,7 @@ int main(int argc, char** argv) {
     }
     const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
     lsm::RunOptions o;
-    // The name makes the default output folder out/<name>: a plain folder name, never a path there.
-    if (out_dir.empty() && (c.name.empty() || c.name == "." || c.name == ".." ||
-                            c.name.find('/') != std::string::npos))
-      throw lsm::InputError(fmt::format("name: '{}' cannot name the output folder out/<name> (empty, '.', '..' or "
-                                        "with a '/'): give another name or --out", c.name));
-    o.out_dir = out_dir.empty() ? std::filesystem::path("out") / c.name : std::filesystem::path(out_dir);
+    o.out_dir = out_dir.empty() ? lsm::default_out_dir(c) : std::filesystem::path(out_dir);
     o.overwrite = overwrite;
     o.threads = threads;
     o.mpi = role;

@@ -6,7 +6,13 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
 #include "lsm/core/error.hpp"
+#include "lsm/dem/compare.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
 #include "lsm/version.hpp"
@@ -19,18 +25,46 @@ namespace {
 class Run {
  public:
   explicit Run(lsm::Config c)
-      : config_(std::move(c)), sim_(lsm::make_simulation(config_)),
+      : config_(refuse_what_is_not_stepped(std::move(c))), sim_(lsm::make_simulation(config_)),
         balance_(1e-20 * static_cast<double>(sim_.model().particles.n_owned) *
                  std::max(config_.bond_k, config_.contact_k) * sim_.model().typical_spacing *
                  sim_.model().typical_spacing) {
     balance_.update(sim_.energy());
   }
 
+  // Stages and experiments are run by `lsm run` (lsm.run_file): the Simulation steps the model
+  // alone, and would run neither (an experiment also makes its plates), so their figures would
+  // not be lsm run's: refused in one line rather than dropped unsaid.
+  static lsm::Config refuse_what_is_not_stepped(lsm::Config c) {
+    if (!c.stages.empty())
+      throw lsm::InputError(c.name + ": its [[stage]] entries are run by lsm.run_file (or lsm run), not by "
+                            "lsm.Simulation, which steps the model alone: remove them to step it from Python");
+    if (c.experiment != "none")
+      throw lsm::InputError(c.name + ": experiment.type = \"" + c.experiment + "\" is run by lsm.run_file (or lsm run), "
+                            "not by lsm.Simulation, which steps the model alone");
+    return c;
+  }
+
+  // Values written through the views that no step can take: one line naming the array and row.
+  void check_arrays() const {
+    const auto& p = sim_.model().particles;
+    for (std::size_t q = 0; q < p.size(); ++q) {
+      const char* bad = !std::isfinite(p.x[q]) ? "x" : !std::isfinite(p.y[q]) ? "y" : !std::isfinite(p.vx[q]) ? "vx"
+                      : !std::isfinite(p.vy[q]) ? "vy" : !(std::isfinite(p.mass[q]) && p.mass[q] > 0) ? "mass" : nullptr;
+      if (bad)
+        throw lsm::InputError(std::string(bad) + "[" + std::to_string(q) + "] (particle id " + std::to_string(p.gid[q]) +
+                              "): must be finite" + (bad[0] == 'm' ? " and > 0" : ""));
+    }
+  }
+
   // Steps n times; samples the energy every output.energy_interval steps (as lsm run does) and
-  // calls `callback(self)` every `every` steps.
+  // calls `callback(self)` every `every` steps. Ctrl-C stops it at the end of a step.
   void step(std::int64_t n, const std::function<void(Run&)>& callback, std::int64_t every) {
     if (n < 0) throw lsm::InputError("step: n must be >= 0, got " + std::to_string(n));
+    if (callback && every < 1) throw lsm::InputError("step: every must be >= 1 with a callback, got " + std::to_string(every));
+    check_arrays();
     for (std::int64_t k = 0; k < n; ++k) {
+      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
       const std::int64_t next = sim_.step_count() + 1;
       const bool sample = next % config_.energy_interval == 0 || next == config_.steps;
       sim_.step(sample);
@@ -52,7 +86,7 @@ class Run {
     }
   }
   void run(const std::function<void(Run&)>& callback, std::int64_t every) {
-    step(config_.steps - sim_.step_count(), callback, every);
+    step(std::max<std::int64_t>(0, config_.steps - sim_.step_count()), callback, every);  // (past it: nothing)
   }
 
   py::dict energy() {
@@ -105,8 +139,36 @@ py::array_t<T> view(std::vector<T>& v, py::object owner) {
   return py::array_t<T>({static_cast<py::ssize_t>(v.size())}, {static_cast<py::ssize_t>(sizeof(T))},
                         v.data(), owner);
 }
+// The same, read-only: what the engine alone may change (ids, grains).
+template <class T>
+py::array_t<T> read_only_view(std::vector<T>& v, py::object owner) {
+  py::array_t<T> a = view(v, owner);
+  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return a;
+}
 
 }  // namespace
+
+// `lsm run` from Python: the stages, the experiment and every output file, into `out` (default
+// out/<name>); returns summary.json's figures. Ctrl-C stops it with a checkpoint (KeyboardInterrupt).
+py::object run_file(const std::string& path, const std::vector<std::string>& overrides, const std::string& out,
+                    bool overwrite, int threads) {
+  const lsm::Config c = lsm::load_scenario(path, overrides);
+  lsm::RunOptions o;
+  o.out_dir = out.empty() ? lsm::default_out_dir(c) : std::filesystem::path(out);
+  o.overwrite = overwrite;
+  o.threads = threads;
+  const int code = c.experiment == "dem-compare" ? lsm::run_dem_compare(c, o) : lsm::run_scenario(c, o);
+  if (code == lsm::exit_interrupted) {
+    PyErr_SetNone(PyExc_KeyboardInterrupt);
+    throw py::error_already_set();
+  }
+  if (code != lsm::exit_ok)
+    throw std::runtime_error("run_file: " + path + " went unstable (the line above says where); no summary.json");
+  std::ifstream in(o.out_dir / "summary.json");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return py::module_::import("json").attr("loads")(text);
+}
 
 PYBIND11_MODULE(lsm, m) {
   m.doc() = "The lattice solid model of rock: scenarios, stepping, particle arrays, energy budget.";
@@ -114,6 +176,10 @@ PYBIND11_MODULE(lsm, m) {
   py::register_exception<lsm::InputError>(m, "InputError", PyExc_ValueError);
   py::register_exception<lsm::ScenarioError>(m, "ScenarioError", PyExc_ValueError);
 
+  m.def("run_file", &run_file, py::arg("path"), py::arg("overrides") = std::vector<std::string>{}, py::arg("out") = "",
+        py::arg("overwrite") = false, py::arg("threads") = 1,
+        "Run a scenario as `lsm run` does (stages, experiment, output files into out, default out/<name>); "
+        "returns summary.json's figures.");
   py::class_<Run>(m, "Simulation")
       .def_static(
           "from_file",
@@ -155,11 +221,17 @@ PYBIND11_MODULE(lsm, m) {
       .def_property_readonly("mass", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.mass, self); })
       .def_property_readonly("radius", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.radius, self); })
       .def_property_readonly("heat_per_particle", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.heat, self); })
-      .def_property_readonly("id", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.gid, self); })
-      .def_property_readonly("grain", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.grain, self); })
+      .def_property_readonly("id", [](py::object self) { return read_only_view(self.cast<Run&>().sim().model().particles.gid, self); })
+      .def_property_readonly("grain", [](py::object self) { return read_only_view(self.cast<Run&>().sim().model().particles.grain, self); })
       .def_property_readonly("tags", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.tags, self); })
       .def_property_readonly("broken_bonds_per_particle", [](py::object self) { return view(self.cast<Run&>().sim().model().particles.broken_bonds, self); })
-      .def("break_bond", [](Run& r, std::int64_t a, std::int64_t b) { return r.sim().break_bond(a, b); },
+      .def("break_bond", [](Run& r, std::int64_t a, std::int64_t b) {
+             const auto& p = r.sim().model().particles;
+             for (auto g : {a, b})
+               if (g < 0 || g > std::numeric_limits<std::int32_t>::max() || p.index_of.find(g) == lsm::IdIndex::none)
+                 throw lsm::InputError("no particle has id " + std::to_string(g));
+             return r.sim().break_bond(a, b);
+           },
            py::arg("a"), py::arg("b"),
            "Break the bond between particles a and b (ids); its stored energy goes to fracture.")
       .def("tag", [](Run& r, const std::vector<std::int64_t>& ids, std::uint32_t bits) {
@@ -172,7 +244,7 @@ PYBIND11_MODULE(lsm, m) {
              r.sim().displace(ids, dx, dy);
            }, py::arg("ids"), py::arg("dx"), py::arg("dy"),
            "Displace particles (ids); the change of potential energy is booked as work.")
-      .def("refresh", [](Run& r) { r.sim().refresh(); },
+      .def("refresh", [](Run& r) { r.check_arrays(); r.sim().refresh(); },
            "Re-evaluate forces and contacts after editing positions through the arrays.")
       .def("renumber", [](Run& r, const std::vector<lsm::Index>& order) { r.sim().renumber_particles(order); },
            py::arg("order"),
@@ -180,12 +252,18 @@ PYBIND11_MODULE(lsm, m) {
       .def("set_viscosity", [](Run& r, double nu) { r.sim().set_viscosity(nu); }, py::arg("nu"))
       .def_property("gravity",
            [](Run& r) { return r.sim().model().gravity; },
-           [](Run& r, std::array<double, 2> g) { r.sim().model().gravity = g; })
+           [](Run& r, std::array<double, 2> g) {
+             if (!std::isfinite(g[0]) || !std::isfinite(g[1])) throw lsm::InputError("gravity: must be finite");
+             r.sim().model().gravity = g;
+           })
       .def("set_plate_velocity", [](Run& r, const std::string& name, double vx, double vy, double ramp_time) {
              r.sim().set_velocity(name, {vx, vy}, ramp_time);
            }, py::arg("name"), py::arg("vx"), py::arg("vy"), py::arg("ramp_time") = 0.0,
            "Change a plate's (or wall's) imposed velocity, reached over ramp_time; a jump's kinetic energy is booked as work.")
       .def("set_plate_pressure", [](Run& r, const std::string& name, double pressure) {
+             for (const auto& g : r.config().plates)  // (as a stage's load: the scenario's check)
+               if (g.name == name && !g.normal)
+                 throw lsm::InputError("set_plate_pressure: plate '" + name + "' has no normal (give [[plate]] normal)");
              r.sim().set_pressure(name, pressure);
            }, py::arg("name"), py::arg("pressure"),
            "Set a plate's (or wall's) pressure, turning on force control along its normal.");

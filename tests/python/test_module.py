@@ -178,10 +178,73 @@ def test_bad_values_from_python_raise_and_nan_stops_the_run():
         with pytest.raises(ValueError, match=what):
             call()
     sim.step(5)
-    sim.x[0] = float("nan")  # through the array: the next energy sample stops the run, naming the particle
+    # Through the arrays: refused at refresh() or at the next step(), naming the array and row (a
+    # NaN ran until the next energy sample, and a negative mass ran on).
+    sim.x[0] = float("nan")
+    with pytest.raises(ValueError, match=r"^x\[0\] \(particle id 0\): must be finite$"):
+        sim.refresh()
+    sim.x[0] = 0.5
+    sim.vx[3] = float("inf")
+    with pytest.raises(ValueError, match=r"^vx\[3\] \(particle id 3\): must be finite$"):
+        sim.step(1)
+    sim.vx[3] = 0.0
+    sim.mass[3] = -1.0
+    with pytest.raises(ValueError, match=r"^mass\[3\] \(particle id 3\): must be finite and > 0$"):
+        sim.refresh()
+    sim.mass[3] = 1.0
     sim.refresh()
-    with pytest.raises(RuntimeError, match="unstable at step .*, particle 0"):
-        sim.run()
+    for call, what in ((lambda: setattr(sim, "gravity", (float("nan"), 0.0)), "gravity: must be finite"),
+                       (lambda: sim.break_bond(-1, 0), "no particle has id -1"),
+                       (lambda: sim.break_bond(0, 10**6), "no particle has id 1000000"),
+                       (lambda: sim.step(10, callback=lambda s: None), "every must be >= 1"),
+                       (lambda: sim.id.__setitem__(3, 4), "read-only")):
+        with pytest.raises((ValueError, RuntimeError), match=what):
+            call()
+    assert sim.break_bond(0, 27) is False  # (both exist, not bonded)
+    sim.step(400)
+    sim.run()  # past time.steps: nothing more
+    assert sim.step_count == 405
+
+
+def test_stages_and_experiments_are_run_by_run_file(tmp_path):
+    # lsm.Simulation steps the model alone: a scenario of stages or an experiment is refused in one
+    # line (they were dropped unsaid: a different run, other figures); lsm.run_file runs it as lsm run.
+    default = os.path.join(SOURCE, "examples", "default.toml")
+    overrides = ["stage[1].displacement=0.05"]
+    with pytest.raises(ValueError, match=r"\[\[stage\]\] entries are run by lsm.run_file"):
+        lsm.Simulation.from_file(default, overrides)
+    with pytest.raises(ValueError, match='experiment.type = "fracture" is run by lsm.run_file'):
+        lsm.Simulation.from_file(os.path.join(SOURCE, "examples", "fracture.toml"))
+    py = lsm.run_file(default, overrides, out=str(tmp_path / "py"))
+    subprocess.run([LSM_EXE, "run", default, "--out", str(tmp_path / "cli"), "--set", overrides[0]], check=True,
+                   capture_output=True)
+    cli = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    for key in ("steps", "simulated_time", "events", "friction_mean", "energy_balance_error_max", "heat"):
+        assert py[key] == cli[key], key
+    assert (tmp_path / "py" / "energy.csv").read_bytes() == (tmp_path / "cli" / "energy.csv").read_bytes()
+
+
+def test_ctrl_c_stops_a_long_step():
+    # SIGINT raises KeyboardInterrupt at the end of a step (the loop ran on, unstoppable).
+    import signal
+    import sys
+    import time
+    code = ("import lsm, sys\nsim = lsm.Simulation.from_toml(sys.argv[1])\nprint('ready', flush=True)\n"
+            "try:\n    sim.step(10**9)\nexcept KeyboardInterrupt:\n    print('stopped at', sim.step_count, flush=True)\n")
+    p = subprocess.Popen([sys.executable, "-c", code, SMALL], stdout=subprocess.PIPE, text=True,
+                         env=dict(os.environ))
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=20)
+    assert out.startswith("stopped at "), out
+    assert int(out.split()[-1]) > 0
+
+
+def test_pressure_on_a_plate_without_a_normal_is_refused():
+    sim = lsm.Simulation.from_toml(SMALL.replace("[time]", '[[plate]]\nname = "top"\nregion = [-1.0, 5.0, 9.0, 8.0]\n[time]'))
+    with pytest.raises(ValueError, match="plate 'top' has no normal"):
+        sim.set_plate_pressure("top", 0.01)
 
 
 def test_same_summary_figures_as_lsm_run(tmp_path):

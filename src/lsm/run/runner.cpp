@@ -512,6 +512,13 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
 
 }  // namespace
 
+std::filesystem::path default_out_dir(const Config& c) {
+  if (c.name.empty() || c.name == "." || c.name == ".." || c.name.find('/') != std::string::npos)
+    throw InputError(fmt::format("name: '{}' cannot name the output folder out/<name> (empty, '.', '..' or "
+                                 "with a '/'): give another name or --out", c.name));
+  return std::filesystem::path("out") / c.name;
+}
+
 void hold_folder(std::optional<FolderLock>& held, const std::filesystem::path& dir, const RankRole& mpi) {
   std::string refused;
   if (!dir.empty()) {

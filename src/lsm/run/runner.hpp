@@ -45,6 +45,9 @@ struct SideRunInterrupted {};
 // SIGINT or SIGTERM, at the end of the step it came in, with a checkpoint written).
 int run_scenario(const Config& c, const RunOptions& o);
 
+// out/<name>, the output folder of a run given none; refuses a name that cannot make one (a path).
+std::filesystem::path default_out_dir(const Config& c);
+
 // Rank 0 holds `dir` (FolderLock; the others pass an empty path); a refusal stops every rank
 // alike, after one collective when there are ranks.
 void hold_folder(std::optional<FolderLock>& held, const std::filesystem::path& dir, const RankRole& mpi);

@@ -48,6 +48,13 @@ class Run {
   // Values written through the views that no step can take: one line naming the array and row.
   void check_arrays() const {
     const auto& p = sim_.model().particles;
+    // A fast pass first (a NaN or inf times 0 is NaN: one sum; vectorised), the row only then.
+    double any = 0, lightest = std::numeric_limits<double>::infinity();
+    for (std::size_t q = 0; q < p.size(); ++q) {
+      any += 0.0 * p.x[q] + 0.0 * p.y[q] + 0.0 * p.vx[q] + 0.0 * p.vy[q] + 0.0 * p.mass[q];
+      lightest = std::min(lightest, p.mass[q]);
+    }
+    if (std::isfinite(any) && lightest > 0) return;
     for (std::size_t q = 0; q < p.size(); ++q) {
       const char* bad = !std::isfinite(p.x[q]) ? "x" : !std::isfinite(p.y[q]) ? "y" : !std::isfinite(p.vx[q]) ? "vx"
                       : !std::isfinite(p.vy[q]) ? "vy" : !(std::isfinite(p.mass[q]) && p.mass[q] > 0) ? "mass" : nullptr;

@@ -134,6 +134,10 @@ TEST_F(Cli, DtAboveStabilityLimitIsRefused) {
   expect_error(r, exit_bad_input, {"time.dt", "stability limit", "0.816"});
   expect_no_summary(out_dir());
   EXPECT_FALSE(fs::exists(out_dir())) << "a refused run leaves no folder it made";
+  const Result deep = lsm("run " + quote(scenario("s", "[lattice]\nnx = 4\nny = 4\n[time]\ndt = 0.9\n").string()) +
+                          " --out " + quote((dir() / "new" / "a" / "b").string()));
+  expect_error(deep, exit_bad_input, {"stability limit"});
+  EXPECT_FALSE(fs::exists(dir() / "new")) << "nor the parents it made for it";
 }
 
 TEST_F(Cli, OverlappingParticlesAreNamed) {

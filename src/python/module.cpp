@@ -12,6 +12,7 @@
 #include <limits>
 
 #include "lsm/core/error.hpp"
+#include "lsm/core/threads.hpp"
 #include "lsm/dem/compare.hpp"
 #include "lsm/run/runner.hpp"
 #include "lsm/scenario/scenario.hpp"
@@ -51,16 +52,17 @@ class Run {
     // A fast pass first (a NaN or inf times 0 is NaN: one sum; vectorised), the row only then.
     double any = 0, lightest = std::numeric_limits<double>::infinity();
     for (std::size_t q = 0; q < p.size(); ++q) {
-      any += 0.0 * p.x[q] + 0.0 * p.y[q] + 0.0 * p.vx[q] + 0.0 * p.vy[q] + 0.0 * p.mass[q];
-      lightest = std::min(lightest, p.mass[q]);
+      any += 0.0 * p.x[q] + 0.0 * p.y[q] + 0.0 * p.vx[q] + 0.0 * p.vy[q] + 0.0 * p.mass[q] + 0.0 * p.radius[q];
+      lightest = std::min({lightest, p.mass[q], p.radius[q]});
     }
     if (std::isfinite(any) && lightest > 0) return;
     for (std::size_t q = 0; q < p.size(); ++q) {
       const char* bad = !std::isfinite(p.x[q]) ? "x" : !std::isfinite(p.y[q]) ? "y" : !std::isfinite(p.vx[q]) ? "vx"
-                      : !std::isfinite(p.vy[q]) ? "vy" : !(std::isfinite(p.mass[q]) && p.mass[q] > 0) ? "mass" : nullptr;
+                      : !std::isfinite(p.vy[q]) ? "vy" : !(std::isfinite(p.mass[q]) && p.mass[q] > 0) ? "mass"
+                      : !(std::isfinite(p.radius[q]) && p.radius[q] > 0) ? "radius" : nullptr;
       if (bad)
         throw lsm::InputError(std::string(bad) + "[" + std::to_string(q) + "] (particle id " + std::to_string(p.gid[q]) +
-                              "): must be finite" + (bad[0] == 'm' ? " and > 0" : ""));
+                              "): must be finite" + (bad[0] == 'm' || bad[0] == 'r' ? " and > 0" : ""));
     }
   }
 
@@ -89,7 +91,10 @@ class Run {
         }
         balance_.update(s);
       }
-      if (callback && every > 0 && next % every == 0) callback(*this);
+      if (callback && every > 0 && next % every == 0) {
+        callback(*this);
+        check_arrays();  // (what the callback wrote through the views)
+      }
     }
   }
   void run(const std::function<void(Run&)>& callback, std::int64_t every) {
@@ -161,11 +166,24 @@ py::array_t<T> read_only_view(std::vector<T>& v, py::object owner) {
 py::object run_file(const std::string& path, const std::vector<std::string>& overrides, const std::string& out,
                     bool overwrite, int threads) {
   const lsm::Config c = lsm::load_scenario(path, overrides);
+  if (threads < 0 || threads > 4096)
+    throw lsm::InputError("run_file: threads must be from 1 to 4096 (0: LSM_THREADS, else 1), got " + std::to_string(threads));
   lsm::RunOptions o;
   o.out_dir = out.empty() ? lsm::default_out_dir(c) : std::filesystem::path(out);
   o.overwrite = overwrite;
-  o.threads = threads;
-  const int code = c.experiment == "dem-compare" ? lsm::run_dem_compare(c, o) : lsm::run_scenario(c, o);
+  o.threads = threads == 0 ? lsm::default_threads() : threads;
+  const int before = lsm::threads();
+  int code = 0;
+  {
+    py::gil_scoped_release free;  // (the run touches no Python: other threads go on)
+    try {
+      code = c.experiment == "dem-compare" ? lsm::run_dem_compare(c, o) : lsm::run_scenario(c, o);
+    } catch (...) {
+      lsm::set_threads(before);
+      throw;
+    }
+  }
+  lsm::set_threads(before);  // (the count is the process's: a Simulation made later keeps its own)
   if (code == lsm::exit_interrupted) {
     PyErr_SetNone(PyExc_KeyboardInterrupt);
     throw py::error_already_set();
@@ -184,7 +202,7 @@ PYBIND11_MODULE(lsm, m) {
   py::register_exception<lsm::ScenarioError>(m, "ScenarioError", PyExc_ValueError);
 
   m.def("run_file", &run_file, py::arg("path"), py::arg("overrides") = std::vector<std::string>{}, py::arg("out") = "",
-        py::arg("overwrite") = false, py::arg("threads") = 1,
+        py::arg("overwrite") = false, py::arg("threads") = 0,
         "Run a scenario as `lsm run` does (stages, experiment, output files into out, default out/<name>); "
         "returns summary.json's figures.");
   py::class_<Run>(m, "Simulation")

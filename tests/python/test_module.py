@@ -192,6 +192,18 @@ def test_bad_values_from_python_raise_and_nan_stops_the_run():
     with pytest.raises(ValueError, match=r"^mass\[3\] \(particle id 3\): must be finite and > 0$"):
         sim.refresh()
     sim.mass[3] = 1.0
+    sim.radius[2] = float("nan")
+    with pytest.raises(ValueError, match=r"^radius\[2\] \(particle id 2\): must be finite and > 0$"):
+        sim.refresh()
+    sim.radius[2] = 0.5
+    sim.refresh()
+
+    def negative_mass(s):
+        s.mass[1] = -1.0
+    with pytest.raises(ValueError, match=r"^mass\[1\]"):  # (written by a callback: checked after it)
+        sim.step(3, callback=negative_mass, every=1)
+    assert sim.step_count == 6
+    sim.mass[1] = 1.0
     sim.refresh()
     for call, what in ((lambda: setattr(sim, "gravity", (float("nan"), 0.0)), "gravity: must be finite"),
                        (lambda: sim.break_bond(-1, 0), "no particle has id -1"),
@@ -203,7 +215,7 @@ def test_bad_values_from_python_raise_and_nan_stops_the_run():
     assert sim.break_bond(0, 27) is False  # (both exist, not bonded)
     sim.step(400)
     sim.run()  # past time.steps: nothing more
-    assert sim.step_count == 405
+    assert sim.step_count == 406
 
 
 def test_stages_and_experiments_are_run_by_run_file(tmp_path):
@@ -233,10 +245,13 @@ def test_ctrl_c_stops_a_long_step():
             "try:\n    sim.step(10**9)\nexcept KeyboardInterrupt:\n    print('stopped at', sim.step_count, flush=True)\n")
     p = subprocess.Popen([sys.executable, "-c", code, SMALL], stdout=subprocess.PIPE, text=True,
                          env=dict(os.environ))
-    assert p.stdout.readline().strip() == "ready"
-    time.sleep(0.5)
-    p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=20)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(0.5)
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=20)
+    finally:
+        p.kill()  # (a step that never stops must not outlive the test)
     assert out.startswith("stopped at "), out
     assert int(out.split()[-1]) > 0
 

@@ -513,9 +513,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
 }  // namespace
 
 std::filesystem::path default_out_dir(const Config& c) {
-  if (c.name.empty() || c.name == "." || c.name == ".." || c.name.find('/') != std::string::npos)
+  if (c.name.empty() || c.name == "." || c.name == ".." || c.name.find('/') != std::string::npos ||
+      c.name.find('\0') != std::string::npos)
     throw InputError(fmt::format("name: '{}' cannot name the output folder out/<name> (empty, '.', '..' or "
-                                 "with a '/'): give another name or --out", c.name));
+                                 "with a '/' or a NUL): give another name or --out", std::string(c.name.c_str())));
   return std::filesystem::path("out") / c.name;
 }
 
@@ -538,22 +539,27 @@ int run_scenario(const Config& c, const RunOptions& given) {
   RunOptions o = given;
   std::optional<ScratchDir> scratch;  // ranks other than 0 write their copy there
   std::optional<FolderLock> held;     // rank 0 holds the run's folder while it writes there
-  bool created = false;               // (a folder made here for a run refused goes again)
+  // The folders made here (the output folder and any parents it lacked), gone again if the run
+  // is refused while it holds them: a folder held by another run is never touched.
+  std::vector<std::filesystem::path> made;
   if (o.mpi.rank != 0) {
     scratch.emplace(fmt::format("rank{}", o.mpi.rank));
     o.out_dir = scratch->path();
     o.overwrite = true;
   } else {
     std::error_code ec;
-    if (!std::filesystem::exists(o.out_dir, ec)) created = std::filesystem::create_directories(o.out_dir, ec);
+    for (std::filesystem::path d = std::filesystem::absolute(o.out_dir, ec).lexically_normal();
+         !d.empty() && !std::filesystem::exists(d, ec) && d != d.parent_path(); d = d.parent_path())
+      made.push_back(d);
+    std::filesystem::create_directories(o.out_dir, ec);
   }
   try {
-    if (o.mpi.rank == 0) hold_folder(held, o.out_dir, o.mpi);  // (before its files are looked at or replaced)
-    else hold_folder(held, {}, o.mpi);
+    hold_folder(held, o.mpi.rank == 0 ? o.out_dir : std::filesystem::path{}, o.mpi);  // (before its files are looked at)
     return drive(c, o, nullptr);
   } catch (const InputError&) {
     std::error_code ec;
-    if (created) std::filesystem::remove(given.out_dir, ec);  // (only if still empty)
+    if (held)
+      for (const std::filesystem::path& d : made) std::filesystem::remove(d, ec);  // (each only if empty, deepest first)
     throw;
   }
 }

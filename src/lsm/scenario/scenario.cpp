@@ -441,14 +441,30 @@ void for_each_entry(const toml::table& root, std::string_view list_path, F&& f) 
     for (const toml::node& entry : *entries) f(*entry.as_table());
 }
 
-// The memory a run may use: the machine's, or less where a control group (a container, a batch
-// job) caps it (cgroup v2 memory.max, v1 memory.limit_in_bytes; "max" or a huge value: no cap).
+// The memory a run may use: the machine's, or less where a control group caps it (a container,
+// a batch job): this process's own group from /proc/self/cgroup and each one above it, cgroup v2
+// memory.max or v1 memory.limit_in_bytes ("max" or a huge value: no cap).
 double usable_memory() {
   double memory = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
-  for (const char* cap : {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
-    std::ifstream in(cap);
+  auto cap = [&](const std::filesystem::path& file) {
+    std::ifstream in(file);
     double limit = 0;
     if (in >> limit && limit > 0 && (memory <= 0 || limit < memory)) memory = limit;
+  };
+  std::ifstream groups("/proc/self/cgroup");
+  for (std::string line; std::getline(groups, line);) {
+    const auto a = line.find(':'), b = a == std::string::npos ? a : line.find(':', a + 1);
+    if (b == std::string::npos) continue;
+    const std::string controllers = line.substr(a + 1, b - a - 1);
+    std::filesystem::path group = line.substr(b + 1);
+    const bool v2 = controllers.empty(), v1 = controllers.find("memory") != std::string::npos;
+    if (!v2 && !v1) continue;
+    const std::filesystem::path root = v2 ? "/sys/fs/cgroup" : "/sys/fs/cgroup/memory";
+    const char* name = v2 ? "memory.max" : "memory.limit_in_bytes";
+    for (;; group = group.parent_path()) {
+      cap(root / group.relative_path() / name);
+      if (group == group.parent_path() || group.empty()) break;
+    }
   }
   return memory;
 }

@@ -32,40 +32,9 @@ using namespace lsm;
 
 // A bonded block between a floor and a moving, pressing wall, with gravity, friction, viscosity,
 // breaking bonds, random initial velocities and the adaptive step: every part of the state.
-const char* const scenario_text = R"(
-name = "ckpt"
-[lattice]
-nx = 12
-ny = 6
-origin = [0.0, 0.5]
-[bond]
-eps_c = 0.03
-[friction]
-mu_s = 0.5
-mu_d = 0.4
-[gravity]
-g = [0.0005, -0.001]
-[viscosity]
-nu = 0.002
-[initial]
-velocity_rms = 0.05
-[time]
-dt = 0.1
-steps = 4000
-adaptive = true
-[[wall]]
-name = "floor"
-point = [0.0, 0.0]
-normal = [0.0, 1.0]
-[[wall]]
-name = "press"
-point = [0.0, 5.5]
-normal = [0.0, -1.0]
-velocity = [0.01, -0.002]
-[output]
-energy_interval = 100
-progress = 0
-)";
+// (tests/data/moving_wall_block.toml: tests/python/test_module.py runs it too)
+const std::string scenario_text =
+    lsm::test::read_text(fs::path(LSM_SOURCE_DIR) / "tests" / "data" / "moving_wall_block.toml");
 
 template <class T>
 void expect_same(const std::vector<T>& a, const std::vector<T>& b, const char* what) {

@@ -67,37 +67,10 @@ def test_energy_accounts_balance():
     assert sim.summary()["energy_balance_error_max"] < 1e-3
 
 
-# A block with breaking bonds and friction between a floor and a moving wall, adaptive step: the
-# energy sampled between steps is an observer (its pass rewrote the forces the next kick reads,
+# A block with breaking bonds and friction between a floor and a moving wall, adaptive step
+# (tests/data/moving_wall_block.toml, test_checkpoint.cpp's): the energy sampled between steps is an observer (its pass rewrote the forces the next kick reads,
 # the moving wall's at a time a last bit apart: the run drifted by 1e-9 in 2,100 steps).
-OBSERVED = """
-name = "observed"
-[lattice]
-nx = 12
-ny = 6
-origin = [0.0, 0.5]
-[bond]
-eps_c = 0.03
-[friction]
-mu_s = 0.5
-mu_d = 0.4
-[gravity]
-g = [0.0005, -0.001]
-[initial]
-velocity_rms = 0.05
-[time]
-dt = 0.1
-adaptive = true
-[[wall]]
-name = "floor"
-point = [0.0, 0.0]
-normal = [0.0, 1.0]
-[[wall]]
-name = "press"
-point = [0.0, 5.5]
-normal = [0.0, -1.0]
-velocity = [0.01, -0.002]
-"""
+OBSERVED = open(os.path.join(SOURCE, "tests", "data", "moving_wall_block.toml")).read()
 
 
 def test_energy_between_steps_changes_no_later_bit():

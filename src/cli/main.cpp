@@ -244,13 +244,10 @@ int main(int argc, char** argv) {
 
   // LSM_THREADS where it gives the thread count (no --threads): else a typo ran on one thread unsaid.
   const bool env_threads = (*run && run->count("--threads") == 0) || (*resume && resume->count("--threads") == 0) || *calibrate;
-  if (const char* env = std::getenv("LSM_THREADS"); env_threads && env && *env) {
-    char* end = nullptr;
-    const long n = std::strtol(env, &end, 10);
-    if (*end != '\0' || n < 1 || n > 4096) {
-      fmt::print(stderr, "lsm: error: LSM_THREADS: '{}' is not a thread count (a whole number from 1 to 4096)\n", env);
-      return lsm::exit_bad_input;
-    }
+  if (env_threads && lsm::threads_from_environment() < 0) {
+    fmt::print(stderr, "lsm: error: LSM_THREADS: '{}' is not a thread count (a whole number from 1 to 4096)\n",
+               std::getenv("LSM_THREADS"));
+    return lsm::exit_bad_input;
   }
   if (*run || *resume || *calibrate) {
     struct sigaction sa {};

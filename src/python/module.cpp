@@ -155,7 +155,7 @@ py::array_t<T> view(std::vector<T>& v, py::object owner) {
 template <class T>
 py::array_t<T> read_only_view(std::vector<T>& v, py::object owner) {
   py::array_t<T> a = view(v, owner);
-  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  a.attr("setflags")(py::arg("write") = false);
   return a;
 }
 

@@ -30,12 +30,14 @@ bool threads_available() {
 #endif
 }
 
-int default_threads() {
+int threads_from_environment() {
   const char* s = std::getenv("LSM_THREADS");
-  if (!s || !*s) return 1;
+  if (!s || !*s) return 0;
   char* end = nullptr;
   const long n = std::strtol(s, &end, 10);
-  return (end && *end == '\0' && n >= 1 && n <= 4096) ? static_cast<int>(n) : 1;
+  return (end && *end == '\0' && n >= 1 && n <= 4096) ? static_cast<int>(n) : -1;
 }
+
+int default_threads() { return std::max(1, threads_from_environment()); }
 
 }  // namespace lsm

@@ -15,6 +15,8 @@ int threads();           // threads the loops use now
 bool threads_available(); // built with OpenMP
 // The default: LSM_THREADS from the environment if set (a number >= 1), else 1.
 int default_threads();
+// LSM_THREADS as a thread count, 1-4096: 0 when unset or empty, -1 when it is not one.
+int threads_from_environment();
 
 inline std::size_t block_count(std::size_t n) { return (n + sum_block - 1) / sum_block; }
 

@@ -29,7 +29,7 @@ void SeriesCsv::row(const double* v, std::size_t n) {
     throw std::logic_error(fmt::format("{}: a row of {} values for {} columns", path_.string(), n, columns_));
   std::string line;
   for (std::size_t k = 0; k < n; ++k) line += fmt::format("{}{}", k ? "," : "", v[k]);
-  put(line);
+  put_line(f_, path_, line);
 }
 
 void SeriesCsv::row(const std::string& label_after_first, const std::vector<double>& values) {
@@ -39,11 +39,7 @@ void SeriesCsv::row(const std::string& label_after_first, const std::vector<doub
                                        values.size() + 1, columns_));
   std::string line = fmt::format("{},{},{}", values[0], values[1], label_after_first);
   for (std::size_t k = 2; k < values.size(); ++k) line += fmt::format(",{}", values[k]);
-  put(line);
-}
-
-void SeriesCsv::put(const std::string& line) {
-  if (std::fputs(line.c_str(), f_) < 0 || std::fputc('\n', f_) == EOF) write_failed(path_, errno);
+  put_line(f_, path_, line);
 }
 
 void SeriesCsv::flush() {

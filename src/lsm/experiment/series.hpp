@@ -25,7 +25,6 @@ class SeriesCsv {
 
  private:
   void row(const double* v, std::size_t n);
-  void put(const std::string& line);  // (a refused write names the file)
   std::FILE* f_ = nullptr;
   std::size_t columns_ = 0;
   std::filesystem::path path_;

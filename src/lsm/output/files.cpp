@@ -8,7 +8,6 @@
 #include <cstring>
 #include <fmt/format.h>
 #include <fstream>
-#include <system_error>
 #include <vector>
 
 #include "lsm/core/error.hpp"
@@ -100,6 +99,10 @@ void write_failed(const fs::path& path, int error) {
   throw InputError(fmt::format("cannot write '{}': {}", path.string(), std::strerror(error)));
 }
 
+void put_line(std::FILE* f, const fs::path& path, const std::string& line) {
+  if (std::fputs(line.c_str(), f) < 0 || std::fputc('\n', f) == EOF) write_failed(path, errno);
+}
+
 FolderLock::FolderLock(const fs::path& dir) {
   fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd_ < 0) return;
@@ -143,14 +146,11 @@ EnergyCsv::~EnergyCsv() {
 void EnergyCsv::write(const EnergySample& s, const EnergyBalance::Errors& e) {
   const auto& a = s.accounts;
   const double t = time_scale_, u = energy_scale_;
-  try {
-    fmt::print(f_, "{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g},{:.17g}\n",
-               s.step, t * s.time, t * s.dt, u * s.kinetic, u * s.elastic, u * a.viscous,
-               u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction,
-               u * s.kinetic_rotational);
-  } catch (const std::system_error& err) {
-    write_failed(path_, err.code().value());
-  }
+  put_line(f_, path_,
+           fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.6e},{:.6e},{:.17g},{:.17g}",
+                       s.step, t * s.time, t * s.dt, u * s.kinetic, u * s.elastic, u * a.viscous,
+                       u * a.fracture, u * a.heat, u * a.work, e.corrected, e.raw, u * s.correction,
+                       u * s.kinetic_rotational));
 }
 
 void EnergyCsv::flush() {
@@ -174,12 +174,8 @@ ContactsCsv::~ContactsCsv() {
 
 void ContactsCsv::write(std::int64_t step, double time, std::size_t contacts,
                         const std::int64_t* counts, double sweeps_mean, std::int64_t unconverged) {
-  try {
-    fmt::print(f_, "{},{:.17g},{},{},{},{},{},{},{:.4g},{}\n", step, time, contacts, counts[0],
-               counts[1], counts[2], counts[3], counts[4], sweeps_mean, unconverged);
-  } catch (const std::system_error& err) {
-    write_failed(path_, err.code().value());
-  }
+  put_line(f_, path_, fmt::format("{},{:.17g},{},{},{},{},{},{},{:.4g},{}", step, time, contacts, counts[0],
+                                  counts[1], counts[2], counts[3], counts[4], sweeps_mean, unconverged));
 }
 
 void ContactsCsv::flush() {

@@ -30,6 +30,8 @@ class FolderLock {
 
 // A write or flush of `path` that the file system refused (a full disk): one line naming the file.
 [[noreturn]] void write_failed(const std::filesystem::path& path, int error);
+// `line` and a newline to f, the CSV file at `path` (write_failed if refused).
+void put_line(std::FILE* f, const std::filesystem::path& path, const std::string& line);
 
 // Writes `text` to `path` atomically (temporary file, flush, rename).
 void write_file_atomic(const std::filesystem::path& path, const std::string& text);

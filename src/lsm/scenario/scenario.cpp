@@ -288,13 +288,13 @@ void apply_override(toml::table& doc, std::string_view text) {
   const std::string path = trim(text.substr(0, eq));
   const std::string value_text = trim(text.substr(eq + 1));
   // An entry of an array of tables is named by its index, stage[1].steps; its schema path is stage[].steps.
-  static const std::regex entry(R"(\[([0-9]+)\])");
+  static const std::regex entry(R"(\[([0-9]+)\])"), unnamed(R"(\[\])");
   const std::string schema_path = std::regex_replace(path, entry, "[]");
   const KeyDef* key = find_key(schema_path);
-  if (!key) fail("override '{}': {}", text, std::regex_replace(unknown_key_message(schema_path, path), std::regex(R"(\[\])"), "[0]"));
+  if (!key) fail("override '{}': {}", text, std::regex_replace(unknown_key_message(schema_path, path), unnamed, "[0]"));
   if (schema_path == path && key->path.find("[]") != std::string::npos)
     fail("override '{}': '{}' is inside an array of tables: name the entry, {}", text, path,
-         std::regex_replace(path, std::regex(R"(\[\])"), "[0]"));
+         std::regex_replace(path, unnamed, "[0]"));
 
   std::optional<toml::table> parsed;
   try {

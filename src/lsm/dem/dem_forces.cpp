@@ -68,6 +68,12 @@ Parts& parts() {
   static thread_local Parts s;  // (kept: a pass allocates nothing once sizes settle)
   return s;
 }
+// An item's energy into its first particle's block, if the book takes that particle.
+inline void book_energy(const EnergyBook* book, Index i, Index j, double e) {
+  if (book && static_cast<std::size_t>(i) >= book->k0 && static_cast<std::size_t>(i) < book->k1)
+    book->partial[energy_slot(i, j)] += e;
+}
+
 template <class Make, class Add>
 void make_then_add(std::size_t n, Make&& make, Add&& add) {
   if (threads() == 1 || n <= sum_block) {
@@ -153,7 +159,7 @@ void dem_bond_forces(Model& m, PairList& pairs, bool breaking, double half_step,
     p.fx[j] -= w.fx; p.fy[j] -= w.fy;
     p.torque[i] += w.ti;
     p.torque[j] += w.tj;
-    out.potential += w.energy;
+    book_energy(out.book, i, j, w.energy);
   };
   make_then_add(only ? share->bonds->size() : b.size(), make, add);
   if (share) return;
@@ -261,7 +267,7 @@ void dem_contact_forces(Model& m, PairList& pl, double dt_advance, DemPass& out,
     p.fx[i] -= w.fx; p.fy[i] -= w.fy;
     p.torque[i] -= w.ti;
     p.torque[j] -= w.tj;
-    out.potential += w.energy;
+    book_energy(out.book, i, j, w.energy);
   };
   make_then_add(only ? share->pairs->size() : pl.size(), make, add);
 }
@@ -313,7 +319,7 @@ void dem_wall_forces(Model& m, std::vector<WallCandidates>& lists, double time, 
       p.torque[i] -= d * f;
       sx += fx; sy += fy;
       if (own_slot) { own_slot[0] = fx; own_slot[1] = fy; }
-      out.potential += 0.5 * wall.k * (r - d) * (r - d) + shear_spring_energy(f, ks);
+      book_energy(out.book, i, 0, 0.5 * wall.k * (r - d) * (r - d) + shear_spring_energy(f, ks));
     }
     if (slot) slot += 2 * c.particle.size();
     else c.force = {sx, sy};
@@ -344,10 +350,10 @@ void dem_drift_rotation(ParticleStore& p, double dt, std::size_t from, std::size
   });
 }
 
-double rotational_kinetic_energy(const ParticleStore& p) {
+double rotational_kinetic_sum(const ParticleStore& p, std::size_t k0, std::size_t k1) {
   double e = 0;
-  for (std::size_t k = 0; k < p.omega.size(); ++k) e += p.inertia[k] * p.omega[k] * p.omega[k];
-  return 0.5 * e;
+  for (std::size_t k = k0; k < std::min(k1, p.omega.size()); ++k) e += p.inertia[k] * p.omega[k] * p.omega[k];
+  return e;
 }
 
 double rotational_force_term(const ParticleStore& p, std::size_t k0, std::size_t k1) {

@@ -12,8 +12,14 @@
 
 namespace lsm {
 
+struct EnergyBook;  // (stepper/forces.hpp)
+
 struct DemPass {
-  double potential = 0;   // shear and bending energy of bonds, contacts' normal and shear springs
+  // Where the shear and bending energy of bonds and the contacts' normal and shear springs are
+  // booked (null: not summed): per sum block of each item's first particle, for the items whose
+  // first particle the book takes, as the plain model's potential is (potential_blocks), so
+  // ranks that each book their own particles' items add up the serial bits.
+  const EnergyBook* book = nullptr;
   double fracture = 0;    // stored energy of the bonds that broke
   double heat = 0;        // slip of the shear springs in this pass (dem_heat_total)
   std::int64_t broken = 0;
@@ -71,7 +77,9 @@ void dem_prepare_rotation(ParticleStore& p);
 // [k0, k1) (a rank's own), all by default.
 void dem_kick_rotation(ParticleStore& p, double h, std::size_t k0 = 0, std::size_t k1 = SIZE_MAX);
 void dem_drift_rotation(ParticleStore& p, double dt, std::size_t k0 = 0, std::size_t k1 = SIZE_MAX);
-double rotational_kinetic_energy(const ParticleStore& p);
+// sum I omega^2 over particles [k0, k1) (twice their rotational kinetic energy; the caller sums
+// it per sum block).
+double rotational_kinetic_sum(const ParticleStore& p, std::size_t k0, std::size_t k1);
 // sum torque^2 / I over particles [k0, k1) moved by forces (the rotational part of the step
 // correction, summed per sum block by the caller).
 double rotational_force_term(const ParticleStore& p, std::size_t k0, std::size_t k1);

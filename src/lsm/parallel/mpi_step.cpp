@@ -326,14 +326,6 @@ void DistributedStep::drop_broken_bonds(const std::vector<std::size_t>& gone, co
   note_breakable(b);
 }
 
-// Breaks of a whole pass: dropped from the selection as the force pass's own are (a selection of
-// another list, or none yet, is redone at the next pass).
-void DistributedStep::bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
-                                    std::uint64_t stamp_before, std::size_t slots_before) {
-  if (gone.empty() || bond_stamp_ != stamp_before || bonds.size() != slots_before) return;  // compacted
-  drop_broken_bonds(gone, bonds);
-}
-
 // The pairs [from, end) of the model's list touching the owned range, appended (from 0 after a
 // rebuild; later only the contacts of broken bonds join the list, at its end).
 void DistributedStep::select_pairs(const PairList& pl, std::size_t from) {
@@ -501,7 +493,7 @@ bool DistributedStep::gather_breaks(bool breakable) {
 
 ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, double half_step,
                                       BlockFinisher* done, bool want_energy) {
-  if (want_energy && (done || m.dem.params.on)) throw std::logic_error("a split pass's energy with a finisher or of the DEM");
+  if (want_energy && done) throw std::logic_error("a split pass's energy with a finisher");
   ParticleStore& p = m.particles;
   PairList& pl = nl.pairs();
   const double t0 = MPI_Wtime();
@@ -530,7 +522,7 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
   exchange_halo(p);
   const double t1 = MPI_Wtime();
   seconds_halo_ += t1 - t0;
-  if (dem_) return dem_force_pass(m, nl, time, half_step);
+  if (dem_) return dem_force_pass(m, nl, time, half_step, want_energy);
   to_break_.clear();
   if (done) {  // nothing can break, and the finisher has reset the forces
     bond_forces_finishing(m, bonds_, *done);
@@ -588,13 +580,19 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
 // parallel bonds' shear and bending, their failures retired on every rank alike, the bonds'
 // normal springs, then the contacts' and the walls' springs. Each failure's fracture energy and
 // each spring's heat is booked by one rank and added up in the serial order.
-ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step) {
+ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step,
+                                          bool want_energy) {
   PairList& pl = nl.pairs();
   const double t1 = MPI_Wtime();
   body_forces(m, k0_, k1_);
   DemPass& dp = dem_pass_;
-  dp.potential = dp.fracture = dp.heat = 0;
+  dp.fracture = dp.heat = 0;
   dp.broken = 0;
+  // The energy of the items of this rank's particles, booked per sum block as the serial pass books
+  // it (compute_forces), the blocks gathered at the end.
+  if (want_energy) energy_blocks_.assign(4 * block_count(n_), 0.0);
+  const EnergyBook book{energy_blocks_.data(), k0_, k1_};
+  dp.book = want_energy ? &book : nullptr;
   dem_breaks_.clear();
   DemShare share;
   share.bonds = &bond_of_;
@@ -627,13 +625,18 @@ ForcePass DistributedStep::dem_force_pass(Model& m, NeighbourList& nl, double ti
   }
   const double t3 = MPI_Wtime();
   to_break_.clear();
-  bond_forces(m, bonds_, to_break_, true);  // normal springs (r_cut infinite: none breaks)
+  bond_forces(m, bonds_, to_break_, true, dp.book);  // normal springs (r_cut infinite: none breaks)
   dem_heat_blocks(m, dp);
   dem_contact_forces(m, pl, 2.0 * half_step, dp, &share);
   const double t4 = MPI_Wtime();
   drivers(m, nl, time, &dp, 2.0 * half_step);
   gather_blocks(dp.heat_blocks, 1);
   out.heat = dem_heat_total(dp.heat_blocks);
+  if (want_energy) {
+    gather_blocks(energy_blocks_, 4);
+    out.potential = potential_total(energy_blocks_);
+  }
+  dp.book = nullptr;  // (the book is this pass's)
   const double t5 = MPI_Wtime();
   book_pass({t1, t2, t3, t4, t5});
   return out;

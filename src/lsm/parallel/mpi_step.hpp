@@ -70,8 +70,6 @@ class DistributedStep final : public StepDistribution {
   void sync_state_of(Model& m, const std::vector<Index>& particles) override;
   void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) override;
   void kept_contacts_locally() override { ++local_kept_; }
-  void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone, std::uint64_t stamp_before,
-                     std::size_t slots_before) override;
   FrictionShare* friction_share() override;
   void order_changed(const Model& m) override;
 
@@ -95,7 +93,7 @@ class DistributedStep final : public StepDistribution {
   void exchange_halo(ParticleStore& p);
   // dem: the DEM's wall contacts (their shear springs advanced by dt_advance), else the walls' pushes.
   void drivers(Model& m, NeighbourList& nl, double time, DemPass* dem = nullptr, double dt_advance = 0);
-  ForcePass dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step);
+  ForcePass dem_force_pass(Model& m, NeighbourList& nl, double time, double half_step, bool want_energy);
   bool gather_breaks(bool breakable);
   void book_pass(const std::array<double, 5>& t);
 

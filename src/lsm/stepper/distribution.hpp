@@ -35,10 +35,6 @@ class StepDistribution {
   // the ranks with the serial pass's bits (potential_blocks).
   virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
                                BlockFinisher* done = nullptr, bool want_energy = false) = 0;
-  // A whole force pass (an energy sample's of the DEM, or before the first step, on every rank) marked the bonds `gone` dead (ascending)
-  // in a list whose stamp was `stamp_before` and that had `slots_before` slots (else compacted).
-  virtual void bonds_retired(const BondList& bonds, const std::vector<std::size_t>& gone,
-                             std::uint64_t stamp_before, std::size_t slots_before) = 0;
   // Every rank's owned positions, velocities and forces to every rank (the DEM's angles, spins
   // and torques too).
   virtual void sync_full_state(Model& m) = 0;

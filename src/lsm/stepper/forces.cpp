@@ -605,7 +605,7 @@ void retire_broken_bonds(Model& m, PairList& pairs, const std::vector<std::size_
 }
 
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy, bool breaking,
-                         double half_step, std::vector<std::size_t>* retired, bool reset_done) {
+                         double half_step, bool reset_done) {
   PairList& pairs = nl.pairs();
   if (!reset_done) body_forces(m);
   ForcePass out;
@@ -615,22 +615,22 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
   // their normal spring is applied below.
   const bool dem = m.dem.params.on;
   static thread_local DemPass dem_pass;  // (its heat blocks kept: a pass allocates nothing)
-  dem_pass.potential = dem_pass.fracture = dem_pass.heat = 0;
+  dem_pass.fracture = dem_pass.heat = 0;
   dem_pass.broken = 0;
-  if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
   // Each bond's energy booked by the bond pass, the pairs' and walls' after their forces.
   static thread_local std::vector<double> blocks_u;
   if (want_energy) blocks_u.assign(4 * block_count(m.particles.size()), 0.0);
   const EnergyBook book{blocks_u.data(), 0, m.particles.size()};
+  dem_pass.book = want_energy ? &book : nullptr;
+  if (dem) dem_bond_forces(m, pairs, breaking, half_step, dem_pass);
   bond_forces(m, m.bonds, to_break, breaking, want_energy ? &book : nullptr);
   retire_broken_bonds(m, pairs, to_break, half_step, out);
-  if (retired) *retired = to_break;
   if (dem) {  // contacts with shear springs, advanced only by the step's own force pass
     const double dt_advance = breaking ? 2.0 * half_step : 0.0;
     dem_heat_blocks(m, dem_pass);
     dem_contact_forces(m, pairs, dt_advance, dem_pass);
     if (!m.walls.empty()) dem_wall_forces(m, nl.walls(), time, dt_advance, dem_pass);
-    if (want_energy) out.potential = potential_total(blocks_u) + dem_pass.potential;  // (its contacts' and walls' in its pass)
+    if (want_energy) out.potential = potential_total(blocks_u);  // (its contacts' and walls' booked in its pass)
     out.fracture += dem_pass.fracture;
     out.broken += dem_pass.broken;
     out.heat = dem_heat_total(dem_pass.heat_blocks);

@@ -21,11 +21,9 @@ struct ForcePass {
 // kick that follows: a bond breaking now would have pulled through it, and the work it would have
 // done there is taken off its stored energy, so that the budget stays closed across the break.
 // Walls are placed where they are at `time`.
-// `retired`, if given, receives the indices (before removal, ascending) of the bonds it retired.
 // `reset_done`: the caller already set fx, fy to what body_forces would (zeros without gravity).
 ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_energy,
-                         bool breaking = true, double half_step = 0.0,
-                         std::vector<std::size_t>* retired = nullptr, bool reset_done = false);
+                         bool breaking = true, double half_step = 0.0, bool reset_done = false);
 
 // The phases of compute_forces, in its order, for a pass split over MPI ranks
 // (parallel/mpi_forces.cpp), which runs the bond and pair phases on a rank's share of the lists.

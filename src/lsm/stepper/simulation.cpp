@@ -1507,25 +1507,17 @@ void Simulation::step(bool want_energy, bool next_follows) {
   }
   const auto t_forces = std::chrono::steady_clock::now();
   // Under MPI each rank evaluates the owned forces; a step that samples the potential energy sums
-  // it over the ranks in the pass (StepDistribution::force_pass's want_energy), but in the DEM, whose samples
-  // sync the state and run the whole pass on every rank. In the DEM each rank advances the shear
-  // springs of the pairs and wall contacts of its own particles: those of the pairs it shares
-  // with a rank are the same on both, the others' are stale here until a sync fetches them from
-  // their first particle's owner (dem_partial_).
-  const bool whole_pass = want_energy && model_.dem.params.on;
-  if (dist_ && whole_pass) sync_full_state();
-  const std::uint64_t bonds_before = model_.bonds.stamp;
-  const std::size_t slots_before = model_.bonds.size();
-  if (dist_ && !whole_pass) {
+  // it over the ranks in the pass (StepDistribution::force_pass's want_energy). In the DEM each
+  // rank advances the shear springs of the pairs and wall contacts of its own particles: those of
+  // the pairs it shares with a rank are the same on both, the others' are stale here until a sync
+  // fetches them from their first particle's owner (dem_partial_).
+  if (dist_) {
     full_current_ = false;  // only the owned forces are evaluated
     dem_partial_ = model_.dem.params.on;
   }
-  const ForcePass f = dist_ && !whole_pass
-                          ? dist_->force_pass(model_, neighbours_, time_ + dt_, h, nullptr, want_energy)
-                          : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h,
-                                           dist_ ? &retired_ : nullptr, forces_reset_);
+  const ForcePass f = dist_ ? dist_->force_pass(model_, neighbours_, time_ + dt_, h, nullptr, want_energy)
+                            : compute_forces(model_, neighbours_, time_ + dt_, want_energy, true, h, forces_reset_);
   forces_reset_ = false;
-  if (dist_ && whole_pass) dist_->bonds_retired(model_.bonds, retired_, bonds_before, slots_before);
   const double forces = seconds_since(t_forces);
   times_.forces += forces;
   accounts_.fracture += f.fracture;
@@ -1632,8 +1624,8 @@ double Simulation::correction_term() const {
 EnergySample Simulation::energy() {
   if (pre_kicked_) throw std::logic_error("energy of a step that began the next one (Simulation::mid_step)");
   // Under MPI a sample after a split pass reads the owned particles alone (the potential was
-  // summed over the ranks by the pass; the DEM's rotation is read whole).
-  const bool spread = dist_ && !full_current_ && potential_fresh_ && !model_.dem.params.on;
+  // summed over the ranks by the pass).
+  const bool spread = dist_ && !full_current_ && potential_fresh_;
   if (!spread) sync_full_state();
   if (!potential_fresh_) {
     // An observer: the pass that sums U rewrites the forces, which the next kick reads, and the
@@ -1657,23 +1649,30 @@ EnergySample Simulation::energy() {
   const ParticleStore& p = model_.particles;
   // Per sum block of particles, the blocks added in order (any rank split, the same bits).
   const std::size_t n = p.size(), blocks = block_count(n);
-  partials_.assign(blocks, 0.0);
+  // (the DEM's spin, I omega^2, beside each block's m v^2)
+  const bool spin = model_.dem.params.on;
+  const std::size_t per = spin ? 2 : 1;
+  partials_.assign(per * blocks, 0.0);
   over_blocks(spread ? first_block() : 0, spread ? last_block(n) : blocks, n,
               [&](std::size_t k0, std::size_t k1, std::size_t b) {
                 double kb = 0;
                 for (std::size_t q = k0; q < k1; ++q) kb += p.mass[q] * (p.vx[q] * p.vx[q] + p.vy[q] * p.vy[q]);
-                partials_[b] = kb;
+                partials_[per * b] = kb;
+                if (spin) partials_[per * b + 1] = rotational_kinetic_sum(p, k0, k1);
               });
-  if (spread) dist_->gather_blocks(partials_, 1);
-  double k = 0;
-  for (std::size_t b = 0; b < blocks; ++b) k += partials_[b];
+  if (spread) dist_->gather_blocks(partials_, per);
+  double k = 0, rotation = 0;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    k += partials_[per * b];
+    if (spin) rotation += partials_[per * b + 1];
+  }
   // A loaded plate's normal motion has the plate's mass, its particles carry theirs; a loaded
   // wall's motion is kinetic energy of the system too.
   for (const Plate& g : model_.plates)
     if (g.load.on) k += (g.load.mass - g.member_mass) * g.load.speed * g.load.speed;
   for (const Wall& w : model_.walls)
     if (w.load.on) k += w.load.mass * w.load.speed * w.load.speed;
-  s.kinetic_rotational = rotational_kinetic_energy(p);
+  s.kinetic_rotational = 0.5 * rotation;
   s.kinetic = 0.5 * k + s.kinetic_rotational;
   s.elastic = potential_;
   s.correction = correction_term();

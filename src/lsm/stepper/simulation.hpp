@@ -268,7 +268,6 @@ class Simulation {
   mutable std::vector<double> partials_;     // per-block partial sums (threads.hpp), gathered under MPI
   std::vector<double> first_kick_loss_;      // the first kick's loss per block, booked in the drift
   bool first_kick_pending_ = false;
-  std::vector<std::size_t> retired_;         // bonds an energy sample's whole pass retired (MPI)
   std::vector<std::int32_t> contact_wall_;   // wall of a contact, -1 for a particle pair
   std::vector<std::int32_t> contact_slot_;   // index in the pair list or the wall's candidates
   std::vector<std::int32_t> touching_;       // build_contacts: touching pairs per block of its order

@@ -403,6 +403,28 @@ TEST_F(CheckpointCli, SigkilledElasticRunResumesToTheSameSeries) {
   EXPECT_TRUE(same_file(dir() / "killed" / "energy.csv", dir() / "full" / "energy.csv"));
 }
 
+// A stop signal's checkpoint is checked for runaway energy as a planned one is: a run whose
+// energy ran away after its last sample (every 10^7 steps here; the balance error passes 0.5 at
+// step 544 and the motion stays bounded) stops as unstable at the signal and writes no
+// checkpoint of the blown-up state (it wrote one and said to resume from it).
+TEST_F(CheckpointCli, SignalStopOfARunawayRunWritesNoCheckpointOfIt) {
+  std::ofstream(dir() / "s.toml") << "name = \"b\"\n[lattice]\nnx = 16\nny = 16\n[output]\nprogress = 0.0\n";
+  const pid_t pid = start("away", {"--set", "bond.eps_c=0.05", "--set", "contact.k=40.0", "--set",
+                                   "initial.velocity_rms=0.05", "--set", "time.steps=100000000", "--set",
+                                   "output.energy_interval=10000000"});
+  for (int k = 0; k < 3000 && !fs::exists(dir() / "away" / "energy.csv"); ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));  // (about 10^5 steps a second)
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(wait_for(pid), exit_unstable);
+  const std::string err = read_text(dir() / "away.err");
+  EXPECT_NE(err.find("runaway energy"), std::string::npos) << err;
+  EXPECT_EQ(err.find("resume with"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir() / "away" / checkpoint_file_name));
+  EXPECT_FALSE(fs::exists(dir() / "away" / "summary.json"));
+}
+
+
 // A folder a run is writing is held: a resume or a run with --overwrite into it is refused in one
 // line (they interleaved their rows with its before, both ending with exit 0); once the run has
 // stopped, the resume goes ahead.

@@ -471,11 +471,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       // Never replace the last good checkpoint with a state holding a NaN that the largest-speed
       // check (which skips NaN) let through, nor with one whose energy ran away since the last
       // energy sample (found only at the samples otherwise).
+      // (A planned checkpoint's step summed the potential; at a signal's stop the sample sums it.)
       if (auto bad = sim.check_stability(true)) return unstable(*bad);
-      if (checkpoint_planned) {  // (its step summed the potential; a signal's stop is not checked so)
-        const double error = balance.peek(sim.energy()).corrected;
-        if (!std::isfinite(error) || error > c.runaway_factor) return runaway(error);
-      }
+      const double error = balance.peek(sim.energy()).corrected;
+      if (!std::isfinite(error) || error > c.runaway_factor) return runaway(error);
       checkpoint();
     }
     if (stop_now) {

@@ -340,6 +340,10 @@ TEST_F(Cli, UnknownCommandsTablesAsValuesAndBadTargetsAreNamed) {
   expect_error(lsm("resume " + quote(scenario("f", tiny_lattice).string())), exit_bad_input, {"is a file, not a folder"});
   expect_error(lsm("calibrate " + quote(scenario("g", tiny_lattice).string()) + " --target-E 1 --target-nu 0.2"),
                exit_bad_input, {"calibrate: the scenario needs a [packing]"});
+  // An empty --out (an unset variable) wrote to out/<name> unsaid.
+  expect_error(lsm("run " + quote(scenario("h", tiny_lattice).string()) + " --out ''"), exit_bad_input,
+               {"--out: the output folder is an empty name"});
+  EXPECT_FALSE(fs::exists(dir() / "out"));
 }
 
 TEST_F(Cli, SetOfUnknownKeyIsNamed) {

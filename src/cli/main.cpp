@@ -172,7 +172,7 @@ int main(int argc, char** argv) {
   auto* run = app.add_subcommand("run", "Run a scenario file and write its outputs to a folder");
   run->add_option("scenario", scenario_path, "Scenario file (TOML); `lsm keys` lists its keys")
       ->required();
-  run->add_option("-o,--out", out_dir, "Output folder (default: out/<scenario name>)");
+  auto* out_option = run->add_option("-o,--out", out_dir, "Output folder (default: out/<scenario name>)");
   run->add_flag("--overwrite", overwrite, "Replace the files of a non-empty output folder");
   run->add_option("--set", overrides,
                   "Override a scenario key, e.g. --set time.steps=5000 (repeatable)")
@@ -304,6 +304,9 @@ int main(int argc, char** argv) {
       if (code == lsm::exit_ok) fmt::print("plot with: {} plot {}\n", self, resume_dir);
       return code;
     }
+    // (an empty --out, a variable that was not set, would write to out/<name> unsaid)
+    if (out_option->count() > 0 && out_dir.empty())
+      throw lsm::InputError("--out: the output folder is an empty name (leave --out out for out/<scenario name>)");
     const lsm::Config c = lsm::load_scenario(scenario_path, overrides);
     lsm::RunOptions o;
     o.out_dir = out_dir.empty() ? lsm::default_out_dir(c) : std::filesystem::path(out_dir);

@@ -345,6 +345,20 @@ TEST_F(CheckpointCli, ResumeRefusesAnotherRunsFilesAndCutsNothing) {
   EXPECT_EQ(read_text(dir() / "b" / "energy.csv"), before);
 }
 
+// The checkpoint of a run made in code (no scenario of its own: dem-compare's runs, a gouge's
+// bare-fault companion, stopped by a signal) is refused in one line naming what it is (it said
+// "scenario 'checkpoint scenario' has no particles").
+TEST_F(CheckpointCli, CheckpointOfARunMadeInCodeIsRefusedByName) {
+  ASSERT_EQ(lsm("run s.toml --out made --set time.steps=100 --set output.checkpoint_interval=100").code, 0);
+  const fs::path file = dir() / "made" / checkpoint_file_name;
+  Checkpoint ck = read_checkpoint(file);
+  write_checkpoint(file, "", *ck.sim, ck.progress);
+  const Result r = lsm("resume made --steps 10");
+  EXPECT_EQ(r.code, exit_bad_input);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("is the checkpoint of a run made in code"), std::string::npos) << r.err;
+}
+
 // A long run of the same scenario (it gets far, but not too far, in about a second).
 const std::vector<std::string> long_run = {"--set", "time.steps=100000000", "--set",
                                            "output.energy_interval=1000"};

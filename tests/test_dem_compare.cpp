@@ -34,6 +34,13 @@ TEST_F(DemCompare, CalibratedDemMatchesTheLatticeModuliOnFewerParticlesAndBothFr
   EXPECT_NE(top_text.find("\"provenance\""), std::string::npos);
   EXPECT_NE(top_text.find("\"git_commit\""), std::string::npos);
   EXPECT_NE(top_text.find("\"scenario\""), std::string::npos);
+  // Its runs, made in code, name what made them and the scenario they were made from.
+  for (const char* run : {"lsm/elastic", "lsm/fracture", "dem/elastic", "dem/fracture", "lsm/gouge", "dem/gouge"}) {
+    const std::string text = test::read_text(out / run / "summary.json");
+    EXPECT_NE(text.find("\"made_by\" : \"dem-compare: "), std::string::npos) << run;
+    EXPECT_NE(text.find("\"made_from\""), std::string::npos) << run;
+  }
+  EXPECT_NE(test::read_text(out / "dem" / "fracture" / "summary.json").find("(kn "), std::string::npos);
   const double n_lsm = figure("lsm/fracture", "particles"), n_dem = figure("dem/fracture", "particles");
   const double peak_lsm = figure("lsm/fracture", "peak_stress"), end_lsm = figure("lsm/fracture", "stress_final");
   const double peak_dem = figure("dem/fracture", "peak_stress"), end_dem = figure("dem/fracture", "stress_final");

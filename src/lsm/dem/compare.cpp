@@ -26,11 +26,14 @@ struct SubRun {
   int code = exit_ok;
 };
 
-SubRun run_into(const Config& c, const fs::path& dir, const RunOptions& o) {
+SubRun run_into(const Config& c, const fs::path& dir, const RunOptions& o, const std::string& scenario,
+                const std::string& what) {
   RunOptions sub = o;
   sub.out_dir = dir;
   Config run = c;
   run.resolved_toml.clear();  // the dem-compare scenario is not this run's
+  run.made_by = "dem-compare: " + what;
+  run.made_from_toml = scenario;
   fmt::print(stderr, "lsm: dem-compare: {} {} into {}\n", c.model, c.experiment, dir.string());
   const auto t0 = std::chrono::steady_clock::now();
   SubRun r;
@@ -218,12 +221,14 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   if (lsm_fracture.snapshot_interval == 0) lsm_fracture.snapshot_interval = lsm_fracture.steps;
   const Config lsm_elastic = as_elastic(lsm_fracture);
   // (a) The lattice solid model's moduli on the scenario's packing.
-  const SubRun lsm_el = run_into(lsm_elastic, o.out_dir / "lsm" / "elastic", o);
+  const SubRun lsm_el = run_into(lsm_elastic, o.out_dir / "lsm" / "elastic", o, c.resolved_toml,
+                                 "the lattice solid model's elastic run on the scenario's packing");
   if (lsm_el.code != exit_ok) return lsm_el.code;
   const double E = number(lsm_el, "youngs_modulus"), nu = number(lsm_el, "poisson_ratio");
 
   // (b) The lattice solid model's fracture run: the peak the DEM's bonds are calibrated to.
-  const SubRun lsm_fr = run_into(lsm_fracture, o.out_dir / "lsm" / "fracture", o);
+  const SubRun lsm_fr = run_into(lsm_fracture, o.out_dir / "lsm" / "fracture", o, c.resolved_toml,
+                                 "the lattice solid model's fracture run");
   if (lsm_fr.code != exit_ok) return lsm_fr.code;
   const double peak = number(lsm_fr, "peak_stress");
 
@@ -247,15 +252,23 @@ int run_dem_compare(const Config& c, const RunOptions& o) {
   dem_fracture.dem.kn = cal.kn;
   dem_fracture.dem.ks = cal.ks;
   dem_fracture.dem.tensile = dem_fracture.dem.shear = strength.bond_strength;
-  const SubRun dem_el = run_into(as_elastic(dem_fracture), o.out_dir / "dem" / "elastic", o);
+  // (the calibrated DEM's constants named in its runs' provenance)
+  const std::string dem_made = fmt::format("the DEM calibrated to it (kn {:.17g}, ks {:.17g}, bond strength {:.17g}, "
+                                           "radii x{:g})", cal.kn, cal.ks, strength.bond_strength,
+                                           dem_compare_radius_scale);
+  const SubRun dem_el = run_into(as_elastic(dem_fracture), o.out_dir / "dem" / "elastic", o, c.resolved_toml,
+                                 "the elastic run of " + dem_made);
   if (dem_el.code != exit_ok) return dem_el.code;
-  const SubRun dem_fr = run_into(dem_fracture, o.out_dir / "dem" / "fracture", o);
+  const SubRun dem_fr = run_into(dem_fracture, o.out_dir / "dem" / "fracture", o, c.resolved_toml,
+                                 "the fracture run of " + dem_made);
   if (dem_fr.code != exit_ok) return dem_fr.code;
 
   // (d) The gouge experiment with both.
-  const SubRun lsm_go = run_into(gouge_experiment(lsm_fracture, false), o.out_dir / "lsm" / "gouge", o);
+  const SubRun lsm_go = run_into(gouge_experiment(lsm_fracture, false), o.out_dir / "lsm" / "gouge", o,
+                                 c.resolved_toml, "the lattice solid model's gouge run");
   if (lsm_go.code != exit_ok) return lsm_go.code;
-  const SubRun dem_go = run_into(gouge_experiment(dem_fracture, true), o.out_dir / "dem" / "gouge", o);
+  const SubRun dem_go = run_into(gouge_experiment(dem_fracture, true), o.out_dir / "dem" / "gouge", o,
+                                 c.resolved_toml, "the gouge run of " + dem_made);
   if (dem_go.code != exit_ok) return dem_go.code;
 
   // (e) The side-by-side table.

@@ -399,6 +399,11 @@ class FaultExperiment : public Experiment {
   // run's ranks; its summary comes back in memory on every rank.
   double bare_fault_friction() {
     Config bare = c_;
+    // (made in code: its provenance names the gouge's scenario; a checkpoint of it cannot be resumed)
+    bare.made_by = c_.made_by.empty() ? "the gouge run's bare-fault companion (its layer removed)"
+                                      : c_.made_by + ", its bare-fault companion (its layer removed)";
+    bare.made_from_toml = c_.resolved_toml.empty() ? c_.made_from_toml : c_.resolved_toml;
+    bare.resolved_toml.clear();
     bare.experiment = "stick-slip";
     bare.fault->gouge_thickness = 0.0;
     if (bare.grains && bare.grains->fill == GrainFill::gouge) bare.grains.reset();  // no layer to cut

@@ -69,13 +69,16 @@ toml::table run_provenance(const Config& c, int threads, int ranks) {
   prov.insert("threads", threads);
   prov.insert("ranks", ranks);
   prov.insert("seed", static_cast<std::int64_t>(c.seed));
-  if (!c.resolved_toml.empty()) {
+  auto insert_scenario = [&](const char* key, const std::string& text) {
     try {
-      prov.insert("scenario", toml::parse(c.resolved_toml));
+      prov.insert(key, toml::parse(text));
     } catch (const toml::parse_error&) {
-      prov.insert("scenario", c.resolved_toml);
+      prov.insert(key, text);
     }
-  }
+  };
+  if (!c.resolved_toml.empty()) insert_scenario("scenario", c.resolved_toml);
+  if (!c.made_by.empty()) prov.insert("made_by", c.made_by);
+  if (!c.made_from_toml.empty()) insert_scenario("made_from", c.made_from_toml);
   return prov;
 }
 
@@ -586,6 +589,11 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   }
   if (o.mpi.barrier) o.mpi.barrier();
   Checkpoint ck = read_checkpoint(o.out_dir / checkpoint_file_name);
+  if (ck.scenario_toml.empty())
+    throw InputError(fmt::format("'{}' is the checkpoint of a run made in code (one of dem-compare's runs, or a "
+                                 "gouge's bare-fault companion): it cannot be resumed; resume or run the experiment "
+                                 "that made it (its summary.json names it, when it got that far)",
+                                 (given.out_dir / checkpoint_file_name).string()));
   Config c = parse_scenario_string(ck.scenario_toml, {}, "checkpoint scenario");
   c.resolved_toml = ck.scenario_toml;
   const std::int64_t at = ck.sim->step_count();

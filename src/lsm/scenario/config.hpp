@@ -274,6 +274,10 @@ struct Config {
 
   UnitScales units;                      // [units]
   std::string resolved_toml;             // the scenario as resolved (defaults filled), for provenance
+  // A run made in code from another scenario (dem-compare's runs, a gouge's bare-fault companion)
+  // has no resolved scenario of its own: its provenance names what made it and that scenario.
+  std::string made_by;
+  std::string made_from_toml;
 };
 
 }  // namespace lsm

@@ -504,7 +504,7 @@ ForcePass DistributedStep::force_pass(Model& m, NeighbourList& nl, double time, 
     select_pairs(pl, 0);
     halo_dirty_ = true;
   } else if (pl.size() > pairs_seen_) {
-    select_pairs(pl, pairs_seen_);  // contacts of bonds broken in a whole pass (an energy step)
+    select_pairs(pl, pairs_seen_);  // contacts of bonds broken outside a pass (Simulation::break_bond)
   }
   if (m.bonds.stamp != bond_stamp_) {
     select_bonds(m.bonds);

@@ -30,9 +30,9 @@ class StepDistribution {
   // With `done` (a chained step: bonds_finish_in_order, no pairs, walls or plates), the bond pass
   // hands over the blocks of particles as they complete (bond_forces_finishing), this rank's and
   // others' alike: the finisher keeps its own.
-  // want_energy (not with `done`, nor in the DEM, whose energy samples run the whole pass on
-  // every rank): also the potential energy, booked per block of owned particles and summed over
-  // the ranks with the serial pass's bits (potential_blocks).
+  // want_energy (not with `done`): also the potential energy, booked per block of owned particles
+  // and summed over the ranks with the serial pass's bits (potential_blocks; the DEM's items by
+  // DemPass::book).
   virtual ForcePass force_pass(Model& m, NeighbourList& nl, double time, double half_step,
                                BlockFinisher* done = nullptr, bool want_energy = false) = 0;
   // Every rank's owned positions, velocities and forces to every rank (the DEM's angles, spins

@@ -631,6 +631,7 @@ ForcePass compute_forces(Model& m, NeighbourList& nl, double time, bool want_ene
     dem_contact_forces(m, pairs, dt_advance, dem_pass);
     if (!m.walls.empty()) dem_wall_forces(m, nl.walls(), time, dt_advance, dem_pass);
     if (want_energy) out.potential = potential_total(blocks_u);  // (its contacts' and walls' booked in its pass)
+    dem_pass.book = nullptr;  // (the book is this pass's)
     out.fracture += dem_pass.fracture;
     out.broken += dem_pass.broken;
     out.heat = dem_heat_total(dem_pass.heat_blocks);

@@ -1,5 +1,5 @@
-"""The files of one run folder (docs: README.md, "Output files"; /work/shared contract): CSV series
-by column name, summary.json, and the units they are written in."""
+"""The files of one run folder (docs: README.md, "Running a scenario", its table of a run's files;
+/work/shared contract): CSV series by column name, summary.json, and the units they are written in."""
 import csv
 import json
 import os

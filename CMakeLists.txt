@@ -241,11 +241,12 @@ if(LSM_BUILD_TESTS)
     # shear springs advanced alike, the rest fetched at the syncs): the same block as discs with
     # parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, energy sampled every
     # 7 steps (some samples fall on a rebuild's step), each sample summed over the ranks in the
-    # split pass: no full-state sync but the 24 neighbour rebuilds' and the end's (107 when each
-    # sample synced and ran the whole pass); and its checkpoint of 4 ranks resumed on 2.
+    # split pass, and the 24 neighbour rebuilds gathering the positions and springs alone: one
+    # full-state sync, the end's (107 when each sample synced and ran the whole pass, 25 while
+    # the rebuilds synced the whole state); and its checkpoint of 4 ranks resumed on 2.
     set(LSM_MPI_DEM ${CMAKE_SOURCE_DIR}/tests/mpi/dem_shear.toml)
     add_test(NAME mpi_dem_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 2 ${LSM_MPI_DEM} ${CMAKE_BINARY_DIR}/mpi_dem_np2
-             --set output.energy_interval=7 --max-syncs 25)
+             --set output.energy_interval=7 --max-syncs 1)
     add_test(NAME mpi_dem_resume_np4_np2 COMMAND /usr/bin/python3 ${LSM_MPI_RUN} 4 ${LSM_MPI_DEM}
              ${CMAKE_BINARY_DIR}/mpi_dem_resume_np4_np2 --resume-ranks 2)
     # A wall leaving the discs faster than the skin a step: after the rebuild it has no candidate,

@@ -177,6 +177,13 @@ void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& part
   gather_of(particles, arrays, 2);
 }
 
+void DistributedStep::sync_positions(Model& m) {
+  const double t0 = MPI_Wtime();
+  gather_owned({&m.particles.x, &m.particles.y});
+  seconds_subset_ += MPI_Wtime() - t0;
+  ++rebuild_syncs_;
+}
+
 void DistributedStep::sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) {
   ++position_syncs_;
   ParticleStore& p = m.particles;
@@ -667,7 +674,7 @@ std::string DistributedStep::report() const {
   }
   const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));
   const double blocks = static_cast<double>(block_count(n_));
-  const std::int64_t partial_syncs = subset_syncs_ + local_syncs_ + position_syncs_;
+  const std::int64_t partial_syncs = subset_syncs_ + local_syncs_ + position_syncs_ + rebuild_syncs_;
   return fmt::format(
       "lsm: mpi: {} ranks, each integrating a range of whole sum blocks; owned particles (blocks) / bonds / "
       "pairs evaluated / ghosts per rank at the end: {}; per step and rank: halo {:.1f} kB in ({} bytes a "

@@ -69,6 +69,7 @@ class DistributedStep final : public StepDistribution {
   void sync_positions_of(Model& m, const std::vector<Index>& particles) override;
   void sync_state_of(Model& m, const std::vector<Index>& particles) override;
   void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) override;
+  void sync_positions(Model& m) override;
   void kept_contacts_locally() override { ++local_kept_; }
   FrictionShare* friction_share() override;
   void order_changed(const Model& m) override;
@@ -153,6 +154,7 @@ class DistributedStep final : public StepDistribution {
   std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0, migrations_ = 0;
   std::int64_t subset_syncs_ = 0;  // sync_state_of's
   std::int64_t position_syncs_ = 0, local_syncs_ = 0;  // the pairs' positions gathered; some (sync_positions_of)
+  std::int64_t rebuild_syncs_ = 0;                     // every position gathered (sync_positions)
   std::int64_t local_kept_ = 0;                        // builds after sync_positions_of that kept the contacts
 };
 

@@ -55,6 +55,8 @@ class StepDistribution {
     (void)particles;
     sync_full_state(m);
   }
+  // Every rank's owned positions to every rank (before a neighbour rebuild, which reads them alone).
+  virtual void sync_positions(Model& m) { sync_full_state(m); }
   // The positions of these particles (ascending: the pair list's and the walls' candidates) from
   // their owners to every rank, before a full contact build of a shared friction kick.
   virtual void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) {

@@ -1301,7 +1301,7 @@ void Simulation::finish_drift(bool gathered) {
     const double d = moved + wall_travel_;
     neighbours_.set_displacement_bound(d);
     if (d > 0.5 * neighbours_.skin()) {
-      sync_full_state();  // the lists are built from every particle, on every rank
+      sync_for_rebuild();  // the lists are built from every particle, on every rank
       refresh_neighbours(time_ + dt_);
     }
   }
@@ -1331,7 +1331,9 @@ void Simulation::sort_particles() {
   const std::vector<Index> order = spatial_order(p, model_.box, spacing, params_.sort_order, params_.sort_grid);
   bool same = true;
   for (std::size_t k = 0; k < n && same; ++k) same = order[k] == static_cast<Index>(k);
-  if (!same) apply_order(order);
+  if (same) return;
+  sync_full_state();  // (every array is permuted, on every rank; a rebuild's sync gathered the positions alone)
+  apply_order(order);
 }
 
 void Simulation::apply_order(const std::vector<Index>& order) {
@@ -1578,6 +1580,19 @@ void Simulation::sync_full_state() {
     }
   }
   complete_geometry();  // (the positions are whole here)
+}
+
+void Simulation::sync_for_rebuild() {
+  if (!dist_ || full_current_) return;
+  if (friction_on_) {
+    sync_full_state();
+    return;
+  }
+  dist_->sync_positions(model_);
+  if (dem_partial_) {  // (the rebuild carries each pair's spring over)
+    dist_->sync_dem_history(neighbours_.pairs(), neighbours_.walls());
+    dem_partial_ = false;
+  }
 }
 
 void Simulation::sync_particles(const std::vector<GlobalId>& ids, bool plates) {

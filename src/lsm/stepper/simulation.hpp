@@ -140,6 +140,10 @@ class Simulation {
   // Makes every rank's copy of the whole state current (a collective; nothing to do serially or
   // when nothing moved since the last sync). Call it before reading particles between steps.
   void sync_full_state();
+  // Before a neighbour rebuild: the positions of every particle on every rank (and the DEM's
+  // springs), which the rebuild reads alone; the whole state where friction is on (its memory
+  // and contacts are read too) or when the rebuild renumbers the particles (sort_particles).
+  void sync_for_rebuild();
   // Under MPI: the positions, velocities and forces of these particles (global ids) and, with
   // `plates`, of the plates' members current on every rank, the others' as they were (a
   // collective; nothing to do serially or when the whole state is current). For a reader of a

@@ -18,7 +18,8 @@ stopped: SIGTERM to rank 1 alone stops every rank at the same step with a checkp
 split-one-rank: LSM_MPI_SPLIT=always on rank 0 alone; the ranks agree to split a one-block model
   (no rank waits for the others for ever) and write the serial energy.csv.
 held: a folder another process holds is refused by run --overwrite, resume and dem-compare on
-  every rank in one line (none waits for rank 0 for ever); released, the resume goes on.
+  every rank in one line (none waits for rank 0 for ever); released, the resume goes on; a run
+  into it without --overwrite is refused on every rank, not aborted.
 Every command runs with TMPDIR set to WORKDIR/tmp, so that what is left there is this test's.
 """
 import os
@@ -188,8 +189,14 @@ def main():
             assert "is in use by another lsm run or resume" in r.stderr, r.stderr
         os.close(fd)
         run(mpirun + [lsm, "resume", work / "held", "--steps", "10"], env, timeout=120)
+        # A folder with a run in it, without --overwrite: refused on every rank in one line, as a
+        # serial run refuses it (rank 0 alone refused, after the run was distributed: MPI_Abort).
+        r = subprocess.run([str(c) for c in mpirun + [lsm, "run", scenario, "-o", work / "held"]], capture_output=True,
+                           text=True, env=env, timeout=60)
+        assert r.returncode == 2, (r.returncode, r.stderr)
+        assert "is not empty (use --overwrite" in r.stderr and "MPI_ABORT" not in r.stderr, r.stderr
         print(f"[ figures ] a held folder on {np} ranks: run --overwrite, resume and dem-compare refused, every rank "
-              "stopped; released, the resume goes on")
+              "stopped; released, the resume goes on; a folder with a run in it refused without an abort")
     else:
         sys.exit(f"unknown mode {mode}")
 

@@ -242,6 +242,9 @@ bool settled(Simulation& sim, double speed) {
 int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   set_threads(o.threads);  // results do not depend on it (core/threads.hpp)
   using clock = std::chrono::steady_clock;
+  // (an experiment's side run names its folder in what it prints: its stages would look like the
+  // run starting again)
+  const std::string tag = o.side_run ? fmt::format("lsm: {}: ", o.out_dir.filename().string()) : std::string("lsm: ");
   // All input checks happen before any file is touched.
   std::unique_ptr<Experiment> experiment = make_experiment(c, o.out_dir, resumed != nullptr);
   experiment->set_ranks(o.mpi);
@@ -251,8 +254,20 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     f.replicate_at_most = static_cast<std::size_t>(c.friction_replicate_at_most);
     sim.set_friction_params(f);
   }
+  if (!resumed) {
+    // Rank 0's folder (the others write a scratch copy): a refusal there stops every rank alike,
+    // agreed before the run is distributed (after, an error on one rank aborts them all).
+    std::string refused;
+    try {
+      prepare_output_dir(o.out_dir, o.overwrite);
+    } catch (const InputError& e) {
+      refused = e.what();
+    }
+    const bool any = o.mpi.ranks > 1 && o.mpi.max_over_ranks ? o.mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0
+                                                             : !refused.empty();
+    if (any) throw InputError(refused.empty() ? std::string("output folder refused (rank 0 says why)") : refused);
+  }
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
-  if (!resumed) prepare_output_dir(o.out_dir, o.overwrite);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
     fmt::print(stderr, "lsm: {} packing: {} particles, {} bonds, solid fraction {:.4f}, coordination {:.3f}, "
                "max overlap {:.2g}, made in {:.2f} s\n", f.source, sim.model().particles.n_owned,
@@ -312,7 +327,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     stage_step = 0;
     experiment->stage_started(sim, static_cast<int>(k), st.name);
     if (stages.size() > 1)
-      fmt::print(stderr, "lsm: stage {} '{}' from step {}\n", k + 1, st.name, sim.step_count());
+      fmt::print(stderr, "{}stage {} '{}' from step {}\n", tag, k + 1, st.name, sim.step_count());
   };
   auto checkpoint = [&] {
     energy_csv.flush();
@@ -346,16 +361,16 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
                        solves > 0 ? static_cast<double>(ft.sweeps - reported.sweeps) / solves : 0.0,
                        ft.unconverged - reported.unconverged);
     if (ft.unconverged > reported.unconverged)
-      fmt::print(stderr, "lsm: warning: {} friction solves did not converge by step {} "
+      fmt::print(stderr, "{}warning: {} friction solves did not converge by step {} "
                  "(friction.max_sweeps = {}, tolerance {:.2g}; largest residual left so far {:.2g})\n",
-                 ft.unconverged - reported.unconverged, sim.step_count(), c.friction_max_sweeps,
+                 tag, ft.unconverged - reported.unconverged, sim.step_count(), c.friction_max_sweeps,
                  c.friction_tolerance, ft.unconverged_residual);
     reported = ft;
     return std::make_pair(s, e);
   };
   auto unstable = [&](const Instability& bad) {
     energy_csv.flush();
-    fmt::print(stderr, "lsm: unstable at step {}, particle {}: {}\n", bad.step, bad.particle, bad.what);
+    fmt::print(stderr, "{}unstable at step {}, particle {}: {}\n", tag, bad.step, bad.particle, bad.what);
     return exit_unstable;
   };
   // Runaway energy, found at an energy sample or before a checkpoint: the step it was found at
@@ -363,10 +378,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   auto runaway = [&](double error) {
     energy_csv.flush();
     sim.sync_full_state();  // (the sample read the owned particles alone: the fastest of all)
-    fmt::print(stderr, "lsm: unstable at step {}, particle {} (the fastest): runaway energy, balance error {:.3g} "
+    fmt::print(stderr, "{}unstable at step {}, particle {} (the fastest): runaway energy, balance error {:.3g} "
                "above check.runaway {:.3g} (found at an energy sample, every {} steps, or a checkpoint; "
                "the last checkpoint kept is from before)\n",
-               sim.step_count(), sim.fastest_particle(), error, c.runaway_factor, energy_interval);
+               tag, sim.step_count(), sim.fastest_particle(), error, c.runaway_factor, energy_interval);
     return exit_unstable;
   };
   if (!resumed) {
@@ -427,7 +442,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       if (!std::isfinite(s.total())) {
         const auto bad = sim.check_stability(true);
         energy_csv.flush();
-        fmt::print(stderr, "lsm: unstable at step {}, particle {}: non-finite energy\n", n,
+        fmt::print(stderr, "{}unstable at step {}, particle {}: non-finite energy\n", tag, n,
                    bad ? bad->particle : sim.fastest_particle());  // (check_stability synced the state)
         return exit_unstable;
       }

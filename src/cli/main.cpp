@@ -75,7 +75,10 @@ struct MpiSession {
       // (agreed by every rank: mpirun need not hand the environment to every node)
       const bool always = role.max_over_ranks(force && std::string(force) == "always" ? 1 : 0) > 0;
       if (blocks < static_cast<std::size_t>(role.ranks) && !always) {
-        if (!whole_blocks) whole_blocks = blocks;
+        if (!whole_blocks) {
+          whole_blocks = blocks;
+          whole_particles = sim.model().particles.size();
+        }
         return;
       }
       auto s = std::make_shared<lsm::parallel::DistributedStep>(MPI_COMM_WORLD, sim.model());
@@ -86,9 +89,10 @@ struct MpiSession {
   // The split's figures on rank 0's stderr, after a run (every rank calls it).
   void report() const {
     if (whole_blocks && role.rank == 0)
-      fmt::print(stderr, "lsm: mpi: {} ranks, but the model's {} sum block(s) of {} particles are fewer than the ranks: "
-                 "every rank ran the whole step, as one process does (LSM_MPI_SPLIT=always splits it anyway)\n",
-                 role.ranks, *whole_blocks, lsm::sum_block);
+      fmt::print(stderr, "lsm: mpi: {} ranks, but the model's {} particles make {} sum block(s) (of at most {} "
+                 "particles), fewer than the ranks: every rank ran the whole step, as one process "
+                 "does (a model of as many blocks as ranks or more is split; LSM_MPI_SPLIT=always splits any)\n",
+                 role.ranks, *whole_particles, *whole_blocks, lsm::sum_block);
     if (!split) return;
     const std::string line = split->report();
     if (role.rank == 0) fmt::print(stderr, "{}\n", line);
@@ -103,7 +107,7 @@ struct MpiSession {
   }
   bool distributed = false;
   std::shared_ptr<lsm::parallel::DistributedStep> split;
-  std::optional<std::size_t> whole_blocks;  // the sum blocks of the first run left unsplit
+  std::optional<std::size_t> whole_blocks, whole_particles;  // the first run left unsplit
   // Ends MPI early (before rank 0 hands its process to the plotting package: a rank that ends
   // without MPI_Finalize makes mpirun fail the job).
   void end() {

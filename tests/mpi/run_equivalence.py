@@ -202,8 +202,8 @@ def main():
             ranks = json.loads(f.read_text())["provenance"]["ranks"]
             assert ranks == a.np, f"{f.relative_to(out)} ran on {ranks} rank(s)"
         if a.whole_step:  # not split: the report says every rank ran the whole step
-            whole = re.search(r"lsm: mpi: (\d+) ranks, but the model's (\d+) sum block\(s\).*every rank ran the whole step",
-                              r.stderr)
+            whole = re.search(r"lsm: mpi: (\d+) ranks, but the model's \d+ particles make (\d+) sum block\(s\)"
+                              r".*every rank ran the whole step", r.stderr)
             assert whole and int(whole.group(1)) == a.np and int(whole.group(2)) < a.np, r.stderr
             assert "passes," not in r.stderr, "the step was split: " + r.stderr
             chained = whole

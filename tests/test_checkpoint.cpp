@@ -359,6 +359,26 @@ TEST_F(CheckpointCli, CheckpointOfARunMadeInCodeIsRefusedByName) {
   EXPECT_NE(r.err.find("is the checkpoint of a run made in code"), std::string::npos) << r.err;
 }
 
+// A finished run resumed with --steps that end it before its end is refused, its files untouched
+// (--steps counts from the last checkpoint, here 500 steps before the end: it cut the run back
+// to step 1100 and replaced its summary, unsaid); --steps past the end goes on.
+TEST_F(CheckpointCli, FinishedRunIsNotCutBackByAShortResume) {
+  ASSERT_EQ(lsm("run s.toml --out fin --set time.steps=1500 --set output.checkpoint_interval=1000").code, 0);
+  const std::string energy = read_text(dir() / "fin" / "energy.csv"), summary = read_text(dir() / "fin" / "summary.json");
+  const Result r = lsm("resume fin --steps 100");
+  EXPECT_EQ(r.code, exit_bad_input);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("is complete at step 1500 and its last checkpoint is of step 1000: --steps 100 would end it "
+                       "at step 1100"), std::string::npos) << r.err;
+  EXPECT_EQ(read_text(dir() / "fin" / "energy.csv"), energy);
+  EXPECT_EQ(read_text(dir() / "fin" / "summary.json"), summary);
+  const Result on = lsm("resume fin --steps 700");
+  ASSERT_EQ(on.code, 0) << on.err;
+  const Result full = lsm("run s.toml --out full --set time.steps=1700 --set output.checkpoint_interval=1000");
+  ASSERT_EQ(full.code, 0) << full.err;
+  EXPECT_TRUE(same_file(dir() / "fin" / "energy.csv", dir() / "full" / "energy.csv"));
+}
+
 // A long run of the same scenario (it gets far, but not too far, in about a second).
 const std::vector<std::string> long_run = {"--set", "time.steps=100000000", "--set",
                                            "output.energy_interval=1000"};

@@ -7,6 +7,8 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <fstream>
+#include <regex>
 #include <fmt/format.h>
 #include <signal.h>
 #include <unistd.h>
@@ -613,6 +615,25 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   c.resolved_toml = ck.scenario_toml;
   const std::int64_t at = ck.sim->step_count();
   if (more_steps) ck.progress.target_step = at + *more_steps;
+  // A finished run resumed to end before its end would lose the steps after the new end, unsaid
+  // (--steps counts from the checkpoint, which may be well before the end).
+  if (more_steps && fs::exists(o.out_dir / "summary.json", ec)) {
+    // (its last step: energy.csv's last row, the end being always sampled)
+    std::ifstream in(o.out_dir / "energy.csv");
+    std::string line, last;
+    while (std::getline(in, line))
+      if (!line.empty()) last = line;
+    std::smatch m;
+    static const std::regex step_re("^([0-9]+),");
+    if (std::regex_search(last, m, step_re)) {
+      const std::int64_t done = std::stoll(m[1].str());
+      if (ck.progress.target_step < done)
+        throw InputError(fmt::format(
+            "the run in '{}' is complete at step {} and its last checkpoint is of step {}: --steps {} would end it "
+            "at step {}, cutting its files back; give --steps {} or more to go past its end",
+            given.out_dir.string(), done, at, *more_steps, ck.progress.target_step, done - at + 1));
+    }
+  }
   std::vector<std::pair<std::string, std::uint64_t>> files = {{"energy.csv", ck.progress.energy_csv_bytes},
                                                               {"contacts.csv", ck.progress.contacts_csv_bytes}};
   files.insert(files.end(), ck.progress.files.begin(), ck.progress.files.end());

@@ -326,6 +326,9 @@ int main(int argc, char** argv) {
     }
     fmt::print("plot with: {} plot {}\n", self, o.out_dir.string());
     return code;
+  } catch (const lsm::AgreedInputError& e) {  // (every rank has it: each ends normally)
+    fmt::print(stderr, "lsm: error: {}\n", e.what());
+    return lsm::exit_bad_input;
   } catch (const std::exception& e) {
     fmt::print(stderr, "lsm: error: {}\n", e.what());
     mpi->stop_all(lsm::exit_bad_input);

@@ -19,7 +19,7 @@ split-one-rank: LSM_MPI_SPLIT=always on rank 0 alone; the ranks agree to split a
   (no rank waits for the others for ever) and write the serial energy.csv.
 held: a folder another process holds is refused by run --overwrite, resume and dem-compare on
   every rank in one line (none waits for rank 0 for ever); released, the resume goes on; a run
-  into it without --overwrite is refused on every rank, not aborted.
+  into it without --overwrite is refused on every rank, not aborted, also as dem-compare's second run.
 Every command runs with TMPDIR set to WORKDIR/tmp, so that what is left there is this test's.
 """
 import os
@@ -194,7 +194,20 @@ def main():
         r = subprocess.run([str(c) for c in mpirun + [lsm, "run", scenario, "-o", work / "held"]], capture_output=True,
                            text=True, env=env, timeout=60)
         assert r.returncode == 2, (r.returncode, r.stderr)
-        assert "is not empty (use --overwrite" in r.stderr and "MPI_ABORT" not in r.stderr, r.stderr
+        # (every rank ends by itself, which mpirun reports as processes that "exited with non-zero
+        # status"; after an abort it prints the abort's banner instead, or fails to under this TMPDIR)
+        ended = "exited with non-zero status" in r.stderr and "MPI_ABORT" not in r.stderr
+        assert "is not empty (use --overwrite" in r.stderr and ended, r.stderr
+        # The same refusal of a later run of the invocation (dem-compare's second, after its first
+        # was distributed) also ends every rank normally (it aborted the job).
+        (work / "dc" / "lsm" / "fracture").mkdir(parents=True)
+        (work / "dc" / "lsm" / "fracture" / "mine.txt").write_text("a user's file\n")
+        r = subprocess.run([str(c) for c in mpirun + [lsm, "run", dem, "-o", work / "dc", "--set",
+                                                       "packing.region=[0.0,0.0,16.0,20.0]"]],
+                           capture_output=True, text=True, env=env, timeout=300)
+        assert r.returncode == 2, (r.returncode, r.stderr)
+        ended = "exited with non-zero status" in r.stderr and "MPI_ABORT" not in r.stderr
+        assert "lsm/fracture' is not empty" in r.stderr and ended, r.stderr
         print(f"[ figures ] a held folder on {np} ranks: run --overwrite, resume and dem-compare refused, every rank "
               "stopped; released, the resume goes on; a folder with a run in it refused without an abort")
     else:

@@ -6,4 +6,9 @@ namespace lsm {
 struct InputError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+// Bad input that every MPI rank found alike (agreed by a collective): each rank ends normally,
+// with no abort of the job, also after a run has been distributed.
+struct AgreedInputError : InputError {
+  using InputError::InputError;
+};
 }  // namespace lsm

@@ -180,7 +180,7 @@ void DistributedStep::sync_positions_of(Model& m, const std::vector<Index>& part
 void DistributedStep::sync_positions(Model& m) {
   const double t0 = MPI_Wtime();
   gather_owned({&m.particles.x, &m.particles.y});
-  seconds_subset_ += MPI_Wtime() - t0;
+  seconds_rebuild_sync_ += MPI_Wtime() - t0;
   ++rebuild_syncs_;
 }
 
@@ -674,7 +674,7 @@ std::string DistributedStep::report() const {
   }
   const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));
   const double blocks = static_cast<double>(block_count(n_));
-  const std::int64_t partial_syncs = subset_syncs_ + local_syncs_ + position_syncs_ + rebuild_syncs_;
+  const std::int64_t partial_syncs = subset_syncs_ + local_syncs_ + position_syncs_;
   return fmt::format(
       "lsm: mpi: {} ranks, each integrating a range of whole sum blocks; owned particles (blocks) / bonds / "
       "pairs evaluated / ghosts per rank at the end: {}; per step and rank: halo {:.1f} kB in ({} bytes a "
@@ -682,6 +682,7 @@ std::string DistributedStep::report() const {
       "{:.3f} ms halo, {:.3f} ms bonds, {:.3f} ms breaks (with the wait for the others), {:.3f} ms pairs, "
       "{:.3f} ms plates and walls ({} passes, {} chained; {} selections of its bonds, {:.1f} ms each; {} full-state "
       "syncs, {:.2f} ms each; {} partial syncs (some particles' positions or state), {:.3f} ms each; "
+      "{} rebuilds' syncs (every position), {:.3f} ms each; "
       "{} renumberings of the particles, each a migration between the ranks)",
       size_, per, 8.0 * (dem_ ? dem_halo_doubles : halo_doubles) * static_cast<double>(ghosts_) / 1e3,
       8 * (dem_ ? dem_halo_doubles : halo_doubles),
@@ -689,7 +690,8 @@ std::string DistributedStep::report() const {
       1e3 * seconds_bonds_ / n, 1e3 * seconds_breaks_ / n, 1e3 * seconds_pairs_ / n, 1e3 * seconds_drivers_ / n,
       passes_, chained_passes_, selects_, 1e3 * seconds_select_ / static_cast<double>(std::max<std::int64_t>(1, selects_)), syncs_,
       1e3 * seconds_sync_ / static_cast<double>(std::max<std::int64_t>(1, syncs_)), partial_syncs,
-      1e3 * seconds_subset_ / static_cast<double>(std::max<std::int64_t>(1, partial_syncs)), migrations_) +
+      1e3 * seconds_subset_ / static_cast<double>(std::max<std::int64_t>(1, partial_syncs)), rebuild_syncs_,
+      1e3 * seconds_rebuild_sync_ / static_cast<double>(std::max<std::int64_t>(1, rebuild_syncs_)), migrations_) +
       (friction_ || shares_.plans > 0
            ? fmt::format("; friction solve shared: {:.3f} ms a pass in its messages ({} point-to-point, "
                          "{:.1f} kB a pass sent; {} particles needed from other ranks), "

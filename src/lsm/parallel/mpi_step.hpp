@@ -150,7 +150,8 @@ class DistributedStep final : public StepDistribution {
   std::vector<double> driver_sum_;         // plate members' forces, then wall candidates' pushes
   double seconds_halo_ = 0, seconds_bonds_ = 0, seconds_breaks_ = 0, seconds_pairs_ = 0,
          seconds_drivers_ = 0, seconds_select_ = 0, seconds_sync_ = 0,
-         seconds_subset_ = 0;  // (gather_of's)
+         seconds_subset_ = 0,  // (gather_of's)
+         seconds_rebuild_sync_ = 0;
   std::int64_t passes_ = 0, chained_passes_ = 0, selects_ = 0, syncs_ = 0, migrations_ = 0;
   std::int64_t subset_syncs_ = 0;  // sync_state_of's
   std::int64_t position_syncs_ = 0, local_syncs_ = 0;  // the pairs' positions gathered; some (sync_positions_of)

@@ -267,12 +267,12 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     }
     const bool any = o.mpi.ranks > 1 && o.mpi.max_over_ranks ? o.mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0
                                                              : !refused.empty();
-    if (any) throw InputError(refused.empty() ? std::string("output folder refused (rank 0 says why)") : refused);
+    if (any) throw AgreedInputError(refused.empty() ? std::string("output folder refused (rank 0 says why)") : refused);
   }
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
-    fmt::print(stderr, "lsm: {} packing: {} particles, {} bonds, solid fraction {:.4f}, coordination {:.3f}, "
-               "max overlap {:.2g}, made in {:.2f} s\n", f.source, sim.model().particles.n_owned,
+    fmt::print(stderr, "{}{} packing: {} particles, {} bonds, solid fraction {:.4f}, coordination {:.3f}, "
+               "max overlap {:.2g}, made in {:.2f} s\n", tag, f.source, sim.model().particles.n_owned,
                sim.model().initial_bonds, f.solid_fraction, f.coordination, f.max_overlap, f.seconds);
   const StopSignals signals;
   const bool si = c.units.output_si;
@@ -498,7 +498,10 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
       checkpoint();
     }
     if (stop_now) {
-      if (!o.side_run)
+      if (!c.made_by.empty() && !o.side_run)  // (a run made in code: its checkpoint has no scenario)
+        fmt::print(stderr, "lsm: stopped at step {} ({}) in {}: such a run cannot be resumed; run it again "
+                   "with --overwrite\n", n, stop == SIGINT ? "SIGINT" : "SIGTERM", c.made_by);
+      else if (!o.side_run)
         fmt::print(stderr, "lsm: stopped at step {} ({}); resume with: lsm resume {}\n", n,
                    stop == SIGINT ? "SIGINT" : "SIGTERM", o.out_dir.string());
       return exit_interrupted;
@@ -551,7 +554,7 @@ void hold_folder(std::optional<FolderLock>& held, const std::filesystem::path& d
   // Under mpirun every rank stops alike (rank 0 alone holds the folder; the others would wait for
   // it in the run's first collective).
   const bool any = mpi.ranks > 1 && mpi.max_over_ranks ? mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0 : !refused.empty();
-  if (any) throw InputError(refused.empty() ? std::string("output folder in use (rank 0 says which)") : refused);
+  if (any) throw AgreedInputError(refused.empty() ? std::string("output folder in use (rank 0 says which)") : refused);
 }
 
 int run_scenario(const Config& c, const RunOptions& given) {
@@ -608,8 +611,8 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   Checkpoint ck = read_checkpoint(o.out_dir / checkpoint_file_name);
   if (ck.scenario_toml.empty())
     throw InputError(fmt::format("'{}' is the checkpoint of a run made in code (one of dem-compare's runs, or a "
-                                 "gouge's bare-fault companion): it cannot be resumed; resume or run the experiment "
-                                 "that made it (its summary.json names it, when it got that far)",
+                                 "gouge's bare-fault companion): it cannot be resumed; resume the gouge run that "
+                                 "holds it (its companion runs again), or run dem-compare again with --overwrite",
                                  (given.out_dir / checkpoint_file_name).string()));
   Config c = parse_scenario_string(ck.scenario_toml, {}, "checkpoint scenario");
   c.resolved_toml = ck.scenario_toml;

@@ -1316,8 +1316,8 @@ void Simulation::refresh_neighbours(double t) {
   wall_travel_ = 0;
 }
 
-// Before a rebuild (the state whole on every rank, the last kick's memory in the pair list): the
-// particles renumbered in rows of cells (or along the Hilbert curve) when their order has
+// Before a rebuild (the positions whole on every rank, the last kick's memory in the pair list;
+// the rest of the state synced here when it renumbers): the particles renumbered in rows of cells (or along the Hilbert curve) when their order has
 // scattered. The decision and the order come from the positions alone, so every rank and thread
 // count renumber alike.
 void Simulation::sort_particles() {

@@ -418,8 +418,10 @@ class FaultExperiment : public Experiment {
     std::string text;
     o.summary = &text;
     o.side_run = true;
+    bool stopped = false;  // (a stop whose checkpoint found the energy run away ends unstable: a stop all the same)
+    o.stop_seen = &stopped;
     const int rc = run_scenario(bare, o);
-    if (rc == exit_interrupted) throw SideRunInterrupted{};
+    if (rc == exit_interrupted || stopped) throw SideRunInterrupted{};
     if (rc != exit_ok) return std::numeric_limits<double>::quiet_NaN();
     // summary.json is JSON, which toml++ writes but does not read: take the one number.
     const auto at = text.find("\"friction_mean\"");

@@ -462,6 +462,7 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     // A signal during a step that began the next one is taken after that next step (a checkpoint
     // holds whole steps; the next one is not chained, every rank knowing the same stop).
     const bool stop_now = stop != 0 && !sim.mid_step();
+    if (stop_now && o.stop_seen) *o.stop_seen = true;  // (every rank alike: the stop is agreed)
     const bool checkpoint_now = stop_now || checkpoint_planned;
     // (an energy sample alone reads the owned particles: Simulation::energy)
     // A series sample that reads a few particles (the plates' members, the grains', a fault's

@@ -29,6 +29,7 @@ struct RunOptions {
   // When set, receives summary.json's text on every rank (a rank other than 0 has no file to read).
   std::string* summary = nullptr;
   bool side_run = false;  // an experiment's side run: a stop is reported by the run it serves
+  bool* stop_seen = nullptr;  // set when a stop signal ended the run (whatever its exit: unstable at the stop's check too)
 };
 
 inline constexpr int exit_ok = 0;

@@ -240,6 +240,20 @@ bool settled(Simulation& sim, double speed) {
   return sim.speed_square_sum() < speed * speed * static_cast<double>(std::max<std::size_t>(1, m.particles.size()));
 }
 
+// A check that some ranks make (rank 0's folder): its refusal on any rank stops every rank alike,
+// each ending normally (AgreedInputError), `elsewhere` the message of the ranks that did not refuse.
+template <class Check>
+void agree_refusal(const RankRole& mpi, const char* elsewhere, Check&& check) {
+  std::string refused;
+  try {
+    check();
+  } catch (const InputError& e) {
+    refused = e.what();
+  }
+  const bool any = mpi.ranks > 1 && mpi.max_over_ranks ? mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0 : !refused.empty();
+  if (any) throw AgreedInputError(refused.empty() ? std::string(elsewhere) : refused);
+}
+
 // The run loop of a new run (resumed == nullptr) or of one resumed from its checkpoint.
 int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   set_threads(o.threads);  // results do not depend on it (core/threads.hpp)
@@ -256,19 +270,8 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
     f.replicate_at_most = static_cast<std::size_t>(c.friction_replicate_at_most);
     sim.set_friction_params(f);
   }
-  if (!resumed) {
-    // Rank 0's folder (the others write a scratch copy): a refusal there stops every rank alike,
-    // agreed before the run is distributed (after, an error on one rank aborts them all).
-    std::string refused;
-    try {
-      prepare_output_dir(o.out_dir, o.overwrite);
-    } catch (const InputError& e) {
-      refused = e.what();
-    }
-    const bool any = o.mpi.ranks > 1 && o.mpi.max_over_ranks ? o.mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0
-                                                             : !refused.empty();
-    if (any) throw AgreedInputError(refused.empty() ? std::string("output folder refused (rank 0 says why)") : refused);
-  }
+  // Rank 0's folder (the others write a scratch copy), agreed before the run is distributed.
+  if (!resumed) agree_refusal(o.mpi, "output folder refused (rank 0 says why)", [&] { prepare_output_dir(o.out_dir, o.overwrite); });
   if (o.mpi.ranks > 1 && o.mpi.distribute) o.mpi.distribute(sim);
   if (const SpecimenFigures& f = sim.model().specimen; !resumed && f.source != "lattice" && f.source != "listed")
     fmt::print(stderr, "{}{} packing: {} particles, {} bonds, solid fraction {:.4f}, coordination {:.3f}, "
@@ -544,18 +547,10 @@ std::filesystem::path default_out_dir(const Config& c) {
 }
 
 void hold_folder(std::optional<FolderLock>& held, const std::filesystem::path& dir, const RankRole& mpi) {
-  std::string refused;
-  if (!dir.empty()) {
-    try {
-      held.emplace(dir);
-    } catch (const InputError& e) {
-      refused = e.what();
-    }
-  }
-  // Under mpirun every rank stops alike (rank 0 alone holds the folder; the others would wait for
-  // it in the run's first collective).
-  const bool any = mpi.ranks > 1 && mpi.max_over_ranks ? mpi.max_over_ranks(refused.empty() ? 0 : 1) > 0 : !refused.empty();
-  if (any) throw AgreedInputError(refused.empty() ? std::string("output folder in use (rank 0 says which)") : refused);
+  // (rank 0 alone holds the folder; the others would wait for it in the run's first collective)
+  agree_refusal(mpi, "output folder in use (rank 0 says which)", [&] {
+    if (!dir.empty()) held.emplace(dir);
+  });
 }
 
 int run_scenario(const Config& c, const RunOptions& given) {
@@ -622,8 +617,11 @@ int resume_run(const RunOptions& given, std::optional<std::int64_t> more_steps) 
   // A finished run resumed to end before its end would lose the steps after the new end, unsaid
   // (--steps counts from the checkpoint, which may be well before the end).
   if (more_steps && fs::exists(o.out_dir / "summary.json", ec)) {
-    // (its last step: energy.csv's last row, the end being always sampled)
-    std::ifstream in(o.out_dir / "energy.csv");
+    // (its last step: energy.csv's last row, the end being always sampled; read from its tail)
+    std::ifstream in(o.out_dir / "energy.csv", std::ios::binary);
+    in.seekg(0, std::ios::end);
+    const std::streamoff size = in.tellg();
+    in.seekg(std::max<std::streamoff>(0, size - 4096));
     std::string line, last;
     while (std::getline(in, line))
       if (!line.empty()) last = line;

@@ -1317,9 +1317,9 @@ void Simulation::refresh_neighbours(double t) {
 }
 
 // Before a rebuild (the positions whole on every rank, the last kick's memory in the pair list;
-// the rest of the state synced here when it renumbers): the particles renumbered in rows of cells (or along the Hilbert curve) when their order has
-// scattered. The decision and the order come from the positions alone, so every rank and thread
-// count renumber alike.
+// the rest of the state synced here when it renumbers): the particles renumbered in rows of cells
+// (or along the Hilbert curve) when their order has scattered. The decision and the order come
+// from the positions alone, so every rank and thread count renumber alike.
 void Simulation::sort_particles() {
   const ParticleStore& p = model_.particles;
   const std::size_t n = p.size();

@@ -43,7 +43,7 @@ elif np != base:
     b = json.load(open(f"{out}/np{base}/summary.json"))
     line += f", {b['wall_seconds'] / s['wall_seconds']:.2f}x over {base} rank"
     same = open(f"{out}/np{np}/energy.csv").read() == open(f"{out}/np{base}/energy.csv").read()
-    strip = lambda d: {k: v for k, v in d.items() if k not in ("wall_seconds", "particle_steps_per_second", "provenance")}
+    strip = lambda d: {k: v for k, v in d.items() if k not in ("wall_seconds", "particle_steps_per_second", "peak_memory_bytes", "provenance")}
     line += ", energy.csv and summary figures " + ("identical" if same and strip(s) == strip(b) else "DIFFER")
 print(line + f" (load average {load})")
 PY

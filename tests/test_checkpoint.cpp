@@ -217,7 +217,7 @@ std::string figures(const fs::path& summary) {
       continue;
     }
     if (line.find("wall_seconds") != std::string::npos || line.find("\"particle_sorts\"") != std::string::npos ||
-        line.find("per_second") != std::string::npos)
+        line.find("per_second") != std::string::npos || line.find("\"peak_memory_bytes\"") != std::string::npos)
       continue;
     out += line + "\n";
   }

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -386,6 +387,26 @@ TEST_F(Cli, GoodRunWritesEnergyCsvAndSummary) {
 
   const std::string where = last_line(r.out);
   EXPECT_NE(where.find(out_dir().string()), std::string::npos) << r.out;
+}
+
+// summary.json's peak_memory_bytes, and what the model's build costs at its peak beyond the state
+// it keeps (195 bytes a particle on the bonded lattice): a copy of the whole model in the runner,
+// the bonds grown by doubling and the list of every pair made it 400 (fails with any of them).
+TEST_F(Cli, PeakMemoryOfABondedLatticeRunStaysNearItsState) {
+  auto peak = [&](int side, const char* name) {
+    const fs::path s = scenario(name, fmt::format("[lattice]\nnx = {0}\nny = {0}\n[boundary]\nx = \"periodic\"\n"
+                                                  "y = \"periodic\"\n[time]\nsteps = 2\n[output]\nprogress = 0.0\n", side));
+    const fs::path out = dir() / name;
+    const Result r = lsm("run " + quote(s.string()) + " --out " + quote(out.string()));
+    EXPECT_EQ(r.code, exit_ok) << r.err;
+    return lsm::test::json_number(read_text(out / "summary.json"), "peak_memory_bytes");
+  };
+  const double small = peak(16, "small"), large = peak(384, "large");
+  const double per_particle = (large - small) / (384.0 * 384.0 - 16.0 * 16.0);
+  std::printf("[ figures ] peak memory of a 384 x 384 bonded lattice run: %.0f MB, %.0f bytes a particle "
+              "beyond a 16 x 16 run's %.0f MB\n", large / 1e6, per_particle, small / 1e6);
+  EXPECT_GT(small, 1e6);
+  EXPECT_LE(per_particle, 280.0);
 }
 
 TEST_F(Cli, DefaultOutputFolderIsOutSlashScenarioName) {

@@ -29,11 +29,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-# Wall-clock figures (at any depth of summary.json: dem-compare's rows hold its runs' costs; the
+# Wall-clock figures and the peak memory (at any depth of summary.json: dem-compare's rows hold its runs' costs; the
 # friction path's parts, friction_seconds), and packing.seconds (the time to make a random packing).
 TIMING = {"wall_seconds", "particle_steps_per_second", "fracture_wall_seconds", "wall_seconds_per_unit_time",
           "gouge_wall_seconds_per_unit_time", "friction_seconds", "contact_builds",
-          "particle_sorts"}
+          "particle_sorts", "peak_memory_bytes"}
 # The checkpoint's tail: ... the wall-clock phase times (4 doubles) and the specimen's making time
 # (a packing's or an import's), 12 scalars of 8 bytes, 3 one-byte flags, the largest speed, the
 # checksum. The clocks (and so the checksum) differ between any two runs; every other byte must match.

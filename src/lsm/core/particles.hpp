@@ -83,6 +83,17 @@ struct ParticleStore {
   IdIndex index_of;
 
   std::size_t size() const { return n_owned + n_ghost; }
+  // Room for n particles in all, so that a builder that knows its count grows no array twice
+  // (push_back's doubling held up to twice each array, and a copy of it, at the model's peak).
+  void reserve(std::size_t n) {
+    for (auto* v : {&x, &y, &vx, &vy, &fx, &fy, &mass, &radius, &damping, &heat}) v->reserve(n);
+    gid.reserve(n); grain.reserve(n); tags.reserve(n); motion_group.reserve(n); broken_bonds.reserve(n);
+  }
+  void shrink_to_fit() {
+    for (auto* v : {&x, &y, &vx, &vy, &fx, &fy, &mass, &radius, &damping, &heat}) v->shrink_to_fit();
+    gid.shrink_to_fit(); grain.shrink_to_fit(); tags.shrink_to_fit();
+    motion_group.shrink_to_fit(); broken_bonds.shrink_to_fit(); index_of.shrink_to_fit();
+  }
 
   Index add_owned(GlobalId id, double px, double py, double pvx, double pvy, double m, double r,
                   std::uint32_t tag_bits = 0) {

@@ -101,6 +101,10 @@ struct BondList {
     squeeze(r_cut);
     stamp = ends_stamp = new_stamp();
   }
+  void reserve(std::size_t n) {
+    i.reserve(n); j.reserve(n); image_x.reserve(n); image_y.reserve(n);
+    r0.reserve(n); k_class.reserve(n); r_cut.reserve(n);
+  }
   void shrink_to_fit() {
     i.shrink_to_fit(); j.shrink_to_fit(); image_x.shrink_to_fit(); image_y.shrink_to_fit();
     r0.shrink_to_fit(); k_class.shrink_to_fit(); r_cut.shrink_to_fit();

@@ -109,27 +109,48 @@ void bond_neighbours(Model& m, const Config& c, double gap, double coordination,
   double rmax = 0;
   for (double r : p.radius) rmax = std::max(rmax, r);
   const double reach = std::max(gap, 0.0) + 2.0 * rmax, search = std::max(reach, 4.0 * rmax);
-  const PairList near = NeighbourList::all_pairs_within(p, m.box, search);
-  std::vector<double> gaps(near.size());
-  for (std::size_t q = 0; q < near.size(); ++q) {
-    const Index i = near.i[q], j = near.j[q];
-    const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
-    const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
-    gaps[q] = std::sqrt(dx * dx + dy * dy) - p.radius[i] - p.radius[j];
-  }
-  std::vector<std::size_t> order(near.size());
-  for (std::size_t q = 0; q < order.size(); ++q) order[q] = q;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return gaps[a] < gaps[b]; });
+  // The candidates in one compact array (24 bytes each, where a pair list with its gaps and
+  // their order took 43: a random packing's build peaked at 3 times its state), ordered by gap,
+  // ties in the order the search found them, as a stable sort of the list did.
+  struct Candidate {
+    double gap;
+    Index i, j;
+    std::uint32_t seq;
+    std::int8_t ix, iy;
+  };
+  std::vector<Candidate> near;
+  std::size_t count = 0;  // (counted first: the array at its size, not twice it while it grows)
+  NeighbourList::for_each_pair_within(p, m.box, search, [&](Index, Index, std::int8_t, std::int8_t) { ++count; });
+  near.reserve(count);
+  NeighbourList::for_each_pair_within(p, m.box, search, [&](Index i, Index j, std::int8_t ix, std::int8_t iy) {
+    const double dx = p.x[j] - p.x[i] + ix * m.box.length[0];
+    const double dy = p.y[j] - p.y[i] + iy * m.box.length[1];
+    near.push_back({std::sqrt(dx * dx + dy * dy) - p.radius[i] - p.radius[j], i, j,
+                    static_cast<std::uint32_t>(near.size()), ix, iy});
+  });
+  std::sort(near.begin(), near.end(), [](const Candidate& a, const Candidate& b) {
+    return a.gap < b.gap || (a.gap == b.gap && a.seq < b.seq);
+  });
   const auto wanted = static_cast<std::int64_t>(std::ceil(0.5 * coordination * static_cast<double>(p.size())));
-  for (std::size_t q : order) {
-    const bool close = gaps[q] < gap;
-    if (!close && static_cast<std::int64_t>(m.bonds.size()) >= wanted) break;
-    if (!close && gaps[q] >= 2.0 * rmax) break;
-    const Index i = near.i[q], j = near.j[q];
-    if (!skip.empty() && skip.contains(std::minmax(i, j))) continue;
-    m.bonds.add(i, j, near.image_x[q], near.image_y[q], gaps[q] + p.radius[i] + p.radius[j], c.bond_k,
-                cut_distance(gaps[q] + p.radius[i] + p.radius[j], bond_eps_c(c, p.gid[i], p.gid[j], c.bond_eps_c)));
-  }
+  // The bonds to make, counted by the same rule first (their arrays then made at their size).
+  auto bond_pairs = [&](auto&& bond) {
+    auto bonds = static_cast<std::int64_t>(m.bonds.size());
+    for (const Candidate& q : near) {
+      const bool close = q.gap < gap;
+      if (!close && bonds >= wanted) break;
+      if (!close && q.gap >= 2.0 * rmax) break;
+      if (!skip.empty() && skip.contains(std::minmax(q.i, q.j))) continue;
+      bond(q);
+      ++bonds;
+    }
+  };
+  std::size_t made = 0;
+  bond_pairs([&](const Candidate&) { ++made; });
+  m.bonds.reserve(m.bonds.size() + made);
+  bond_pairs([&](const Candidate& q) {
+    const double rest = q.gap + p.radius[q.i] + p.radius[q.j];
+    m.bonds.add(q.i, q.j, q.ix, q.iy, rest, c.bond_k, cut_distance(rest, bond_eps_c(c, p.gid[q.i], p.gid[q.j], c.bond_eps_c)));
+  });
 }
 
 void make_bonds(Model& m, const Config& c, const ImportedPacking* imported) {
@@ -149,10 +170,15 @@ void make_bonds(Model& m, const Config& c, const ImportedPacking* imported) {
       p.x[k] = m.box.wrap(0, p.x[k]);
       p.y[k] = m.box.wrap(1, p.y[k]);
     }
-    const PairList near = NeighbourList::all_pairs_within(p, m.box, s * (1.0 + 1e-6));
-    for (std::size_t q = 0; q < near.size(); ++q)
-      m.bonds.add(near.i[q], near.j[q], near.image_x[q], near.image_y[q], s, c.bond_k,
-                  cut_distance(s, bond_eps_c(c, p.gid[near.i[q]], p.gid[near.j[q]], c.bond_eps_c)));
+    // Counted, then added: the bond arrays at their size from the start, and no list of the pairs
+    // (a lattice's build peaked at 400 bytes a particle with both, its state being 195).
+    const double range = s * (1.0 + 1e-6);
+    std::size_t count = 0;
+    NeighbourList::for_each_pair_within(p, m.box, range, [&](Index, Index, std::int8_t, std::int8_t) { ++count; });
+    m.bonds.reserve(m.bonds.size() + count);
+    NeighbourList::for_each_pair_within(p, m.box, range, [&](Index i, Index j, std::int8_t ix, std::int8_t iy) {
+      m.bonds.add(i, j, ix, iy, s, c.bond_k, cut_distance(s, bond_eps_c(c, p.gid[i], p.gid[j], c.bond_eps_c)));
+    });
   }
   for (std::size_t q = 0; q < c.bonds.size(); ++q) {
     const BondSpec& b = c.bonds[q];
@@ -201,16 +227,14 @@ WorstOverlap worst_overlap(const Model& m) {
   const ParticleStore& p = m.particles;
   double rmax = 0;
   for (double r : p.radius) rmax = std::max(rmax, r);
-  const PairList near = NeighbourList::all_pairs_within(p, m.box, 2.0 * rmax);
   WorstOverlap worst;
-  for (std::size_t q = 0; q < near.size(); ++q) {
-    const Index i = near.i[q], j = near.j[q];
-    const double dx = p.x[j] - p.x[i] + near.image_x[q] * m.box.length[0];
-    const double dy = p.y[j] - p.y[i] + near.image_y[q] * m.box.length[1];
+  NeighbourList::for_each_pair_within(p, m.box, 2.0 * rmax, [&](Index i, Index j, std::int8_t ix, std::int8_t iy) {
+    const double dx = p.x[j] - p.x[i] + ix * m.box.length[0];
+    const double dy = p.y[j] - p.y[i] + iy * m.box.length[1];
     const double contact = p.radius[i] + p.radius[j];
     const double overlap = (contact - std::sqrt(dx * dx + dy * dy)) / contact;
     if (overlap > worst.overlap) worst = {i, j, overlap};
-  }
+  });
   return worst;
 }
 
@@ -412,6 +436,7 @@ Model build_model(const Config& c) {
     }
   }
   if (m.particles.size() == 0) throw InputError("scenario: no particles (give [lattice] or [[particle]])");
+  m.particles.shrink_to_fit();  // (the slack of a generator's growth, before the bonds join it at the peak)
   make_box(m, c, imported ? imported->bounding_box : std::nullopt);
   make_bonds(m, c, imported ? &*imported : nullptr);
   check_overlaps(m, c.overlap_tolerance);

@@ -28,6 +28,7 @@ void add_triangular_lattice(ParticleStore& p, const LatticeConfig& c, GlobalId f
       }
     return;
   }
+  p.reserve(p.size() + static_cast<std::size_t>(c.nx) * static_cast<std::size_t>(c.ny));
   for (int b = 0; b < c.ny; ++b)
     for (int i = 0; i < c.nx; ++i) {
       const double lx = i * s + ((b % 2) ? 0.5 * s : 0.0), ly = b * row;

@@ -133,6 +133,13 @@ PairList NeighbourList::all_pairs_within(const ParticleStore& p, const Box& box,
   return out;
 }
 
+void NeighbourList::for_each_pair_within(const ParticleStore& p, const Box& box, double range,
+                                         const std::function<void(Index, Index, std::int8_t, std::int8_t)>& visit) {
+  std::vector<Index> head, next;
+  for_each_close_pair(p, box, range, head, next,
+                      [&](Index i, Index j, std::int8_t ix, std::int8_t iy, double) { visit(i, j, ix, iy); });
+}
+
 void NeighbourList::build(ParticleStore& p, const Box& box, BondList& bonds,
                           const BrokenPairs& broken, const std::vector<Wall>& walls, double time) {
   const std::size_t n = p.size();

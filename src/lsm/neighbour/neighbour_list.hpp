@@ -3,6 +3,7 @@
 // unbonded pair closer than (contact range + skin); it is rebuilt only once some particle may have
 // moved more than half the skin since the last build (LAMMPS' rule).
 #include <cstdint>
+#include <functional>
 #include <unordered_map>
 #include <vector>
 
@@ -56,6 +57,11 @@ class NeighbourList {
   // Every pair (bonded or not) with separation below `range`, images by nearest image; for
   // lattice generation and input checks. Positions must be inside the box for periodic axes.
   static PairList all_pairs_within(const ParticleStore& p, const Box& box, double range);
+  // The same pairs handed to visit(i, j, image_x, image_y) one by one, in the same order, with no
+  // list kept: the model build's searches, whose list would be its largest array (three pairs a
+  // particle on a lattice, 27 bytes each).
+  static void for_each_pair_within(const ParticleStore& p, const Box& box, double range,
+                                   const std::function<void(Index, Index, std::int8_t, std::int8_t)>& visit);
 
   // The particles were renumbered (model/reorder.hpp: new_of_old[old] = new) just before a build:
   // the pairs and wall candidates point at them again, so that build finds their friction memory.

@@ -8,9 +8,11 @@
 #include <cmath>
 #include <csignal>
 #include <fstream>
+#include <optional>
 #include <regex>
 #include <fmt/format.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <unistd.h>
 #include <sstream>
 #include <toml++/toml.h>
@@ -103,6 +105,11 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   t.insert("particle_steps_per_second",
            wall > 0 ? static_cast<double>(sim.model().particles.n_owned) * static_cast<double>(steps_here) / wall
                     : 0.0);
+  // The process's peak resident memory (rank 0's under mpirun), for sizing larger runs: the model
+  // build's peak, or the run's if higher.
+  rusage use{};
+  getrusage(RUSAGE_SELF, &use);
+  t.insert("peak_memory_bytes", static_cast<std::int64_t>(use.ru_maxrss) * 1024);
   t.insert("energy_balance_error_max", bal.max_corrected());
   t.insert("energy_balance_error_final", bal.last().corrected);
   t.insert("energy_balance_error_raw_max", bal.max_raw());
@@ -292,8 +299,15 @@ int drive(const Config& c, const RunOptions& o, Checkpoint* resumed) {
   auto last_progress = start;
   ContactsCsv contacts_csv(o.out_dir / "contacts.csv", resumed != nullptr);
   PlatesCsv plates_csv(o.out_dir / "plates.csv", sim.model(), resumed != nullptr);
-  // Grains are measured against the model as built (rebuilt from the scenario on resume).
-  GrainsCsv grains_csv(o.out_dir / "grains.csv", resumed ? build_model(c) : sim.model(), resumed != nullptr);
+  // Grains are measured against the model as built (rebuilt from the scenario on resume, when it
+  // has grains: a grain id never changes). Both sides of the choice are references: a ternary of
+  // a built Model and sim.model() copied the whole model on every run.
+  std::optional<Model> built_again;
+  const std::vector<std::int32_t>& grain_of = sim.model().particles.grain;
+  if (resumed && std::any_of(grain_of.begin(), grain_of.end(), [](std::int32_t g) { return g >= 0; }))
+    built_again.emplace(build_model(c));
+  const Model& as_built = built_again ? *built_again : sim.model();
+  GrainsCsv grains_csv(o.out_dir / "grains.csv", as_built, resumed != nullptr);
   experiment->start(sim);
   if (resumed) experiment->restore(resumed->progress.experiment);
   // Totals at the last contacts.csv row.

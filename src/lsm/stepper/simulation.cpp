@@ -43,12 +43,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 namespace {
 // The model is built: give back the slack that push_back growth left (up to half of each array).
 void shrink_arrays(Model& m) {
-  ParticleStore& p = m.particles;
-  for (auto* v : {&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.mass, &p.radius,
-                  &p.damping, &p.heat})
-    v->shrink_to_fit();
-  p.gid.shrink_to_fit(); p.grain.shrink_to_fit(); p.tags.shrink_to_fit();
-  p.motion_group.shrink_to_fit(); p.broken_bonds.shrink_to_fit(); p.index_of.shrink_to_fit();
+  m.particles.shrink_to_fit();
   m.bonds.shrink_to_fit();
 }
 }  // namespace

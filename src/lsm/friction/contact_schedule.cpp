@@ -25,10 +25,12 @@ void ContactSchedule::build(std::size_t count, const Index* i, const Index* j, s
     lo[q] = std::min(lo[q], t);
     hi[q] = std::max(hi[q], t);
   };
+  tile_walls.assign(tiles(), 0);
   for (std::size_t k = 0; k < n; ++k) {
     const auto t = static_cast<std::int32_t>(k / tile);
     mark(j[k], t);
     if (i[k] != -1) mark(i[k], t);
+    else tile_walls[static_cast<std::size_t>(t)] = 1;
   }
   // Groups: boundary b (its particles' contacts in tiles b and b + 1 only) is group b / 2 of
   // phase b % 2; the rest is the one group of phase 2.

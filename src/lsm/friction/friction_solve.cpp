@@ -247,25 +247,28 @@ struct Solver {
   // particles moved by at most `revisit` since its last visit; else its local rule, applied.
   // Returns the velocity change it made. Restrict pointers of its own: captured by reference into
   // the threads' outlined code, the compiler would reload every array after each store.
+  // Walls false: the contact is known to be a pair's (i a particle), and no visit asks.
+  template <bool Walls = true>
   static double visit(std::size_t k, bool full, double revisit, double omega, const ContactHot* __restrict hc,
                       BodyHot* __restrict bd, double* __restrict fc, const Index* __restrict ci,
                       const Index* __restrict cj, double* __restrict seen, const double* __restrict dn,
                       const double* __restrict us, const double* __restrict ou,
                       const std::int32_t* __restrict line_of,
                       std::uint8_t* dirty) {
+    const auto pair = [](Index a) { return !Walls || a != no_particle; };
     if (!full) {
       const Index a = ci[k];
-      const double now = bd[cj[k]].moved + (a != no_particle ? bd[a].moved : 0.0);
+      const double now = bd[cj[k]].moved + (pair(a) ? bd[a].moved : 0.0);
       if (now - seen[k] <= revisit) return 0.0;
     }
     const ContactHot& h = hc[k];
     const Index a = h.a;
-    const double wk = own_w(bd, h);
+    const double wk = bd[h.b].mob + (pair(a) ? bd[a].mob : 0.0);  // (own_w)
     if (wk <= 0) return 0.0;
     const double inv_w = 1.0 / wk;  // (off the chain of velocity updates: the mobilities are fixed)
     BodyHot& B = bd[h.b];
     double u = B.vx * h.tx + B.vy * h.ty;  // (- 0 for a pair: the same bits)
-    if (a != no_particle) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
+    if (pair(a)) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
     else u -= ou[k];
     const double fk = fc[k];
     double f;
@@ -280,7 +283,18 @@ struct Solver {
     const double df = f - fk;
     double change = 0;
     if (df != 0) {
-      kick_along_tangent(bd, h, df);
+      if constexpr (Walls) {
+        kick_along_tangent(bd, h, df);
+      } else {  // (kick_along_tangent for a pair)
+        const double size = std::abs(df);
+        B.vx += B.mob * df * h.tx;
+        B.vy += B.mob * df * h.ty;
+        B.moved += B.mob * size;
+        BodyHot& A = bd[a];
+        A.vx -= A.mob * df * h.tx;
+        A.vy -= A.mob * df * h.ty;
+        A.moved += A.mob * size;
+      }
       fc[k] = f;
       change = std::abs(df) * wk;
       // (a line's contacts may lie in two tiles: the same byte may be stored by two threads)
@@ -289,7 +303,7 @@ struct Solver {
     }
     // Over-relaxed, the visit leaves a residual of at most (omega - 1) x its change (the box's
     // projection is non-expansive): counted as if its particles had moved by that much already.
-    seen[k] = B.moved + (a != no_particle ? bd[a].moved : 0.0) - (omega - 1.0) * change;
+    seen[k] = B.moved + (pair(a) ? bd[a].moved : 0.0) - (omega - 1.0) * change;
     return change;
   }
 
@@ -303,9 +317,15 @@ struct Solver {
     double change = 0;
     const std::uint8_t* __restrict seam = S.seam.data();
     const std::size_t k1 = std::min(S.n, (t + 1) * S.tile);
-    for (std::size_t k = t * S.tile; k < k1; ++k)
-      if (!seam[k])
-        change = std::max(change, visit(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+    if (S.tile_walls[t]) {
+      for (std::size_t k = t * S.tile; k < k1; ++k)
+        if (!seam[k])
+          change = std::max(change, visit<true>(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+    } else {
+      for (std::size_t k = t * S.tile; k < k1; ++k)
+        if (!seam[k])
+          change = std::max(change, visit<false>(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+    }
     return change;
   }
 
@@ -1338,13 +1358,15 @@ struct Solver {
       double worst = worst_out;
       bool gave = gave_out;
       std::int64_t n_stick = 0, n_slip = 0, n_start = 0, n_stop = 0, n_bounce = 0;
-      for (std::size_t k = k0; k < k1; ++k) {
+      // (Walls false: a stretch of pair contacts, whose visits need not ask; as in visit)
+      auto each = [&]<bool Walls>(std::size_t k) {
         ContactHot& hk = hc[k];
         const Index a = hk.a;
+        const bool pair = !Walls || a != no_particle;
         const BodyHot& B = bd[hk.b];
-        const double wk = own_w(bd, hk), inv_w = inverse_w(wk);
+        const double wk = B.mob + (pair ? bd[a].mob : 0.0), inv_w = inverse_w(wk);  // (own_w)
         double u = B.vx * hk.tx + B.vy * hk.ty;  // (- 0 for a pair: the same bits)
-        if (a != no_particle) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
+        if (pair) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
         else u -= ou[k];
         const double f = fc[k], dyn = dn[k], H = hk.hold;
         const int s = hk.prior;
@@ -1415,6 +1437,16 @@ struct Solver {
             gave = true;
           }
         }
+      };
+      const ContactSchedule& S = c.schedule;
+      for (std::size_t q0 = k0; q0 < k1;) {  // tile by tile (whole sum blocks), with or without walls
+        const std::size_t t = q0 / S.tile, q1 = std::min(k1, (t + 1) * S.tile);
+        if (S.tile_walls[t]) {
+          for (std::size_t k = q0; k < q1; ++k) each.template operator()<true>(k);
+        } else {
+          for (std::size_t k = q0; k < q1; ++k) each.template operator()<false>(k);
+        }
+        q0 = q1;
       }
       worst_out = worst;
       gave_out = gave;
@@ -1452,7 +1484,8 @@ struct Solver {
 // is given), the working copy, mu_d N, the warm start clamped to the widest box this kick can
 // have, and (apply) its velocity change. A function of its own so that the pointers are restrict
 // (through a lambda's captures every int8 store made the compiler reload them all). True when
-// some contact has mu_s > mu_d.
+// some contact has mu_s > mu_d. Walls false: a stretch of pair contacts (ContactSchedule::tile_walls).
+template <bool Walls>
 bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
                  const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
                  const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
@@ -1466,9 +1499,10 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const double t_x = tx[k], t_y = ty[k];
     double f = force[k];
     std::int8_t prior;
+    const bool pair = !Walls || a != no_particle;
     if (sx) {  // (the given prior and u_start are read only when not set here)
       double us = sx[b] * t_x + sy[b] * t_y - ou[k];
-      if (a != no_particle) us -= sx[a] * t_x + sy[a] * t_y;
+      if (pair) us -= sx[a] * t_x + sy[a] * t_y;
       prior = memory[k];
       // A contact that has just closed slips in the direction it arrives with.
       if (prior == 0 && f == 0 && us != 0) prior = static_cast<std::int8_t>(us > 0 ? 1 : -1);
@@ -1481,11 +1515,25 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     rel |= mu_s > mu_d;
     const ContactHot made{a, b, t_x, t_y, mu_s * n, prior};
     const double wmax = std::max(mu_s, mu_d) * n;
-    f = own_w(bd, made) > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
+    f = bd[b].mob + (pair ? bd[a].mob : 0.0) > 0 ? std::clamp(f, -wmax, wmax) : 0.0;  // (own_w)
     force[k] = f;
     hc[k] = made;
     dn[k] = mu_d * n;
-    if (!seam[k] && f != 0) kick_along_tangent(bd, made, f);
+    if (!seam[k] && f != 0) {
+      if constexpr (Walls) {
+        kick_along_tangent(bd, made, f);
+      } else {  // (kick_along_tangent for a pair)
+        const double size = std::abs(f);
+        BodyHot& B = bd[b];
+        B.vx += B.mob * f * t_x;
+        B.vy += B.mob * f * t_y;
+        B.moved += B.mob * size;
+        BodyHot& A = bd[a];
+        A.vx -= A.mob * f * t_x;
+        A.vy -= A.mob * f * t_y;
+        A.moved += A.mob * size;
+      }
+    }
   }
   return rel;
 }
@@ -1721,8 +1769,11 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       }
 #pragma omp for schedule(static)
       for (std::size_t t = 0; t < tiles; ++t)
-        releasing[t] = start_block(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
-                                   nrm, memory, start_vx, start_vy, pr, ust, force, hc, dn, bd, seam);
+        releasing[t] = S.tile_walls[t]
+                           ? start_block<true>(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
+                                               nrm, memory, start_vx, start_vy, pr, ust, force, hc, dn, bd, seam)
+                           : start_block<false>(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
+                                                nrm, memory, start_vx, start_vy, pr, ust, force, hc, dn, bd, seam);
       in_seams(
           S, [&](std::int32_t k) { warm_start(hc, force, bd, k); },
           [&](std::int32_t k) {
@@ -1751,8 +1802,11 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       }
       for (std::size_t t = 0; t < tiles; ++t)
         each(t, [&](std::size_t k0, std::size_t k1) {
-          releasing[t] |= start_block(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy, pr,
-                                      ust, force, hc, dn, bd, seam);
+          releasing[t] |= S.tile_walls[t]
+                              ? start_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy,
+                                                  pr, ust, force, hc, dn, bd, seam)
+                              : start_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy,
+                                                   pr, ust, force, hc, dn, bd, seam);
         });
       share->after_phase(0, bd);
       for (int ph = 0; ph < 3; ++ph) {

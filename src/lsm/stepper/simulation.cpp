@@ -1045,11 +1045,19 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     double* __restrict ph = p.heat.data();
     double bh = 0, bw = 0;
     for (std::size_t c = c0; c < c1; ++c) {
-      const auto slot = static_cast<std::size_t>(cslot[c]);
       const int w = cwall[c];
       const Index i = ci[c], j = cj[c];
-      const double f = cf[c], q = cq[c];
+      const double q = cq[c];
       bh += q;
+      if (w < 0 && !driven) {  // a pair with no plate to do work on: its heat alone (fewer loads)
+        if (particle_heat) {
+          ph[i] += 0.5 * q;
+          ph[j] += 0.5 * q;
+        }
+        continue;
+      }
+      const auto slot = static_cast<std::size_t>(cslot[c]);
+      const double f = cf[c];
       const double fx_c = f * ctx[c], fy_c = f * cty[c];  // on j; -f t on i
       if (w < 0) {
         if (driven && bd[i].mob == 0 && p.motion_group[i] != free_motion)  // (vx: the start)

@@ -1501,7 +1501,8 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     std::int8_t prior;
     const bool pair = !Walls || a != no_particle;
     if (sx) {  // (the given prior and u_start are read only when not set here)
-      double us = sx[b] * t_x + sy[b] * t_y - ou[k];
+      // (a pair's other_u is +0, and x - +0 is x for every x: a stretch of pairs reads none)
+      double us = sx[b] * t_x + sy[b] * t_y - (Walls ? ou[k] : 0.0);
       if (pair) us -= sx[a] * t_x + sy[a] * t_y;
       prior = memory[k];
       // A contact that has just closed slips in the direction it arrives with.

@@ -192,8 +192,8 @@ std::size_t state_bytes(const lsm::Simulation& sim) {
        bytes(b.k_class) + bytes(b.stiffness) + bytes(b.r_cut) + m.broken.capacity_bytes();
   s += bytes(pl.i) + bytes(pl.j) + bytes(pl.image_x) + bytes(pl.image_y) + bytes(pl.r0) +
        bytes(pl.prior) + bytes(pl.friction);
-  s += bytes(fc.i) + bytes(fc.j) + bytes(fc.tx) + bytes(fc.ty) + bytes(fc.normal) + bytes(fc.mu_s) +
-       bytes(fc.mu_d) + bytes(fc.other_u) + bytes(fc.prior) + bytes(fc.u_start) + bytes(fc.force) +
+  s += bytes(fc.i) + bytes(fc.j) + bytes(fc.tx) + bytes(fc.ty) + bytes(fc.normal) + bytes(fc.kind) +
+       bytes(fc.kinds) + bytes(fc.prior) + bytes(fc.u_start) + bytes(fc.force) +
        bytes(fc.state) + bytes(fc.next_prior) + bytes(fc.heat) + bytes(fc.u_end);
   return s;
 }

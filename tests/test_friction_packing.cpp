@@ -48,7 +48,7 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
       if (s == ContactState::stick || s == ContactState::stop) {
         // Held: no slip at the end, and a force inside the static cone.
         worst_stuck = std::max(worst_stuck, std::abs(u));
-        ASSERT_LE(std::abs(f), fc.mu_s[k] * n_force * (1 + 1e-12));
+        ASSERT_LE(std::abs(f), fc.mu_s(k) * n_force * (1 + 1e-12));
       } else if (s == ContactState::slip || s == ContactState::start) {
         // Slipping: dynamic friction, opposing the slip, to the solve's tolerance in velocity
         // units (a force off by df moves the contact's own velocity by W_kk df).
@@ -56,7 +56,7 @@ TEST(FrictionPacking, DensePackingSatisfiesCoulombComplementarityAfterEverySolve
         const double h = 0.5 * sim.dt();
         const double w_kk = ViscousKick(h, p.damping[j], 1.0 / p.mass[j]).b +
                             ViscousKick(h, p.damping[i], 1.0 / p.mass[i]).b;
-        const double off = std::abs(std::abs(f) - fc.mu_d[k] * n_force) * w_kk;
+        const double off = std::abs(std::abs(f) - fc.mu_d(k) * n_force) * w_kk;
         ASSERT_LE(off, tol);
         worst_dynamic = std::max(worst_dynamic, off);
         worst_bound = std::max(worst_bound, std::max(0.0, u * (f > 0 ? 1 : -1)));
@@ -287,8 +287,8 @@ TEST(FrictionPacking, CarriedWarmStartSolvesAsTheFullFirstPass) {
   FrictionContacts gave = ending;
   int lowered = 0;
   for (std::size_t k = 0; k < gave.size(); ++k)
-    if (gave.state[k] == ContactState::stick && std::abs(gave.force[k]) > gave.mu_d[k] * gave.normal[k]) {
-      gave.scratch_hot[k].hold = gave.mu_d[k] * gave.normal[k];
+    if (gave.state[k] == ContactState::stick && std::abs(gave.force[k]) > gave.mu_d(k) * gave.normal[k]) {
+      gave.scratch_hot[k].hold = gave.mu_d(k) * gave.normal[k];
       gave.scratch_mark[k] = 1;
       ++lowered;
     }

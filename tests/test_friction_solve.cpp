@@ -88,9 +88,9 @@ Kick make_kick(const Cluster& cl) {
       K.J(k, 2 * c.i[k]) -= c.tx[k];
       K.J(k, 2 * c.i[k] + 1) -= c.ty[k];
     }
-    other[k] = c.other_u[k];
-    K.S.push_back(c.mu_s[k] * c.normal[k]);
-    K.d.push_back(c.mu_d[k] * c.normal[k]);
+    other[k] = c.other_u(k);
+    K.S.push_back(c.mu_s(k) * c.normal[k]);
+    K.d.push_back(c.mu_d(k) * c.normal[k]);
     K.s.push_back(c.prior[k]);
     K.U.push_back(c.prior[k] * c.u_start[k]);
   }
@@ -486,8 +486,8 @@ std::string describe(const Cluster& cl, const Solved& r, const std::vector<Solut
     }
     for (std::size_t k = 0; k < cl.c.size(); ++k) {
       std::snprintf(buf, sizeof buf, "  cl.c.add(%d, %d, %.17g, %.17g, %.17g, %.17g, %.17g, %.17g, %d, %.17g, %.17g);\n",
-                    cl.c.i[k], cl.c.j[k], cl.c.tx[k], cl.c.ty[k], cl.c.normal[k], cl.c.mu_s[k], cl.c.mu_d[k],
-                    cl.c.other_u[k], cl.c.prior[k], cl.c.u_start[k], cl.c.force[k]);
+                    cl.c.i[k], cl.c.j[k], cl.c.tx[k], cl.c.ty[k], cl.c.normal[k], cl.c.mu_s(k), cl.c.mu_d(k),
+                    cl.c.other_u(k), cl.c.prior[k], cl.c.u_start[k], cl.c.force[k]);
       s += buf;
     }
   }
@@ -500,8 +500,8 @@ std::string describe(const Cluster& cl, const Solved& r, const std::vector<Solut
     std::snprintf(buf, sizeof buf,
                   "  contact %zu: i %d j %d t (%.17g, %.17g) N %.17g mu_s %.17g mu_d %.17g other_u %.17g "
                   "prior %d u_start %.17g warm %.17g -> %s f %.17g u_end %.17g\n",
-                  k, cl.c.i[k], cl.c.j[k], cl.c.tx[k], cl.c.ty[k], cl.c.normal[k], cl.c.mu_s[k], cl.c.mu_d[k],
-                  cl.c.other_u[k], cl.c.prior[k], cl.c.u_start[k], cl.c.force[k],
+                  k, cl.c.i[k], cl.c.j[k], cl.c.tx[k], cl.c.ty[k], cl.c.normal[k], cl.c.mu_s(k), cl.c.mu_d(k),
+                  cl.c.other_u(k), cl.c.prior[k], cl.c.u_start[k], cl.c.force[k],
                   contact_state_names[static_cast<int>(r.c.state[k])], r.c.force[k], r.c.u_end[k]);
     s += buf;
   }
@@ -543,7 +543,7 @@ std::vector<std::string> check_solver(const Kick& K, const Solved& r, bool relea
 
 bool all_mu_equal(const Cluster& cl) {
   for (std::size_t k = 0; k < cl.c.size(); ++k)
-    if (cl.c.mu_s[k] != cl.c.mu_d[k]) return false;
+    if (cl.c.mu_s(k) != cl.c.mu_d(k)) return false;
   return true;
 }
 
@@ -849,8 +849,8 @@ TEST(FrictionSolve, ExactSolveKeptPatternGivesTheBitsOfAFreshOne) {
   Cluster a = b;
   a.c.clear();
   for (std::size_t k = b.c.size(); k-- > 0;)
-    a.c.add(b.c.i[k], b.c.j[k], b.c.tx[k], b.c.ty[k], b.c.normal[k], b.c.mu_s[k], b.c.mu_d[k],
-            b.c.other_u[k], b.c.prior[k], b.c.u_start[k], b.c.force[k]);
+    a.c.add(b.c.i[k], b.c.j[k], b.c.tx[k], b.c.ty[k], b.c.normal[k], b.c.mu_s(k), b.c.mu_d(k),
+            b.c.other_u(k), b.c.prior[k], b.c.u_start[k], b.c.force[k]);
   solver_base.relaxation = 1.0;  // (over-relaxed, the sweeps finish it before the exact solve is tried)
   const Solved fresh = run_solver(b), other = run_solver(a);
   ASSERT_TRUE(fresh.c.polish_pattern && other.c.polish_pattern) << "the exact solve did not run";

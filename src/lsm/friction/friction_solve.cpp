@@ -4,6 +4,7 @@
 #include <Eigen/Sparse>
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -18,21 +19,34 @@
 namespace lsm {
 
 void FrictionContacts::clear() {
-  for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->clear();
-  i.clear(); j.clear(); prior.clear(); next_prior.clear(); state.clear();
+  for (auto* v : {&tx, &ty, &normal, &u_start, &force, &heat, &u_end}) v->clear();
+  i.clear(); j.clear(); kind.clear(); prior.clear(); next_prior.clear(); state.clear();
   drop_lines();
 }
 
 void FrictionContacts::resize(std::size_t n) {
-  for (auto* v : {&tx, &ty, &normal, &mu_s, &mu_d, &other_u, &u_start, &force, &heat, &u_end}) v->resize(n);
-  i.resize(n); j.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
+  for (auto* v : {&tx, &ty, &normal, &u_start, &force, &heat, &u_end}) v->resize(n);
+  i.resize(n); j.resize(n); kind.resize(n); prior.resize(n); next_prior.resize(n); state.resize(n);
   drop_lines();
+}
+
+std::uint16_t FrictionContacts::kind_of(double ms, double md, double ou) {
+  for (std::size_t q = kinds.size(); q-- > 0;)  // (bitwise: the same values are the same kind)
+    if (std::bit_cast<std::uint64_t>(kinds[q].mu_s) == std::bit_cast<std::uint64_t>(ms) &&
+        std::bit_cast<std::uint64_t>(kinds[q].mu_d) == std::bit_cast<std::uint64_t>(md) &&
+        std::bit_cast<std::uint64_t>(kinds[q].other_u) == std::bit_cast<std::uint64_t>(ou))
+      return static_cast<std::uint16_t>(q);
+  if (kinds.size() > std::numeric_limits<std::uint16_t>::max())
+    throw std::length_error("friction contacts: more than 65,536 kinds of friction law");
+  kinds.push_back({ms, md, ou});
+  return static_cast<std::uint16_t>(kinds.size() - 1);
 }
 
 void FrictionContacts::add(Index pi, Index pj, double t_x, double t_y, double n, double ms,
                            double md, double ou, std::int8_t pr, double us, double warm) {
+  const std::uint16_t kd = kind_of(ms, md, ou);
   i.push_back(pi); j.push_back(pj); tx.push_back(t_x); ty.push_back(t_y); normal.push_back(n);
-  mu_s.push_back(ms); mu_d.push_back(md); other_u.push_back(ou); prior.push_back(pr);
+  kind.push_back(kd); prior.push_back(pr);
   u_start.push_back(us); force.push_back(warm);
   drop_lines();
 }
@@ -206,7 +220,7 @@ struct Solver {
     const BodyHot& B = body[h.b];
     double u = B.vx * h.tx + B.vy * h.ty;  // (- 0 for a pair: the same bits)
     if (h.a != no_particle) u -= body[h.a].vx * h.tx + body[h.a].vy * h.ty;
-    else u -= c.other_u[k];
+    else u -= c.other_u(k);
     return u;
   }
   void apply(std::size_t k, double df) { kick_along_tangent(body, hot[k], df); }
@@ -252,7 +266,8 @@ struct Solver {
   static double visit(std::size_t k, bool full, double revisit, double omega, const ContactHot* __restrict hc,
                       BodyHot* __restrict bd, double* __restrict fc, const Index* __restrict ci,
                       const Index* __restrict cj, double* __restrict seen, const double* __restrict dn,
-                      const double* __restrict us, const double* __restrict ou,
+                      const double* __restrict us, const std::uint16_t* __restrict kd,
+                      const FrictionKind* __restrict kt,
                       const std::int32_t* __restrict line_of,
                       std::uint8_t* dirty) {
     const auto pair = [](Index a) { return !Walls || a != no_particle; };
@@ -269,7 +284,7 @@ struct Solver {
     BodyHot& B = bd[h.b];
     double u = B.vx * h.tx + B.vy * h.ty;  // (- 0 for a pair: the same bits)
     if (pair(a)) u -= bd[a].vx * h.tx + bd[a].vy * h.ty;
-    else u -= ou[k];
+    else u -= kt[kd[k]].other_u;
     const double fk = fc[k];
     double f;
     if (omega == 1.0) {
@@ -312,7 +327,8 @@ struct Solver {
                            const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                            const Index* __restrict ci, const Index* __restrict cj,
                            double* __restrict seen, const double* __restrict dn,
-                           const double* __restrict us, const double* __restrict ou,
+                           const double* __restrict us, const std::uint16_t* __restrict kd,
+                      const FrictionKind* __restrict kt,
                            const std::int32_t* __restrict line_of, std::uint8_t* dirty) {
     double change = 0;
     const std::uint8_t* __restrict seam = S.seam.data();
@@ -320,11 +336,11 @@ struct Solver {
     if (S.tile_walls[t]) {
       for (std::size_t k = t * S.tile; k < k1; ++k)
         if (!seam[k])
-          change = std::max(change, visit<true>(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+          change = std::max(change, visit<true>(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty));
     } else {
       for (std::size_t k = t * S.tile; k < k1; ++k)
         if (!seam[k])
-          change = std::max(change, visit<false>(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+          change = std::max(change, visit<false>(k, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty));
     }
     return change;
   }
@@ -336,18 +352,19 @@ struct Solver {
                       const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                       const Index* __restrict ci, const Index* __restrict cj,
                       double* __restrict seen, const double* __restrict dn,
-                      const double* __restrict us, const double* __restrict ou,
+                      const double* __restrict us, const std::uint16_t* __restrict kd,
+                      const FrictionKind* __restrict kt,
                       const std::int32_t* __restrict line_of,
                       std::uint8_t* dirty) {
     double change = 0;
     const std::size_t tiles = S.tiles();
 #pragma omp for schedule(static)
     for (std::size_t t = 0; t < tiles; ++t)
-      change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+      change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty));
     in_seams(
         S,
         [&](std::int32_t k) {
-          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+          change = std::max(change, visit(static_cast<std::size_t>(k), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty));
         },
         [&](std::int32_t k) {
           __builtin_prefetch(hc + k);
@@ -365,13 +382,14 @@ struct Solver {
                              const ContactHot* __restrict hc, BodyHot* __restrict bd, double* __restrict fc,
                              const Index* __restrict ci, const Index* __restrict cj,
                              double* __restrict seen, const double* __restrict dn,
-                             const double* __restrict us, const double* __restrict ou,
+                             const double* __restrict us, const std::uint16_t* __restrict kd,
+                      const FrictionKind* __restrict kt,
                              const std::int32_t* __restrict line_of,
                              std::uint8_t* dirty) {
     double change = 0;
     for (std::size_t t = 0; t < S.tiles(); ++t)
       if (R.owns_tile(t))
-        change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+        change = std::max(change, inner_tile(S, t, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty));
     R.after_phase(0, bd);
     const std::int32_t* order = S.seam_order.data();
     const std::int32_t* start = S.group_start.data();
@@ -379,7 +397,7 @@ struct Solver {
       for (std::int32_t g = S.phase_start[ph]; g < S.phase_start[ph + 1]; ++g) {
         if (!R.group_mine[static_cast<std::size_t>(g)]) continue;
         for (std::int32_t q = start[g]; q < start[g + 1]; ++q)
-          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty));
+          change = std::max(change, visit(static_cast<std::size_t>(order[q]), full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty));
       }
       R.after_phase(ph + 1, bd);
     }
@@ -413,7 +431,8 @@ struct Solver {
     const std::size_t tiles = S.tiles();
     const double* dn = dyn;
     const double* us = ust;
-    const double* ou = c.other_u.data();
+    const std::uint16_t* kd = c.kind.data();
+    const FrictionKind* kt = c.kinds.data();
     [[maybe_unused]] const int nt = threads();
     for (int it = 0; it < count; ++it) {
       double change = 0;
@@ -426,12 +445,12 @@ struct Solver {
       // few sweeps a quasi-static kick takes (examples/default.toml 2.83 -> 3.29 a solve from the 5th).
       const double omega = pass_sweeps++ >= p.relax_after ? p.relaxation : 1.0;
       if (share) {
-        change = sweep_shared(S, *share, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
+        change = sweep_shared(S, *share, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty);
       } else if (nt > 1 && tiles > 1) {  // (no region of one thread: for_blocks)
 #pragma omp parallel num_threads(nt) reduction(max : change)
-        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
+        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty);
       } else {
-        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, ou, line_of, dirty);
+        change = sweep(S, full, revisit, omega, hc, bd, fc, ci, cj, seen, dn, us, kd, kt, line_of, dirty);
       }
       ++st.sweeps;
       st.residual = change;
@@ -1347,7 +1366,8 @@ struct Solver {
       double* __restrict fc = force;
       const double* __restrict dn = dyn;
       const double* __restrict us0 = ust;
-      const double* __restrict ou = c.other_u.data();
+      const std::uint16_t* __restrict kd = c.kind.data();
+      const FrictionKind* __restrict kt = c.kinds.data();
       double* __restrict u_end = c.u_end.data();
       double* __restrict heat_out = c.heat.data();
       ContactState* __restrict state_out = c.state.data();
@@ -1367,7 +1387,7 @@ struct Solver {
         const double wk = B.mob + (pair ? bd[a].mob : 0.0), inv_w = inverse_w(wk);  // (own_w)
         double u = B.vx * hk.tx + B.vy * hk.ty;  // (- 0 for a pair: the same bits)
         if (pair) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
-        else u -= ou[k];
+        else u -= kt[kd[k]].other_u;
         const double f = fc[k], dyn = dn[k], H = hk.hold;
         const int s = hk.prior;
         u_end[k] = u;
@@ -1487,8 +1507,8 @@ struct Solver {
 // some contact has mu_s > mu_d. Walls false: a stretch of pair contacts (ContactSchedule::tile_walls).
 template <bool Walls>
 bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
-                 const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
-                 const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
+                 const double* __restrict tx, const double* __restrict ty, const std::uint16_t* __restrict kd,
+                 const FrictionKind* __restrict kt, const double* __restrict nrm,
                  const std::int8_t* __restrict memory, const double* __restrict sx,
                  const double* __restrict sy, std::int8_t* __restrict pr, double* __restrict ust,
                  double* __restrict force, ContactHot* __restrict hc, double* __restrict dn,
@@ -1502,7 +1522,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     const bool pair = !Walls || a != no_particle;
     if (sx) {  // (the given prior and u_start are read only when not set here)
       // (a pair's other_u is +0, and x - +0 is x for every x: a stretch of pairs reads none)
-      double us = sx[b] * t_x + sy[b] * t_y - (Walls ? ou[k] : 0.0);
+      double us = sx[b] * t_x + sy[b] * t_y - (Walls ? kt[kd[k]].other_u : 0.0);
       if (pair) us -= sx[a] * t_x + sy[a] * t_y;
       prior = memory[k];
       // A contact that has just closed slips in the direction it arrives with.
@@ -1512,7 +1532,8 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     } else {
       prior = pr[k];
     }
-    const double mu_s = ms[k], mu_d = md[k], n = nrm[k];
+    const FrictionKind& law = kt[kd[k]];
+    const double mu_s = law.mu_s, mu_d = law.mu_d, n = nrm[k];
     rel |= mu_s > mu_d;
     const ContactHot made{a, b, t_x, t_y, mu_s * n, prior};
     const double wmax = std::max(mu_s, mu_d) * n;
@@ -1554,8 +1575,8 @@ inline void warm_start(const ContactHot* __restrict hc, const double* __restrict
 // and the next classification sets it again.)
 template <bool Gather>
 void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
-                   const double* __restrict tx, const double* __restrict ty, const double* __restrict ou,
-                   const double* __restrict ms, const double* __restrict nrm,
+                   const double* __restrict tx, const double* __restrict ty, const std::uint16_t* __restrict kd,
+                   const FrictionKind* __restrict kt, const double* __restrict nrm,
                    const std::int8_t* __restrict memory, const double* __restrict sx,
                    const double* __restrict sy, std::int8_t* __restrict pr, double* __restrict ust,
                    double* __restrict force, ContactHot* __restrict hc, const std::uint8_t* __restrict mark) {
@@ -1564,7 +1585,7 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
     if constexpr (Gather) {
       const Index a = ci[k], b = cj[k];
       const double t_x = tx[k], t_y = ty[k];
-      us = sx[b] * t_x + sy[b] * t_y - ou[k];
+      us = sx[b] * t_x + sy[b] * t_y - kt[kd[k]].other_u;
       if (a != no_particle) us -= sx[a] * t_x + sy[a] * t_y;
       ust[k] = us;
     }
@@ -1575,7 +1596,7 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
     const std::int8_t prior = (m == 0) & (force[k] == 0) ? arrives : m;
     if ((mark[k] | (prior != pr[k])) != 0) [[unlikely]] {
       ContactHot& h = hc[k];
-      h.hold = ms[k] * nrm[k];
+      h.hold = kt[kd[k]].mu_s * nrm[k];
       h.prior = prior;
       pr[k] = prior;
     }
@@ -1587,12 +1608,12 @@ void restart_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, c
 // mu_s N (restart_block resets it where it gave way).
 void remake_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, const Index* __restrict cj,
                   const double* __restrict tx, const double* __restrict ty,
-                  const double* __restrict ms, const double* __restrict md, const double* __restrict nrm,
+                  const std::uint16_t* __restrict kd, const FrictionKind* __restrict kt, const double* __restrict nrm,
                   const std::int8_t* __restrict pr, ContactHot* __restrict hc, double* __restrict dn) {
   for (std::size_t k = k0; k < k1; ++k) {
     const Index a = ci[k], b = cj[k];
-    hc[k] = {a, b, tx[k], ty[k], ms[k] * nrm[k], pr[k]};
-    dn[k] = md[k] * nrm[k];
+    hc[k] = {a, b, tx[k], ty[k], kt[kd[k]].mu_s * nrm[k], pr[k]};
+    dn[k] = kt[kd[k]].mu_d * nrm[k];
   }
 }
 
@@ -1728,9 +1749,8 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
     const Index* __restrict cj = c.j.data();
     const double* __restrict tx = c.tx.data();
     const double* __restrict ty = c.ty.data();
-    const double* __restrict ou = c.other_u.data();
-    const double* __restrict ms = c.mu_s.data();
-    const double* __restrict md = c.mu_d.data();
+    const std::uint16_t* __restrict kd = c.kind.data();
+    const FrictionKind* __restrict kt = c.kinds.data();
     const double* __restrict nrm = c.normal.data();
     const std::int8_t* __restrict memory = c.next_prior.data();
     std::int8_t* __restrict pr = c.prior.data();
@@ -1761,9 +1781,9 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
 #pragma omp for schedule(static)
         for (std::size_t t = 0; t < tiles; ++t) {
           const std::size_t k0 = t * tile, k1 = std::min(n, (t + 1) * tile);
-          if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, hc, dn);
-          if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
-          else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+          if (remake) remake_block(k0, k1, ci, cj, tx, ty, kd, kt, nrm, pr, hc, dn);
+          if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, kd, kt, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+          else restart_block<true>(k0, k1, ci, cj, tx, ty, kd, kt, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           releasing[t] = c.carry_release;
         }
         return;
@@ -1771,9 +1791,9 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
 #pragma omp for schedule(static)
       for (std::size_t t = 0; t < tiles; ++t)
         releasing[t] = S.tile_walls[t]
-                           ? start_block<true>(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
+                           ? start_block<true>(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, kd, kt,
                                                nrm, memory, start_vx, start_vy, pr, ust, force, hc, dn, bd, seam)
-                           : start_block<false>(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, ou, ms, md,
+                           : start_block<false>(t * tile, std::min(n, (t + 1) * tile), ci, cj, tx, ty, kd, kt,
                                                 nrm, memory, start_vx, start_vy, pr, ust, force, hc, dn, bd, seam);
       in_seams(
           S, [&](std::int32_t k) { warm_start(hc, force, bd, k); },
@@ -1794,9 +1814,9 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
         const bool remake = !c.hot_current;
         for (std::size_t t = 0; t < tiles; ++t)
           each(t, [&](std::size_t k0, std::size_t k1) {
-            if (remake) remake_block(k0, k1, ci, cj, tx, ty, ms, md, nrm, pr, hc, dn);
-            if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
-            else restart_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+            if (remake) remake_block(k0, k1, ci, cj, tx, ty, kd, kt, nrm, pr, hc, dn);
+            if (same_start) restart_block<false>(k0, k1, ci, cj, tx, ty, kd, kt, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
+            else restart_block<true>(k0, k1, ci, cj, tx, ty, kd, kt, nrm, memory, start_vx, start_vy, pr, ust, force, hc, mk);
           });
         releasing[0] = c.carry_release;  // (decided by the last full first pass, over the ranks)
         return;
@@ -1804,9 +1824,9 @@ FrictionStats friction_solve_bodies(FrictionContacts& c, double h, const Frictio
       for (std::size_t t = 0; t < tiles; ++t)
         each(t, [&](std::size_t k0, std::size_t k1) {
           releasing[t] |= S.tile_walls[t]
-                              ? start_block<true>(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy,
+                              ? start_block<true>(k0, k1, ci, cj, tx, ty, kd, kt, nrm, memory, start_vx, start_vy,
                                                   pr, ust, force, hc, dn, bd, seam)
-                              : start_block<false>(k0, k1, ci, cj, tx, ty, ou, ms, md, nrm, memory, start_vx, start_vy,
+                              : start_block<false>(k0, k1, ci, cj, tx, ty, kd, kt, nrm, memory, start_vx, start_vy,
                                                    pr, ust, force, hc, dn, bd, seam);
         });
       share->after_phase(0, bd);

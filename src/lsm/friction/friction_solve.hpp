@@ -43,6 +43,12 @@ struct alignas(32) BodyHot {
   double moved;  // the sizes of its velocity changes in this solve, added up (Solver::sweeps)
 };
 
+// What a contact's law reads besides its geometry, alike for many contacts (the pairs', each
+// wall's): the coefficients and other_u, the tangential velocity of a wall on the i side.
+struct FrictionKind {
+  double mu_s, mu_d, other_u;
+};
+
 // Contacts of one kick as structure of arrays. Friction f acts on j along the tangent t and -f t on
 // i. The tangential relative velocity is u = (v_j - v_i) . t - other_u, where other_u is the
 // tangential velocity of a wall on the i side (i = no_particle), and 0 for particle pairs.
@@ -50,8 +56,14 @@ struct FrictionContacts {
   std::vector<Index> i, j;
   std::vector<double> tx, ty;
   std::vector<double> normal;          // N >= 0, fixed during the kick
-  std::vector<double> mu_s, mu_d;
-  std::vector<double> other_u;
+  // Per contact its entry of `kinds` (2 bytes where mu_s, mu_d and other_u took 24: a tenth of a
+  // frictional packing's memory); a handful of kinds, found by exact value (kind_of).
+  std::vector<std::uint16_t> kind;
+  std::vector<FrictionKind> kinds;
+  double mu_s(std::size_t k) const { return kinds[kind[k]].mu_s; }
+  double mu_d(std::size_t k) const { return kinds[kind[k]].mu_d; }
+  double other_u(std::size_t k) const { return kinds[kind[k]].other_u; }
+  std::uint16_t kind_of(double ms, double md, double ou);  // the entry of these values, made if new
   std::vector<std::int8_t> prior;      // before the kick: 0 stuck, +1 / -1 slipping along +t / -t
   std::vector<double> u_start;         // u at the start of the kick (for the stop instant tau)
   std::vector<double> force;           // in: warm start; out: kick-average friction

@@ -155,8 +155,8 @@ struct CheckpointAccess {
   }
 
   template <class IO, class C> static void contacts(IO& io, C& c) {
-    io.vec(c.i); io.vec(c.j); io.vec(c.tx); io.vec(c.ty); io.vec(c.normal); io.vec(c.mu_s);
-    io.vec(c.mu_d); io.vec(c.other_u); io.vec(c.prior); io.vec(c.u_start); io.vec(c.force);
+    io.vec(c.i); io.vec(c.j); io.vec(c.tx); io.vec(c.ty); io.vec(c.normal); io.vec(c.kind);
+    io.vec(c.kinds); io.vec(c.prior); io.vec(c.u_start); io.vec(c.force);
     io.vec(c.state); io.vec(c.next_prior); io.vec(c.heat); io.vec(c.u_end);
     // What the last solve handed on to the next (FrictionCarry): a resumed run goes on as the
     // uninterrupted one does, from the same warm start.
@@ -291,9 +291,11 @@ struct CheckpointAccess {
     }
     const FrictionContacts& fc = s.contacts_;
     const std::size_t nc = fc.i.size();
-    for (std::size_t len : {fc.j.size(), fc.tx.size(), fc.ty.size(), fc.normal.size(), fc.mu_s.size(), fc.mu_d.size(),
-                            fc.other_u.size(), fc.prior.size(), fc.u_start.size(), fc.force.size(), fc.next_prior.size()})
+    for (std::size_t len : {fc.j.size(), fc.tx.size(), fc.ty.size(), fc.normal.size(), fc.kind.size(),
+                            fc.prior.size(), fc.u_start.size(), fc.force.size(), fc.next_prior.size()})
       if (len != nc) throw Corrupt{"contact arrays of different lengths"};
+    for (const std::uint16_t k : fc.kind)
+      if (k >= fc.kinds.size()) throw Corrupt{"a contact's friction law out of range"};
     for (std::size_t len : {fc.state.size(), fc.heat.size(), fc.u_end.size()})  // (outputs: empty before a solve)
       if (len != 0 && len != nc) throw Corrupt{"contact arrays of different lengths"};
     if (fc.carry_kept && fc.scratch_carry.size() < n) throw Corrupt{"the carried warm start"};

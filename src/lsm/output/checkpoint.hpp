@@ -20,8 +20,9 @@
 
 namespace lsm {
 
+// 16: a contact's mu_s, mu_d and other_u are an index into a table of friction laws (session 26).
 // 15: the experiments' series.csv has a dt column (eebd1cb); a 14's series would not resume whole.
-inline constexpr std::uint32_t checkpoint_format_version = 15;
+inline constexpr std::uint32_t checkpoint_format_version = 16;
 inline constexpr const char* checkpoint_file_name = "checkpoint.lsmc";
 
 // What the run loop needs besides the simulation to go on where it stopped.

@@ -514,6 +514,7 @@ std::size_t Simulation::fill_wall_contacts(std::size_t n, bool& same) {
     const Wall& wall = model_.walls[w];
     const auto tan = wall.tangent();
     const double other_u = wall.velocity[0] * tan[0] + wall.velocity[1] * tan[1];
+    const std::uint16_t law = fc.kind_of(wall.mu_s, wall.mu_d, other_u);
     const WallCandidates& c = neighbours_.walls()[w];
     for (std::size_t q = 0; q < c.particle.size(); ++q) {
       const Index i = c.particle[q];
@@ -526,7 +527,7 @@ std::size_t Simulation::fill_wall_contacts(std::size_t n, bool& same) {
       same = same && contact_wall_[n] == static_cast<std::int32_t>(w) && contact_slot_[n] == static_cast<std::int32_t>(q);
       fc.i[n] = no_particle; fc.j[n] = i; fc.tx[n] = tan[0]; fc.ty[n] = tan[1];
       fc.normal[n] = wall.k * (p.radius[i] - d);
-      fc.mu_s[n] = wall.mu_s; fc.mu_d[n] = wall.mu_d; fc.other_u[n] = other_u;
+      fc.kind[n] = law;
       fc.next_prior[n] = c.prior[q];
       fc.force[n] = c.friction[q];
       contact_wall_[n] = static_cast<std::int32_t>(w);
@@ -568,9 +569,10 @@ std::size_t Simulation::fill_contacts() {
   double* __restrict ctx = fc.tx.data();
   double* __restrict cty = fc.ty.data();
   double* __restrict nrm = fc.normal.data();
-  double* __restrict cms = fc.mu_s.data();
-  double* __restrict cmd = fc.mu_d.data();
-  double* __restrict cou = fc.other_u.data();
+  // The pairs' friction law is the contacts' first kind; the walls' follow (fill_wall_contacts).
+  fc.kinds.clear();
+  const std::uint16_t pair_law = fc.kind_of(mu_s, mu_d, 0.0);
+  std::uint16_t* __restrict ckind = fc.kind.data();
   std::int8_t* __restrict cprior = fc.next_prior.data();
   double* __restrict cforce = fc.force.data();
   std::int32_t* __restrict cwall = contact_wall_.data();
@@ -584,7 +586,7 @@ std::size_t Simulation::fill_contacts() {
     // (the friction memory is carried by the pair)
     ci[c] = pi[q]; cj[c] = pj[q];
     pair_contact_geometry(dx, dy, r2, pr0[q], k, ctx[c], cty[c], nrm[c]);
-    cms[c] = mu_s; cmd[c] = mu_d; cou[c] = 0.0;
+    ckind[c] = pair_law;
     cprior[c] = pprior[q];
     cforce[c] = pfriction[q];
     cwall[c] = -1;
@@ -799,6 +801,7 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     }
   }
   bool same_walls = false;
+  contacts_.kinds.resize(1);  // (the pairs' law, kept; the walls' again, their speeds may have changed)
   if (same && fill_wall_contacts(npc, same_walls) != built_.contacts) same_walls = false;
   same = same && same_walls;
   if (share) same = share->max(same ? 0.0 : 1.0) == 0.0;

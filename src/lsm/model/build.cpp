@@ -128,6 +128,11 @@ void bond_neighbours(Model& m, const Config& c, double gap, double coordination,
     near.push_back({std::sqrt(dx * dx + dy * dy) - p.radius[i] - p.radius[j], i, j,
                     static_cast<std::uint32_t>(near.size()), ix, iy});
   });
+  // (a NaN gap, from positions near the largest doubles, would make the order below no order)
+  for (const Candidate& q : near)
+    if (std::isnan(q.gap))
+      throw InputError(fmt::format("packing: particles {} and {} have no finite distance (positions out of range)",
+                                   p.gid[q.i], p.gid[q.j]));
   std::sort(near.begin(), near.end(), [](const Candidate& a, const Candidate& b) {
     return a.gap < b.gap || (a.gap == b.gap && a.seq < b.seq);
   });

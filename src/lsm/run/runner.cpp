@@ -109,7 +109,7 @@ std::string summary_json(const Config& c, const Simulation& sim, const EnergyBal
   // build's peak, or the run's if higher.
   rusage use{};
   getrusage(RUSAGE_SELF, &use);
-  t.insert("peak_memory_bytes", static_cast<std::int64_t>(use.ru_maxrss) * 1024);
+  t.insert("peak_memory_bytes", static_cast<std::int64_t>(use.ru_maxrss) * 1024);  // (KiB on Linux)
   t.insert("energy_balance_error_max", bal.max_corrected());
   t.insert("energy_balance_error_final", bal.last().corrected);
   t.insert("energy_balance_error_raw_max", bal.max_raw());

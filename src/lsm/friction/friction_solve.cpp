@@ -80,14 +80,15 @@ void in_seams(const ContactSchedule& S, Seam&& seam, Fetch&& fetch) {
 constexpr double at_bound = 1.0 - 1e-12;  // relative closeness that counts as reaching a bound
 
 // The velocity change of a contact's friction impulse df: +df t on j, -df t on i (none on a wall),
-// and its size added to each particle's tally (BodyHot::moved).
+// and its size added to each particle's tally (BodyHot::moved). Walls false: a pair's, not asked.
+template <bool Walls = true>
 inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, double df) {
   BodyHot& B = body[h.b];
   const double size = std::abs(df);
   B.vx += B.mob * df * h.tx;
   B.vy += B.mob * df * h.ty;
   B.moved += B.mob * size;
-  if (h.a != no_particle) {
+  if (!Walls || h.a != no_particle) {
     BodyHot& A = body[h.a];
     A.vx -= A.mob * df * h.tx;
     A.vy -= A.mob * df * h.ty;
@@ -298,18 +299,7 @@ struct Solver {
     const double df = f - fk;
     double change = 0;
     if (df != 0) {
-      if constexpr (Walls) {
-        kick_along_tangent(bd, h, df);
-      } else {  // (kick_along_tangent for a pair)
-        const double size = std::abs(df);
-        B.vx += B.mob * df * h.tx;
-        B.vy += B.mob * df * h.ty;
-        B.moved += B.mob * size;
-        BodyHot& A = bd[a];
-        A.vx -= A.mob * df * h.tx;
-        A.vy -= A.mob * df * h.ty;
-        A.moved += A.mob * size;
-      }
+      kick_along_tangent<Walls>(bd, h, df);
       fc[k] = f;
       change = std::abs(df) * wk;
       // (a line's contacts may lie in two tiles: the same byte may be stored by two threads)
@@ -1541,21 +1531,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     force[k] = f;
     hc[k] = made;
     dn[k] = mu_d * n;
-    if (!seam[k] && f != 0) {
-      if constexpr (Walls) {
-        kick_along_tangent(bd, made, f);
-      } else {  // (kick_along_tangent for a pair)
-        const double size = std::abs(f);
-        BodyHot& B = bd[b];
-        B.vx += B.mob * f * t_x;
-        B.vy += B.mob * f * t_y;
-        B.moved += B.mob * size;
-        BodyHot& A = bd[a];
-        A.vx -= A.mob * f * t_x;
-        A.vy -= A.mob * f * t_y;
-        A.moved += A.mob * size;
-      }
-    }
+    if (!seam[k] && f != 0) kick_along_tangent<Walls>(bd, made, f);
   }
   return rel;
 }

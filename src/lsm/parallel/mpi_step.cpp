@@ -661,13 +661,16 @@ std::string DistributedStep::report() const {
   }();
   rusage use{};  // (each rank's peak resident memory: every rank holds the whole model)
   getrusage(RUSAGE_SELF, &use);
-  constexpr int per_rank = 9;
+  constexpr int per_rank = 10;
   const double mine[per_rank] = {static_cast<double>(k1_ - k0_), static_cast<double>(bonds_.size()),
                                  static_cast<double>(pairs_.size()), static_cast<double>(ghosts_),
                                  static_cast<double>(sent), static_cast<double>(links_.size()),
                                  static_cast<double>(last_block() - first_block()),
                                  1e3 * (seconds_halo_ + seconds_bonds_) / static_cast<double>(std::max<std::int64_t>(1, passes_)),
-                                 static_cast<double>(use.ru_maxrss) * 1024.0};
+                                 static_cast<double>(use.ru_maxrss) * 1024.0,
+                                 // (a shared friction solve's time in its messages, waits included:
+                                 // the rank that waits least is the one the others wait for)
+                                 1e3 * fs.seconds / static_cast<double>(std::max<std::int64_t>(1, passes_))};
   std::vector<double> all(per_rank * static_cast<std::size_t>(size_));
   MPI_Gather(mine, per_rank, MPI_DOUBLE, all.data(), per_rank, MPI_DOUBLE, 0, comm_);
   if (rank_ != 0) return {};
@@ -675,8 +678,10 @@ std::string DistributedStep::report() const {
   for (int r = 0; r < size_; ++r) {
     const double* a = &all[per_rank * static_cast<std::size_t>(r)];
     per += fmt::format("{}{:.0f} ({:.0f} blocks) / {:.0f} / {:.0f} / {:.0f} in, {:.0f} out from {:.0f} ranks, "
-                       "{:.3f} ms a pass (halo and bonds), peak memory {:.1f} MB",
-                       r ? "; " : "", a[0], a[6], a[1], a[2], a[3], a[4], a[5], a[7], a[8] / 1e6);
+                       "{:.3f} ms a pass (halo and bonds){}, peak memory {:.1f} MB",
+                       r ? "; " : "", a[0], a[6], a[1], a[2], a[3], a[4], a[5], a[7],
+                       fs.plans > 0 ? fmt::format(", {:.3f} ms in the friction share's messages", a[9]) : std::string(),
+                       a[8] / 1e6);
   }
   const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));
   const double blocks = static_cast<double>(block_count(n_));

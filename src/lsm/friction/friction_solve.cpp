@@ -98,8 +98,9 @@ inline void kick_along_tangent(BodyHot* __restrict body, const ContactHot& h, do
 
 // W_kk, the contact's own mobility: its particles' mobilities (t is a unit vector), read from the
 // bodies a visit loads anyway rather than kept on the contact (ContactHot).
+template <bool Walls = true>
 inline double own_w(const BodyHot* __restrict body, const ContactHot& h) {
-  return body[h.b].mob + (h.a != no_particle ? body[h.a].mob : 0.0);
+  return body[h.b].mob + (!Walls || h.a != no_particle ? body[h.a].mob : 0.0);
 }
 inline double inverse_w(double wk) { return wk > 0 ? 1.0 / wk : 0.0; }
 
@@ -279,7 +280,7 @@ struct Solver {
     }
     const ContactHot& h = hc[k];
     const Index a = h.a;
-    const double wk = bd[h.b].mob + (pair(a) ? bd[a].mob : 0.0);  // (own_w)
+    const double wk = own_w<Walls>(bd, h);
     if (wk <= 0) return 0.0;
     const double inv_w = 1.0 / wk;  // (off the chain of velocity updates: the mobilities are fixed)
     BodyHot& B = bd[h.b];
@@ -1374,7 +1375,7 @@ struct Solver {
         const Index a = hk.a;
         const bool pair = !Walls || a != no_particle;
         const BodyHot& B = bd[hk.b];
-        const double wk = B.mob + (pair ? bd[a].mob : 0.0), inv_w = inverse_w(wk);  // (own_w)
+        const double wk = own_w<Walls>(bd, hk), inv_w = inverse_w(wk);
         double u = B.vx * hk.tx + B.vy * hk.ty;  // (- 0 for a pair: the same bits)
         if (pair) u -= bd[a].vx * hk.tx + bd[a].vy * hk.ty;
         else u -= kt[kd[k]].other_u;
@@ -1527,7 +1528,7 @@ bool start_block(std::size_t k0, std::size_t k1, const Index* __restrict ci, con
     rel |= mu_s > mu_d;
     const ContactHot made{a, b, t_x, t_y, mu_s * n, prior};
     const double wmax = std::max(mu_s, mu_d) * n;
-    f = bd[b].mob + (pair ? bd[a].mob : 0.0) > 0 ? std::clamp(f, -wmax, wmax) : 0.0;  // (own_w)
+    f = own_w<Walls>(bd, made) > 0 ? std::clamp(f, -wmax, wmax) : 0.0;
     force[k] = f;
     hc[k] = made;
     dn[k] = mu_d * n;

@@ -774,8 +774,15 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     const std::size_t tile = S.tile;
     for (std::size_t t = 0; t < S.tiles(); ++t)
       if (share->owns_tile(t)) same = refill(std::min(npc, t * tile), std::min(npc, (t + 1) * tile)) && same;
-    for (const auto& [k0, k1] : share->ranges)
-      same = refill(std::min(npc, static_cast<std::size_t>(k0)), std::min(npc, static_cast<std::size_t>(k1))) && same;
+    // (the ranges of the tiles not its own: its own tiles' were refilled whole just above; the
+    // packing on 2 ranks refilled each of its contacts twice, 0.96 ms a step instead of 0.49)
+    for (std::size_t t = 0; t < S.tiles(); ++t) {
+      if (share->owns_tile(t)) continue;
+      for (auto q = static_cast<std::size_t>(share->range_start[t]); q < static_cast<std::size_t>(share->range_start[t + 1]); ++q) {
+        const auto [k0, k1] = share->ranges[q];
+        same = refill(std::min(npc, static_cast<std::size_t>(k0)), std::min(npc, static_cast<std::size_t>(k1))) && same;
+      }
+    }
     if (local_refill_) {  // (the blocks whose pairs apart reach this rank's particles)
       const auto lo = static_cast<Index>(share->owned_first()), hi = static_cast<Index>(share->owned_last());
       for (std::size_t b = 0; b < blocks; ++b)

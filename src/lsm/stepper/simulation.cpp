@@ -729,13 +729,9 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     double* __restrict tx = fc.tx.data();
     double* __restrict ty = fc.ty.data();
     double* __restrict nrm = fc.normal.data();
-    std::int8_t* __restrict prior = fc.next_prior.data();
-    double* __restrict force = fc.force.data();
     const std::int8_t* __restrict ix = pl.image_x.data();
     const std::int8_t* __restrict iy = pl.image_y.data();
     const double* __restrict r0 = pl.r0.data();
-    const std::int8_t* __restrict pprior = pl.prior.data();
-    const double* __restrict pfriction = pl.friction.data();
     bool touch = true;
     for (std::size_t c = c0; c < c1; ++c) {
       const auto q = static_cast<std::size_t>(slot[c]);
@@ -745,10 +741,6 @@ bool Simulation::refill_contacts(FrictionShare* share) {
       const double r2 = dx * dx + dy * dy;
       touch = touch && r2 < r0[q] * r0[q];
       pair_contact_geometry(dx, dy, r2, r0[q], k, tx[c], ty[c], nrm[c]);
-      if (share) {  // (alone, the contacts hold the memory the pair list would give back)
-        prior[c] = pprior[q];
-        force[c] = pfriction[q];
-      }
     }
     return touch;
   };
@@ -906,13 +898,14 @@ void Simulation::complete_pair_memory() {
 }
 
 // With a share, the memory of the contacts this rank solved, and NaN for the others'.
-void Simulation::store_contact_memory(const FrictionShare* share) const {
+void Simulation::store_contact_memory(const FrictionShare* share, std::size_t from) const {
   const FrictionContacts& fc = contacts_;
   PairList& pl = neighbours_.pairs();
   auto& walls = neighbours_.walls();
   const double none = std::numeric_limits<double>::quiet_NaN();
   const int me = share ? share->rank() : 0;
-  over_blocks(fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
+  over_blocks(from / sum_block, block_count(fc.size()), fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
+    c0 = std::max(c0, from);
     // (local pointers: through the vectors every int8 store made the compiler reload each one)
     const std::int32_t* __restrict cslot = contact_slot_.data();
     const std::int32_t* __restrict cwall = contact_wall_.data();
@@ -938,6 +931,10 @@ void Simulation::store_contact_memory(const FrictionShare* share) const {
 // The last serial kicks' pair memory, kept in the contacts, into the pair list (every contact of
 // the kick, read from a checkpoint too; the walls' get the memory they have already).
 void Simulation::store_pair_memory() const {
+  if (share_memory_unstored_) {  // (each rank its own contacts', NaN for the others')
+    share_memory_unstored_ = false;
+    store_contact_memory(dist_->friction_share());
+  }
   if (!pair_memory_unstored_) return;
   pair_memory_unstored_ = false;
   store_contact_memory();
@@ -1197,7 +1194,8 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     // the memory of its contacts that another rank solved: FrictionShare::fetch_memory). A
     // step's second kick leaves it to the next sync or first kick.
     if (first_half) {
-      store_contact_memory(share);
+      store_contact_memory(share, built_.pair_contacts);  // (the next build reads the walls')
+      share_memory_unstored_ = true;  // the pairs' memory, when something reads it (store_pair_memory)
       pair_memory_partial_ = true;
     }
     memory_pending_ = !first_half;
@@ -1586,8 +1584,8 @@ void Simulation::sync_full_state() {
     if (friction_partial_) {  // the shared kick's contacts and particles' heat and carry, everywhere
       const double t0 = wall_seconds();
       dist_->friction_share()->gather_results(contacts_, model_.particles.heat.data(), model_.particles.size());
-      if (memory_pending_) store_contact_memory();
-      memory_pending_ = false;
+      if (memory_pending_ || share_memory_unstored_) store_contact_memory();  // (all current now)
+      memory_pending_ = share_memory_unstored_ = false;
       friction_partial_ = false;
       friction_times_.write_back += wall_seconds() - t0;
     }

@@ -89,7 +89,7 @@ class Simulation {
   bool mid_step() const { return pre_kicked_; }
   // The pair list holds every pair's friction memory (else complete_pair_memory first: a serial
   // kick leaves it in the contacts, a shared one on the rank that solved it).
-  bool pair_memory_whole() const { return !pair_memory_unstored_ && !pair_memory_partial_; }
+  bool pair_memory_whole() const { return !pair_memory_unstored_ && !share_memory_unstored_ && !pair_memory_partial_; }
   // Energy at the current full step (evaluates U if the last step did not).
   EnergySample energy();
   // Sum of every particle's |v|^2, per sum block of particles, the blocks added in order (the
@@ -252,6 +252,9 @@ class Simulation {
   bool friction_partial_ = false;
   bool memory_pending_ = false;       // the last shared kick's memory is not in the pair list yet
   mutable bool pair_memory_unstored_ = false;  // a serial kick's pair memory is in the contacts alone
+  // A shared kick's pair memory is in the contacts alone, each rank's own (stored when something
+  // reads the pair list's: the packing on 2 ranks stored every contact's at every step, 0.23 ms).
+  mutable bool share_memory_unstored_ = false;
   bool exchange_after_build_ = false;  // the build's sync gave the positions alone (FrictionShare)
   // A shared build that tries the refill first from the positions this rank holds (its own, its
   // ghosts', its contacts' particles', the wall candidates'): the positions of all only if it fails.
@@ -264,7 +267,7 @@ class Simulation {
   std::vector<std::uint8_t> pair_particles_mark_;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   // Contacts' memory to the pairs and walls (const: the same state, held in the lists too).
-  void store_contact_memory(const FrictionShare* share = nullptr) const;
+  void store_contact_memory(const FrictionShare* share = nullptr, std::size_t from = 0) const;
   // A serial kick's pair memory, kept in the contacts, to the pair list (the same state, only
   // where it is held: const).
   void store_pair_memory() const;

@@ -149,6 +149,7 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
         visit(static_cast<std::size_t>(S.seam_order[q]), group_owner[g], ph + 1);
   }
   heat_contacts.clear();
+  heat_start.assign(T + 1, 0);
   for (std::size_t k = 0; k < n; ++k) {
     const int o = owner_[k];
     const Index a = ci[k], b = cj[k];
@@ -159,7 +160,9 @@ bool FrictionShare::plan(const ContactSchedule& S, const Index* ci, const Index*
       if (o == rank_) link(s).res_send.push_back(static_cast<std::int32_t>(k));
       else if (s == rank_) link(o).res_recv.push_back(static_cast<std::int32_t>(k));
     }
-    if (owns(b) || (a != no_particle && owns(a))) heat_contacts.push_back(static_cast<std::int32_t>(k));
+    if (!tile_mine[k / tile] && (owns(b) || (a != no_particle && owns(a))))
+      heat_contacts.push_back(static_cast<std::int32_t>(k));
+    heat_start[k / tile + 1] = static_cast<std::int32_t>(heat_contacts.size());
   }
   list_needed(np);
   seconds_plan += wall_seconds() - t_plan;
@@ -191,12 +194,12 @@ void FrictionShare::plan_replicated(const ContactSchedule& S, const Index* ci, c
   }
   const std::uint64_t all = ranks_ == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << ranks_) - 1;
   mask_.assign(np, 0);
-  heat_contacts.clear();
+  heat_contacts.clear();  // (every tile its own)
+  heat_start.assign(T + 1, 0);
   for (std::size_t k = 0; k < n; ++k) {
     const Index a = ci[k], b = cj[k];
     mask_[static_cast<std::size_t>(b)] = all;
     if (a != no_particle) mask_[static_cast<std::size_t>(a)] = all;
-    if (owns(b) || (a != no_particle && owns(a))) heat_contacts.push_back(static_cast<std::int32_t>(k));
   }
   list_needed(np);
 }

@@ -62,7 +62,10 @@ class FrictionShare {
   std::vector<std::int32_t> range_start;
   std::vector<std::pair<std::int32_t, std::int32_t>> ranges;
   std::vector<std::uint8_t> tile_mine, group_mine;  // per tile, per seam group
-  std::vector<std::int32_t> heat_contacts;          // contacts touching an owned particle, ascending
+  // The contacts of the tiles not its own that touch an owned particle, ascending, those of tile t
+  // at heat_start[t] .. heat_start[t + 1] (its own tiles' contacts add their heat as they are
+  // accounted: the particles' heat in contact order, tile by tile).
+  std::vector<std::int32_t> heat_contacts, heat_start;
   bool owns(Index p) const { return p >= first_ && p < last_; }
   bool owns_tile(std::size_t t) const { return tile_mine[t] != 0; }
   std::size_t owned_first() const { return static_cast<std::size_t>(first_); }

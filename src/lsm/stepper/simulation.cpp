@@ -1039,7 +1039,9 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // (local restrict pointers: through the captures every int8 store of the memory made the
   // compiler reload every array) On one thread the particles' heat is added here too, in contact
   // order as the loop after it adds it.
-  auto account = [&](std::size_t c0, std::size_t c1, std::size_t b, bool memory, bool particle_heat) {
+  // Owned: under a share, the heat of the particles this rank owns alone.
+  auto account = [&]<bool Owned>(std::size_t c0, std::size_t c1, std::size_t b, bool memory, bool particle_heat) {
+    const auto mine = [&](Index q) { return !Owned || share->owns(q); };
     const std::int32_t* __restrict cslot = contact_slot_.data();
     const std::int32_t* __restrict cwall = contact_wall_.data();
     const Index* __restrict ci = fc.i.data();
@@ -1058,8 +1060,8 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       bh += q;
       if (w < 0 && !driven) {  // a pair with no plate to do work on: its heat alone (fewer loads)
         if (particle_heat) {
-          ph[i] += 0.5 * q;
-          ph[j] += 0.5 * q;
+          if (mine(i)) ph[i] += 0.5 * q;
+          if (mine(j)) ph[j] += 0.5 * q;
         }
         continue;
       }
@@ -1081,10 +1083,10 @@ void Simulation::kick_with_friction(double h, bool first_half) {
         bw -= h * (fx_c * 0.5 * (vx[j] + bd[j].vx) + fy_c * 0.5 * (vy[j] + bd[j].vy));
       if (particle_heat) {
         if (i == no_particle) {
-          ph[j] += q;
+          if (mine(j)) ph[j] += q;
         } else {
-          ph[i] += 0.5 * q;
-          ph[j] += 0.5 * q;
+          if (mine(i)) ph[i] += 0.5 * q;
+          if (mine(j)) ph[j] += 0.5 * q;
         }
       }
     }
@@ -1093,37 +1095,42 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   };
   const bool in_order = !share && threads() == 1;  // (over_blocks then runs the blocks in order)
   if (share) {  // the blocks of this rank's tiles (whole sum blocks), zeros elsewhere: exact sums
+    // The owned particles' heat in contact order, tile by tile: its own tiles' as they are
+    // accounted, the others' from the contacts there that touch them (FrictionShare::heat_contacts).
     const ContactSchedule& S = fc.schedule;
+    const Index* ci = fc.i.data();
+    const Index* cj = fc.j.data();
+    const double* cq = fc.heat.data();
+    double* ph = p.heat.data();
     for (std::size_t t = 0; t < S.tiles(); ++t) {
-      if (!share->owns_tile(t)) continue;
+      if (!share->owns_tile(t)) {
+        for (auto q = static_cast<std::size_t>(share->heat_start[t]); q < static_cast<std::size_t>(share->heat_start[t + 1]); ++q) {
+          const auto c = static_cast<std::size_t>(share->heat_contacts[q]);
+          const double qc = cq[c];
+          const Index a = ci[c], b = cj[c];
+          if (a == no_particle) {
+            if (share->owns(b)) ph[b] += qc;
+          } else {
+            if (share->owns(a)) ph[a] += 0.5 * qc;
+            if (share->owns(b)) ph[b] += 0.5 * qc;
+          }
+        }
+        continue;
+      }
       const std::size_t e = std::min(nc, (t + 1) * S.tile);
-      for (std::size_t c0 = t * S.tile; c0 < e; c0 += sum_block) account(c0, std::min(e, c0 + sum_block), c0 / sum_block, false, false);
+      for (std::size_t c0 = t * S.tile; c0 < e; c0 += sum_block)
+        account.template operator()<true>(c0, std::min(e, c0 + sum_block), c0 / sum_block, false, true);
     }
     share->sum_solved(partials_.data(), static_cast<int>(2 * cblocks));
   } else {
-    over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account(c0, c1, b, true, in_order); });
+    over_blocks(nc, [&](std::size_t c0, std::size_t c1, std::size_t b) { account.template operator()<false>(c0, c1, b, true, in_order); });
     pair_memory_unstored_ = true;  // (the pairs' memory stays in the contacts: store_pair_memory)
   }
   for (std::size_t b = 0; b < cblocks; ++b) {
     heat += partials_[2 * b];
     work += partials_[2 * b + 1];
   }
-  if (share) {  // the owned particles' heat, in contact order
-    const Index* ci = fc.i.data();
-    const Index* cj = fc.j.data();
-    const double* cq = fc.heat.data();
-    double* ph = p.heat.data();
-    for (std::int32_t c : share->heat_contacts) {
-      const double q = cq[c];
-      const Index a = ci[c], b = cj[c];
-      if (a == no_particle) {
-        if (share->owns(b)) ph[b] += q;
-      } else {
-        if (share->owns(a)) ph[a] += 0.5 * q;
-        if (share->owns(b)) ph[b] += 0.5 * q;
-      }
-    }
-  } else if (!in_order) {
+  if (!share && !in_order) {
     const Index* ci = fc.i.data();
     const Index* cj = fc.j.data();
     const double* cq = fc.heat.data();

@@ -898,13 +898,15 @@ void Simulation::complete_pair_memory() {
 }
 
 // With a share, the memory of the contacts this rank solved, and NaN for the others'.
-void Simulation::store_contact_memory(const FrictionShare* share, std::size_t from) const {
+void Simulation::store_contact_memory(const FrictionShare* share, std::size_t from, std::size_t to) const {
   const FrictionContacts& fc = contacts_;
   PairList& pl = neighbours_.pairs();
   auto& walls = neighbours_.walls();
   const double none = std::numeric_limits<double>::quiet_NaN();
   const int me = share ? share->rank() : 0;
-  over_blocks(from / sum_block, block_count(fc.size()), fc.size(), [&](std::size_t c0, std::size_t c1, std::size_t) {
+  const std::size_t end = std::min(to, fc.size());
+  if (from >= end) return;
+  over_blocks(from / sum_block, block_count(end), end, [&](std::size_t c0, std::size_t c1, std::size_t) {
     c0 = std::max(c0, from);
     // (local pointers: through the vectors every int8 store made the compiler reload each one)
     const std::int32_t* __restrict cslot = contact_slot_.data();
@@ -933,7 +935,7 @@ void Simulation::store_contact_memory(const FrictionShare* share, std::size_t fr
 void Simulation::store_pair_memory() const {
   if (share_memory_unstored_) {  // (each rank its own contacts', NaN for the others')
     share_memory_unstored_ = false;
-    store_contact_memory(dist_->friction_share());
+    store_contact_memory(dist_->friction_share(), 0, built_.pair_contacts);  // (the walls' at the kick; a failed refill may have rewritten the wall contacts)
   }
   if (!pair_memory_unstored_) return;
   pair_memory_unstored_ = false;

@@ -267,7 +267,7 @@ class Simulation {
   std::vector<std::uint8_t> pair_particles_mark_;
   bool pair_memory_partial_ = false;  // some pair's memory is NaN here (another rank's: FrictionShare)
   // Contacts' memory to the pairs and walls (const: the same state, held in the lists too).
-  void store_contact_memory(const FrictionShare* share = nullptr, std::size_t from = 0) const;
+  void store_contact_memory(const FrictionShare* share = nullptr, std::size_t from = 0, std::size_t to = std::numeric_limits<std::size_t>::max()) const;
   // A serial kick's pair memory, kept in the contacts, to the pair list (the same state, only
   // where it is held: const).
   void store_pair_memory() const;

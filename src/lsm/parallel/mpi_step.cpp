@@ -661,7 +661,8 @@ std::string DistributedStep::report() const {
   }();
   rusage use{};  // (each rank's peak resident memory: every rank holds the whole model)
   getrusage(RUSAGE_SELF, &use);
-  constexpr int per_rank = 10;
+  constexpr int per_rank = 15;
+  const double per_pass = 1e3 / static_cast<double>(std::max<std::int64_t>(1, passes_));
   const double mine[per_rank] = {static_cast<double>(k1_ - k0_), static_cast<double>(bonds_.size()),
                                  static_cast<double>(pairs_.size()), static_cast<double>(ghosts_),
                                  static_cast<double>(sent), static_cast<double>(links_.size()),
@@ -670,7 +671,9 @@ std::string DistributedStep::report() const {
                                  static_cast<double>(use.ru_maxrss) * 1024.0,
                                  // (a shared friction solve's time in its messages, waits included:
                                  // the rank that waits least is the one the others wait for)
-                                 1e3 * fs.seconds / static_cast<double>(std::max<std::int64_t>(1, passes_))};
+                                 1e3 * fs.seconds / static_cast<double>(std::max<std::int64_t>(1, passes_)),
+                                 per_pass * friction_times_[0], per_pass * friction_times_[1], per_pass * friction_times_[2],
+                                 per_pass * friction_times_[3], per_pass * friction_times_[4]};
   std::vector<double> all(per_rank * static_cast<std::size_t>(size_));
   MPI_Gather(mine, per_rank, MPI_DOUBLE, all.data(), per_rank, MPI_DOUBLE, 0, comm_);
   if (rank_ != 0) return {};
@@ -678,9 +681,14 @@ std::string DistributedStep::report() const {
   for (int r = 0; r < size_; ++r) {
     const double* a = &all[per_rank * static_cast<std::size_t>(r)];
     per += fmt::format("{}{:.0f} ({:.0f} blocks) / {:.0f} / {:.0f} / {:.0f} in, {:.0f} out from {:.0f} ranks, "
-                       "{:.3f} ms a pass (halo and bonds){}, peak memory {:.1f} MB",
+                       "{:.3f} ms a pass (halo and bonds){}{}, peak memory {:.1f} MB",
                        r ? "; " : "", a[0], a[6], a[1], a[2], a[3], a[4], a[5], a[7],
                        fs.plans > 0 ? fmt::format(", {:.3f} ms in the friction share's messages", a[9]) : std::string(),
+                       a[10] + a[11] + a[12] + a[13] + a[14] > 0
+                           ? fmt::format(", friction {:.3f} / {:.3f} / {:.3f} / {:.3f} / {:.3f} ms a pass (contact build / "
+                                         "first pass / sweeps / classification / write-back, messages included)",
+                                         a[10], a[11], a[12], a[13], a[14])
+                           : std::string(),
                        a[8] / 1e6);
   }
   const double n = static_cast<double>(std::max<std::int64_t>(1, passes_));

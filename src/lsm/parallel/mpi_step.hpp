@@ -71,6 +71,7 @@ class DistributedStep final : public StepDistribution {
   void sync_positions_of_pairs(Model& m, const std::vector<Index>& particles) override;
   void sync_positions(Model& m) override;
   void kept_contacts_locally() override { ++local_kept_; }
+  void note_friction_times(const std::array<double, 5>& seconds) override { friction_times_ = seconds; }
   FrictionShare* friction_share() override;
   void order_changed(const Model& m) override;
 
@@ -157,6 +158,7 @@ class DistributedStep final : public StepDistribution {
   std::int64_t position_syncs_ = 0, local_syncs_ = 0;  // the pairs' positions gathered; some (sync_positions_of)
   std::int64_t rebuild_syncs_ = 0;                     // every position gathered (sync_positions)
   std::int64_t local_kept_ = 0;                        // builds after sync_positions_of that kept the contacts
+  std::array<double, 5> friction_times_{};             // note_friction_times: this rank's, so far
 };
 
 }  // namespace lsm::parallel

@@ -4,6 +4,7 @@
 // contiguous range of whole sum blocks (core/threads.hpp), so that every sum the serial step does
 // over blocks is each rank's partials of its blocks, gathered, added by everyone in block order:
 // the serial bits. The stepper calls these at the same points on every rank.
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -68,6 +69,10 @@ class StepDistribution {
   // ranks' blocks, bonds, pairs and halo are chosen again; a particle now in another rank's range
   // has migrated there.
   virtual void order_changed(const Model& m) = 0;
+  // This rank's wall time so far in the frictional kicks' parts (the contact builds, first passes,
+  // sweeps with line passes and exact solves, classifications, write-backs), for the report: a
+  // rank the others wait for shows as the one with more time outside the messages.
+  virtual void note_friction_times(const std::array<double, 5>& seconds) { (void)seconds; }
   // The ranks' share of the friction solve (null: every rank runs the whole frictional kick).
   virtual FrictionShare* friction_share() { return nullptr; }
 };

@@ -1148,6 +1148,10 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     }
   }
   friction_times_.write_back += wall_seconds() - t_back;
+  if (dist_) {
+    const FrictionTimes& ft = friction_times_;
+    dist_->note_friction_times({ft.build, ft.start, ft.sweeps + ft.lines + ft.polish, ft.classify, ft.write_back});
+  }
   // Viscous loss with the kick's actual mean velocity, as in the frictionless kick; the end
   // velocities go back to the particles here.
   double loss = 0, vmax2 = 0;

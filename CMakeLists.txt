@@ -237,15 +237,15 @@ if(LSM_BUILD_TESTS)
     set(LSM_MPI_PACKING4 ${CMAKE_BINARY_DIR}/mpi_friction_packing_resume_np4_np2)
     add_test(NAME mpi_friction_packing_resume_np4_np2 COMMAND /bin/sh -c
              "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_PACKING4}/scenario 64 64 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 4 ${LSM_MPI_PACKING4}/scenario/mpi_friction.toml ${LSM_MPI_PACKING4}/run --frictional --friction-plans shared --set friction.mpi_replicate_at_most=0 --set time.steps=40 --resume-ranks 2")
-    # A packing whose bottom wall rises into it (tests/mpi/rising_wall.py, 64 x 64: a sum block a
-    # rank) on 2 ranks, shared, its checkpoint at step 30 resumed on 1: builds that keep the pairs'
-    # contacts but not the walls' (the failed refill rewrites the walls' in place; the two walls'
-    # contacts are solved by different ranks). A deferred pair memory store that also stored the
+    # A packing whose bottom wall rises into it (bench/mpi_friction_packing.py --rising, 64 x 64:
+    # a sum block a rank) on 2 ranks, shared, its checkpoint at step 30 resumed on 1: builds that
+    # keep the pairs' contacts but not the walls' (the failed refill rewrites the walls' in place;
+    # the two walls' contacts are solved by different ranks). A deferred pair memory store that also stored the
     # walls' contacts after such a refill wrote NaN over a wall's memory (unstable at step 30).
     # Loose tolerance: from rest the dense packing takes 262 sweeps a solve at 1e-9, 56 at 1e-6.
     set(LSM_MPI_RISING ${CMAKE_BINARY_DIR}/mpi_rising_wall_resume_np2_np1)
     add_test(NAME mpi_rising_wall_resume_np2_np1 COMMAND /bin/sh -c
-             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/rising_wall.py ${LSM_MPI_RISING}/scenario 64 64 2e-4 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_RISING}/scenario/rising_wall.toml ${LSM_MPI_RISING}/run --frictional --unbroken --friction-plans shared --set friction.mpi_replicate_at_most=0 --set friction.tolerance=1e-6 --set output.checkpoint_interval=30 --resume-ranks 1")
+             "/usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/mpi_friction_packing.py ${LSM_MPI_RISING}/scenario 64 64 --rising 2e-4 && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/mpi/run_equivalence.py $<TARGET_FILE:lsm> ${MPIEXEC_EXECUTABLE} 2 ${LSM_MPI_RISING}/scenario/mpi_friction.toml ${LSM_MPI_RISING}/run --frictional --unbroken --friction-plans shared --set friction.mpi_replicate_at_most=0 --set friction.tolerance=1e-6 --set time.steps=60 --set output.checkpoint_interval=30 --resume-ranks 1")
     # The DEM on N ranks (each rank's pass over its own particles' bonds and contacts, the shared
     # shear springs advanced alike, the rest fetched at the syncs): the same block as discs with
     # parallel bonds and shear springs (tests/mpi/dem_shear.toml) on 2 ranks, energy sampled every

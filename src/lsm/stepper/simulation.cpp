@@ -767,7 +767,7 @@ bool Simulation::refill_contacts(FrictionShare* share) {
     for (std::size_t t = 0; t < S.tiles(); ++t)
       if (share->owns_tile(t)) same = refill(std::min(npc, t * tile), std::min(npc, (t + 1) * tile)) && same;
     // (the ranges of the tiles not its own: its own tiles' were refilled whole just above; the
-    // packing on 2 ranks refilled each of its contacts twice, 0.96 ms a step instead of 0.49)
+    // packing on 2 ranks refilled each of its contacts twice, 0.96 ms a step instead of 0.51)
     for (std::size_t t = 0; t < S.tiles(); ++t) {
       if (share->owns_tile(t)) continue;
       for (auto q = static_cast<std::size_t>(share->range_start[t]); q < static_cast<std::size_t>(share->range_start[t + 1]); ++q) {
@@ -933,9 +933,11 @@ void Simulation::store_contact_memory(const FrictionShare* share, std::size_t fr
 // The last serial kicks' pair memory, kept in the contacts, into the pair list (every contact of
 // the kick, read from a checkpoint too; the walls' get the memory they have already).
 void Simulation::store_pair_memory() const {
-  if (share_memory_unstored_) {  // (each rank its own contacts', NaN for the others')
+  // A shared kick's: each rank its own pair contacts', NaN for the others'. The walls' were
+  // stored at the kick, and a failed refill may have rewritten the wall contacts since.
+  if (share_memory_unstored_) {
     share_memory_unstored_ = false;
-    store_contact_memory(dist_->friction_share(), 0, built_.pair_contacts);  // (the walls' at the kick; a failed refill may have rewritten the wall contacts)
+    store_contact_memory(dist_->friction_share(), 0, built_.pair_contacts);
   }
   if (!pair_memory_unstored_) return;
   pair_memory_unstored_ = false;
@@ -970,7 +972,8 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   // differs (bitwise) from the previous particle's, as in damped_kick.
   if (share) plan_shared_contacts(*share);  // (after a resume the first kick plans)
   // With one nu and m for every particle (uniform_coefficients) the coefficients are made once:
-  // the same bits, no test a particle (bench_friction: 35 -> 20 instructions a particle).
+  // the same bits, no test or division a particle (bench_friction 256 x 256, the free velocities
+  // and the loss pass below: 153.0 -> 149.0 M instructions a step).
   const bool uniform = uniform_coefficients() && n > 0;
   auto free_velocities = [&](std::size_t k0, std::size_t k1) {
     ViscousKick vk(h, 0.0, 1.0);

@@ -1172,39 +1172,29 @@ void Simulation::kick_with_friction(double h, bool first_half) {
   const std::size_t blocks = block_count(n);
   block_sum_.assign(blocks, 0.0);
   block_max_.assign(blocks, 0.0);
-  // (uniform: 1 / m and h nu made once, the products in the same order: the same bits)
+  // (Uniform: 1 / m and h nu made once; the products in the same order: the same bits)
   const double im0 = uniform ? 1.0 / pm[0] : 0.0, hnu0 = uniform ? h * nu[0] : 0.0;
   const double half_h_im0 = 0.5 * h * im0;
-  const bool viscous0 = uniform && nu[0] != 0;
-  auto loss_pass = [&](std::size_t k0, std::size_t k1, std::size_t b) {
+  const bool viscous0 = uniform && nu[0] != 0;  // (a local: nu[0] would be reloaded after each store)
+  auto loss_range = [&]<bool Uniform>(std::size_t k0, std::size_t k1, std::size_t b) {
     double l = 0, vm = 0;
-    if (uniform) {
-      for (std::size_t k = k0; k < k1; ++k) {
-        const double ex = bd[k].vx, ey = bd[k].vy, sx = vx[k], sy = vy[k];
-        vx[k] = ex;
-        vy[k] = ey;
-        vm = std::max(vm, ex * ex + ey * ey);
-        const double mx = 0.5 * (sx + ex), my = 0.5 * (sy + ey);
-        const double hx = half_h_im0 * fx[k], hy = half_h_im0 * fy[k];
-        if (viscous0) l += hnu0 * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
-      }
-      block_sum_[b] = l;
-      block_max_[b] = vm;
-      return;
-    }
     for (std::size_t k = k0; k < k1; ++k) {
       const double ex = bd[k].vx, ey = bd[k].vy, sx = vx[k], sy = vy[k];
       vx[k] = ex;
       vy[k] = ey;
       vm = std::max(vm, ex * ex + ey * ey);
-      if (nu[k] == 0) continue;
+      if (Uniform ? !viscous0 : nu[k] == 0) continue;
       const double mx = 0.5 * (sx + ex), my = 0.5 * (sy + ey);
-      const double im_k = 1.0 / pm[k];
-      const double hx = 0.5 * h * im_k * fx[k], hy = 0.5 * h * im_k * fy[k];
-      l += h * nu[k] * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
+      const double half_h_im = Uniform ? half_h_im0 : 0.5 * h * (1.0 / pm[k]);
+      const double hx = half_h_im * fx[k], hy = half_h_im * fy[k];
+      l += (Uniform ? hnu0 : h * nu[k]) * (mx * (mx + sgn * hx) + my * (my + sgn * hy));
     }
     block_sum_[b] = l;
     block_max_[b] = vm;
+  };
+  auto loss_pass = [&](std::size_t k0, std::size_t k1, std::size_t b) {
+    if (uniform) loss_range.template operator()<true>(k0, k1, b);
+    else loss_range.template operator()<false>(k0, k1, b);
   };
   if (share) {  // the owned blocks, and the end velocities of the other particles it needs
     over_blocks(first_block(), last_block(n), n, loss_pass);

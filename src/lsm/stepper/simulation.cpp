@@ -275,6 +275,18 @@ void over_blocks(std::size_t n, Body&& body) {
   over_blocks(0, block_count(n), n, std::forward<Body>(body));
 }
 
+// A contact's frictional heat q to its particles (all of it to j against a wall, half to each of
+// a pair), to those for which mine(particle) holds.
+template <class Mine>
+inline void add_contact_heat(double* __restrict ph, Index a, Index b, double q, Mine&& mine) {
+  if (a == no_particle) {
+    if (mine(b)) ph[b] += q;
+  } else {
+    if (mine(a)) ph[a] += 0.5 * q;
+    if (mine(b)) ph[b] += 0.5 * q;
+  }
+}
+
 }  // namespace
 
 void Simulation::kick(double h, bool first_half) {
@@ -1096,14 +1108,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       }
       if (driven && bd[j].mob == 0 && p.motion_group[j] != free_motion)
         bw -= h * (fx_c * 0.5 * (vx[j] + bd[j].vx) + fy_c * 0.5 * (vy[j] + bd[j].vy));
-      if (particle_heat) {
-        if (i == no_particle) {
-          if (mine(j)) ph[j] += q;
-        } else {
-          if (mine(i)) ph[i] += 0.5 * q;
-          if (mine(j)) ph[j] += 0.5 * q;
-        }
-      }
+      if (particle_heat) add_contact_heat(ph, i, j, q, mine);
     }
     partials_[2 * b] = bh;
     partials_[2 * b + 1] = bw;
@@ -1121,14 +1126,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
       if (!share->owns_tile(t)) {
         for (auto q = static_cast<std::size_t>(share->heat_start[t]); q < static_cast<std::size_t>(share->heat_start[t + 1]); ++q) {
           const auto c = static_cast<std::size_t>(share->heat_contacts[q]);
-          const double qc = cq[c];
-          const Index a = ci[c], b = cj[c];
-          if (a == no_particle) {
-            if (share->owns(b)) ph[b] += qc;
-          } else {
-            if (share->owns(a)) ph[a] += 0.5 * qc;
-            if (share->owns(b)) ph[b] += 0.5 * qc;
-          }
+          add_contact_heat(ph, ci[c], cj[c], cq[c], [&](Index k) { return share->owns(k); });
         }
         continue;
       }
@@ -1150,15 +1148,7 @@ void Simulation::kick_with_friction(double h, bool first_half) {
     const Index* cj = fc.j.data();
     const double* cq = fc.heat.data();
     double* ph = p.heat.data();
-    for (std::size_t c = 0; c < nc; ++c) {
-      const double q = cq[c];
-      if (ci[c] == no_particle) {
-        ph[cj[c]] += q;
-      } else {
-        ph[ci[c]] += 0.5 * q;
-        ph[cj[c]] += 0.5 * q;
-      }
-    }
+    for (std::size_t c = 0; c < nc; ++c) add_contact_heat(ph, ci[c], cj[c], cq[c], [](Index) { return true; });
   }
   friction_times_.write_back += wall_seconds() - t_back;
   if (dist_) {
